@@ -15,6 +15,8 @@ use tcpromp::optimize::{
 mod tol {
     /// Closed-form optimum of the 1-D wall problem (μ*, σ*).
     pub const CLOSED_FORM: f64 = 1e-3;
+    /// Closed-form optimum reached by the default schedule, relative to σ⁰.
+    pub const CLOSED_FORM_TIGHT: f64 = 1e-4;
     /// Analytic vs central-difference gradients.
     pub const GRADIENT: f64 = 1e-5;
 }
@@ -78,7 +80,7 @@ fn one_dimensional_wall_reaches_the_closed_form_optimum() {
         theta_tol: 1e-7,
         kl_rel_tol: 0.0,
         eta: 5.0,
-        ..StepOptions::default()
+        ..StepOptions::paper()
     };
     for solver in [InnerSolver::Own, InnerSolver::Argmin] {
         let r = optimize_step(
@@ -113,13 +115,174 @@ fn paper_settings_meet_the_wall_constraint() {
         n_dofs: 1,
         items: vec![(0, 0.5, 1.0)],
     };
-    let r = optimize_step(0, &set, &[0.4], &[0.3], &[ALPHA], &StepOptions::default());
+    let r = optimize_step(0, &set, &[0.4], &[0.3], &[ALPHA], &StepOptions::paper());
     assert!(
         matches!(r.status, StepStatus::Converged | StepStatus::MaxIters),
         "{r:?}"
     );
     assert!(r.probabilities[0] >= ALPHA - 1e-4, "{r:?}");
-    assert!(r.outer_iterations <= StepOptions::default().max_outer);
+    assert!(r.outer_iterations <= StepOptions::paper().max_outer);
+}
+
+#[test]
+fn default_schedule_reaches_the_wall_closed_form_in_few_rounds() {
+    let set = HalfSpaces {
+        n_dofs: 1,
+        items: vec![(0, 0.5, 1.0)],
+    };
+    for (mu0, sigma0) in [(0.4, 0.3), (0.0, 0.5), (0.48, 0.02)] {
+        let (mu_star, sigma_star) = closed_form(mu0, sigma0, 0.5, Z95);
+        let opts = StepOptions::default();
+        let r = optimize_step(0, &set, &[mu0], &[sigma0], &[ALPHA], &opts);
+        assert_eq!(r.status, StepStatus::Converged, "{r:?}");
+        assert!(r.outer_iterations <= 6, "{r:?}");
+        assert!(r.evaluations <= 40, "{r:?}");
+        assert!(
+            (r.mu[0] - mu_star).abs() < tol::CLOSED_FORM_TIGHT * sigma0,
+            "μ {} vs {mu_star}",
+            r.mu[0]
+        );
+        assert!(
+            (r.sigma[0] - sigma_star).abs() < tol::CLOSED_FORM_TIGHT * sigma0,
+            "σ {} vs {sigma_star}",
+            r.sigma[0]
+        );
+        assert!(r.duality_gap.abs() < 1e-4, "{r:?}");
+    }
+}
+
+/// Independent dofs, each with at most one one-sided bound, so the optimum is the closed form per
+/// dof; plus bounds that are met at the prior and stay inactive.
+fn independent_walls() -> (HalfSpaces, [f64; 4], [f64; 4], Vec<f64>) {
+    let set = HalfSpaces {
+        n_dofs: 4,
+        items: vec![
+            (0, 0.5, 1.0),   // active: q0 ≤ 0.5
+            (1, -0.2, -1.0), // active: q1 ≥ −0.2
+            (2, 2.0, 1.0),   // inactive: q2 ≤ 2 (prior 0 ± 0.1)
+            (3, 0.3, 1.0),   // active with α = 0.999
+            (0, -3.0, -1.0), // inactive: q0 ≥ −3
+        ],
+    };
+    let mu0 = [0.4, 0.0, 0.0, 0.1];
+    let sigma0 = [0.3, 0.2, 0.1, 0.15];
+    let alpha = vec![ALPHA, ALPHA, ALPHA, 0.999, ALPHA];
+    (set, mu0, sigma0, alpha)
+}
+
+#[test]
+fn default_schedule_converges_on_a_multi_constraint_problem_to_the_closed_form() {
+    let (set, mu0, sigma0, alpha) = independent_walls();
+    let opts = StepOptions::default();
+    let r = optimize_step(0, &set, &mu0, &sigma0, &alpha, &opts);
+    assert_eq!(r.status, StepStatus::Converged, "{r:?}");
+    assert!(r.outer_iterations <= 8, "{r:?}");
+    let z999 = 3.090_232_306_167_813_5; // Φ⁻¹(0.999), A&S 26.2
+    let expected = [
+        closed_form(mu0[0], sigma0[0], 0.5, Z95),
+        // q ≥ −0.2 is q' = −q ≤ 0.2 with μ'⁰ = 0.
+        {
+            let (m, s) = closed_form(-mu0[1], sigma0[1], 0.2, Z95);
+            (-m, s)
+        },
+        (mu0[2], sigma0[2]),
+        closed_form(mu0[3], sigma0[3], 0.3, z999),
+    ];
+    for (k, (m, s)) in expected.iter().enumerate() {
+        assert!(
+            (r.mu[k] - m).abs() < tol::CLOSED_FORM_TIGHT * sigma0[k],
+            "dof {k}: μ {} vs {m}",
+            r.mu[k]
+        );
+        assert!(
+            (r.sigma[k] - s).abs() < tol::CLOSED_FORM_TIGHT * sigma0[k],
+            "dof {k}: σ {} vs {s}",
+            r.sigma[k]
+        );
+    }
+    for (p, a) in r.probabilities.iter().zip(&alpha) {
+        assert!(*p >= a - opts.feasibility_tol, "{r:?}");
+    }
+    // The paper's loop over-satisfies the active constraints: its KL is not lower.
+    let paper = optimize_step(0, &set, &mu0, &sigma0, &alpha, &StepOptions::paper());
+    assert!(r.kl <= paper.kl + 1e-9, "{} vs paper {}", r.kl, paper.kl);
+}
+
+#[test]
+fn paper_preset_runs_the_literal_loop() {
+    let set = HalfSpaces {
+        n_dofs: 1,
+        items: vec![(0, 0.5, 1.0)],
+    };
+    let paper = StepOptions::paper();
+    assert!((paper.lambda0 - 100.0).abs() < 1e-12 && (paper.eta - 1.0).abs() < 1e-12);
+    assert_eq!(paper.lbfgs.max_iters, 5);
+    let one = optimize_step(
+        0,
+        &set,
+        &[0.4],
+        &[0.3],
+        &[ALPHA],
+        &StepOptions {
+            max_outer: 1,
+            ..paper.clone()
+        },
+    );
+    // Round 1: λ⁰ = 100, at most 5 L-BFGS iterations.
+    assert_eq!(one.outer_iterations, 1);
+    assert!((one.lambda[0] - 100.0).abs() < 1e-12, "{one:?}");
+    assert!(one.inner_iterations <= 5, "{one:?}");
+    let two = optimize_step(
+        0,
+        &set,
+        &[0.4],
+        &[0.3],
+        &[ALPHA],
+        &StepOptions {
+            max_outer: 2,
+            ..paper
+        },
+    );
+    // Round 2 runs with λ¹ = λ⁰ · exp(η (α − F(θ¹))).
+    let expected = 100.0 * (ALPHA - one.probabilities[0]).exp();
+    assert!(
+        (two.lambda[0] - expected).abs() < 1e-9 * expected,
+        "{} vs {expected}",
+        two.lambda[0]
+    );
+}
+
+/// A constraint that no local move can raise: F = 0 with zero gradient everywhere.
+struct Hopeless;
+
+impl ConstraintSet for Hopeless {
+    fn n_dofs(&self) -> usize {
+        2
+    }
+    fn n_constraints(&self) -> usize {
+        1
+    }
+    fn label(&self, _j: usize) -> String {
+        "hopeless".into()
+    }
+    fn evaluate(&self, _mu: &[f64], _sigma: &[f64], with_gradient: bool, out: &mut Evaluation) {
+        out.reset(1, 2, with_gradient);
+    }
+}
+
+#[test]
+fn a_constraint_without_gradient_is_given_up_at_once() {
+    let r = optimize_step(
+        0,
+        &Hopeless,
+        &[0.0, 1.0],
+        &[0.1, 0.2],
+        &[ALPHA],
+        &StepOptions::default(),
+    );
+    assert_eq!(r.status, StepStatus::Infeasible, "{r:?}");
+    assert_eq!(r.outer_iterations, 1, "{r:?}");
+    assert!(r.evaluations <= 3, "{r:?}");
 }
 
 fn task_set() -> TaskSpaceSet {
@@ -184,7 +347,7 @@ fn feasible_problem_converges_and_meets_every_constraint() {
         &[0.0, 0.3],
         &[0.2, 0.25],
         &alpha,
-        &StepOptions::default(),
+        &StepOptions::paper(),
     );
     assert!(
         r.initial_probabilities[0] < 0.999,
@@ -195,6 +358,19 @@ fn feasible_problem_converges_and_meets_every_constraint() {
         assert!(*p >= a - 1e-4, "{r:?}");
     }
     assert!(r.kl > 0.0);
+    // The default schedule meets every constraint within its evaluation budget. (The moment-matched
+    // waypoint has a cliff at its centre, where the inner solves stall: MaxIters is allowed.)
+    let opts = StepOptions::default();
+    let d = optimize_step(3, &set, &[0.0, 0.3], &[0.2, 0.25], &alpha, &opts);
+    assert!(
+        matches!(d.status, StepStatus::Converged | StepStatus::MaxIters),
+        "{d:?}"
+    );
+    for (p, a) in d.probabilities.iter().zip(alpha) {
+        assert!(*p >= a - opts.feasibility_tol, "{d:?}");
+    }
+    assert!(d.evaluations <= opts.max_evaluations + opts.lbfgs.max_iters * 80);
+    assert!(d.kl <= r.kl, "{} vs paper {}", d.kl, r.kl);
 }
 
 #[test]

@@ -95,9 +95,100 @@ fn inf_norm(a: &[f64]) -> f64 {
 /// The curvature pairs (s, y, 1/sᵀy) of L-BFGS, kept between calls so that a sequence of
 /// closely related problems (Algorithm 1's rounds, whose multipliers change by a few per cent)
 /// starts with a good inverse-Hessian model instead of a steepest-descent step.
+///
+/// The memory may also hold a diagonal initial inverse Hessian D ([`LbfgsMemory::preconditioned`]):
+/// the two-loop recursion then starts from H⁰ = γ·D (γ = sᵀy / yᵀDy of the newest pair, 1 without
+/// pairs) instead of γ·I, a steepest-descent restart goes along −D∇f, and the gradient test of
+/// [`LbfgsOptions::grad_tol`] measures ‖D^½ ∇f‖∞, the gradient in the coordinates where H⁰ = I.
 #[derive(Debug, Clone, Default)]
 pub struct LbfgsMemory {
     pairs: VecDeque<(Vec<f64>, Vec<f64>, f64)>,
+    inv_diag: Option<Vec<f64>>,
+}
+
+impl LbfgsMemory {
+    /// An empty memory whose initial inverse Hessian is `diag(inv_diag)` (entries > 0), e.g. the
+    /// inverse of the known part of the Hessian.
+    pub fn preconditioned(inv_diag: Vec<f64>) -> Self {
+        Self {
+            pairs: VecDeque::new(),
+            inv_diag: Some(inv_diag),
+        }
+    }
+
+    /// Number of curvature pairs held.
+    pub fn len(&self) -> usize {
+        self.pairs.len()
+    }
+
+    /// True when no curvature pair is held.
+    pub fn is_empty(&self) -> bool {
+        self.pairs.is_empty()
+    }
+
+    /// The diagonal initial inverse Hessian, when set.
+    pub fn inverse_diagonal(&self) -> Option<&[f64]> {
+        self.inv_diag.as_deref()
+    }
+
+    /// out = H v, with H the current inverse-Hessian model (two-loop recursion over the pairs,
+    /// from H⁰ = γ·D). Without pairs and without D, H = I.
+    ///
+    /// # Panics
+    /// When `v` and `out` differ in length from the stored pairs or D.
+    pub fn apply_inverse(&self, v: &[f64], out: &mut [f64]) {
+        let mut scratch = vec![0.0; self.pairs.len().max(1)];
+        out.copy_from_slice(v);
+        two_loop(
+            &self.pairs,
+            self.inv_diag.as_deref(),
+            out,
+            &mut scratch,
+            1.0,
+        );
+    }
+}
+
+/// d ← H d by the two-loop recursion (Nocedal & Wright Alg. 7.4), H⁰ = γ·D; `gamma_empty` is γ
+/// when no pair is held.
+fn two_loop(
+    pairs: &VecDeque<(Vec<f64>, Vec<f64>, f64)>,
+    inv_diag: Option<&[f64]>,
+    d: &mut [f64],
+    alpha_buf: &mut [f64],
+    gamma_empty: f64,
+) {
+    for (i, (s, y, rho)) in pairs.iter().enumerate().rev() {
+        let a = rho * dot(s, d);
+        alpha_buf[i] = a;
+        d.iter_mut().zip(y).for_each(|(di, yi)| *di -= a * yi);
+    }
+    let gamma = pairs
+        .back()
+        .map_or(gamma_empty, |(s, y, _)| match inv_diag {
+            Some(h) => dot(s, y) / y.iter().zip(h).map(|(yi, hi)| yi * yi * hi).sum::<f64>(),
+            None => dot(s, y) / dot(y, y),
+        });
+    match inv_diag {
+        Some(h) => d.iter_mut().zip(h).for_each(|(di, hi)| *di *= gamma * hi),
+        None => d.iter_mut().for_each(|di| *di *= gamma),
+    }
+    for (i, (s, y, rho)) in pairs.iter().enumerate() {
+        let b = rho * dot(y, d);
+        let a = alpha_buf[i];
+        d.iter_mut().zip(s).for_each(|(di, si)| *di += (a - b) * si);
+    }
+}
+
+/// ‖D^½ g‖∞ (‖g‖∞ without D).
+fn scaled_inf_norm(g: &[f64], inv_diag: Option<&[f64]>) -> f64 {
+    match inv_diag {
+        Some(h) => g
+            .iter()
+            .zip(h)
+            .fold(0.0, |m, (gi, hi)| m.max(gi.abs() * hi.sqrt())),
+        None => inf_norm(g),
+    }
 }
 
 /// Minimises `f` from `x0` with L-BFGS.
@@ -124,8 +215,12 @@ pub fn minimize_warm(
     if pairs.front().is_some_and(|(s, _, _)| s.len() != n) {
         pairs.clear();
     }
+    if memory.inv_diag.as_ref().is_some_and(|h| h.len() != n) {
+        memory.inv_diag = None;
+    }
+    let inv_diag = memory.inv_diag.as_deref();
     let mut d = vec![0.0; n];
-    let mut alpha_buf = vec![0.0; opts.memory.max(1)];
+    let mut alpha_buf = vec![0.0; opts.memory.max(pairs.len()).max(1)];
     let mut x_new = vec![0.0; n];
     let mut g_new = vec![0.0; n];
     if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
@@ -138,7 +233,7 @@ pub fn minimize_warm(
         };
     }
     for iter in 0..opts.max_iters {
-        if inf_norm(&g) <= opts.grad_tol * fx.abs().max(1.0) {
+        if scaled_inf_norm(&g, inv_diag) <= opts.grad_tol * fx.abs().max(1.0) {
             return LbfgsResult {
                 x,
                 value: fx,
@@ -148,31 +243,23 @@ pub fn minimize_warm(
             };
         }
         // Two-loop recursion: d = −H g.
+        // Without D the first step is scaled to unit length (‖d‖∞ ≤ 1); with D it is the
+        // Newton step of the D⁻¹ model.
+        let gamma_empty = if inv_diag.is_some() {
+            1.0
+        } else {
+            1.0 / inf_norm(&g).max(1.0)
+        };
         d.copy_from_slice(&g);
-        for (i, (s, y, rho)) in pairs.iter().enumerate().rev() {
-            let a = rho * dot(s, &d);
-            alpha_buf[i] = a;
-            d.iter_mut().zip(y).for_each(|(di, yi)| *di -= a * yi);
-        }
-        let gamma = pairs
-            .back()
-            .map_or(1.0 / inf_norm(&g).max(1.0), |(s, y, _)| {
-                dot(s, y) / dot(y, y)
-            });
-        d.iter_mut().for_each(|di| *di *= gamma);
-        for (i, (s, y, rho)) in pairs.iter().enumerate() {
-            let b = rho * dot(y, &d);
-            let a = alpha_buf[i];
-            d.iter_mut().zip(s).for_each(|(di, si)| *di += (a - b) * si);
-        }
+        two_loop(pairs, inv_diag, &mut d, &mut alpha_buf, gamma_empty);
         d.iter_mut().for_each(|di| *di = -*di);
         let mut slope = dot(&g, &d);
         if slope >= 0.0 || slope.is_nan() {
-            // Lost curvature information: restart along the steepest descent.
+            // Lost curvature information: restart along the (scaled) steepest descent.
             pairs.clear();
-            d.iter_mut()
-                .zip(&g)
-                .for_each(|(di, gi)| *di = -gi / inf_norm(&g).max(1.0));
+            d.copy_from_slice(&g);
+            two_loop(pairs, inv_diag, &mut d, &mut alpha_buf, gamma_empty);
+            d.iter_mut().for_each(|di| *di = -*di);
             slope = dot(&g, &d);
         }
         let ls = line_search(f, &x, fx, &g, &d, slope, &mut x_new, &mut g_new);
