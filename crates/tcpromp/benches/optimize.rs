@@ -1,6 +1,9 @@
-//! Algorithm 1 benchmarks: Optimisation 1 on a segment-like problem (7 dofs, 128-corner moment
-//! matching, ≥ 10 feature steps) with both inner L-BFGS back ends, and the whole method
-//! (Optimisation 1 + refit) on the task-space problems of `problems/`.
+//! Algorithm 1 benchmarks: Optimisation 1 on the robot segment problem with the default
+//! (DualNewton) schedule and the paper's (`StepOptions::paper`), printing evaluations, Σ KL, the
+//! duality gap, the lowest probability and the lowest Monte-Carlo (10⁵) probability per schedule
+//! before timing; on a segment-like joint-space problem (7 dofs, 128-corner moment matching,
+//! ≥ 10 feature steps) with both inner L-BFGS back ends; and the whole method (Optimisation 1 +
+//! refit) on the task-space problems of `problems/`.
 //!
 //! Run: `cargo bench -p tcpromp --bench optimize -- --warm-up-time 1 --measurement-time 3`
 
@@ -13,7 +16,7 @@ use std::hint::black_box;
 use tcpromp::constraints::ConstraintSet;
 use tcpromp::optimize::task_space::{TaskConstraint, TaskSpaceProblem, TaskSpaceSet};
 use tcpromp::optimize::{
-    ALPHA, Algorithm1Options, InnerSolver, Marginals, StepConstraints, StepOptions,
+    ALPHA, Algorithm1Options, InnerSolver, Marginals, StepConstraints, StepOptions, StepStatus,
     optimize_marginals,
 };
 
@@ -62,8 +65,69 @@ fn segment_like() -> (Marginals, Vec<TaskSpaceSet>) {
     (marginals, sets)
 }
 
+/// One line per schedule: evaluations, rounds, Σ KL, duality gap, lowest F and lowest
+/// Monte-Carlo probability over the steps that met their constraints, and the statuses; then one
+/// line per step.
+fn summarize(
+    name: &str,
+    r: &tcpromp::optimize::MarginalsResult,
+    sets: &[tcpromp::constraints::StepConstraints],
+) {
+    let n = r.reports.len().max(1);
+    let evals: usize = r.reports.iter().map(|r| r.evaluations).sum();
+    let rounds: usize = r.reports.iter().map(|r| r.outer_iterations).sum();
+    let met: Vec<_> = r
+        .reports
+        .iter()
+        .filter(|r| matches!(r.status, StepStatus::Converged | StepStatus::MaxIters))
+        .collect();
+    let kl: f64 = met.iter().map(|r| r.kl).sum();
+    let gap: f64 = met.iter().map(|r| r.duality_gap).sum();
+    let lowest = |p: &[f64]| p.iter().fold(1.0f64, |a, b| a.min(*b));
+    let mut lowest_f = 1.0f64;
+    let mut lowest_mc = 1.0f64;
+    let mut lines = Vec::new();
+    for rep in &r.reports {
+        let mc =
+            tcpromp::constraints::monte_carlo(&sets[rep.step], &rep.mu, &rep.sigma, 100_000, 7)
+                .unwrap();
+        let (f, m) = (lowest(&rep.probabilities), lowest(&mc));
+        if matches!(rep.status, StepStatus::Converged | StepStatus::MaxIters) {
+            lowest_f = lowest_f.min(f);
+            lowest_mc = lowest_mc.min(m);
+        }
+        lines.push(format!(
+            "    step {:>2} {:?}: rounds {} (taken back {}), evaluations {}, KL {:.4}, gap {:+.1e}, \
+             lowest F {f:.4}, lowest Monte-Carlo (1e5) {m:.4}",
+            rep.step,
+            rep.status,
+            rep.outer_iterations,
+            rep.rounds_taken_back,
+            rep.evaluations,
+            rep.kl,
+            rep.duality_gap
+        ));
+    }
+    let count = |s: StepStatus| r.reports.iter().filter(|r| r.status == s).count();
+    eprintln!(
+        "{name}: {} feature steps, {evals} evaluations ({:.1} per step), {rounds} rounds; over the {} \
+         steps that met α: Σ KL {kl:.4}, Σ duality gap {gap:+.2e}, lowest F {lowest_f:.4}, lowest \
+         Monte-Carlo (1e5) {lowest_mc:.4}; Converged {}, MaxIters {}, Infeasible {}",
+        r.reports.len(),
+        evals as f64 / n as f64,
+        met.len(),
+        count(StepStatus::Converged),
+        count(StepStatus::MaxIters),
+        count(StepStatus::Infeasible)
+    );
+    for l in lines {
+        eprintln!("{l}");
+    }
+}
+
 /// Algorithm 1 on the robot segment problem (xArm7 + gripper, three obstacles, 7 joint ranges,
-/// 4 walls, 2 waypoints, 8 links × 3 obstacles repellers): Optimisation 1 alone, and the refit.
+/// 4 walls, 2 waypoints, 8 links × 3 obstacles repellers): Optimisation 1 with the default
+/// schedule and with the paper's, and the refit.
 fn bench_robot(c: &mut Criterion) {
     if !segment::scene_path().exists() {
         eprintln!("skipping the robot segment: scenes/three_obstacles.toml not found");
@@ -81,30 +145,56 @@ fn bench_robot(c: &mut Criterion) {
         .iter()
         .map(|s| StepConstraints::uniform(s as &dyn ConstraintSet, task.alpha))
         .collect();
-    let opts = Algorithm1Options::default();
-    let r = optimize_marginals(&initial, &step_constraints, &opts).unwrap();
-    let evals: usize = r.reports.iter().map(|r| r.evaluations).sum();
     eprintln!(
-        "robot segment: {} feature steps, {} constraints per step, {evals} evaluations",
-        r.feature_steps.len(),
+        "robot segment: {} constraints per step",
         sets[1].n_constraints()
     );
-    for rep in &r.reports {
-        let lowest = rep.probabilities.iter().fold(1.0f64, |a, b| a.min(*b));
-        let mc =
-            tcpromp::constraints::monte_carlo(&sets[rep.step], &rep.mu, &rep.sigma, 100_000, 7)
-                .unwrap();
-        let mc_lowest = mc.iter().fold(1.0f64, |a, b| a.min(*b));
+    let presets = [
+        ("default", StepOptions::default()),
+        ("paper", StepOptions::paper()),
+    ];
+    let results: Vec<_> = presets
+        .iter()
+        .map(|(name, step)| {
+            let opts = Algorithm1Options {
+                step: step.clone(),
+                sequential: false,
+            };
+            let r = optimize_marginals(&initial, &step_constraints, &opts).unwrap();
+            summarize(&format!("robot segment, {name} schedule"), &r, &sets);
+            r
+        })
+        .collect();
+    // Σ KL over the steps that every schedule met, so the sums compare like with like.
+    let met = |r: &tcpromp::optimize::StepReport| {
+        matches!(r.status, StepStatus::Converged | StepStatus::MaxIters)
+    };
+    let common: Vec<usize> = results[0]
+        .reports
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| results.iter().all(|r| met(&r.reports[*i])))
+        .map(|(i, _)| i)
+        .collect();
+    for ((name, _), r) in presets.iter().zip(&results) {
+        let kl: f64 = common.iter().map(|&i| r.reports[i].kl).sum();
         eprintln!(
-            "  step {:>2} {:?}: rounds {}, evaluations {}, lowest F {lowest:.4}, lowest Monte-Carlo (1e5) {mc_lowest:.4}",
-            rep.step, rep.status, rep.outer_iterations, rep.evaluations
+            "robot segment, {name} schedule: Σ KL over the {} steps every schedule met: {kl:.4}",
+            common.len()
         );
     }
+    let r = &results[0];
     let mut group = c.benchmark_group("algorithm1_robot_segment");
     group.sample_size(10);
-    group.bench_function("optimization1/rayon", |b| {
-        b.iter(|| optimize_marginals(black_box(&initial), &step_constraints, &opts).unwrap())
-    });
+    for (name, step) in &presets {
+        let opts = Algorithm1Options {
+            step: step.clone(),
+            sequential: false,
+        };
+        group.bench_function(format!("optimization1/{name}/rayon"), |b| {
+            b.iter(|| optimize_marginals(black_box(&initial), &step_constraints, &opts).unwrap())
+        });
+    }
     let mut e = tcpromp::constraints::Evaluation::default();
     let (mu, sigma) = (initial.mu_at(14), initial.sigma_at(14));
     group.bench_function("one_evaluation_with_gradient", |b| {
@@ -141,11 +231,15 @@ fn bench(c: &mut Criterion) {
         ("own_lbfgs", InnerSolver::Own),
         ("argmin_lbfgs", InnerSolver::Argmin),
     ] {
-        for sequential in [false, true] {
+        for (schedule, step, sequential) in [
+            ("default", StepOptions::default(), false),
+            ("default", StepOptions::default(), true),
+            ("paper", StepOptions::paper(), false),
+        ] {
             let opts = Algorithm1Options {
                 step: StepOptions {
                     inner_solver: solver,
-                    ..StepOptions::default()
+                    ..step
                 },
                 sequential,
             };
@@ -165,11 +259,14 @@ fn bench(c: &mut Criterion) {
                 .map(|r| format!("{:?}", r.status))
                 .collect();
             eprintln!(
-                "{name} sequential={sequential}: {} evaluations, {iters} inner iterations, {rounds} rounds, \
-                 Σ KL {kl:.4}, min F − α {margin:+.2e}, {statuses:?}",
+                "{name} {schedule} sequential={sequential}: {} evaluations, {iters} inner iterations, \
+                 {rounds} rounds, Σ KL {kl:.4}, min F − α {margin:+.2e}, {statuses:?}",
                 evals
             );
-            let label = format!("{name}/{}", if sequential { "1_thread" } else { "rayon" });
+            let label = format!(
+                "{name}/{schedule}/{}",
+                if sequential { "1_thread" } else { "rayon" }
+            );
             group.bench_function(label, |b| {
                 b.iter(|| {
                     optimize_marginals(black_box(&marginals), &step_constraints, &opts).unwrap()
