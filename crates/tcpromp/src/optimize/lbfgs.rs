@@ -4,12 +4,15 @@
 //! Two back ends solve the same [`Objective`]: this crate's own [`minimize`] / [`minimize_warm`]
 //! and argmin 0.11's `LBFGS` with the More–Thuente line search ([`minimize_argmin`]).
 //! Measured (`cargo bench -p tcpromp --bench optimize -- algorithm1_segment_like`, 7 dofs,
-//! 9 feature steps, 5 L-BFGS iterations per round, 100 rounds): argmin's per-evaluation overhead
-//! does *not* dominate (≈ 20 µs per evaluation for both, the constraint set's cost); the own one is
-//! the default because [`minimize_warm`] keeps the curvature pairs from one multiplier round to
-//! the next, which argmin's executor cannot: with the same budget it reaches Σ KL = 1.92 against
-//! argmin's 14.85 (argmin restarts every round from a steepest-descent step and stalls), at
-//! 7799 vs 3630 evaluations (153 ms vs 74 ms).
+//! 9 feature steps, load average ≈ 10 on the 2 cores): argmin's per-evaluation overhead does
+//! *not* dominate (both cost what the constraint set costs); the own one is the default because
+//! [`minimize_warm`] keeps the curvature pairs from one multiplier round to the next and takes a
+//! diagonal initial inverse Hessian ([`LbfgsMemory::preconditioned`]), which argmin's executor
+//! cannot. With the default (DualNewton) schedule the own L-BFGS needs 148 evaluations (9.2 ms
+//! with rayon, every step Converged, Σ KL 0.2465), argmin 1513 (94.6 ms, 6 of 9 steps MaxIters,
+//! Σ KL 0.2462); with the paper's schedule (5 iterations × 100 rounds) 5999 evaluations (425 ms,
+//! Σ KL 1.92) against 2774 (158 ms, Σ KL 14.85: argmin restarts every round from a
+//! steepest-descent step and stalls).
 //!
 //! | symbol | code | meaning |
 //! |---|---|---|

@@ -6,6 +6,10 @@
 //! [`step::optimize_step`]; every other step keeps its initial marginals. Optimisation 2
 //! ([`refit::refit`]) turns the optimised marginals back into a weight distribution.
 //!
+//! Two multiplier schedules exist ([`step`] module header): the default
+//! ([`StepOptions::default`], [`Schedule::DualNewton`]) and the paper's loop read literally
+//! ([`StepOptions::paper`]: λ⁰ = 100, η = 1, 5 L-BFGS iterations per round, 100 rounds).
+//!
 //! | symbol | code | meaning |
 //! |---|---|---|
 //! | t | `step` | time step, 0..`n_steps` |
@@ -23,7 +27,7 @@ pub mod robot;
 pub mod step;
 pub mod task_space;
 
-pub use step::{InnerSolver, StepOptions, StepReport, StepStatus, optimize_step};
+pub use step::{InnerSolver, Schedule, StepOptions, StepReport, StepStatus, optimize_step};
 
 use crate::constraints::ConstraintSet;
 use crate::{Error, Result};
