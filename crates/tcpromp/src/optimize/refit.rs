@@ -1,25 +1,55 @@
 //! Optimisation 2 of Algorithm 1: the weight distribution (μ_w*, Σ_w*) refitted to the optimised
 //! per-step marginals (μ_t*, σ_t*) (paper §2.2.1 end, §2.3; method.md §6).
 //!
-//! Means: per dof, the least-squares solution closest to the prior,
-//! μ_w,k* = μ_w,k⁰ + Ψ⁺ (μ_k* − Ψ μ_w,k⁰) (Ψ⁺ the pseudo-inverse; with more basis functions than
-//! steps the system is under-determined and this picks the smallest change).
-//! Covariance: Σ_w = L Lᵀ with L lower-triangular (log-diagonal, free strict lower triangle),
-//! started at the Cholesky factor of Σ_w⁰, minimising Σ_{t,k} ((ψ_{t,k}ᵀ Σ_w ψ_{t,k} + σ_n,k² −
-//! σ_{t,k}*²) / σ_{t,k}*²)² by L-BFGS — relative residuals, so the fit does not depend on units.
+//! **Means**: per dof, the least-squares solution closest to the prior,
+//! μ_w,k* = μ_w,k⁰ + Ψ⁺ (μ_k* − Ψ μ_w,k⁰) (Ψ⁺ the pseudo-inverse). With K ≥ T basis functions and
+//! Ψ of full row rank (K = 35, T = 30: singular values 0.39…0.93) the fit is exact at every step,
+//! so the steps Optimisation 1 did not touch keep their means.
+//!
+//! **Covariance**: only the dof-diagonal blocks Σ_kk (K × K) determine the marginal variances
+//! σ_{t,k}² = ψ_tᵀ Σ_kk ψ_t + σ_n,k². Each block is fitted on its own (the dofs in parallel):
+//! Σ_kk = L_k C_k C_kᵀ L_kᵀ with L_k the Cholesky factor of the prior block and C_k lower
+//! triangular (log-diagonal; C_k = I is the prior, so every parameter starts at scale 1),
+//! minimising ½ Σ_t r_t² + β KL(N(0, Σ_kk) ‖ N(0, Σ_kk⁰)) by L-BFGS, with log-σ residuals
+//! r_t = ½ ln((ψ_tᵀ Σ_kk ψ_t + σ_n²) / σ_t*²) — relative, so the 10⁻¹⁰…10⁻³ rad² spread of the
+//! targets does not condition the fit — and KL = ½ [|C_k|²_F − K − 2 Σ ln C_k,ii].
+//! Why a compromise and not an exact fit: with N demonstrations a prior block has rank N − 1
+//! plus the ε I floor; 30 independently changed variances are reachable only by inflating
+//! variance along directions no demonstration moved in (measured on the robot segment problem:
+//! the KL-closest exact fit has KL ≈ 10⁴ per dof). β sets the compromise.
+//!
+//! The cross-dof blocks are the prior's carried over by the block-diagonal map
+//! A = diag(A_k), A_k = L_k C_k L_k⁻¹ (A_k Σ_kk⁰ A_kᵀ = Σ_kk*): Σ_w* = A Σ_w⁰ Aᵀ, assembled as the
+//! Gram matrix M Mᵀ of M = A L⁰ (L⁰ the Cholesky factor of Σ_w⁰), so it is positive definite by
+//! construction and in rounding. The prior's whitened cross-dof coherence
+//! L_k⁻¹ Σ_kj⁰ L_j⁻ᵀ is kept exactly (with the fitted blocks' factors L_k C_k): the correlations
+//! of a redundant arm's joints survive the refit.
+//!
+//! Unreachable targets: no ProMP has σ_t < σ_n, so a target below √(1 + κ) σ_n is raised to it
+//! (κ = [`RefitOptions::noise_margin`]), and no marginal variance is asked to shrink below
+//! [`RefitOptions::max_shrink`] times the prior's. The raised targets are counted and the
+//! residuals over the others reported separately.
 //!
 //! | symbol | code | meaning |
 //! |---|---|---|
 //! | Ψ | `basis` | `n_steps × n_basis`, the same for every dof; block-diagonal over dofs |
 //! | μ_w, Σ_w | `w_mean`, `w_cov` | weight mean (dof-major) and covariance |
-//! | L | `chol` | lower-triangular factor, Σ_w = L Lᵀ |
+//! | Σ_kk, Σ_kj | blocks of `w_cov` | dof-diagonal and cross-dof blocks |
+//! | L_k | `chol` | Cholesky factor of the prior block Σ_kk⁰ |
+//! | B_k = Ψ L_k | `b` | whitened basis of dof k |
+//! | C_k | `c` | fitted lower-triangular factor in the prior block's coordinates |
+//! | β | `kl_weight` | weight of the KL term of the block fit |
+//! | A_k | `l_c` = L_k (C_k − I) | block map A_k = L_k C_k L_k⁻¹ carrying Σ_w⁰ to Σ_w* |
+//! | L⁰, M = A L⁰ | `l0`, `m` | Cholesky factor of Σ_w⁰; Σ_w* = M Mᵀ |
 //! | σ_n² | `noise_var` | observation-noise variance per dof, added to every marginal |
 //! | μ_t*, σ_t* | `targets` | optimised marginals (Optimisation 1) |
+//! | κ | `noise_margin` | targets are at least (1 + κ) σ_n² |
 
 use super::Marginals;
 use super::lbfgs::{self, LbfgsOptions, LbfgsStatus, Objective};
 use crate::{Error, Result};
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 
 /// The data of one refit.
 pub struct RefitProblem<'a> {
@@ -35,28 +65,36 @@ pub struct RefitProblem<'a> {
     pub targets: &'a Marginals,
 }
 
-/// Budgets of the covariance fit.
+/// Budgets and weights of the covariance fit.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct RefitOptions {
-    /// L-BFGS settings of the Cholesky-factor fit.
+    /// L-BFGS settings of each dof block's factor fit.
     pub lbfgs: LbfgsOptions,
-    /// Weight ε of the tie-breaking term ε·KL(N(0, Σ_w) ‖ N(0, Σ_w⁰)): the marginal variances
-    /// do not determine Σ_w (cross-dof and within-block directions they do not see), and without
-    /// it L-BFGS drifts along those directions; with it the fit picks, among near-equal fits, the
-    /// one closest to the prior (as the mean fit does). 0 disables it.
+    /// β of the term β·KL(N(0, Σ_kk) ‖ N(0, Σ_kk⁰)) beside the squared log-σ residuals. The
+    /// targets are not reachable near the prior (see the module notes): the prior blocks have
+    /// rank ≤ N − 1 plus a 1e-8 floor, and an exact fit inflates variance along directions no
+    /// demonstration moved in (KL ≈ 10⁴); β picks the compromise.
     pub kl_weight: f64,
+    /// κ: a target below √(1 + κ) σ_n (no ProMP reaches σ_n) is raised to it.
+    pub noise_margin: f64,
+    /// δ: no fitted (noise-free) marginal variance is asked below δ times the prior's, and each
+    /// fitted block satisfies Σ_kk* ⪰ δ Σ_kk⁰ (its eigenvalues in the prior's coordinates are
+    /// floored at δ); bounds the condition number of Σ_w*.
+    pub max_shrink: f64,
 }
 
 impl Default for RefitOptions {
     fn default() -> Self {
         Self {
             lbfgs: LbfgsOptions {
-                max_iters: 500,
+                max_iters: 300,
                 memory: 10,
                 grad_tol: 1e-10,
                 cost_tol: 1e-12,
             },
-            kl_weight: 1e-3,
+            kl_weight: 1e-4,
+            noise_margin: 0.01,
+            max_shrink: 1e-6,
         }
     }
 }
@@ -66,19 +104,23 @@ impl Default for RefitOptions {
 pub struct RefitResult {
     /// μ_w*, dof-major.
     pub w_mean: DVector<f64>,
-    /// Σ_w* = L Lᵀ (positive definite by construction).
+    /// Σ_w* = A Σ_w⁰ Aᵀ (positive definite when Σ_w⁰ is).
     pub w_cov: DMatrix<f64>,
     /// max_{t,k} |ψ_tᵀ μ_w,k* − μ_{t,k}*|.
     pub mean_residual_max: f64,
     /// Root mean square of the same.
     pub mean_residual_rms: f64,
-    /// max_{t,k} |σ_{t,k}(Σ_w*) − σ_{t,k}*|.
+    /// max_{t,k} |σ_{t,k}(Σ_w*) − σ_{t,k}*|, over every target (raised ones included).
     pub sigma_residual_max: f64,
-    /// max_{t,k} |σ_{t,k}(Σ_w*) − σ_{t,k}*| / σ_{t,k}*.
+    /// max_{t,k} |σ_{t,k}(Σ_w*) − σ_{t,k}*| / σ_{t,k}*, over every target.
     pub sigma_residual_rel_max: f64,
-    /// L-BFGS iterations of the covariance fit.
+    /// The same over the reachable targets only (those not raised to the noise floor).
+    pub sigma_residual_rel_max_reachable: f64,
+    /// Targets σ_{t,k}* below √(1 + κ) σ_n,k (or below the `max_shrink` bound), raised to it.
+    pub targets_raised: usize,
+    /// L-BFGS iterations of the covariance fit (the most over the dofs).
     pub iterations: usize,
-    /// How the covariance fit ended.
+    /// How the covariance fit ended (the worst over the dofs: MaxIters, then LineSearchFailed).
     pub status: LbfgsStatus,
 }
 
@@ -90,20 +132,22 @@ pub struct ParameterCount {
     pub paper_way: usize,
     /// Per-step parameters of Optimisation 1: 2·n_dofs per feature step.
     pub per_step: usize,
-    /// Parameters of Optimisation 2 as actually optimised here: n_w + n_w(n_w+1)/2 with
-    /// n_w = n_dofs·n_basis (the mean is solved in closed form but counted).
+    /// Parameters Optimisation 2 fits: per dof a mean and a covariance block over its weights,
+    /// n_dofs·(n_basis + n_basis(n_basis+1)/2) (4655 for 7 × 35). The means are solved in closed
+    /// form, each block's Cholesky factor by L-BFGS; the cross-dof blocks are the prior's
+    /// carried over, not fitted.
     pub refit: usize,
 }
 
 impl ParameterCount {
     /// The counts for `n_feature_steps` feature steps.
     pub fn new(n_dofs: usize, n_basis: usize, n_feature_steps: usize) -> Self {
-        let n_w = n_dofs * n_basis;
+        let per_dof = n_basis + n_tri(n_basis);
         let per_step = 2 * n_dofs * n_feature_steps;
         Self {
-            paper_way: n_basis + n_basis * (n_basis + 1) / 2 + per_step,
+            paper_way: per_dof + per_step,
             per_step,
-            refit: n_w + n_w * (n_w + 1) / 2,
+            refit: n_dofs * per_dof,
         }
     }
 }
@@ -158,101 +202,153 @@ pub fn pack_cholesky_gradient(g_l: &DMatrix<f64>, l: &DMatrix<f64>, out: &mut [f
     }
 }
 
-/// The covariance-fit objective over the packed factor A of L = L⁰ A (L⁰ = chol Σ_w⁰, A lower
-/// triangular, A = I at the start). L⁰A is again lower triangular, so this is the Cholesky
-/// parametrisation, preconditioned by the prior: every parameter starts at scale 1.
-struct CovarianceFit {
-    /// B_k = Ψ L⁰[block k rows], `n_steps × n_w` per dof.
-    b: Vec<DMatrix<f64>>,
-    /// Target variance minus noise, `n_steps × n_dofs`.
-    target_var: DMatrix<f64>,
-    /// Scale of each residual (σ_t*²), `n_steps × n_dofs`.
-    scale: DMatrix<f64>,
-    n_w: usize,
+/// One dof's covariance block fit over the packed lower-triangular factor C (log-diagonal):
+/// Σ_kk = L C Cᵀ Lᵀ, C = I at the prior. f(C) = ½ Σ_t r_t² + β KL(N(0, Σ_kk) ‖ N(0, Σ_kk⁰)) with
+/// r_t = ½ ln((|Cᵀ b_t|² + σ_n²) / τ_t) (b_t row t of B = Ψ L, τ_t the target variance) and
+/// KL = ½ [|C|²_F − K − 2 Σ ln C_ii].
+struct BlockFit {
+    /// B = Ψ L, `n_steps × n_basis`.
+    b: DMatrix<f64>,
+    /// σ_n² of the dof.
+    noise: f64,
+    /// Target total variances τ_t (raised where unreachable), length `n_steps`.
+    target: DVector<f64>,
+    /// β.
     kl_weight: f64,
 }
 
-impl CovarianceFit {
-    fn new(
-        basis: &DMatrix<f64>,
-        chol0: &DMatrix<f64>,
-        n_dofs: usize,
-        target_var: DMatrix<f64>,
-        scale: DMatrix<f64>,
-        kl_weight: f64,
-    ) -> Self {
-        let k_b = basis.ncols();
-        let b = (0..n_dofs)
-            .map(|k| basis * chol0.rows(k * k_b, k_b))
-            .collect();
-        Self {
-            b,
-            target_var,
-            scale,
-            n_w: chol0.nrows(),
-            kl_weight,
-        }
+impl BlockFit {
+    fn n(&self) -> usize {
+        self.b.ncols()
     }
 
-    /// Model variances ψᵀ L Lᵀ ψ (without noise), `n_steps × n_dofs`, and the V_k = B_k A.
-    fn model(&self, a: &DMatrix<f64>) -> (DMatrix<f64>, Vec<DMatrix<f64>>) {
-        let mut var = DMatrix::zeros(self.target_var.nrows(), self.b.len());
-        let mut blocks = Vec::with_capacity(self.b.len());
-        for (k, bk) in self.b.iter().enumerate() {
-            let v = bk * a;
-            for t in 0..v.nrows() {
-                var[(t, k)] = v.row(t).norm_squared();
-            }
-            blocks.push(v);
-        }
-        (var, blocks)
+    /// The residuals r_t and V = B C at the factor `c`.
+    fn residuals(&self, c: &DMatrix<f64>) -> (DVector<f64>, DMatrix<f64>) {
+        let v = &self.b * c;
+        let r = DVector::from_fn(v.nrows(), |t, _| {
+            0.5 * ((v.row(t).norm_squared() + self.noise) / self.target[t]).ln()
+        });
+        (r, v)
     }
 }
 
-impl Objective for CovarianceFit {
+impl Objective for BlockFit {
     fn dim(&self) -> usize {
-        n_tri(self.n_w)
+        n_tri(self.n())
     }
 
     fn value_and_gradient(&self, x: &[f64], grad: &mut [f64]) -> f64 {
-        let mut a = DMatrix::zeros(self.n_w, self.n_w);
-        unpack_cholesky(x, self.n_w, &mut a);
-        let (var, blocks) = self.model(&a);
-        let mut g_a = DMatrix::zeros(self.n_w, self.n_w);
-        let mut value = 0.0;
-        for (k, v) in blocks.into_iter().enumerate() {
-            let mut weighted = v;
-            for t in 0..weighted.nrows() {
-                let s = self.scale[(t, k)];
-                let r = (var[(t, k)] - self.target_var[(t, k)]) / s;
-                value += r * r;
-                // ∂(r²)/∂v_t = 2r/s · 2 v_t
-                weighted.row_mut(t).scale_mut(4.0 * r / s);
-            }
-            g_a.gemm_tr(1.0, &self.b[k], &weighted, 1.0);
+        let n = self.n();
+        let mut c = DMatrix::zeros(n, n);
+        unpack_cholesky(x, n, &mut c);
+        let (r, mut v) = self.residuals(&c);
+        let mut value = 0.5 * r.norm_squared();
+        // ∂(½ r_t²)/∂C = r_t / s_t · b_t (Cᵀ b_t)ᵀ, i.e. Bᵀ diag(r/s) V.
+        for t in 0..v.nrows() {
+            let s = v.row(t).norm_squared() + self.noise;
+            v.row_mut(t).scale_mut(r[t] / s);
         }
-        if self.kl_weight > 0.0 {
-            // KL(N(0, L⁰AAᵀL⁰ᵀ) ‖ N(0, L⁰L⁰ᵀ)) = ½ [tr(AAᵀ) − n − 2 Σ ln A_ii];
-            // ∂/∂A = A − diag(1/A_ii).
-            let mut kl = a.norm_squared() - self.n_w as f64;
-            for i in 0..self.n_w {
-                kl -= 2.0 * a[(i, i)].ln();
-                g_a[(i, i)] -= self.kl_weight / a[(i, i)];
-            }
-            value += 0.5 * self.kl_weight * kl;
-            g_a += &a * self.kl_weight;
+        let mut g_c = self.b.tr_mul(&v);
+        let mut kl = c.norm_squared() - n as f64;
+        for i in 0..n {
+            kl -= 2.0 * c[(i, i)].ln();
+            g_c[(i, i)] -= self.kl_weight / c[(i, i)];
         }
-        pack_cholesky_gradient(&g_a, &a, grad);
+        value += 0.5 * self.kl_weight * kl;
+        g_c += &c * self.kl_weight;
+        pack_cholesky_gradient(&g_c, &c, grad);
         value
+    }
+}
+
+/// One dof's fitted block: L_k, L_k (C_k − I), and the solver's outcome.
+struct BlockResult {
+    l: DMatrix<f64>,
+    l_c: DMatrix<f64>,
+    iterations: usize,
+    status: LbfgsStatus,
+    raised: usize,
+}
+
+/// Fits dof k's covariance block.
+fn fit_block(
+    basis: &DMatrix<f64>,
+    cov0_kk: DMatrix<f64>,
+    noise: f64,
+    sigma_target: &[f64],
+    opts: &RefitOptions,
+    k: usize,
+) -> Result<BlockResult> {
+    let l = cov0_kk
+        .cholesky()
+        .ok_or_else(|| not_positive_definite(&format!("dof block {k} of")))?
+        .unpack();
+    let b = basis * &l;
+    let mut raised = 0;
+    let target = DVector::from_fn(sigma_target.len(), |t, _| {
+        let prior_var = b.row(t).norm_squared();
+        let floor = (noise * (1.0 + opts.noise_margin)).max(noise + opts.max_shrink * prior_var);
+        let s2 = sigma_target[t] * sigma_target[t];
+        if s2 < floor {
+            raised += 1;
+            floor
+        } else {
+            s2
+        }
+    });
+    let n = l.nrows();
+    let fit = BlockFit {
+        b,
+        noise,
+        target,
+        kl_weight: opts.kl_weight,
+    };
+    let x0 = pack_cholesky(&DMatrix::identity(n, n));
+    let res = lbfgs::minimize(&fit, &x0, &opts.lbfgs);
+    let mut c = DMatrix::zeros(n, n);
+    unpack_cholesky(&res.x, n, &mut c);
+    // The residuals do not see every direction of C: floor the eigenvalues of C Cᵀ (the block in
+    // the prior's coordinates) at `max_shrink`, so Σ_kk* ⪰ max_shrink · Σ_kk⁰.
+    let x = &c * c.transpose();
+    let eig = nalgebra::SymmetricEigen::new((&x + x.transpose()) * 0.5);
+    if eig.eigenvalues.min() < opts.max_shrink {
+        let mut vs = eig.eigenvectors.clone();
+        for (mut col, lam) in vs.column_iter_mut().zip(eig.eigenvalues.iter()) {
+            col *= lam.max(opts.max_shrink).sqrt();
+        }
+        let floored = &vs * vs.transpose();
+        c = floored
+            .cholesky()
+            .ok_or_else(|| not_positive_definite(&format!("the refitted block {k} of")))?
+            .unpack();
+    }
+    let mut c_minus_i = c;
+    for i in 0..n {
+        c_minus_i[(i, i)] -= 1.0;
+    }
+    Ok(BlockResult {
+        l_c: &l * c_minus_i,
+        l,
+        iterations: res.iterations,
+        status: res.status,
+        raised,
+    })
+}
+
+fn not_positive_definite(which: &str) -> Error {
+    Error::NotPositiveDefinite {
+        what: format!("{which} the prior weight covariance Σ_w⁰"),
+        reason: "no Cholesky factor; regularise it (add a small multiple of the identity)".into(),
     }
 }
 
 /// Optimisation 2: refits (μ_w, Σ_w) to the optimised marginals.
 ///
 /// # Errors
-/// [`Error::DimensionMismatch`] for inconsistent sizes, [`Error::NotPositiveDefinite`] when
-/// Σ_w⁰ has no Cholesky factor. A covariance fit that does not converge is reported in the
-/// result's `status` and residuals, not as an error.
+/// [`Error::DimensionMismatch`] for inconsistent sizes, [`Error::NotPositiveDefinite`] when a
+/// Σ_w⁰ (or one of its dof blocks) has no Cholesky factor, [`Error::InvalidInput`] when the basis has no
+/// pseudo-inverse. A covariance fit that does not converge is reported in the result's `status`
+/// and residuals, not as an error.
 pub fn refit(problem: &RefitProblem<'_>, opts: &RefitOptions) -> Result<RefitResult> {
     let basis = problem.basis;
     let (n_steps, n_basis) = basis.shape();
@@ -288,46 +384,88 @@ pub fn refit(problem: &RefitProblem<'_>, opts: &RefitOptions) -> Result<RefitRes
             .rows_mut(k * n_basis, n_basis)
             .copy_from(&(w0 + delta));
     }
-    // Covariance: Cholesky factor by L-BFGS from chol(Σ_w⁰).
-    let chol0 = problem
-        .w_cov0
+    // Covariance blocks, one dof per task.
+    let cov0 = problem.w_cov0;
+    let blocks = (0..n_dofs)
+        .into_par_iter()
+        .map(|k| {
+            let sigma: Vec<f64> = problem.targets.sigma.column(k).iter().copied().collect();
+            fit_block(
+                basis,
+                cov0.view((k * n_basis, k * n_basis), (n_basis, n_basis))
+                    .into_owned(),
+                problem.noise_var[k],
+                &sigma,
+                opts,
+                k,
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
+    // Σ_w* = A Σ_w⁰ Aᵀ = M Mᵀ with M = A L⁰ (L⁰ = chol Σ_w⁰), a Gram matrix, so rounding keeps it
+    // positive definite. Block row k of L⁰ is L_k Q_k with orthonormal rows Q_k, so
+    // M_k = L⁰_k + L_k (C_k − I) Q_k; like L⁰_k it is zero beyond column (k + 1)·K.
+    let l0 = cov0
         .clone()
         .cholesky()
-        .ok_or_else(|| Error::NotPositiveDefinite {
-            what: "prior weight covariance Σ_w⁰".into(),
-            reason: "no Cholesky factor; regularise it (add a small multiple of the identity)"
-                .into(),
-        })?;
-    let mut target_var = DMatrix::zeros(n_steps, n_dofs);
-    let mut scale = DMatrix::zeros(n_steps, n_dofs);
-    for t in 0..n_steps {
-        for k in 0..n_dofs {
-            let s2 = problem.targets.sigma[(t, k)].powi(2);
-            target_var[(t, k)] = s2 - problem.noise_var[k];
-            scale[(t, k)] = s2;
+        .ok_or_else(|| not_positive_definite("the whole of"))?
+        .unpack();
+    let m: Vec<DMatrix<f64>> = blocks
+        .par_iter()
+        .enumerate()
+        .map(|(k, blk)| {
+            let rows = l0.view((k * n_basis, 0), (n_basis, (k + 1) * n_basis));
+            let mut q = rows.into_owned();
+            blk.l.solve_lower_triangular_mut(&mut q);
+            &blk.l_c * q + rows
+        })
+        .collect();
+    let pairs: Vec<(usize, usize)> = (0..n_dofs)
+        .flat_map(|k| (k..n_dofs).map(move |j| (k, j)))
+        .collect();
+    let products: Vec<DMatrix<f64>> = pairs
+        .par_iter()
+        .map(|&(k, j)| {
+            let mj = m[j].columns(0, m[k].ncols());
+            let p = &m[k] * mj.transpose();
+            if j == k {
+                (&p + p.transpose()) * 0.5
+            } else {
+                p
+            }
+        })
+        .collect();
+    let mut w_cov = DMatrix::zeros(n_w, n_w);
+    for (&(k, j), block) in pairs.iter().zip(&products) {
+        w_cov
+            .view_mut((k * n_basis, j * n_basis), (n_basis, n_basis))
+            .copy_from(block);
+        if j != k {
+            w_cov
+                .view_mut((j * n_basis, k * n_basis), (n_basis, n_basis))
+                .copy_from(&block.transpose());
         }
     }
-    let l0 = chol0.l();
-    let fit = CovarianceFit::new(basis, &l0, n_dofs, target_var, scale, opts.kl_weight);
-    let x0 = pack_cholesky(&DMatrix::identity(n_w, n_w));
-    let res = lbfgs::minimize(&fit, &x0, &opts.lbfgs);
-    let mut a = DMatrix::zeros(n_w, n_w);
-    unpack_cholesky(&res.x, n_w, &mut a);
-    let l = &l0 * &a;
-    let w_cov = &l * l.transpose();
-    let (var, _) = fit.model(&a);
-    let (mut m_max, mut m_sq, mut s_max, mut s_rel) = (0.0f64, 0.0, 0.0f64, 0.0f64);
+    // Residuals, recomputed from (μ_w*, Σ_w*).
+    let (mut m_max, mut m_sq, mut s_max, mut s_rel, mut s_rel_reach) =
+        (0.0f64, 0.0, 0.0f64, 0.0f64, 0.0f64);
     for k in 0..n_dofs {
         let mean_k = basis * w_mean.rows(k * n_basis, n_basis);
+        let cov_k = w_cov.view((k * n_basis, k * n_basis), (n_basis, n_basis));
+        let psi_cov = basis * cov_k;
+        let noise = problem.noise_var[k];
         for t in 0..n_steps {
             let e = (mean_k[t] - problem.targets.mu[(t, k)]).abs();
             m_max = m_max.max(e);
             m_sq += e * e;
-            let sigma_model = (var[(t, k)] + problem.noise_var[k]).max(0.0).sqrt();
+            let var = psi_cov.row(t).dot(&basis.row(t));
+            let sigma_model = (var + noise).max(0.0).sqrt();
             let target = problem.targets.sigma[(t, k)];
             let es = (sigma_model - target).abs();
             s_max = s_max.max(es);
             s_rel = s_rel.max(es / target);
+            if target * target >= noise * (1.0 + opts.noise_margin) {
+                s_rel_reach = s_rel_reach.max(es / target);
+            }
         }
     }
     Ok(RefitResult {
@@ -337,8 +475,13 @@ pub fn refit(problem: &RefitProblem<'_>, opts: &RefitOptions) -> Result<RefitRes
         mean_residual_rms: (m_sq / (n_steps * n_dofs) as f64).sqrt(),
         sigma_residual_max: s_max,
         sigma_residual_rel_max: s_rel,
-        iterations: res.iterations,
-        status: res.status,
+        sigma_residual_rel_max_reachable: s_rel_reach,
+        targets_raised: blocks.iter().map(|b| b.raised).sum(),
+        iterations: blocks.iter().map(|b| b.iterations).max().unwrap_or(0),
+        status: [LbfgsStatus::MaxIters, LbfgsStatus::LineSearchFailed]
+            .into_iter()
+            .find(|s| blocks.iter().any(|b| b.status == *s))
+            .unwrap_or(LbfgsStatus::Converged),
     })
 }
 
@@ -359,34 +502,30 @@ mod tests {
     fn parameter_counts_match_the_papers_665() {
         let c = ParameterCount::new(7, 35, 0);
         assert_eq!(c.paper_way, 665);
+        assert_eq!(c.refit, 7 * 665);
         assert_eq!(ParameterCount::new(7, 35, 10).paper_way, 665 + 140);
     }
 
     #[test]
-    fn covariance_fit_gradient_matches_central_differences() {
-        let basis = DMatrix::from_fn(6, 3, |t, i| {
-            (-(t as f64 / 5.0 - i as f64 / 2.0).powi(2) * 8.0).exp()
+    fn block_fit_gradient_matches_central_differences() {
+        let basis = DMatrix::from_fn(6, 5, |t, i| {
+            (-(t as f64 / 5.0 - i as f64 / 4.0).powi(2) * 8.0).exp()
         });
-        let targets = Marginals::new(
-            DMatrix::zeros(6, 2),
-            DMatrix::from_fn(6, 2, |t, k| 0.3 + 0.05 * (t + k) as f64),
-        )
-        .unwrap();
-        let chol0 = DMatrix::from_fn(6, 6, |i, j| {
-            if j <= i {
-                0.2 + 0.1 * ((i * 3 + j) % 5) as f64
+        let l = DMatrix::from_fn(5, 5, |i, j| {
+            if j < i {
+                0.02 * ((i * 3 + j) % 5) as f64 - 0.03
+            } else if j == i {
+                0.1 + 0.01 * i as f64
             } else {
                 0.0
             }
         });
-        let fit = CovarianceFit::new(
-            &basis,
-            &chol0,
-            2,
-            targets.sigma.map(|s| s * s - 0.001),
-            targets.sigma.map(|s| s * s),
-            0.3,
-        );
+        let fit = BlockFit {
+            b: &basis * l,
+            noise: 1e-4,
+            target: DVector::from_fn(6, |t, _| 0.01 + 0.002 * t as f64),
+            kl_weight: 0.3,
+        };
         let x: Vec<f64> = (0..fit.dim())
             .map(|i| 0.1 * ((i * 7 % 11) as f64 - 5.0))
             .collect();
@@ -402,7 +541,7 @@ mod tests {
             let fm = fit.value_and_gradient(&xp, &mut tmp);
             let fd = (fp - fm) / (2.0 * h);
             assert!(
-                (fd - g[i]).abs() < 1e-5 * (1.0 + g[i].abs()),
+                (fd - g[i]).abs() < 1e-6 * (1.0 + g[i].abs()),
                 "param {i}: {} vs {fd}",
                 g[i]
             );
