@@ -10,8 +10,8 @@
 //!    not an approximation): ∂F/∂θ = Σ_s w_s (∂F/∂E + 2 ∂F/∂V (c_s − E)) ∇_q c_s · ∂q_s/∂θ.
 
 use super::kinds::{
-    JointRange, MomentProbability, Repellers, VirtualWall, Waypoint, Witness, gamma_at_most,
-    joint_range_probability, normal_at_least, normal_at_most,
+    JointRange, MomentProbability, Repellers, VirtualWall, Waypoint, Witness, WitnessClearance,
+    gamma_at_most, joint_range_probability, normal_at_least, normal_at_most,
 };
 use super::moment::{MomentPoints, MomentSet};
 use super::{ConstraintSet, Evaluation};
@@ -40,7 +40,16 @@ pub struct StepConstraints {
     /// dof that moves the pair's frame, so the pair's value and witness there are identical
     /// (forward kinematics is deterministic). Empty otherwise.
     pair_reps: Vec<usize>,
+    /// For pair i, the period P with `pair_reps[i · n_points + s] = s mod P` at every point s
+    /// (the corner set: P = 2^k for a pair moved by the first k dofs), or 0 when the pair's
+    /// points do not repeat that way or the periodic gradient (`periodic_pair_gradient`) does
+    /// not apply (a prismatic or unsorted chain, more than [`LANES`] dofs, unequal weights).
+    /// Such a pair's value and witness are stored only at its first P points.
+    pair_period: Vec<usize>,
 }
+
+/// Gradient lanes of the periodic repeller gradient: chains up to this many dofs use it.
+const LANES: usize = 8;
 
 /// Reused per-thread buffers of one evaluation.
 #[derive(Default)]
@@ -68,6 +77,14 @@ struct Scratch {
     needed: Vec<bool>,
     /// One pair's gradient terms (∂/∂μ, ∂/∂log σ) at every point, `n_points × n_dofs`.
     terms: Vec<(f64, f64)>,
+    /// One periodic pair's gradient terms at its first P points, all lanes.
+    lane_terms: Vec<([f64; LANES], [f64; LANES])>,
+}
+
+/// Whether a constraint's gradient can be non-zero: a density that underflowed to 0 makes both
+/// partials exactly 0, and then the whole gradient is exactly 0.
+fn active(p: &MomentProbability) -> bool {
+    p.d_mean != 0.0 || p.d_var != 0.0
 }
 
 thread_local! {
@@ -150,6 +167,7 @@ impl StepConstraints {
             .as_ref()
             .and_then(|r| r.witness_model())
             .map_or_else(Vec::new, |m| pair_representatives(m, &points, &template));
+        let pair_period = pair_periods(&pair_reps, &points, &template);
         Ok(StepConstraints {
             chain,
             points,
@@ -161,6 +179,7 @@ impl StepConstraints {
             corners: set == MomentSet::Corners,
             dof_joint,
             pair_reps,
+            pair_period,
         })
     }
 
@@ -244,7 +263,6 @@ impl StepConstraints {
         sc: &mut Scratch,
     ) {
         let nd = self.chain.n_dofs();
-        let nr = self.joint_ranges.len();
         out.reset(self.n_constraints(), nd, with_gradient);
         if mu.iter().chain(sigma).any(|v| !v.is_finite()) {
             // Probabilities stay 0 with zero gradients: never NaN.
@@ -297,6 +315,41 @@ impl StepConstraints {
                 self.chain.fk_into(&sc.q, &mut sc.kins[s]);
             }
         }
+        self.values_pass(witness_model, sc);
+        self.probabilities_pass(out, sc);
+        if !with_gradient {
+            return;
+        }
+        let any_point_active = sc.partials[..nw + nwall].iter().any(active);
+        let any_pair_active = sc.partials[nw + nwall..nc].iter().any(active);
+        // Pass 2: gradients, one constraint at a time, its sums over the points in local
+        // accumulators. Every entry still adds the same point terms in point order starting from
+        // 0, so the sums are bit for bit those of a point-by-point assembly
+        // (`evaluate_reference` in the tests).
+        sc.acc.clear();
+        sc.acc.resize(2 * nd, 0.0);
+        if any_point_active {
+            self.point_gradients(sigma, out, sc);
+        }
+        if any_pair_active {
+            match witness_model {
+                Some(_) => self.witness_pair_gradients(sigma, out, sc),
+                None => self.plain_pair_gradients(sigma, out, sc),
+            }
+        }
+    }
+
+    /// c_j of every Cartesian constraint at every point (`sc.values`), with the repellers'
+    /// witnesses when `witness_model` is given.
+    #[inline(never)]
+    fn values_pass(
+        &self,
+        witness_model: Option<&(dyn WitnessClearance + Send + Sync)>,
+        sc: &mut Scratch,
+    ) {
+        let np = self.points.n_points();
+        let n_pairs = self.n_pairs();
+        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
         for s in 0..np {
             let kin = &sc.kins[s];
             for (i, w) in self.waypoints.iter().enumerate() {
@@ -324,7 +377,9 @@ impl StepConstraints {
                             let rep = self.pair_reps[i * np + s];
                             if rep != s {
                                 sc.clearance[i] = sc.values[(nw + nwall + i) * np + rep];
-                                sc.witnesses[s * n_pairs + i] = sc.witnesses[rep * n_pairs + i];
+                                if self.pair_period[i] == 0 {
+                                    sc.witnesses[s * n_pairs + i] = sc.witnesses[rep * n_pairs + i];
+                                }
                             }
                         }
                     }
@@ -340,10 +395,17 @@ impl StepConstraints {
                 }
             }
         }
-        // Moments and probabilities.
+    }
+
+    /// E, V, F and ∂F/∂E, ∂F/∂V of every Cartesian constraint (`sc.moments`, `sc.partials`).
+    #[inline(never)]
+    fn probabilities_pass(&self, out: &mut Evaluation, sc: &mut Scratch) {
+        let np = self.points.n_points();
+        let nr = self.joint_ranges.len();
+        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
         sc.partials.clear();
         sc.moments.clear();
-        for c in 0..nc {
+        for c in 0..self.n_cartesian() {
             let vals = &sc.values[c * np..(c + 1) * np];
             let (e, v) = super::moment::moments(vals, &self.points.weights);
             let p = if c < nw {
@@ -358,130 +420,141 @@ impl StepConstraints {
             sc.partials.push(p);
             sc.moments.push((e, v));
         }
-        if !with_gradient {
-            return;
-        }
-        let active = |p: &MomentProbability| p.d_mean != 0.0 || p.d_var != 0.0;
-        let any_point_active = sc.partials[..nw + nwall].iter().any(active);
-        let any_pair_active = sc.partials[nw + nwall..nc].iter().any(active);
-        if !any_point_active && !any_pair_active {
-            return;
-        }
-        // Pass 2: gradients, one constraint at a time, its sums over the points in local
-        // accumulators. Every entry still adds the same point terms in point order starting from
-        // 0, so the sums are bit for bit those of a point-by-point assembly
-        // (`evaluate_reference` in the tests).
-        sc.acc.clear();
-        sc.acc.resize(2 * nd, 0.0);
+    }
+
+    /// Gradients of the active waypoints and walls.
+    #[inline(never)]
+    fn point_gradients(&self, sigma: &[f64], out: &mut Evaluation, sc: &mut Scratch) {
+        let nd = self.chain.n_dofs();
+        let np = self.points.n_points();
+        let nr = self.joint_ranges.len();
+        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
         let weights = &self.points.weights[..np];
         let sigma = &sigma[..nd];
-        if any_point_active {
-            let mut jac_frame = usize::MAX;
-            for c in 0..nw + nwall {
-                let pr = sc.partials[c];
-                if !active(&pr) {
-                    continue;
+        let mut jac_frame = usize::MAX;
+        for c in 0..nw + nwall {
+            let pr = sc.partials[c];
+            if !active(&pr) {
+                continue;
+            }
+            let frame = if c < nw {
+                self.waypoints[c].frame
+            } else {
+                self.walls[c - nw].frame
+            };
+            if frame != jac_frame {
+                // The frame origin's Jacobian columns at every point, shared by every
+                // constraint on that frame.
+                sc.point_jac.resize(np * nd, Vector3::zeros());
+                for (kin, cols) in sc.kins[..np].iter().zip(sc.point_jac.chunks_exact_mut(nd)) {
+                    let p = kin.frames[frame].translation.vector;
+                    kin.point_jacobian_into(frame, &p, cols);
                 }
-                let frame = if c < nw {
-                    self.waypoints[c].frame
+                jac_frame = frame;
+            }
+            let (e, _) = sc.moments[c];
+            let (gm, gl) = sc.acc.split_at_mut(nd);
+            let gl = &mut gl[..nd];
+            gm.fill(0.0);
+            gl.fill(0.0);
+            let vals = &sc.values[c * np..(c + 1) * np];
+            for s in 0..np {
+                let dir = if c < nw {
+                    let w = &self.waypoints[c];
+                    2.0 * (sc.kins[s].frames[w.frame].translation.vector - w.target)
                 } else {
-                    self.walls[c - nw].frame
+                    self.walls[c - nw].wall.normal
                 };
-                if frame != jac_frame {
-                    // The frame origin's Jacobian columns at every point, shared by every
-                    // constraint on that frame.
-                    sc.point_jac.resize(np * nd, Vector3::zeros());
-                    for (kin, cols) in sc.kins[..np].iter().zip(sc.point_jac.chunks_exact_mut(nd)) {
-                        let p = kin.frames[frame].translation.vector;
-                        kin.point_jacobian_into(frame, &p, cols);
-                    }
-                    jac_frame = frame;
+                let a = weights[s] * (pr.d_mean + 2.0 * pr.d_var * (vals[s] - e));
+                let u = &self.points.offset(s)[..nd];
+                let jac = &sc.point_jac[s * nd..(s + 1) * nd];
+                for k in 0..nd {
+                    let g = a * dir.dot(&jac[k]);
+                    gm[k] += g;
+                    gl[k] += g * u[k] * sigma[k];
                 }
-                let (e, _) = sc.moments[c];
-                let (gm, gl) = sc.acc.split_at_mut(nd);
-                let gl = &mut gl[..nd];
-                gm.fill(0.0);
-                gl.fill(0.0);
-                let vals = &sc.values[c * np..(c + 1) * np];
-                for s in 0..np {
-                    let dir = if c < nw {
-                        let w = &self.waypoints[c];
-                        2.0 * (sc.kins[s].frames[w.frame].translation.vector - w.target)
-                    } else {
-                        self.walls[c - nw].wall.normal
-                    };
-                    let a = weights[s] * (pr.d_mean + 2.0 * pr.d_var * (vals[s] - e));
-                    let u = &self.points.offset(s)[..nd];
-                    let jac = &sc.point_jac[s * nd..(s + 1) * nd];
-                    for k in 0..nd {
-                        let g = a * dir.dot(&jac[k]);
-                        gm[k] += g;
-                        gl[k] += g * u[k] * sigma[k];
-                    }
-                }
-                let row = (nr + c) * nd;
-                out.grad_mu[row..row + nd].copy_from_slice(gm);
-                out.grad_log_sigma[row..row + nd].copy_from_slice(gl);
+            }
+            let row = (nr + c) * nd;
+            out.grad_mu[row..row + nd].copy_from_slice(gm);
+            out.grad_log_sigma[row..row + nd].copy_from_slice(gl);
+        }
+    }
+
+    /// Gradients of the active repellers from the stored witnesses.
+    #[inline(never)]
+    fn witness_pair_gradients(&self, sigma: &[f64], out: &mut Evaluation, sc: &mut Scratch) {
+        let nd = self.chain.n_dofs();
+        let np = self.points.n_points();
+        let nr = self.joint_ranges.len();
+        let n_pairs = self.n_pairs();
+        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
+        let weights = &self.points.weights[..np];
+        let sigma = &sigma[..nd];
+        // ∂c/∂q_k = nᵀ (a_k × (p − o_k)) = a_k · (p × n) + (o_k × a_k) · n for a revolute
+        // dof (a_k axis, o_k origin), nᵀ a_k for a prismatic one, 0 for dofs after the
+        // witness's frame: one cross product per pair instead of one per dof.
+        sc.origin_x_axis.resize(np * nd, Vector3::zeros());
+        for (kin, oxa) in sc.kins[..np]
+            .iter()
+            .zip(sc.origin_x_axis.chunks_exact_mut(nd))
+        {
+            for ((x, o), a) in oxa.iter_mut().zip(&kin.origins).zip(&kin.axes) {
+                *x = o.cross(a);
             }
         }
-        if any_pair_active && witness_model.is_some() {
-            // ∂c/∂q_k = nᵀ (a_k × (p − o_k)) = a_k · (p × n) + (o_k × a_k) · n for a revolute
-            // dof (a_k axis, o_k origin), nᵀ a_k for a prismatic one, 0 for dofs after the
-            // witness's frame: one cross product per pair instead of one per dof.
-            sc.origin_x_axis.resize(np * nd, Vector3::zeros());
-            for (kin, oxa) in sc.kins[..np]
-                .iter()
-                .zip(sc.origin_x_axis.chunks_exact_mut(nd))
-            {
-                for ((x, o), a) in oxa.iter_mut().zip(&kin.origins).zip(&kin.axes) {
-                    *x = o.cross(a);
-                }
+        let dof_frames = &self.template.dof_frames[..nd];
+        let prismatic = &self.template.prismatic[..nd];
+        let prefix_revolute =
+            !prismatic.contains(&true) && dof_frames.windows(2).all(|f| f[0] <= f[1]);
+        for i in 0..n_pairs {
+            let c = nw + nwall + i;
+            let pr = sc.partials[c];
+            if !active(&pr) {
+                continue;
             }
-            let dof_frames = &self.template.dof_frames[..nd];
-            let prismatic = &self.template.prismatic[..nd];
-            let prefix_revolute =
-                !prismatic.contains(&true) && dof_frames.windows(2).all(|f| f[0] <= f[1]);
-            for i in 0..n_pairs {
-                let c = nw + nwall + i;
-                let pr = sc.partials[c];
-                if !active(&pr) {
-                    continue;
-                }
-                let (e, _) = sc.moments[c];
-                let (gm, gl) = sc.acc.split_at_mut(nd);
-                let gl = &mut gl[..nd];
-                gm.fill(0.0);
-                gl.fill(0.0);
-                let vals = &sc.values[c * np..(c + 1) * np];
-                sc.terms.resize(np * nd, (0.0, 0.0));
-                for s in 0..np {
-                    let w = sc.witnesses[s * n_pairs + i];
-                    if prefix_revolute {
-                        // Sorted dof frames: the dofs moving the witness's frame are a prefix.
-                        let nk = dof_frames.partition_point(|&f| f <= w.frame);
-                        let rep = self.pair_reps.get(i * np + s).copied().unwrap_or(s);
-                        if rep != s && weights[rep].to_bits() == weights[s].to_bits() {
-                            // Same witness, value, weight, and (on these dofs) axes, origins and
-                            // offsets as at `rep`: the same terms, added again in point order.
-                            for k in 0..nk {
-                                let (tm, tl) = sc.terms[rep * nd + k];
-                                gm[k] += tm;
-                                gl[k] += tl;
-                            }
-                            continue;
-                        }
-                        let pxn = w.point.cross(&w.normal);
-                        let a = weights[s] * (pr.d_mean + 2.0 * pr.d_var * (vals[s] - e));
-                        let u = &self.points.offset(s)[..nd];
-                        let axes = &sc.kins[s].axes[..nd];
-                        let oxa = &sc.origin_x_axis[s * nd..(s + 1) * nd];
-                        let terms = &mut sc.terms[s * nd..(s + 1) * nd];
+            let (e, _) = sc.moments[c];
+            let period = self.pair_period.get(i).copied().unwrap_or(0);
+            if period > 0 {
+                let row = (nr + c) * nd;
+                let (gm, gl) = periodic_pair_gradient(
+                    PairTerms {
+                        i,
+                        c,
+                        n_pairs,
+                        period,
+                        a_mean: pr.d_mean,
+                        a_var: 2.0 * pr.d_var,
+                        e,
+                        dof_frames,
+                        sigma,
+                        points: &self.points,
+                    },
+                    weights,
+                    sc,
+                );
+                out.grad_mu[row..row + nd].copy_from_slice(&gm[..nd]);
+                out.grad_log_sigma[row..row + nd].copy_from_slice(&gl[..nd]);
+                continue;
+            }
+            let (gm, gl) = sc.acc.split_at_mut(nd);
+            let gl = &mut gl[..nd];
+            gm.fill(0.0);
+            gl.fill(0.0);
+            let vals = &sc.values[c * np..(c + 1) * np];
+            sc.terms.resize(np * nd, (0.0, 0.0));
+            for s in 0..np {
+                let w = sc.witnesses[s * n_pairs + i];
+                if prefix_revolute {
+                    // Sorted dof frames: the dofs moving the witness's frame are a prefix.
+                    let nk = dof_frames.partition_point(|&f| f <= w.frame);
+                    let rep = self.pair_reps.get(i * np + s).copied().unwrap_or(s);
+                    if rep != s && weights[rep].to_bits() == weights[s].to_bits() {
+                        // Same witness, value, weight, and (on these dofs) axes, origins and
+                        // offsets as at `rep`: the same terms, added again in point order.
                         for k in 0..nk {
-                            let g = a * (axes[k].dot(&pxn) + oxa[k].dot(&w.normal));
-                            let l = g * u[k] * sigma[k];
-                            terms[k] = (g, l);
-                            gm[k] += g;
-                            gl[k] += l;
+                            let (tm, tl) = sc.terms[rep * nd + k];
+                            gm[k] += tm;
+                            gl[k] += tl;
                         }
                         continue;
                     }
@@ -490,47 +563,72 @@ impl StepConstraints {
                     let u = &self.points.offset(s)[..nd];
                     let axes = &sc.kins[s].axes[..nd];
                     let oxa = &sc.origin_x_axis[s * nd..(s + 1) * nd];
-                    for k in 0..nd {
-                        if dof_frames[k] > w.frame {
-                            continue;
-                        }
-                        let dc = if prismatic[k] {
-                            w.normal.dot(&axes[k])
-                        } else {
-                            axes[k].dot(&pxn) + oxa[k].dot(&w.normal)
-                        };
-                        let g = a * dc;
+                    let terms = &mut sc.terms[s * nd..(s + 1) * nd];
+                    for k in 0..nk {
+                        let g = a * (axes[k].dot(&pxn) + oxa[k].dot(&w.normal));
+                        let l = g * u[k] * sigma[k];
+                        terms[k] = (g, l);
                         gm[k] += g;
-                        gl[k] += g * u[k] * sigma[k];
+                        gl[k] += l;
                     }
+                    continue;
                 }
-                let row = (nr + c) * nd;
-                out.grad_mu[row..row + nd].copy_from_slice(gm);
-                out.grad_log_sigma[row..row + nd].copy_from_slice(gl);
-            }
-        } else if any_pair_active {
-            let r = self
-                .repellers
-                .as_ref()
-                .expect("pairs exist only with repellers");
-            sc.clearance_grad.resize(n_pairs * nd, 0.0);
-            for (s, (kin, w_s)) in sc.kins[..np].iter().zip(weights).enumerate() {
-                let u = self.points.offset(s);
-                r.clearances(kin, &mut sc.clearance, Some(&mut sc.clearance_grad));
-                for i in 0..n_pairs {
-                    let c = nw + nwall + i;
-                    let pr = sc.partials[c];
-                    if !active(&pr) {
+                let pxn = w.point.cross(&w.normal);
+                let a = weights[s] * (pr.d_mean + 2.0 * pr.d_var * (vals[s] - e));
+                let u = &self.points.offset(s)[..nd];
+                let axes = &sc.kins[s].axes[..nd];
+                let oxa = &sc.origin_x_axis[s * nd..(s + 1) * nd];
+                for k in 0..nd {
+                    if dof_frames[k] > w.frame {
                         continue;
                     }
-                    let (e, _) = sc.moments[c];
-                    let a = w_s * (pr.d_mean + 2.0 * pr.d_var * (sc.values[c * np + s] - e));
-                    let row = (nr + c) * nd;
-                    for k in 0..nd {
-                        let g = a * sc.clearance_grad[i * nd + k];
-                        out.grad_mu[row + k] += g;
-                        out.grad_log_sigma[row + k] += g * u[k] * sigma[k];
-                    }
+                    let dc = if prismatic[k] {
+                        w.normal.dot(&axes[k])
+                    } else {
+                        axes[k].dot(&pxn) + oxa[k].dot(&w.normal)
+                    };
+                    let g = a * dc;
+                    gm[k] += g;
+                    gl[k] += g * u[k] * sigma[k];
+                }
+            }
+            let row = (nr + c) * nd;
+            out.grad_mu[row..row + nd].copy_from_slice(gm);
+            out.grad_log_sigma[row..row + nd].copy_from_slice(gl);
+        }
+    }
+
+    /// Gradients of the active repellers from the clearance model's own gradients.
+    #[inline(never)]
+    fn plain_pair_gradients(&self, sigma: &[f64], out: &mut Evaluation, sc: &mut Scratch) {
+        let nd = self.chain.n_dofs();
+        let np = self.points.n_points();
+        let nr = self.joint_ranges.len();
+        let n_pairs = self.n_pairs();
+        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
+        let weights = &self.points.weights[..np];
+        let sigma = &sigma[..nd];
+        let r = self
+            .repellers
+            .as_ref()
+            .expect("pairs exist only with repellers");
+        sc.clearance_grad.resize(n_pairs * nd, 0.0);
+        for (s, (kin, w_s)) in sc.kins[..np].iter().zip(weights).enumerate() {
+            let u = self.points.offset(s);
+            r.clearances(kin, &mut sc.clearance, Some(&mut sc.clearance_grad));
+            for i in 0..n_pairs {
+                let c = nw + nwall + i;
+                let pr = sc.partials[c];
+                if !active(&pr) {
+                    continue;
+                }
+                let (e, _) = sc.moments[c];
+                let a = w_s * (pr.d_mean + 2.0 * pr.d_var * (sc.values[c * np + s] - e));
+                let row = (nr + c) * nd;
+                for k in 0..nd {
+                    let g = a * sc.clearance_grad[i * nd + k];
+                    out.grad_mu[row + k] += g;
+                    out.grad_log_sigma[row + k] += g * u[k] * sigma[k];
                 }
             }
         }
@@ -542,6 +640,7 @@ impl StepConstraints {
     /// recomputed (254 instead of 896 revolute steps for D = 7). The two rotations per dof are
     /// computed once. Every frame gets exactly the floating-point operations of
     /// [`Chain::fk_into`] in the same order, so the results are identical to it.
+    #[inline(never)]
     fn corner_fk(&self, mu: &[f64], sigma: &[f64], sc: &mut Scratch) {
         let joints = self.chain.joints();
         let nd = self.chain.n_dofs();
@@ -669,6 +768,107 @@ impl ConstraintSet for StepConstraints {
             Err(_) => self.evaluate_with(mu, sigma, with_gradient, out, &mut Scratch::default()),
         });
     }
+}
+
+/// What [`periodic_pair_gradient`] needs of one pair besides the buffers.
+struct PairTerms<'a> {
+    /// The pair and its row among the Cartesian constraints.
+    i: usize,
+    c: usize,
+    n_pairs: usize,
+    /// Its period P over the points.
+    period: usize,
+    /// ∂F/∂E and 2 ∂F/∂V.
+    a_mean: f64,
+    a_var: f64,
+    /// E of its clearance.
+    e: f64,
+    dof_frames: &'a [usize],
+    sigma: &'a [f64],
+    points: &'a MomentPoints,
+}
+
+/// ∂F/∂μ and ∂F/∂log σ of a pair whose value and witness repeat with period P over the points
+/// (revolute dofs with sorted frames, equal weights, ≤ [`LANES`] dofs): the terms of its first
+/// P points are computed once, then every point adds its representative's terms in point order,
+/// all dofs at once. Every term is computed with the reference's operations in its order and
+/// every sum is the reference's sequence of additions (a dof that does not move the witness
+/// adds exact zeros to a zero), so the result is bit for bit that of the point-by-point
+/// assembly.
+fn periodic_pair_gradient(
+    pt: PairTerms<'_>,
+    weights: &[f64],
+    sc: &mut Scratch,
+) -> ([f64; LANES], [f64; LANES]) {
+    let nd = pt.sigma.len();
+    let np = weights.len();
+    let vals = &sc.values[pt.c * np..(pt.c + 1) * np];
+    sc.lane_terms.clear();
+    sc.lane_terms
+        .resize(pt.period, ([0.0; LANES], [0.0; LANES]));
+    for (r, (tg, tl)) in sc.lane_terms.iter_mut().enumerate() {
+        let w = sc.witnesses[r * pt.n_pairs + pt.i];
+        let nk = pt.dof_frames.partition_point(|&f| f <= w.frame);
+        let pxn = w.point.cross(&w.normal);
+        let a = weights[r] * (pt.a_mean + pt.a_var * (vals[r] - pt.e));
+        let u = &pt.points.offset(r)[..nd];
+        let axes = &sc.kins[r].axes[..nd];
+        let oxa = &sc.origin_x_axis[r * nd..(r + 1) * nd];
+        for k in 0..nk {
+            let g = a * (axes[k].dot(&pxn) + oxa[k].dot(&w.normal));
+            tg[k] = g;
+            tl[k] = g * u[k] * pt.sigma[k];
+        }
+    }
+    accumulate_periodic(&sc.lane_terms, np)
+}
+
+/// Σ over the points of the representative's terms, in point order, every lane at once.
+fn accumulate_periodic(
+    lane_terms: &[([f64; LANES], [f64; LANES])],
+    np: usize,
+) -> ([f64; LANES], [f64; LANES]) {
+    let period = lane_terms.len();
+    let (mut gm, mut gl) = ([0.0; LANES], [0.0; LANES]);
+    let mut r = 0;
+    for _ in 0..np {
+        let (tg, tl) = &lane_terms[r];
+        for k in 0..LANES {
+            gm[k] += tg[k];
+            gl[k] += tl[k];
+        }
+        r += 1;
+        if r == period {
+            r = 0;
+        }
+    }
+    (gm, gl)
+}
+
+/// [`StepConstraints::pair_period`] from the representatives.
+fn pair_periods(reps: &[usize], points: &MomentPoints, template: &Kinematics) -> Vec<usize> {
+    let (np, nd) = (points.n_points(), points.n_dofs);
+    let dof_frames = &template.dof_frames[..nd];
+    let applies = nd <= LANES
+        && !template.prismatic[..nd].contains(&true)
+        && dof_frames.windows(2).all(|f| f[0] <= f[1])
+        && points
+            .weights
+            .iter()
+            .all(|w| w.to_bits() == points.weights[0].to_bits());
+    if !applies || np == 0 {
+        return vec![0; reps.len() / np.max(1)];
+    }
+    reps.chunks_exact(np)
+        .map(|row| {
+            let period = (0..np).find(|&s| row[s] != s).unwrap_or(np);
+            if (0..np).all(|s| row[s] == s % period) {
+                period
+            } else {
+                0
+            }
+        })
+        .collect()
 }
 
 /// [`StepConstraints::pair_reps`]: for every pair whose frame the model names, and every point,
