@@ -556,7 +556,8 @@ fn demo_generalize_and_encode_reject_bad_input_without_writing_anything() {
         ("missing.csv", "missing.csv"),
         ("folder", "folder"),
         ("empty.csv", "empty.csv"),
-        ("bad.csv", "bad.csv:2"),
+        // One header rule for joint trajectories: `t,x,y` is rejected at its header line.
+        ("bad.csv", "bad.csv:1"),
         ("jnan.csv", "jnan.csv:2"),
     ] {
         encode(&[&i.p(input)], &[], &[needle]);
@@ -649,4 +650,41 @@ fn check_of_a_trajectory_beyond_the_joint_limits_is_not_clear_with_one_line() {
     let out = run(&["check", "--scene", &scene(), "--trajectory", &beyond]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("joint joint2 at 9.0000 outside"), "{text}");
+}
+
+#[test]
+fn encode_rejects_a_tool_pose_csv_naming_the_file_line_and_expected_header() {
+    let i = Inputs::new();
+    let promp = i.p("promp.json");
+    let tool = tool_csv();
+    // The shipped tool trajectory has 8 columns like a 7-joint trajectory, but its header is
+    // t,x,y,z,qw,qx,qy,qz: encode must not learn a ProMP from it.
+    case(
+        &["encode", "--trajectories", &tool, "--out", &promp],
+        2,
+        &[
+            "single_obstacle_above_tool.csv:1",
+            "tool-pose CSV",
+            "expected a joint trajectory with header t,q1,...,qN",
+        ],
+        Some(&promp),
+    );
+    // Also when it comes after a good joint trajectory, and from inside a folder.
+    let joints = joints_csv();
+    case(
+        &["encode", "--trajectories", &joints, &tool, "--out", &promp],
+        2,
+        &["single_obstacle_above_tool.csv:1", "tool-pose CSV"],
+        Some(&promp),
+    );
+    let folder = i.p("mixed");
+    std::fs::create_dir(&folder).unwrap();
+    std::fs::copy(&joints, Path::new(&folder).join("a_joints.csv")).unwrap();
+    std::fs::copy(&tool, Path::new(&folder).join("b_tool.csv")).unwrap();
+    case(
+        &["encode", "--trajectories", &folder, "--out", &promp],
+        2,
+        &["b_tool.csv:1", "tool-pose CSV"],
+        Some(&promp),
+    );
 }

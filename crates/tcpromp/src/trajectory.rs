@@ -1,4 +1,9 @@
-//! Joint trajectories and their CSV form: header `t,q1,...,qN` (s, rad), one row per step.
+//! Joint trajectories and their CSV form: header `t,q1,...,qN` (s, rad), one row per step, and
+//! their resampling to T steps (the ProMP's input, method.md §1).
+//!
+//! One header rule for every reader (`tcpromp encode`, `check`, the experiments): exactly
+//! `t,q1,...,qN`. A tool-pose CSV (`t,x,y,z,qw,qx,qy,qz`) is rejected with a message that says
+//! so, rather than being read as a 7-joint trajectory.
 
 use crate::{Error, Result};
 use nalgebra::DMatrix;
@@ -22,6 +27,9 @@ pub fn ensure_n_steps_bounded(what: &str, n_steps: usize) -> Result<()> {
     }
     Ok(())
 }
+
+/// The header of a tool-pose trajectory CSV (`generalize`'s output, `ik-path`'s input).
+const TOOL_POSE_HEADER: [&str; 8] = ["t", "x", "y", "z", "qw", "qx", "qy", "qz"];
 
 /// A joint trajectory: strictly increasing times and an `n_steps × n_dofs` matrix (rows are time).
 #[derive(Debug, Clone, PartialEq)]
@@ -95,14 +103,26 @@ impl JointTrajectory {
     /// is not a finite number, or times that do not strictly increase; when `n_dofs` is given, a
     /// header with another joint count is an error too.
     pub fn from_csv_str(text: &str, source_name: &str, n_dofs: Option<usize>) -> Result<Self> {
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
-        let (_, header) = lines.next().ok_or_else(|| {
+        let mut lines = text.lines().enumerate().filter(|(_, l)| {
+            let l = l.trim();
+            !l.is_empty() && !l.starts_with('#')
+        });
+        let (header_index, header) = lines.next().ok_or_else(|| {
             Error::parse(source_name, 1, "empty file: expected a header t,q1,...,qN")
         })?;
+        let header_line = header_index + 1;
         let names: Vec<&str> = header.split(',').map(str::trim).collect();
+        if names == TOOL_POSE_HEADER {
+            return Err(Error::parse(
+                source_name,
+                header_line,
+                format!(
+                    "this is a tool-pose CSV ({}); expected a joint trajectory with header \
+                     t,q1,...,qN (s, rad): convert the poses with `tcpromp ik-path --poses FILE`",
+                    TOOL_POSE_HEADER.join(",")
+                ),
+            ));
+        }
         let n = names.len().saturating_sub(1);
         let expected: Vec<String> = std::iter::once("t".to_string())
             .chain((1..=n).map(|k| format!("q{k}")))
@@ -110,15 +130,18 @@ impl JointTrajectory {
         if n == 0 || names != expected {
             return Err(Error::parse(
                 source_name,
-                1,
-                format!("header must be t,q1,...,qN; found {header:?}"),
+                header_line,
+                format!(
+                    "expected the header t,q1,...,qN (time in s, joints in rad); found {:?}",
+                    header.trim()
+                ),
             ));
         }
         if let Some(d) = n_dofs {
             if d != n {
                 return Err(Error::parse(
                     source_name,
-                    1,
+                    header_line,
                     format!("the header has {n} joints, the robot has {d}"),
                 ));
             }
@@ -175,6 +198,39 @@ impl JointTrajectory {
     pub fn load(path: &Path, n_dofs: Option<usize>) -> Result<Self> {
         let text = crate::io::read_text(path)?;
         Self::from_csv_str(&text, &path.display().to_string(), n_dofs)
+    }
+
+    /// The joint names of the CSV header: `q1`, …, `qN`.
+    pub fn dof_names(&self) -> Vec<String> {
+        (1..=self.n_dofs()).map(|k| format!("q{k}")).collect()
+    }
+
+    /// Linear resampling to `n_steps` times uniform on [t₀, t_end] (`n_steps × n_dofs`, rows
+    /// are time).
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] when `n_steps < 2` or above [`MAX_N_STEPS`].
+    pub fn resample(&self, n_steps: usize) -> Result<DMatrix<f64>> {
+        if n_steps < 2 {
+            return Err(Error::invalid("n_steps", format!("{n_steps} < 2")));
+        }
+        ensure_n_steps_bounded("n_steps", n_steps)?;
+        let t = &self.times;
+        let (t0, t1) = (t[0], t[t.len() - 1]);
+        let mut out = DMatrix::zeros(n_steps, self.n_dofs());
+        let mut seg = 0;
+        for s in 0..n_steps {
+            let ts = t0 + (t1 - t0) * s as f64 / (n_steps - 1) as f64;
+            while seg + 2 < t.len() && t[seg + 1] < ts {
+                seg += 1;
+            }
+            let (ta, tb) = (t[seg], t[seg + 1]);
+            let a = ((ts - ta) / (tb - ta)).clamp(0.0, 1.0);
+            for d in 0..self.n_dofs() {
+                out[(s, d)] = (1.0 - a) * self.q[(seg, d)] + a * self.q[(seg + 1, d)];
+            }
+        }
+        Ok(out)
     }
 
     /// The CSV form, full precision.
@@ -235,5 +291,43 @@ mod tests {
         let e =
             JointTrajectory::from_csv_str("t,q1,q2\n0,1,2\n1,1,2\n", "x.csv", Some(7)).unwrap_err();
         assert!(e.to_string().contains("robot has 7"), "{e}");
+    }
+
+    #[test]
+    fn one_header_rule_rejects_tool_poses_and_other_names() {
+        let tool =
+            "# generalised\nt,x,y,z,qw,qx,qy,qz\n0,0.3,0,0.2,1,0,0,0\n1,0.3,0.1,0.2,1,0,0,0\n";
+        let e = JointTrajectory::from_csv_str(tool, "tool.csv", None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("tool.csv:2") && e.contains("tool-pose") && e.contains("t,q1,...,qN"),
+            "{e}"
+        );
+        for (text, needle) in [
+            ("x,q1\n0,1\n1,2\n", "x.csv:1"),
+            ("t,a,b\n0,1,2\n1,1,2\n", "expected the header t,q1,...,qN"),
+            ("t\n0\n1\n", "x.csv:1"),
+            ("t,q1\n0,1\n1\n", "x.csv:3"),
+            ("t,q1\n0,1\n1,abc\n", "not a number"),
+        ] {
+            let e = JointTrajectory::from_csv_str(text, "x.csv", None)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(needle), "{text:?}: {e}");
+        }
+        let spaced = JointTrajectory::from_csv_str("  # c\nt, q1\n0, 1\n1, 2\n", "x.csv", None);
+        assert_eq!(spaced.unwrap().dof_names(), ["q1"]);
+    }
+
+    #[test]
+    fn resamples_linearly() {
+        let tr =
+            JointTrajectory::from_csv_str("t,q1,q2\n0,0,1\n1,1,1\n3,3,-1\n", "x", None).unwrap();
+        let r = tr.resample(4).unwrap();
+        assert!((r[(1, 0)] - 1.0).abs() < 1e-12 && (r[(2, 0)] - 2.0).abs() < 1e-12);
+        assert!((r[(3, 1)] + 1.0).abs() < 1e-12 && (r[(2, 1)] - 0.0).abs() < 1e-12);
+        assert!(tr.resample(1).is_err());
+        assert!(tr.resample(MAX_N_STEPS + 1).is_err());
     }
 }

@@ -3,7 +3,8 @@
 use crate::Outcome;
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
-use tcpromp::promp::{Basis, DEFAULT_N_BASIS, DEFAULT_N_STEPS, FitOptions, JointTrajectory, ProMp};
+use tcpromp::promp::{Basis, DEFAULT_N_BASIS, DEFAULT_N_STEPS, FitOptions, ProMp};
+use tcpromp::trajectory::JointTrajectory;
 
 /// Arguments of `tcpromp encode`.
 #[derive(clap::Args)]
@@ -58,13 +59,13 @@ pub fn run(args: &Args) -> Result<Outcome> {
     let mut resampled = Vec::with_capacity(files.len());
     let mut dof_names: Option<(Vec<String>, &Path)> = None;
     for f in &files {
-        let tr = JointTrajectory::read_csv(f)?;
+        let tr = JointTrajectory::load(f, None)?;
         match &dof_names {
-            None => dof_names = Some((tr.dof_names.clone(), f)),
-            Some((names, first)) if *names != tr.dof_names => bail!(
+            None => dof_names = Some((tr.dof_names(), f)),
+            Some((names, first)) if *names != tr.dof_names() => bail!(
                 "{}: joints {:?} differ from {:?} in {}",
                 f.display(),
-                tr.dof_names,
+                tr.dof_names(),
                 names,
                 first.display()
             ),

@@ -17,8 +17,10 @@
 pub mod basis;
 pub mod format;
 pub mod model;
-pub mod trajectory;
 
 pub use basis::{Basis, DEFAULT_N_BASIS, DEFAULT_OVERLAP, phase};
 pub use model::{FitOptions, Marginals, ProMp, StepMarginal};
-pub use trajectory::{DEFAULT_N_STEPS, JointTrajectory};
+
+/// Default number of steps T the trajectories are resampled to (method.md §1); joint
+/// trajectories are [`crate::trajectory::JointTrajectory`].
+pub const DEFAULT_N_STEPS: usize = crate::demo::DEFAULT_N_STEPS;
