@@ -40,3 +40,10 @@ pub const CONSTRAINT_FD_REL: f64 = 1e-4;
 /// mean estimate's sampling error (σ/√N) — a 5σ bound cannot fail by luck at a fixed seed and is
 /// still tight enough to catch a wrong fit.
 pub const PROMP_RECOVERY_SIGMAS: f64 = 5.0;
+
+/// Agreement of the step constraints' values-only probabilities with the reference's values-only
+/// path. Both compute the same clearances, but the reference moves the capsules into the world
+/// with a rotation matrix and the fast path (like every gradient evaluation) with the
+/// quaternion, so the clearances differ by rounding (~1e-16 m); F = Φ((E − margin)/√V) with
+/// √V ≥ 1e-4 m in the tests amplifies that to ≲ 1e-12.
+pub const VALUES_ONLY_ROUNDING: f64 = 1e-12;

@@ -77,8 +77,34 @@ struct Scratch {
     needed: Vec<bool>,
     /// One pair's gradient terms (∂/∂μ, ∂/∂log σ) at every point, `n_points × n_dofs`.
     terms: Vec<(f64, f64)>,
+    /// `point_jac` and the offsets by lane, every point.
+    jac_lanes: Vec<JacobianLanes>,
+    /// Axes, o_k × a_k and offsets at the first points, by lane (zero past the chain's dofs).
+    dof_lanes: Vec<DofLanes>,
     /// One periodic pair's gradient terms at its first P points, all lanes.
     lane_terms: Vec<([f64; LANES], [f64; LANES])>,
+}
+
+/// The dof quantities of one point that a periodic pair's gradient needs, one lane per dof
+/// (zero past the chain's dofs), so that the terms of every dof are computed together.
+#[derive(Debug, Clone, Copy, Default)]
+struct DofLanes {
+    /// x, y, z of every dof's world axis a_k.
+    axis: [[f64; LANES]; 3],
+    /// x, y, z of o_k × a_k.
+    oxa: [[f64; LANES]; 3],
+    /// The point's offsets u_k.
+    u: [f64; LANES],
+}
+
+/// One point's Jacobian columns of a frame origin and its offsets, one lane per dof (zero past
+/// the chain's dofs).
+#[derive(Debug, Clone, Copy, Default)]
+struct JacobianLanes {
+    /// x, y, z of every column ∂p/∂q_k.
+    col: [[f64; LANES]; 3],
+    /// The point's offsets u_k.
+    u: [f64; LANES],
 }
 
 /// Whether a constraint's gradient can be non-zero: a density that underflowed to 0 makes both
@@ -298,11 +324,9 @@ impl StepConstraints {
         sc.q.resize(nd, 0.0);
         sc.values.resize(nc * np, 0.0);
         sc.clearance.resize(n_pairs, 0.0);
-        let witness_model = self
-            .repellers
-            .as_ref()
-            .and_then(|r| r.witness_model())
-            .filter(|_| with_gradient);
+        // The witness model also for values only: it reuses every pair's value across the points
+        // where its frame's pose repeats (the witnesses are a by-product).
+        let witness_model = self.repellers.as_ref().and_then(|r| r.witness_model());
         if witness_model.is_some() {
             sc.witnesses.resize(np * n_pairs, Witness::default());
         }
@@ -363,10 +387,15 @@ impl StepConstraints {
             if let Some(r) = &self.repellers {
                 match witness_model {
                     Some(m) if !self.pair_reps.is_empty() => {
-                        // Pairs whose frame has the pose of an earlier point's are copied from it.
+                        // Pairs whose frame has the pose of an earlier point's are copied from
+                        // it; a periodic pair's values are copied after the loop, its witnesses
+                        // are read at the first P points only.
                         sc.needed.clear();
                         sc.needed
-                            .extend((0..n_pairs).map(|i| self.pair_reps[i * np + s] == s));
+                            .extend((0..n_pairs).map(|i| match self.pair_period[i] {
+                                0 => self.pair_reps[i * np + s] == s,
+                                period => s < period,
+                            }));
                         m.clearances_with_witnesses_of(
                             kin,
                             &sc.needed,
@@ -374,14 +403,16 @@ impl StepConstraints {
                             &mut sc.witnesses[s * n_pairs..(s + 1) * n_pairs],
                         );
                         for i in 0..n_pairs {
-                            let rep = self.pair_reps[i * np + s];
-                            if rep != s {
-                                sc.clearance[i] = sc.values[(nw + nwall + i) * np + rep];
-                                if self.pair_period[i] == 0 {
-                                    sc.witnesses[s * n_pairs + i] = sc.witnesses[rep * n_pairs + i];
-                                }
+                            let row = (nw + nwall + i) * np;
+                            if sc.needed[i] {
+                                sc.values[row + s] = sc.clearance[i];
+                            } else if self.pair_period[i] == 0 {
+                                let rep = self.pair_reps[i * np + s];
+                                sc.values[row + s] = sc.values[row + rep];
+                                sc.witnesses[s * n_pairs + i] = sc.witnesses[rep * n_pairs + i];
                             }
                         }
+                        continue;
                     }
                     Some(m) => m.clearances_with_witnesses(
                         kin,
@@ -392,6 +423,17 @@ impl StepConstraints {
                 }
                 for (i, c) in sc.clearance.iter().enumerate() {
                     sc.values[(nw + nwall + i) * np + s] = *c;
+                }
+            }
+        }
+        if witness_model.is_some() && !self.pair_reps.is_empty() {
+            for (i, &period) in self.pair_period.iter().enumerate() {
+                let row = &mut sc.values[(nw + nwall + i) * np..(nw + nwall + i + 1) * np];
+                if period > 0 {
+                    for start in (period..np).step_by(period) {
+                        let len = period.min(np - start);
+                        row.copy_within(0..len, start);
+                    }
                 }
             }
         }
@@ -450,21 +492,60 @@ impl StepConstraints {
                     let p = kin.frames[frame].translation.vector;
                     kin.point_jacobian_into(frame, &p, cols);
                 }
+                if nd <= LANES {
+                    sc.jac_lanes.resize(np, JacobianLanes::default());
+                    for (s, (l, cols)) in sc
+                        .jac_lanes
+                        .iter_mut()
+                        .zip(sc.point_jac.chunks_exact(nd))
+                        .enumerate()
+                    {
+                        *l = JacobianLanes::default();
+                        for (k, col) in cols.iter().enumerate() {
+                            for x in 0..3 {
+                                l.col[x][k] = col[x];
+                            }
+                        }
+                        l.u[..nd].copy_from_slice(self.points.offset(s));
+                    }
+                }
                 jac_frame = frame;
             }
             let (e, _) = sc.moments[c];
-            let (gm, gl) = sc.acc.split_at_mut(nd);
-            let gl = &mut gl[..nd];
-            gm.fill(0.0);
-            gl.fill(0.0);
             let vals = &sc.values[c * np..(c + 1) * np];
-            for s in 0..np {
-                let dir = if c < nw {
+            let row = (nr + c) * nd;
+            let dir_at = |s: usize| {
+                if c < nw {
                     let w = &self.waypoints[c];
                     2.0 * (sc.kins[s].frames[w.frame].translation.vector - w.target)
                 } else {
                     self.walls[c - nw].wall.normal
-                };
+                }
+            };
+            if nd <= LANES {
+                // Every dof at once: the same operations per dof, the same point order.
+                let mut sigma_lanes = [0.0; LANES];
+                sigma_lanes[..nd].copy_from_slice(sigma);
+                let (mut gm, mut gl) = ([0.0; LANES], [0.0; LANES]);
+                for (s, l) in sc.jac_lanes[..np].iter().enumerate() {
+                    let dir = dir_at(s);
+                    let a = weights[s] * (pr.d_mean + 2.0 * pr.d_var * (vals[s] - e));
+                    let g = directional_lanes(l, &[dir.x, dir.y, dir.z], a);
+                    for k in 0..LANES {
+                        gm[k] += g[k];
+                        gl[k] += g[k] * l.u[k] * sigma_lanes[k];
+                    }
+                }
+                out.grad_mu[row..row + nd].copy_from_slice(&gm[..nd]);
+                out.grad_log_sigma[row..row + nd].copy_from_slice(&gl[..nd]);
+                continue;
+            }
+            let (gm, gl) = sc.acc.split_at_mut(nd);
+            let gl = &mut gl[..nd];
+            gm.fill(0.0);
+            gl.fill(0.0);
+            for s in 0..np {
+                let dir = dir_at(s);
                 let a = weights[s] * (pr.d_mean + 2.0 * pr.d_var * (vals[s] - e));
                 let u = &self.points.offset(s)[..nd];
                 let jac = &sc.point_jac[s * nd..(s + 1) * nd];
@@ -474,7 +555,6 @@ impl StepConstraints {
                     gl[k] += g * u[k] * sigma[k];
                 }
             }
-            let row = (nr + c) * nd;
             out.grad_mu[row..row + nd].copy_from_slice(gm);
             out.grad_log_sigma[row..row + nd].copy_from_slice(gl);
         }
@@ -500,6 +580,25 @@ impl StepConstraints {
         {
             for ((x, o), a) in oxa.iter_mut().zip(&kin.origins).zip(&kin.axes) {
                 *x = o.cross(a);
+            }
+        }
+        // The same by lane, at the points a periodic pair reads.
+        let max_period = self.pair_period.iter().copied().max().unwrap_or(0);
+        sc.dof_lanes.resize(max_period, DofLanes::default());
+        for (s, (d, oxa)) in sc
+            .dof_lanes
+            .iter_mut()
+            .zip(sc.origin_x_axis.chunks_exact(nd))
+            .enumerate()
+        {
+            let axes = &sc.kins[s].axes;
+            let u = self.points.offset(s);
+            for k in 0..nd {
+                for c in 0..3 {
+                    d.axis[c][k] = axes[k][c];
+                    d.oxa[c][k] = oxa[k][c];
+                }
+                d.u[k] = u[k];
             }
         }
         let dof_frames = &self.template.dof_frames[..nd];
@@ -803,9 +902,30 @@ fn periodic_pair_gradient(
     let nd = pt.sigma.len();
     let np = weights.len();
     let vals = &sc.values[pt.c * np..(pt.c + 1) * np];
+    let frame = sc.witnesses[pt.i].frame;
+    let uniform = (0..pt.period).all(|r| sc.witnesses[r * pt.n_pairs + pt.i].frame == frame);
     sc.lane_terms.clear();
     sc.lane_terms
         .resize(pt.period, ([0.0; LANES], [0.0; LANES]));
+    if uniform && sc.dof_lanes.len() >= pt.period {
+        // Every dof's term at once; the lanes of dofs that do not move the witness (from nk
+        // on) are set to the reference's untouched +0 after the sums.
+        let mut sigma_lanes = [0.0; LANES];
+        sigma_lanes[..nd].copy_from_slice(pt.sigma);
+        for (r, ((tg, tl), d)) in sc.lane_terms.iter_mut().zip(&sc.dof_lanes).enumerate() {
+            let w = &sc.witnesses[r * pt.n_pairs + pt.i];
+            let p = w.point.cross(&w.normal);
+            let n = w.normal;
+            let a = weights[r] * (pt.a_mean + pt.a_var * (vals[r] - pt.e));
+            *tg = lane_terms_of(d, &[p.x, p.y, p.z], &[n.x, n.y, n.z], a);
+            *tl = std::array::from_fn(|k| tg[k] * d.u[k] * sigma_lanes[k]);
+        }
+        let (mut gm, mut gl) = accumulate_periodic(&sc.lane_terms, np);
+        let nk = pt.dof_frames.partition_point(|&f| f <= frame);
+        gm[nk..].fill(0.0);
+        gl[nk..].fill(0.0);
+        return (gm, gl);
+    }
     for (r, (tg, tl)) in sc.lane_terms.iter_mut().enumerate() {
         let w = sc.witnesses[r * pt.n_pairs + pt.i];
         let nk = pt.dof_frames.partition_point(|&f| f <= w.frame);
@@ -821,6 +941,27 @@ fn periodic_pair_gradient(
         }
     }
     accumulate_periodic(&sc.lane_terms, np)
+}
+
+/// a (dir · J_k) of every lane k, the dot product summed as nalgebra's.
+fn directional_lanes(l: &JacobianLanes, dir: &[f64; 3], a: f64) -> [f64; LANES] {
+    let mut out = [0.0; LANES];
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = a * (dir[0] * l.col[0][k] + dir[1] * l.col[1][k] + dir[2] * l.col[2][k]);
+    }
+    out
+}
+
+/// a (a_k · (p × n) + (o_k × a_k) · n) of every lane k, each dot product summed as nalgebra's
+/// (`pxn` = p × n).
+fn lane_terms_of(d: &DofLanes, pxn: &[f64; 3], n: &[f64; 3], a: f64) -> [f64; LANES] {
+    let mut out = [0.0; LANES];
+    for (k, o) in out.iter_mut().enumerate() {
+        let dc = (d.axis[0][k] * pxn[0] + d.axis[1][k] * pxn[1] + d.axis[2][k] * pxn[2])
+            + (d.oxa[0][k] * n[0] + d.oxa[1][k] * n[1] + d.oxa[2][k] * n[2]);
+        *o = a * dc;
+    }
+    out
 }
 
 /// Σ over the points of the representative's terms, in point order, every lane at once.
@@ -1247,15 +1388,35 @@ mod tests {
             };
             let gap = [0.0, 0.02, 0.5][case % 3];
             let c = arm_step(&mu, set, gap, case % 4 != 3);
-            for with_gradient in [true, false] {
-                let (mut fast, mut slow) = (Evaluation::default(), Evaluation::default());
-                c.evaluate(&mu, &sigma, with_gradient, &mut fast);
-                c.evaluate_reference(&mu, &sigma, with_gradient, &mut slow);
-                let label = format!("case {case} gradient {with_gradient}");
-                assert_bits_equal(&label, &fast.probabilities, &slow.probabilities);
-                assert_bits_equal(&label, &fast.grad_mu, &slow.grad_mu);
-                assert_bits_equal(&label, &fast.grad_log_sigma, &slow.grad_log_sigma);
-                n_nonzero += fast.grad_mu.iter().filter(|g| **g != 0.0).count();
+            let (mut fast, mut slow) = (Evaluation::default(), Evaluation::default());
+            c.evaluate(&mu, &sigma, true, &mut fast);
+            c.evaluate_reference(&mu, &sigma, true, &mut slow);
+            let label = format!("case {case} with gradient");
+            assert_bits_equal(&label, &fast.probabilities, &slow.probabilities);
+            assert_bits_equal(&label, &fast.grad_mu, &slow.grad_mu);
+            assert_bits_equal(&label, &fast.grad_log_sigma, &slow.grad_log_sigma);
+            n_nonzero += fast.grad_mu.iter().filter(|g| **g != 0.0).count();
+            // Values only: the fast path computes the clearances as the gradient path does (the
+            // witness model, every pair's value reused where its frame's pose repeats), so its
+            // probabilities are bit for bit those of the reference with gradients. The
+            // reference's values-only path uses the plain model, whose capsules are moved by a
+            // rotation matrix instead of the quaternion: the same values up to rounding.
+            let (mut values, mut plain) = (Evaluation::default(), Evaluation::default());
+            c.evaluate(&mu, &sigma, false, &mut values);
+            c.evaluate_reference(&mu, &sigma, false, &mut plain);
+            let label = format!("case {case} values only");
+            assert_bits_equal(&label, &values.probabilities, &slow.probabilities);
+            assert!(values.grad_mu.is_empty() && values.grad_log_sigma.is_empty());
+            for (j, (a, b)) in values
+                .probabilities
+                .iter()
+                .zip(&plain.probabilities)
+                .enumerate()
+            {
+                assert!(
+                    (a - b).abs() <= super::super::prec::VALUES_ONLY_ROUNDING,
+                    "{label}[{j}]: {a:e} vs the plain model's {b:e}"
+                );
             }
         }
         // The comparison covers real gradients, not only skipped (zero) ones.
