@@ -1,15 +1,104 @@
-//! Ours (Algorithm 1 + refit) against the constrained ProMPs of ref. \[22\] on the same
-//! task-space problems, in the same run.
+//! Ref. \[22\]'s constrained ProMPs: one loss evaluation and a whole run on a Table 4 segment
+//! problem, and ours (Algorithm 1 + refit) against ref. \[22\] on the task-space problems, in the
+//! same run.
 //!
 //! Run: `cargo bench -p tcpromp-baselines --bench cpromp -- --warm-up-time 1 --measurement-time 3`
+//! (a filter such as `segment` or `ours_vs_cpromp` selects groups). The whole run at the default
+//! budget takes tens of seconds, so it is timed once, outside criterion, and only when the
+//! filter names it: `cargo bench -p tcpromp-baselines --bench cpromp -- segment_full_run`.
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::Criterion;
 use std::hint::black_box;
 use tcpromp::optimize::Algorithm1Options;
 use tcpromp::optimize::task_space::TaskSpaceProblem;
-use tcpromp_baselines::cpromp::{self, CpOptions, CpProblem, UtConstraints};
+use tcpromp_baselines::cpromp::{self, CpLoss, CpOptions, CpProblem, UtConstraints};
+use tcpromp_experiments::problems::{self, BuildOptions};
+use tcpromp_experiments::table4::RobotUt;
 
-fn bench(c: &mut Criterion) {
+/// The Table 4 problem of the benchmarks: segment 1, nominal configuration, seed 7 (the
+/// experiment's default), default builder options (35 basis functions per joint).
+fn segment_problem() -> problems::Problem {
+    let opts = BuildOptions::default();
+    let spec = problems::spec("segment_1", 0, 7, &opts).expect("segment_1 spec");
+    problems::build(spec, &opts).expect("segment_1 problem")
+}
+
+fn robot_sets(p: &problems::Problem) -> Vec<RobotUt> {
+    let m = p.promp.marginals();
+    (0..p.promp.n_steps())
+        .map(|t| RobotUt::new(&p.task, t, &m.mu[t], &m.sigma[t]))
+        .collect()
+}
+
+fn segment(c: &mut Criterion) {
+    let p = segment_problem();
+    let sets = robot_sets(&p);
+    let basis = p.promp.basis().matrix(p.promp.n_steps());
+    let cp = CpProblem {
+        basis: &basis,
+        w_mean0: p.promp.w_mean(),
+        w_cov0: p.promp.w_cov(),
+        noise_var: p.promp.noise_var(),
+        steps: sets.iter().map(|s| s as &dyn UtConstraints).collect(),
+    };
+    let opts = CpOptions::default();
+    let lambda: Vec<Vec<f64>> = sets
+        .iter()
+        .map(|s| vec![opts.lambda0; s.n_constraints()])
+        .collect();
+    let loss = CpLoss::new(&cp, &opts, &lambda).expect("loss");
+    let x = loss.initial_point().expect("x0");
+    let mut grad = vec![0.0; x.len()];
+    let mut group = c.benchmark_group("cpromp_segment");
+    group.sample_size(20);
+    group.bench_function("loss_and_gradient", |b| {
+        b.iter(|| black_box(loss.evaluate(black_box(&x), Some(&mut grad))))
+    });
+    group.bench_function("loss_only", |b| {
+        b.iter(|| black_box(loss.evaluate(black_box(&x), None)))
+    });
+    group.finish();
+}
+
+/// One whole run of ref. \[22\] at its default budget on the segment problem, timed once.
+fn segment_full_run() {
+    let p = segment_problem();
+    let sets = robot_sets(&p);
+    let basis = p.promp.basis().matrix(p.promp.n_steps());
+    let cp = CpProblem {
+        basis: &basis,
+        w_mean0: p.promp.w_mean(),
+        w_cov0: p.promp.w_cov(),
+        noise_var: p.promp.noise_var(),
+        steps: sets.iter().map(|s| s as &dyn UtConstraints).collect(),
+    };
+    let opts = CpOptions::default();
+    let start = std::time::Instant::now();
+    let r = cpromp::optimize(&cp, &opts).expect("ref. [22] run");
+    let secs = start.elapsed().as_secs_f64();
+    let n_cons: usize = sets.iter().map(|s| s.n_constraints()).sum();
+    let max_g =
+        r.g.iter()
+            .flatten()
+            .fold(f64::NEG_INFINITY, |a, b| a.max(*b));
+    println!(
+        "cpromp_segment/full_run: {secs:.3} s, {} rounds, {} L-BFGS iterations, {} evaluations \
+         ({:.3} ms each), status {:?}, rounds {:?}, KL {:.6}, max g {max_g:.3e}, {} constraints \
+         over {} steps, {} parameters",
+        r.rounds,
+        r.iterations,
+        r.evaluations,
+        1e3 * secs / r.evaluations as f64,
+        r.status,
+        r.lbfgs_status,
+        r.kl,
+        n_cons,
+        sets.len(),
+        r.optimized_parameters,
+    );
+}
+
+fn ours_vs_cpromp(c: &mut Criterion) {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../problems");
     let mut group = c.benchmark_group("ours_vs_cpromp");
     group.sample_size(10);
@@ -41,5 +130,13 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
-criterion_main!(benches);
+fn main() {
+    if std::env::args().any(|a| a == "segment_full_run") {
+        segment_full_run();
+        return;
+    }
+    let mut c = Criterion::default().configure_from_args();
+    segment(&mut c);
+    ours_vs_cpromp(&mut c);
+    c.final_summary();
+}

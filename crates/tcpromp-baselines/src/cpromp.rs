@@ -181,6 +181,45 @@ impl UtWeights {
     }
 }
 
+/// [`gamma_p_with_derivatives`] (P(a, x), ∂P/∂a, ∂P/∂x of the regularised lower incomplete gamma
+/// function), the same result bit for bit, without its slow path. Its series
+/// P = e^{−x} Σ_n x^{a+n}/Γ(a+n+1) stops when a term falls below 10⁻¹⁷ of the sum; when the sum
+/// itself is below ≈ 5·10⁻³⁰⁷ (x far below a, yet inside its 40-σ gate), 10⁻¹⁷·sum underflows to 0,
+/// the test never holds, and the loop runs its whole 200 000-term budget. Once a term has
+/// underflowed to 0 every later one is 0 and adds nothing to either sum, so this copy of the series
+/// also stops there — the value and both derivatives are unchanged (a test compares bits). On a
+/// Table 4 segment problem 55 of 720 repeller calls per loss evaluation took the slow path:
+/// 11 M series terms, ≈ 80 % of the evaluation time.
+fn gamma_p(a: f64, x: f64) -> (f64, f64, f64) {
+    use statrs::function::gamma::{digamma, ln_gamma};
+    // The gates of gamma_p_with_derivatives, in its order; their answers are cheap.
+    let gated = x <= 0.0
+        || a <= 0.0
+        || a.is_nan()
+        || x > a + 40.0 * x.sqrt() + 40.0
+        || x < a - 40.0 * a.sqrt() - 40.0
+        || a > 1e5;
+    if gated {
+        return gamma_p_with_derivatives(a, x);
+    }
+    let ln_x = x.ln();
+    let mut term = (-x + a * ln_x - ln_gamma(a + 1.0)).exp();
+    let mut psi = digamma(a + 1.0);
+    let (mut sum, mut dsum) = (0.0, 0.0);
+    for n in 0..200_000 {
+        sum += term;
+        dsum += term * (ln_x - psi);
+        let denom = a + n as f64 + 1.0;
+        if (term < 1e-17 * sum && x < denom) || term == 0.0 {
+            break;
+        }
+        term *= x / denom;
+        psi += 1.0 / denom;
+    }
+    let dp_dx = (-x + (a - 1.0) * ln_x - ln_gamma(a)).exp();
+    (sum.min(1.0), dsum, dp_dx)
+}
+
 /// g and (∂g/∂E, ∂g/∂V) from the UT moments.
 fn g_of_moments(kind: UtKind, alpha_c: f64, e: f64, v: f64) -> (f64, f64, f64) {
     const DEGENERATE: f64 = 1e-300;
@@ -210,7 +249,7 @@ fn g_of_moments(kind: UtKind, alpha_c: f64, e: f64, v: f64) -> (f64, f64, f64) {
             }
             let shape = e * e / v;
             let rate = e / v;
-            let (p, dp_da, dp_dx) = gamma_p_with_derivatives(shape, rate * radius_sq);
+            let (p, dp_da, dp_dx) = gamma_p(shape, rate * radius_sq);
             let de = dp_da * 2.0 * e / v + dp_dx * radius_sq / v;
             let dv = dp_da * (-e * e / (v * v)) + dp_dx * (-e * radius_sq / (v * v));
             (offset + sign * p - alpha_c, sign * de, sign * dv)
@@ -422,6 +461,93 @@ impl Objective for Loss<'_> {
     }
 }
 
+/// Ref. \[22\]'s loss for fixed multipliers as a stand-alone objective over x = (m, packed L):
+/// the entry point of the benchmarks and of the tests that compare evaluation paths.
+pub struct CpLoss<'a> {
+    loss: Loss<'a>,
+}
+
+impl<'a> CpLoss<'a> {
+    /// The loss of `problem` under multipliers `lambda` (one vector per step).
+    ///
+    /// # Errors
+    /// As [`optimize`]: inconsistent sizes or a prior covariance without Cholesky factor; also a
+    /// `lambda` whose shape differs from the constraint sets'.
+    pub fn new(
+        problem: &'a CpProblem<'a>,
+        opts: &'a CpOptions,
+        lambda: &'a [Vec<f64>],
+    ) -> crate::Result<Self> {
+        let (n_w, _) = validate(problem)?;
+        let bad_lambda = lambda.len() != problem.steps.len()
+            || lambda
+                .iter()
+                .zip(&problem.steps)
+                .any(|(l, s)| l.len() != s.n_constraints());
+        if bad_lambda {
+            return Err(crate::Error::InvalidInput {
+                what: "lambda".into(),
+                reason: "needs one multiplier per constraint at every step".into(),
+            });
+        }
+        let (cov0_inv, log_det0, _) = prior(problem)?;
+        Ok(CpLoss {
+            loss: Loss {
+                problem,
+                opts,
+                lambda,
+                cov0_inv,
+                log_det0,
+                n_w,
+            },
+        })
+    }
+
+    /// The starting point of [`optimize`]: (m⁰, packed chol V⁰).
+    ///
+    /// # Errors
+    /// A prior covariance without Cholesky factor.
+    pub fn initial_point(&self) -> crate::Result<Vec<f64>> {
+        let (_, _, l0) = prior(self.loss.problem)?;
+        Ok(self
+            .loss
+            .problem
+            .w_mean0
+            .iter()
+            .copied()
+            .chain(pack_cholesky(&l0))
+            .collect())
+    }
+
+    /// The loss at `x` and, when `grad` is given, its gradient; also every step's g values.
+    pub fn evaluate(&self, x: &[f64], grad: Option<&mut [f64]>) -> (f64, Vec<Vec<f64>>) {
+        self.loss.evaluate(x, grad)
+    }
+}
+
+impl Objective for CpLoss<'_> {
+    fn dim(&self) -> usize {
+        self.loss.dim()
+    }
+
+    fn value_and_gradient(&self, x: &[f64], grad: &mut [f64]) -> f64 {
+        self.loss.value_and_gradient(x, grad)
+    }
+}
+
+/// V⁰⁻¹, ln det V⁰ and chol V⁰ of the prior.
+fn prior(problem: &CpProblem<'_>) -> crate::Result<(DMatrix<f64>, f64, DMatrix<f64>)> {
+    let chol0 = problem.w_cov0.clone().cholesky().ok_or_else(|| {
+        crate::Error::Core(tcpromp::Error::NotPositiveDefinite {
+            what: "prior weight covariance".into(),
+            reason: "no Cholesky factor; add a small multiple of the identity".into(),
+        })
+    })?;
+    let l0 = chol0.l();
+    let log_det0 = 2.0 * l0.diagonal().iter().map(|v| v.ln()).sum::<f64>();
+    Ok((chol0.inverse(), log_det0, l0))
+}
+
 fn validate(problem: &CpProblem<'_>) -> crate::Result<(usize, usize)> {
     let (n_steps, k_b) = problem.basis.shape();
     let n_w = problem.w_mean0.len();
@@ -469,16 +595,7 @@ fn validate(problem: &CpProblem<'_>) -> crate::Result<(usize, usize)> {
 /// feasibility is reported in [`CpResult::status`].
 pub fn optimize(problem: &CpProblem<'_>, opts: &CpOptions) -> crate::Result<CpResult> {
     let (n_w, _) = validate(problem)?;
-    let not_pd = || {
-        crate::Error::Core(tcpromp::Error::NotPositiveDefinite {
-            what: "prior weight covariance".into(),
-            reason: "no Cholesky factor; add a small multiple of the identity".into(),
-        })
-    };
-    let chol0 = problem.w_cov0.clone().cholesky().ok_or_else(not_pd)?;
-    let l0 = chol0.l();
-    let cov0_inv = chol0.inverse();
-    let log_det0 = 2.0 * l0.diagonal().iter().map(|v| v.ln()).sum::<f64>();
+    let (cov0_inv, log_det0, l0) = prior(problem)?;
     let mut x: Vec<f64> = problem
         .w_mean0
         .iter()
@@ -854,6 +971,38 @@ mod tests {
                 "x_{i}: {} vs {fd}",
                 g[i]
             );
+        }
+    }
+
+    /// The fast copy of the series returns the very bits of the original, on a grid that covers
+    /// every gate, the ordinary series and the underflowing one (x far below a).
+    #[test]
+    fn gamma_p_is_bitwise_the_original() {
+        let mut slow_cases = 0;
+        for &a in &[0.3, 2.0, 53.2, 613.7, 1991.5, 5710.6, 9108.4, 4e4, 2e5] {
+            for i in 0..=24 {
+                // x from far below a to far above it.
+                let x = a * (0.02 + 0.1 * f64::from(i));
+                let fast = gamma_p(a, x);
+                let orig = gamma_p_with_derivatives(a, x);
+                let bits = |v: (f64, f64, f64)| [v.0.to_bits(), v.1.to_bits(), v.2.to_bits()];
+                assert_eq!(bits(fast), bits(orig), "a {a} x {x}: {fast:?} vs {orig:?}");
+                if fast.0 < 1e-300 && fast.0 >= 0.0 && x > a - 40.0 * a.sqrt() - 40.0 {
+                    slow_cases += 1;
+                }
+            }
+        }
+        // The grid reaches the underflowing series the fix is about.
+        assert!(slow_cases >= 3, "{slow_cases}");
+        // And the two cases of the Table 4 trace that ran 200 000 terms.
+        for (a, x) in [
+            (9108.403955217193, 5260.303775118747),
+            (613.6715591959974, 80.62813974351441),
+        ] {
+            let (f, o) = (gamma_p(a, x), gamma_p_with_derivatives(a, x));
+            assert_eq!(f.0.to_bits(), o.0.to_bits());
+            assert_eq!(f.1.to_bits(), o.1.to_bits());
+            assert_eq!(f.2.to_bits(), o.2.to_bits());
         }
     }
 
