@@ -6,6 +6,9 @@
 //! (a filter such as `segment` or `ours_vs_cpromp` selects groups). The whole run at the default
 //! budget takes tens of seconds, so it is timed once, outside criterion, and only when the
 //! filter names it: `cargo bench -p tcpromp-baselines --bench cpromp -- segment_full_run`.
+//! On a shared machine the wall-clock time depends on the load, so `segment_cpu` (300 loss
+//! evaluations with gradient) and `segment_full_run` also print the process CPU time (user +
+//! system, all threads, from `/proc/self/stat`; Linux only, otherwise not printed).
 
 use criterion::Criterion;
 use std::hint::black_box;
@@ -60,6 +63,55 @@ fn segment(c: &mut Criterion) {
     group.finish();
 }
 
+/// CPU time (user + system, all threads) of this process so far, s; None off Linux.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
+    let rest = stat.get(stat.rfind(')')? + 2..)?;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    // USER_HZ is 100 on every Linux architecture tcpromp targets.
+    Some(ticks / 100.0)
+}
+
+/// 300 loss evaluations with gradient on the segment problem: wall and CPU time per evaluation.
+fn segment_cpu() {
+    let p = segment_problem();
+    let sets = robot_sets(&p);
+    let basis = p.promp.basis().matrix(p.promp.n_steps());
+    let cp = CpProblem {
+        basis: &basis,
+        w_mean0: p.promp.w_mean(),
+        w_cov0: p.promp.w_cov(),
+        noise_var: p.promp.noise_var(),
+        steps: sets.iter().map(|s| s as &dyn UtConstraints).collect(),
+    };
+    let opts = CpOptions::default();
+    let lambda: Vec<Vec<f64>> = sets
+        .iter()
+        .map(|s| vec![opts.lambda0; s.n_constraints()])
+        .collect();
+    let loss = CpLoss::new(&cp, &opts, &lambda).expect("loss");
+    let x = loss.initial_point().expect("x0");
+    let mut grad = vec![0.0; x.len()];
+    let n = 300;
+    let (wall0, cpu0) = (std::time::Instant::now(), cpu_seconds());
+    for _ in 0..n {
+        black_box(loss.evaluate(black_box(&x), Some(&mut grad)));
+    }
+    let wall = wall0.elapsed().as_secs_f64();
+    let cpu = cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
+    println!(
+        "cpromp_segment/cpu: {n} evaluations with gradient, wall {:.3} ms each, CPU {} ({} threads)",
+        1e3 * wall / f64::from(n),
+        cpu.map_or("n/a".into(), |c| format!(
+            "{:.3} ms each",
+            1e3 * c / f64::from(n)
+        )),
+        rayon::current_num_threads(),
+    );
+}
+
 /// One whole run of ref. \[22\] at its default budget on the segment problem, timed once.
 fn segment_full_run() {
     let p = segment_problem();
@@ -73,18 +125,20 @@ fn segment_full_run() {
         steps: sets.iter().map(|s| s as &dyn UtConstraints).collect(),
     };
     let opts = CpOptions::default();
-    let start = std::time::Instant::now();
+    let (start, cpu0) = (std::time::Instant::now(), cpu_seconds());
     let r = cpromp::optimize(&cp, &opts).expect("ref. [22] run");
     let secs = start.elapsed().as_secs_f64();
+    let cpu = cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
     let n_cons: usize = sets.iter().map(|s| s.n_constraints()).sum();
     let max_g =
         r.g.iter()
             .flatten()
             .fold(f64::NEG_INFINITY, |a, b| a.max(*b));
     println!(
-        "cpromp_segment/full_run: {secs:.3} s, {} rounds, {} L-BFGS iterations, {} evaluations \
+        "cpromp_segment/full_run: {secs:.3} s wall, CPU {}, {} rounds, {} L-BFGS iterations, {} evaluations \
          ({:.3} ms each), status {:?}, rounds {:?}, KL {:.6}, max g {max_g:.3e}, {} constraints \
          over {} steps, {} parameters",
+        cpu.map_or("n/a".into(), |c| format!("{c:.3} s")),
         r.rounds,
         r.iterations,
         r.evaluations,
@@ -133,6 +187,10 @@ fn ours_vs_cpromp(c: &mut Criterion) {
 fn main() {
     if std::env::args().any(|a| a == "segment_full_run") {
         segment_full_run();
+        return;
+    }
+    if std::env::args().any(|a| a == "segment_cpu") {
+        segment_cpu();
         return;
     }
     let mut c = Criterion::default().configure_from_args();

@@ -23,6 +23,8 @@
 //! | α_c | `alpha_c` | largest allowed violation probability |
 //! | λ_ct | `lambda` | multipliers, λ⁰ = 20 |
 
+mod reference;
+
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use tcpromp::constraints::cdf::{normal_cdf, normal_pdf};
@@ -64,6 +66,16 @@ pub trait UtConstraints: Sync {
     fn label(&self, j: usize) -> String;
     /// y = c_j(x) at one sigma point, with ∂y/∂x written into `grad` (length [`UtConstraints::dim`]).
     fn value(&self, j: usize, x: &[f64], grad: &mut [f64]) -> f64;
+    /// y_j = c_j(x) into `y[j]` and ∂y_j/∂x into `grad[j·dim..(j+1)·dim]` for every constraint j
+    /// with `wanted[j]`; the other entries are left as they are. The default calls
+    /// [`UtConstraints::value`] per constraint; implement it when the maps share work (the
+    /// forward kinematics of a sigma point), so that each sigma point is evaluated once.
+    fn values(&self, x: &[f64], wanted: &[bool], y: &mut [f64], grad: &mut [f64]) {
+        let d = self.dim();
+        for (j, _) in wanted.iter().enumerate().filter(|(_, w)| **w) {
+            y[j] = self.value(j, x, &mut grad[j * d..(j + 1) * d]);
+        }
+    }
 }
 
 /// Settings of ref. \[22\]'s optimisation (its published defaults).
@@ -182,14 +194,22 @@ impl UtWeights {
 }
 
 /// [`gamma_p_with_derivatives`] (P(a, x), ∂P/∂a, ∂P/∂x of the regularised lower incomplete gamma
-/// function), the same result bit for bit, without its slow path. Its series
-/// P = e^{−x} Σ_n x^{a+n}/Γ(a+n+1) stops when a term falls below 10⁻¹⁷ of the sum; when the sum
-/// itself is below ≈ 5·10⁻³⁰⁷ (x far below a, yet inside its 40-σ gate), 10⁻¹⁷·sum underflows to 0,
-/// the test never holds, and the loop runs its whole 200 000-term budget. Once a term has
-/// underflowed to 0 every later one is 0 and adds nothing to either sum, so this copy of the series
-/// also stops there — the value and both derivatives are unchanged (a test compares bits). On a
-/// Table 4 segment problem 55 of 720 repeller calls per loss evaluation took the slow path:
-/// 11 M series terms, ≈ 80 % of the evaluation time.
+/// function) without its slow paths, and with one of its answers corrected. It sums the series
+/// P = e^{−x} Σ_n x^{a+n}/Γ(a+n+1) until a term falls below 10⁻¹⁷ of the sum. When the first term
+/// t₀ = e^{−x} x^a/Γ(a+1) is below the smallest normal double (x more than ≈ 37 σ from a, yet
+/// inside its 40-σ gates), that series crawls through subnormal numbers, or never ends: a term
+/// stuck at 0 never passes the relative test, and the loop runs its whole 200 000-term budget (on
+/// a Table 4 segment problem, 55 of 720 repeller calls per loss evaluation, 11 M terms, ≈ 80 % of
+/// the evaluation time). Here:
+/// - t₀ subnormal or 0 and x < a: P ≤ t₀ · a/(a − x) < 10⁻³⁰⁶, returned as (0, 0, ∂P/∂x) — the
+///   original returns the same or a value below 10⁻³⁰⁶;
+/// - t₀ subnormal or 0 and x > a: 1 − P ≤ t₀ · a/(x − a) < 10⁻³⁰⁶, returned as (1, 0, ∂P/∂x). The
+///   original returns P = 0 here when t₀ underflows to 0 (a violated repeller reported as met,
+///   with no gradient) and a P that is off by up to 10⁻⁹ when t₀ is subnormal;
+/// - otherwise the original's series, stopped also when a decreasing term becomes subnormal
+///   (the original then stops at the same term unless the sum is below 10⁻²⁹⁰).
+///
+/// Away from these cases the result is the original's, bit for bit (tested).
 fn gamma_p(a: f64, x: f64) -> (f64, f64, f64) {
     use statrs::function::gamma::{digamma, ln_gamma};
     // The gates of gamma_p_with_derivatives, in its order; their answers are cheap.
@@ -203,21 +223,24 @@ fn gamma_p(a: f64, x: f64) -> (f64, f64, f64) {
         return gamma_p_with_derivatives(a, x);
     }
     let ln_x = x.ln();
+    let dp_dx = || (-x + (a - 1.0) * ln_x - ln_gamma(a)).exp();
     let mut term = (-x + a * ln_x - ln_gamma(a + 1.0)).exp();
+    if term < f64::MIN_POSITIVE {
+        return (if x > a { 1.0 } else { 0.0 }, 0.0, dp_dx());
+    }
     let mut psi = digamma(a + 1.0);
     let (mut sum, mut dsum) = (0.0, 0.0);
     for n in 0..200_000 {
         sum += term;
         dsum += term * (ln_x - psi);
         let denom = a + n as f64 + 1.0;
-        if (term < 1e-17 * sum && x < denom) || term == 0.0 {
+        if (term < 1e-17 * sum || term < f64::MIN_POSITIVE) && x < denom {
             break;
         }
         term *= x / denom;
         psi += 1.0 / denom;
     }
-    let dp_dx = (-x + (a - 1.0) * ln_x - ln_gamma(a)).exp();
-    (sum.min(1.0), dsum, dp_dx)
+    (sum.min(1.0), dsum, dp_dx())
 }
 
 /// g and (∂g/∂E, ∂g/∂V) from the UT moments.
@@ -257,6 +280,37 @@ fn g_of_moments(kind: UtKind, alpha_c: f64, e: f64, v: f64) -> (f64, f64, f64) {
     }
 }
 
+/// What the loss needs of one step's constraints, read once: each constraint's kind, α_c and
+/// UT group (0: κ, walls and limits; 1: κ_distance, repellers and waypoints).
+struct StepInfo {
+    kinds: Vec<UtKind>,
+    alpha_c: Vec<f64>,
+    group: Vec<usize>,
+    /// `wanted[g][j]`: constraint j belongs to group g.
+    wanted: [Vec<bool>; 2],
+    /// Every constraint (the shared centre sigma point).
+    all: Vec<bool>,
+}
+
+impl StepInfo {
+    fn new(cons: &dyn UtConstraints) -> Self {
+        let m = cons.n_constraints();
+        let kinds: Vec<UtKind> = (0..m).map(|j| cons.kind(j)).collect();
+        let group: Vec<usize> = kinds
+            .iter()
+            .map(|k| usize::from(!matches!(k, UtKind::Wall)))
+            .collect();
+        let wanted = [0, 1].map(|g| group.iter().map(|&h| h == g).collect());
+        StepInfo {
+            alpha_c: (0..m).map(|j| cons.alpha_c(j)).collect(),
+            kinds,
+            group,
+            wanted,
+            all: vec![true; m],
+        }
+    }
+}
+
 /// The loss of ref. \[22\] over x = (m, packed L) for fixed multipliers.
 struct Loss<'a> {
     problem: &'a CpProblem<'a>,
@@ -266,6 +320,13 @@ struct Loss<'a> {
     cov0_inv: DMatrix<f64>,
     log_det0: f64,
     n_w: usize,
+    /// The constraints' kinds and groups, per step.
+    info: Vec<StepInfo>,
+    /// UT weights of the two groups (κ, κ_distance).
+    weights: [UtWeights; 2],
+    /// n_w × n_w buffers (L, V⁰⁻¹ L) kept from one evaluation to the next: fresh ones cost
+    /// page faults every time (≈ 10 % of an evaluation).
+    pool: std::sync::Mutex<Vec<DMatrix<f64>>>,
 }
 
 /// Per-step result of the UT: loss contribution, ∂/∂μ_t, ∂/∂S_t (d × d), and the g values.
@@ -276,39 +337,77 @@ struct StepOut {
     g: Vec<f64>,
 }
 
-/// A step's UT result with its A_t = Ψ_t L and S_t = chol Σ_t (None: Σ_t not positive definite).
-type StepWork = (StepOut, DMatrix<f64>, DMatrix<f64>);
+/// A step's UT result with the stacked rows of ∂loss/∂A_t (None without gradient).
+type StepResult = (StepOut, Option<DVector<f64>>);
 
-impl Loss<'_> {
+impl<'a> Loss<'a> {
+    fn new(
+        problem: &'a CpProblem<'a>,
+        opts: &'a CpOptions,
+        lambda: &'a [Vec<f64>],
+        cov0_inv: DMatrix<f64>,
+        log_det0: f64,
+    ) -> Self {
+        let n_w = problem.w_mean0.len();
+        let d = n_w / problem.basis.ncols();
+        let kappas = [opts.ut_kappa, opts.ut_kappa_distance];
+        Loss {
+            problem,
+            opts,
+            lambda,
+            cov0_inv,
+            log_det0,
+            n_w,
+            info: problem.steps.iter().map(|c| StepInfo::new(*c)).collect(),
+            weights: kappas.map(|k| UtWeights::new(d, opts.ut_alpha, opts.ut_beta, k)),
+            pool: std::sync::Mutex::new(Vec::new()),
+        }
+    }
+
     fn n_dofs(&self) -> usize {
         self.n_w / self.problem.basis.ncols()
     }
 
-    /// Marginal of step t: μ_t, A_t = Ψ_t L (d × n_w), Σ_t = A Aᵀ + Σ_n.
-    fn marginal(
-        &self,
-        t: usize,
-        m: &DVector<f64>,
-        l: &DMatrix<f64>,
-    ) -> (DVector<f64>, DMatrix<f64>, DMatrix<f64>) {
-        let k_b = self.problem.basis.ncols();
-        let d = self.n_dofs();
-        let phi = self.problem.basis.row(t);
-        let mut mu = DVector::zeros(d);
-        let mut a = DMatrix::zeros(d, self.n_w);
-        for k in 0..d {
-            mu[k] = phi.dot(&m.rows(k * k_b, k_b).transpose());
-            let rows = l.rows(k * k_b, k_b);
-            a.row_mut(k).copy_from(&(phi * rows));
-        }
-        let mut sigma = &a * a.transpose();
-        for k in 0..d {
-            sigma[(k, k)] += self.problem.noise_var[k];
-        }
-        (mu, a, sigma)
+    /// The lower block triangle of V⁰⁻¹ L (blocks of the dofs; the rest is left 0): all that
+    /// tr(V⁰⁻¹ L Lᵀ) = Σ (V⁰⁻¹ L) ∘ L and the packed gradient read, since L is lower
+    /// triangular. Column block b of V⁰⁻¹ L only needs rows b·K.. of L: 140 of the dense
+    /// product's 343 block products for 7 dofs.
+    /// An n_w × n_w buffer from the pool (contents unspecified) or a new one.
+    fn take_buffer(&self) -> DMatrix<f64> {
+        let mut pool = self.pool.lock().unwrap_or_else(|p| p.into_inner());
+        pool.pop()
+            .unwrap_or_else(|| DMatrix::zeros(self.n_w, self.n_w))
     }
 
-    /// UT of every constraint at one step, for the multipliers `lambda_t`.
+    fn return_buffer(&self, m: DMatrix<f64>) {
+        let mut pool = self.pool.lock().unwrap_or_else(|p| p.into_inner());
+        pool.push(m);
+    }
+
+    fn prior_inverse_times_factor(&self, l: &DMatrix<f64>) -> DMatrix<f64> {
+        let n = self.n_w;
+        let k_b = self.problem.basis.ncols();
+        let d = self.n_dofs();
+        // Block (row r ≥ column c) = V⁰⁻¹[block r, c·K..] · L[c·K.., block c], in parallel.
+        let pairs: Vec<(usize, usize)> = (0..d).flat_map(|c| (c..d).map(move |r| (r, c))).collect();
+        let blocks: Vec<DMatrix<f64>> = pairs
+            .par_iter()
+            .map(|&(r, c)| {
+                let c0 = c * k_b;
+                self.cov0_inv.view((r * k_b, c0), (k_b, n - c0)) * l.view((c0, c0), (n - c0, k_b))
+            })
+            .collect();
+        let mut out = self.take_buffer();
+        out.fill(0.0);
+        for (&(r, c), b) in pairs.iter().zip(&blocks) {
+            out.view_mut((r * k_b, c * k_b), (k_b, k_b)).copy_from(b);
+        }
+        out
+    }
+
+    /// UT of every constraint at one step, for the multipliers `lambda_t`. The sigma points of
+    /// the two κ groups are evaluated once each, for all of the group's constraints together
+    /// ([`UtConstraints::values`]), the shared centre once for all constraints.
     fn step(
         &self,
         t: usize,
@@ -318,54 +417,74 @@ impl Loss<'_> {
         with_gradient: bool,
     ) -> StepOut {
         let cons = self.problem.steps[t];
+        let info = &self.info[t];
         let d = mu.len();
+        let m_c = info.kinds.len();
         let mut out = StepOut {
             loss: 0.0,
             d_mu: DVector::zeros(d),
             d_s: DMatrix::zeros(d, d),
-            g: vec![0.0; cons.n_constraints()],
+            g: vec![0.0; m_c],
         };
         let n_pts = 2 * d + 1;
-        let mut y = vec![0.0; n_pts];
-        let mut dy = vec![DVector::zeros(d); n_pts];
+        // Slot of sigma point i of group g: the centre is slot 0 for both groups.
+        let slot = |g: usize, i: usize| if i == 0 { 0 } else { 1 + g * 2 * d + (i - 1) };
+        let n_slots = 1 + 4 * d;
+        let mut y = vec![0.0; n_slots * m_c];
+        let mut dy = vec![0.0; n_slots * m_c * d];
         let mut x = DVector::zeros(d);
-        let mut grad = vec![0.0; d];
-        for (j, &lambda_j) in lambda_t.iter().enumerate().take(cons.n_constraints()) {
-            let kind = cons.kind(j);
-            let kappa = match kind {
-                UtKind::Wall => self.opts.ut_kappa,
-                _ => self.opts.ut_kappa_distance,
-            };
-            let w = UtWeights::new(d, self.opts.ut_alpha, self.opts.ut_beta, kappa);
-            for i in 0..n_pts {
+        cons.values(mu.as_slice(), &info.all, &mut y[..m_c], &mut dy[..m_c * d]);
+        for g in 0..2 {
+            if !info.wanted[g].iter().any(|w| *w) {
+                continue;
+            }
+            let w = self.weights[g];
+            for i in 1..n_pts {
                 x.copy_from(mu);
-                if i > 0 {
-                    let col = (i - 1) % d;
-                    let sign = if i <= d { 1.0 } else { -1.0 };
-                    x.axpy(sign * w.spread, &s.column(col), 1.0);
-                }
-                y[i] = cons.value(j, x.as_slice(), &mut grad);
-                dy[i].copy_from_slice(&grad);
+                let col = (i - 1) % d;
+                let sign = if i <= d { 1.0 } else { -1.0 };
+                x.axpy(sign * w.spread, &s.column(col), 1.0);
+                let k = slot(g, i);
+                cons.values(
+                    x.as_slice(),
+                    &info.wanted[g],
+                    &mut y[k * m_c..(k + 1) * m_c],
+                    &mut dy[k * m_c * d..(k + 1) * m_c * d],
+                );
+            }
+        }
+        let mut yj = vec![0.0; n_pts];
+        for (j, &lambda_j) in lambda_t.iter().enumerate().take(m_c) {
+            let g_idx = info.group[j];
+            let w = self.weights[g_idx];
+            for (i, v) in yj.iter_mut().enumerate() {
+                *v = y[slot(g_idx, i) * m_c + j];
             }
             let wm = |i: usize| if i == 0 { w.wm0 } else { w.wi };
             let wc = |i: usize| if i == 0 { w.wc0 } else { w.wi };
-            let e: f64 = (0..n_pts).map(|i| wm(i) * y[i]).sum();
-            let v: f64 = (0..n_pts).map(|i| wc(i) * (y[i] - e).powi(2)).sum();
-            let (g, dg_de, dg_dv) = g_of_moments(kind, cons.alpha_c(j), e, v);
+            let e: f64 = (0..n_pts).map(|i| wm(i) * yj[i]).sum();
+            let v: f64 = (0..n_pts).map(|i| wc(i) * (yj[i] - e).powi(2)).sum();
+            let (g, dg_de, dg_dv) = g_of_moments(info.kinds[j], info.alpha_c[j], e, v);
             out.g[j] = g;
             out.loss += lambda_j * g;
             if with_gradient && (dg_de != 0.0 || dg_dv != 0.0) {
                 // dV/dy_i = 2 W_c,i (y_i − E) − 2 (Σ_k W_c,k (y_k − E)) W_m,i
-                let sum_wc: f64 = (0..n_pts).map(|i| wc(i) * (y[i] - e)).sum();
-                for i in 0..n_pts {
-                    let dv_dy = 2.0 * wc(i) * (y[i] - e) - 2.0 * sum_wc * wm(i);
+                let sum_wc: f64 = (0..n_pts).map(|i| wc(i) * (yj[i] - e)).sum();
+                for (i, &yi) in yj.iter().enumerate() {
+                    let dv_dy = 2.0 * wc(i) * (yi - e) - 2.0 * sum_wc * wm(i);
                     let dl_dy = lambda_j * (dg_de * wm(i) + dg_dv * dv_dy);
-                    out.d_mu.axpy(dl_dy, &dy[i], 1.0);
+                    let k = slot(g_idx, i);
+                    let dyi = &dy[(k * m_c + j) * d..(k * m_c + j + 1) * d];
+                    for (a, b) in out.d_mu.iter_mut().zip(dyi) {
+                        *a += dl_dy * b;
+                    }
                     if i > 0 {
                         let col = (i - 1) % d;
                         let sign = if i <= d { 1.0 } else { -1.0 };
-                        let mut c = out.d_s.column_mut(col);
-                        c.axpy(dl_dy * sign * w.spread, &dy[i], 1.0);
+                        let c = dl_dy * sign * w.spread;
+                        for (a, b) in out.d_s.column_mut(col).iter_mut().zip(dyi) {
+                            *a += c * b;
+                        }
                     }
                 }
             }
@@ -373,80 +492,176 @@ impl Loss<'_> {
         out
     }
 
+    /// Offsets of the dof blocks in the stacked layout: dof k's part of row k of A_t = Ψ_t L is
+    /// its first (k+1)·K entries (L is lower triangular), stored at rows `off[k]..off[k+1]`.
+    fn stack_offsets(&self) -> Vec<usize> {
+        let k_b = self.problem.basis.ncols();
+        let mut off = vec![0];
+        for k in 0..self.n_dofs() {
+            off.push(off[k] + (k + 1) * k_b);
+        }
+        off
+    }
+
+    /// One step: its marginal from A_tᵀ (column t of `p_stack`, the stacked rows of A_t), the
+    /// UT, and with the gradient the stacked rows of ∂loss/∂A_t = 2 Σ̄_t A_t through the
+    /// Cholesky backward rule. A_t is kept transposed (n_w × d, a dof per contiguous column).
+    fn step_with_marginal(
+        &self,
+        t: usize,
+        mu_all: &DMatrix<f64>,
+        p_stack: &DMatrix<f64>,
+        off: &[usize],
+        with_gradient: bool,
+    ) -> Option<StepResult> {
+        let d = self.n_dofs();
+        let mu = mu_all.row(t).transpose();
+        let col = p_stack.column(t);
+        let mut at = DMatrix::zeros(self.n_w, d);
+        for k in 0..d {
+            let len = off[k + 1] - off[k];
+            at.view_mut((0, k), (len, 1))
+                .copy_from(&col.rows(off[k], len));
+        }
+        // Σ_t = A Aᵀ + Σ_n; entry (k, l) only over the first (min(k, l)+1)·K weights.
+        let mut sigma = DMatrix::zeros(d, d);
+        for k in 0..d {
+            for l in 0..=k {
+                let len = off[l + 1] - off[l];
+                let v = at.column(k).rows(0, len).dot(&at.column(l).rows(0, len));
+                sigma[(k, l)] = v;
+                sigma[(l, k)] = v;
+            }
+            sigma[(k, k)] += self.problem.noise_var[k];
+        }
+        let s = sigma.cholesky()?.l();
+        let out = self.step(t, &mu, &s, &self.lambda[t], with_gradient);
+        if !with_gradient {
+            return Some((out, None));
+        }
+        // Cholesky backward: Σ̄ = S⁻ᵀ Φ(Sᵀ S̄) S⁻¹, Φ = lower triangle with half diagonal.
+        let mut p = s.transpose() * &out.d_s;
+        for i in 0..d {
+            for j in (i + 1)..d {
+                p[(i, j)] = 0.0;
+            }
+            p[(i, i)] *= 0.5;
+        }
+        let s_inv = s
+            .solve_lower_triangular(&DMatrix::identity(d, d))
+            .unwrap_or_else(|| DMatrix::zeros(d, d));
+        let sig_bar = s_inv.transpose() * p * &s_inv;
+        let sym = (&sig_bar + sig_bar.transpose()) * 0.5;
+        // Σ = A Aᵀ: ∂/∂A = 2 Σ̄_sym A, i.e. column k of (∂/∂A)ᵀ = 2 Σ_l Aᵀ[:, l] Σ̄_lk, of which
+        // only the first (k+1)·K entries are kept (the rest meet L's zero upper triangle).
+        let mut g_stack = DVector::zeros(off[d]);
+        for k in 0..d {
+            let len = off[k + 1] - off[k];
+            let mut g = g_stack.rows_mut(off[k], len);
+            for l in 0..d {
+                let c = 2.0 * sym[(l, k)];
+                let n = len.min(off[l + 1] - off[l]);
+                g.rows_mut(0, n).axpy(c, &at.column(l).rows(0, n), 1.0);
+            }
+        }
+        Some((out, Some(g_stack)))
+    }
+
     fn evaluate(&self, x: &[f64], grad: Option<&mut [f64]>) -> (f64, Vec<Vec<f64>>) {
         let n_w = self.n_w;
-        let k_b = self.problem.basis.ncols();
+        let basis = self.problem.basis;
+        let (n_steps, k_b) = basis.shape();
         let d = self.n_dofs();
         let m = DVector::from_column_slice(&x[..n_w]);
-        let mut l = DMatrix::zeros(n_w, n_w);
+        let mut l = self.take_buffer();
         unpack_cholesky(&x[n_w..], n_w, &mut l);
         let with_gradient = grad.is_some();
-        // KL(N(m, LLᵀ) ‖ N(m⁰, V⁰)).
         let diff = &m - self.problem.w_mean0;
         let inv_diff = &self.cov0_inv * &diff;
-        let inv_l = &self.cov0_inv * &l;
-        let trace: f64 = inv_l.component_mul(&l).sum();
+        // Every step's marginal at once: μ_t,k = Ψ_t m_k, and the stacked rows of every A_t as
+        // one product P = L_stackᵀ Ψᵀ, L_stack = [L[block 0, ..K] | L[block 1, ..2K] | …].
+        let off = self.stack_offsets();
+        let mu_all = basis * DMatrix::from_column_slice(k_b, d, &x[..n_w]);
+        let mut l_stack_t = DMatrix::zeros(off[d], k_b);
+        for k in 0..d {
+            let len = off[k + 1] - off[k];
+            l_stack_t
+                .view_mut((off[k], 0), (len, k_b))
+                .tr_copy_from(&l.view((k * k_b, 0), (k_b, len)));
+        }
+        let p_stack = &l_stack_t * basis.transpose();
+        // The prior's V⁰⁻¹ L and the steps' UTs are independent: both cores work on both.
+        let (inv_l, outs) = rayon::join(
+            || self.prior_inverse_times_factor(&l),
+            || {
+                (0..n_steps)
+                    .into_par_iter()
+                    .map(|t| self.step_with_marginal(t, &mu_all, &p_stack, &off, with_gradient))
+                    .collect::<Vec<Option<StepResult>>>()
+            },
+        );
+        // KL(N(m, LLᵀ) ‖ N(m⁰, V⁰)); tr(V⁰⁻¹ L Lᵀ) = Σ (V⁰⁻¹ L) ∘ L over L's lower triangle.
+        let trace: f64 = (0..n_w)
+            .map(|j| {
+                let (a, b) = (inv_l.column(j), l.column(j));
+                a.rows(j, n_w - j).dot(&b.rows(j, n_w - j))
+            })
+            .sum();
         let log_det = 2.0 * l.diagonal().iter().map(|v| v.ln()).sum::<f64>();
         let kl = 0.5 * (trace + diff.dot(&inv_diff) - n_w as f64 + self.log_det0 - log_det);
-        let n_steps = self.problem.steps.len();
-        let outs: Vec<Option<StepWork>> = (0..n_steps)
-            .into_par_iter()
-            .map(|t| {
-                let (mu, a, sigma) = self.marginal(t, &m, &l);
-                let s = sigma.cholesky()?.l();
-                let out = self.step(t, &mu, &s, &self.lambda[t], with_gradient);
-                Some((out, a, s))
-            })
-            .collect();
         let mut loss = kl;
         let mut gs = Vec::with_capacity(n_steps);
         for o in &outs {
             match o {
-                Some((out, _, _)) => {
+                Some((out, _)) => {
                     loss += out.loss;
                     gs.push(out.g.clone());
                 }
-                None => return (f64::INFINITY, Vec::new()),
+                None => {
+                    self.return_buffer(l);
+                    self.return_buffer(inv_l);
+                    return (f64::INFINITY, Vec::new());
+                }
             }
         }
         if let Some(grad) = grad {
+            let outs: Vec<StepResult> = outs
+                .into_iter()
+                .map(|o| o.expect("checked above"))
+                .collect();
+            // ∂/∂m_k = V⁰⁻¹(m − m⁰)_k + Σ_t Ψ_tᵀ ∂/∂μ_t,k = … + Ψᵀ D[:, k]
+            let d_mu = DMatrix::from_fn(n_steps, d, |t, k| outs[t].0.d_mu[k]);
             let mut g_m = inv_diff;
-            // ∂KL/∂L = V⁰⁻¹ L − diag(1/L_ii)
+            let g_m_mat = basis.transpose() * d_mu;
+            for k in 0..d {
+                let mut rows = g_m.rows_mut(k * k_b, k_b);
+                rows += g_m_mat.column(k);
+            }
+            // ∂KL/∂L = V⁰⁻¹ L − diag(1/L_ii) (lower block triangle); A_t = Ψ_t L:
+            // ∂/∂L[block k, c] += Σ_t Ψ_t (∂/∂A_t)[k, c], all steps at once as Q = G_stack Ψ.
+            let mut g_stack = DMatrix::zeros(off[d], n_steps);
+            for (t, (_, g)) in outs.iter().enumerate() {
+                if let Some(g) = g {
+                    g_stack.column_mut(t).copy_from(g);
+                }
+            }
+            let q = g_stack * basis;
             let mut g_l = inv_l;
             for i in 0..n_w {
                 g_l[(i, i)] -= 1.0 / l[(i, i)];
             }
-            for (t, o) in outs.into_iter().enumerate() {
-                let (out, a, s) = o.expect("checked above");
-                let phi = self.problem.basis.row(t);
-                for k in 0..d {
-                    let mut rows = g_m.rows_mut(k * k_b, k_b);
-                    rows.axpy(out.d_mu[k], &phi.transpose(), 1.0);
-                }
-                // Cholesky backward: Σ̄ = S⁻ᵀ Φ(Sᵀ S̄) S⁻¹, Φ = lower triangle with half diagonal.
-                let mut p = s.transpose() * &out.d_s;
-                for i in 0..d {
-                    for j in (i + 1)..d {
-                        p[(i, j)] = 0.0;
-                    }
-                    p[(i, i)] *= 0.5;
-                }
-                let s_inv = s
-                    .clone()
-                    .solve_lower_triangular(&DMatrix::identity(d, d))
-                    .unwrap_or_else(|| DMatrix::zeros(d, d));
-                let sig_bar = s_inv.transpose() * p * &s_inv;
-                let sym = (&sig_bar + sig_bar.transpose()) * 0.5;
-                // Σ = A Aᵀ: ∂/∂A = 2 Σ̄_sym A; A = Ψ_t L: ∂/∂L[block k] += φᵀ (∂/∂A)[k, :]
-                let g_a = sym * &a * 2.0;
-                for k in 0..d {
-                    let mut rows = g_l.rows_mut(k * k_b, k_b);
-                    rows.ger(1.0, &phi.transpose(), &g_a.row(k).transpose(), 1.0);
-                }
+            for k in 0..d {
+                let len = off[k + 1] - off[k];
+                let mut block = g_l.view_mut((k * k_b, 0), (k_b, len));
+                block += q.view((off[k], 0), (len, k_b)).transpose();
             }
             grad[..n_w].copy_from_slice(g_m.as_slice());
             pack_cholesky_gradient(&g_l, &l, &mut grad[n_w..]);
+            self.return_buffer(g_l);
+        } else {
+            self.return_buffer(inv_l);
         }
+        self.return_buffer(l);
         (loss, gs)
     }
 }
@@ -478,7 +693,7 @@ impl<'a> CpLoss<'a> {
         opts: &'a CpOptions,
         lambda: &'a [Vec<f64>],
     ) -> crate::Result<Self> {
-        let (n_w, _) = validate(problem)?;
+        validate(problem)?;
         let bad_lambda = lambda.len() != problem.steps.len()
             || lambda
                 .iter()
@@ -492,14 +707,7 @@ impl<'a> CpLoss<'a> {
         }
         let (cov0_inv, log_det0, _) = prior(problem)?;
         Ok(CpLoss {
-            loss: Loss {
-                problem,
-                opts,
-                lambda,
-                cov0_inv,
-                log_det0,
-                n_w,
-            },
+            loss: Loss::new(problem, opts, lambda, cov0_inv, log_det0),
         })
     }
 
@@ -522,6 +730,13 @@ impl<'a> CpLoss<'a> {
     /// The loss at `x` and, when `grad` is given, its gradient; also every step's g values.
     pub fn evaluate(&self, x: &[f64], grad: Option<&mut [f64]>) -> (f64, Vec<Vec<f64>>) {
         self.loss.evaluate(x, grad)
+    }
+
+    /// The same loss, gradient and g values by the first, straightforward path (every
+    /// constraint's map at every sigma point separately, dense products, step-by-step chain
+    /// rule): the oracle [`CpLoss::evaluate`] is tested against. Much slower.
+    pub fn evaluate_reference(&self, x: &[f64], grad: Option<&mut [f64]>) -> (f64, Vec<Vec<f64>>) {
+        self.loss.evaluate_reference(x, grad)
     }
 }
 
@@ -613,14 +828,7 @@ pub fn optimize(problem: &CpProblem<'_>, opts: &CpOptions) -> crate::Result<CpRe
     let mut status = CpStatus::Infeasible;
     for _ in 0..opts.max_rounds {
         rounds += 1;
-        let loss = Loss {
-            problem,
-            opts,
-            lambda: &lambda,
-            cov0_inv: cov0_inv.clone(),
-            log_det0,
-            n_w,
-        };
+        let loss = Loss::new(problem, opts, &lambda, cov0_inv.clone(), log_det0);
         let res = lbfgs::minimize(&loss, &x, &opts.lbfgs);
         iterations += res.iterations;
         evaluations += res.evaluations;
@@ -940,14 +1148,13 @@ mod tests {
         let opts = CpOptions::default();
         let lambda: Vec<Vec<f64>> = (0..5).map(|t| vec![20.0 + t as f64, 3.0, 7.0]).collect();
         let chol0 = v0.clone().cholesky().unwrap();
-        let loss = Loss {
-            problem: &problem,
-            opts: &opts,
-            lambda: &lambda,
-            cov0_inv: chol0.inverse(),
-            log_det0: 2.0 * chol0.l().diagonal().iter().map(|v| v.ln()).sum::<f64>(),
-            n_w: 6,
-        };
+        let loss = Loss::new(
+            &problem,
+            &opts,
+            &lambda,
+            chol0.inverse(),
+            2.0 * chol0.l().diagonal().iter().map(|v| v.ln()).sum::<f64>(),
+        );
         let mut l = chol0.l() * 0.8;
         l[(3, 1)] += 0.1;
         let x: Vec<f64> = m0
@@ -974,36 +1181,190 @@ mod tests {
         }
     }
 
-    /// The fast copy of the series returns the very bits of the original, on a grid that covers
-    /// every gate, the ordinary series and the underflowing one (x far below a).
+    /// Where the original's first series term is a normal double, the fast version returns its
+    /// very bits; where it is not, the fast version's P is within 10⁻³⁰⁰ of the exact value
+    /// (statrs' `gamma_lr`, an independent continued-fraction / series implementation, as the
+    /// oracle), and so is the original's below a; above a the original's P = 0 is wrong.
     #[test]
-    fn gamma_p_is_bitwise_the_original() {
-        let mut slow_cases = 0;
+    fn gamma_p_is_the_original_except_where_its_first_term_underflows() {
+        use statrs::function::gamma::{gamma_lr, ln_gamma};
+        let (mut same, mut tiny, mut below, mut above) = (0, 0, 0, 0);
         for &a in &[0.3, 2.0, 53.2, 613.7, 1991.5, 5710.6, 9108.4, 4e4, 2e5] {
-            for i in 0..=24 {
-                // x from far below a to far above it.
-                let x = a * (0.02 + 0.1 * f64::from(i));
+            for i in 0..=60 {
+                // x from far below a to far above it, through both underflow windows.
+                let x = a * (0.02 + 0.04 * f64::from(i))
+                    + if i % 2 == 1 { 35.0 * a.sqrt() } else { 0.0 };
                 let fast = gamma_p(a, x);
                 let orig = gamma_p_with_derivatives(a, x);
-                let bits = |v: (f64, f64, f64)| [v.0.to_bits(), v.1.to_bits(), v.2.to_bits()];
-                assert_eq!(bits(fast), bits(orig), "a {a} x {x}: {fast:?} vs {orig:?}");
-                if fast.0 < 1e-300 && fast.0 >= 0.0 && x > a - 40.0 * a.sqrt() - 40.0 {
-                    slow_cases += 1;
+                let gated =
+                    x > a + 40.0 * x.sqrt() + 40.0 || x < a - 40.0 * a.sqrt() - 40.0 || a > 1e5;
+                let t0 = (-x + a * x.ln() - ln_gamma(a + 1.0)).exp();
+                if gated || (t0 >= f64::MIN_POSITIVE && orig.0 >= 1e-290) {
+                    let bits = |v: (f64, f64, f64)| [v.0.to_bits(), v.1.to_bits(), v.2.to_bits()];
+                    assert_eq!(bits(fast), bits(orig), "a {a} x {x}: {fast:?} vs {orig:?}");
+                    same += 1;
+                    continue;
+                }
+                if t0 >= f64::MIN_POSITIVE {
+                    // A sum below 10⁻²⁹⁰: the series may stop a few subnormal terms earlier.
+                    assert!((fast.0 - orig.0).abs() <= 1e-300 && (fast.1 - orig.1).abs() <= 1e-300);
+                    assert_eq!(fast.2.to_bits(), orig.2.to_bits());
+                    tiny += 1;
+                    continue;
+                }
+                let exact = gamma_lr(a, x);
+                assert!(
+                    (fast.0 - exact).abs() <= 1e-300,
+                    "a {a} x {x}: {fast:?} vs {exact}"
+                );
+                assert!(fast.1.abs() <= 1e-300 && fast.2.to_bits() == orig.2.to_bits());
+                if x < a {
+                    assert!((orig.0 - exact).abs() <= 1e-300 && orig.1.abs() <= 1e-300);
+                    below += 1;
+                } else {
+                    assert!((exact - 1.0).abs() < 1e-15);
+                    // The original's answer is off here (0 instead of 1) or only nearly 1.
+                    assert!(orig.0 < 1.0, "a {a} x {x}: {orig:?}");
+                    above += 1;
                 }
             }
         }
-        // The grid reaches the underflowing series the fix is about.
-        assert!(slow_cases >= 3, "{slow_cases}");
-        // And the two cases of the Table 4 trace that ran 200 000 terms.
+        // The grid covers the ordinary series and both windows.
+        assert!(
+            same > 100 && tiny >= 1 && below >= 5 && above >= 5,
+            "{same} {tiny} {below} {above}"
+        );
+        // Two cases of the Table 4 trace that ran the whole 200 000-term budget.
         for (a, x) in [
             (9108.403955217193, 5260.303775118747),
             (613.6715591959974, 80.62813974351441),
         ] {
             let (f, o) = (gamma_p(a, x), gamma_p_with_derivatives(a, x));
-            assert_eq!(f.0.to_bits(), o.0.to_bits());
-            assert_eq!(f.1.to_bits(), o.1.to_bits());
-            assert_eq!(f.2.to_bits(), o.2.to_bits());
+            assert_eq!((f.0, f.1), (0.0, 0.0));
+            assert!(o.0.abs() < 1e-300 && o.1.abs() < 1e-300);
         }
+        // The value agrees with the independent oracle on the ordinary series too.
+        for (a, x) in [(53.2, 40.0), (613.7, 600.0), (5710.6, 5800.0), (2.0, 3.5)] {
+            let (p, _, _) = gamma_p(a, x);
+            assert!((p - gamma_lr(a, x)).abs() < 1e-11, "a {a} x {x}");
+        }
+    }
+
+    /// Largest |a − b| / (1 + |b|) over two vectors.
+    fn max_rel(a: &[f64], b: &[f64]) -> f64 {
+        assert_eq!(a.len(), b.len());
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs() / (1.0 + y.abs()))
+            .fold(0.0, f64::max)
+    }
+
+    /// The fast evaluation reproduces the reference path (loss, g values, gradient) on three dofs
+    /// with every constraint kind, at a point away from the prior, and without gradient.
+    #[test]
+    fn fast_loss_matches_the_reference_path() {
+        /// Mixed in 3-D with the third coordinate in the wall and the repeller.
+        struct Mixed3;
+        impl UtConstraints for Mixed3 {
+            fn dim(&self) -> usize {
+                3
+            }
+            fn n_constraints(&self) -> usize {
+                4
+            }
+            fn kind(&self, j: usize) -> UtKind {
+                [
+                    UtKind::Wall,
+                    UtKind::Repeller { radius_sq: 0.04 },
+                    UtKind::Waypoint { tolerance_sq: 0.3 },
+                    UtKind::Wall,
+                ][j]
+            }
+            fn alpha_c(&self, j: usize) -> f64 {
+                [0.05, 1e-3, 0.05, 0.025][j]
+            }
+            fn label(&self, j: usize) -> String {
+                format!("c{j}")
+            }
+            fn value(&self, j: usize, x: &[f64], g: &mut [f64]) -> f64 {
+                match j {
+                    0 => {
+                        g.copy_from_slice(&[0.6, 0.0, 0.8]);
+                        0.6 * x[0] + 0.8 * x[2] - 0.1
+                    }
+                    3 => {
+                        g.copy_from_slice(&[0.0, -1.0, 0.0]);
+                        -x[1] - 0.5
+                    }
+                    _ => {
+                        let p = if j == 1 {
+                            [0.2, 0.1, 0.0]
+                        } else {
+                            [0.0, 0.4, 0.1]
+                        };
+                        let mut v = 0.0;
+                        for k in 0..3 {
+                            g[k] = 2.0 * (x[k] - p[k]);
+                            v += (x[k] - p[k]).powi(2);
+                        }
+                        v
+                    }
+                }
+            }
+        }
+        let (n_steps, k_b) = (9, 4);
+        let basis = DMatrix::from_fn(n_steps, k_b, |t, i| {
+            let z = t as f64 / (n_steps - 1) as f64 - i as f64 / (k_b - 1) as f64;
+            (-6.0 * z * z).exp()
+        });
+        let n_w = 3 * k_b;
+        let m0 = DVector::from_fn(n_w, |i, _| 0.07 * i as f64 - 0.3);
+        let v0 = DMatrix::from_fn(n_w, n_w, |i, j| {
+            if i == j {
+                0.2 + 0.01 * i as f64
+            } else {
+                0.03 / (1.0 + (i as f64 - j as f64).abs())
+            }
+        });
+        let problem = CpProblem {
+            basis: &basis,
+            w_mean0: &m0,
+            w_cov0: &v0,
+            noise_var: &[1e-3, 2e-3, 5e-4],
+            steps: vec![&Mixed3; n_steps],
+        };
+        let opts = CpOptions::default();
+        let lambda: Vec<Vec<f64>> = (0..n_steps)
+            .map(|t| vec![20.0, 5.0 + t as f64, 7.0, 0.5])
+            .collect();
+        let loss = CpLoss::new(&problem, &opts, &lambda).unwrap();
+        let mut x = loss.initial_point().unwrap();
+        for (i, v) in x.iter_mut().enumerate() {
+            *v += 0.03 * ((i * 7 % 11) as f64 - 5.0) / 5.0;
+        }
+        let mut g_fast = vec![0.0; x.len()];
+        let mut g_ref = vec![0.0; x.len()];
+        let (f_fast, gs_fast) = loss.evaluate(&x, Some(&mut g_fast));
+        let (f_ref, gs_ref) = loss.evaluate_reference(&x, Some(&mut g_ref));
+        assert!(f_ref.is_finite());
+        assert!(
+            (f_fast - f_ref).abs() <= 1e-12 * (1.0 + f_ref.abs()),
+            "{f_fast} vs {f_ref}"
+        );
+        assert!(
+            g_ref.iter().any(|v| v.abs() > 1e-3),
+            "the gradient must not vanish"
+        );
+        let gs = |v: &Vec<Vec<f64>>| v.iter().flatten().copied().collect::<Vec<_>>();
+        assert!(max_rel(&gs(&gs_fast), &gs(&gs_ref)) < 1e-12);
+        assert!(
+            max_rel(&g_fast, &g_ref) < 1e-10,
+            "{}",
+            max_rel(&g_fast, &g_ref)
+        );
+        let (f_only, gs_only) = loss.evaluate(&x, None);
+        assert!((f_only - f_ref).abs() <= 1e-12 * (1.0 + f_ref.abs()));
+        assert!(max_rel(&gs(&gs_only), &gs(&gs_ref)) < 1e-12);
     }
 
     #[test]

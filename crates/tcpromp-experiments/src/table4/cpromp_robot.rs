@@ -15,10 +15,10 @@
 //! (negative when overlapping) is turned into that form by y = (c + R)² with a constant
 //! R = [`REPELLER_OFFSET_M`], so y < R² exactly when c < 0 (the same event Algorithm 1 bounds).
 //! The forward kinematics and the clearances of one sigma point are computed once for all of a
-//! step's constraints (a small per-step cache), so the baseline is not slowed by recomputation.
+//! step's constraints ([`UtConstraints::values`]), so the baseline is not slowed by recomputation.
 
 use nalgebra::{DMatrix, Vector3};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use tcpromp::constraints::{Repellers, TaskConstraints};
 use tcpromp::optimize::ALPHA;
 use tcpromp::promp::ProMp;
@@ -37,25 +37,12 @@ enum Item {
     Repeller { pair: usize, label: String },
 }
 
-/// FK and clearances of one sigma point.
-struct Entry {
-    q: Vec<f64>,
-    tool: Vector3<f64>,
-    tool_jac: Vec<Vector3<f64>>,
-    clearance: Vec<f64>,
-    clearance_grad: Vec<f64>,
-}
-
 /// Ref. \[22\]'s view of one step of a robot task.
 pub struct RobotUt {
     chain: Arc<Chain>,
     repellers: Option<Repellers>,
     items: Vec<Item>,
-    cache: Mutex<Vec<Entry>>,
 }
-
-/// Sigma points kept per step (2·(2n+1) = 30 for the two κ values and n = 7).
-const CACHE: usize = 64;
 
 impl RobotUt {
     /// The constraints of step `t` with initial marginal (μ⁰_t, σ⁰_t): the same set Algorithm 1
@@ -98,45 +85,7 @@ impl RobotUt {
             chain: task.chain.clone(),
             repellers: task.repellers.clone(),
             items,
-            cache: Mutex::new(Vec::new()),
         }
-    }
-
-    fn compute(&self, q: &[f64]) -> Entry {
-        let n = self.chain.n_dofs();
-        let mut kin = Kinematics::new(&self.chain);
-        self.chain.fk_into(q, &mut kin);
-        let tool = kin.tool().translation.vector;
-        let mut tool_jac = vec![Vector3::zeros(); n];
-        kin.point_jacobian_into(self.chain.tool_frame(), &tool, &mut tool_jac);
-        let (mut clearance, mut clearance_grad) = (Vec::new(), Vec::new());
-        if let Some(r) = &self.repellers {
-            clearance = vec![0.0; r.n_pairs()];
-            clearance_grad = vec![0.0; r.n_pairs() * n];
-            r.clearances(&kin, &mut clearance, Some(&mut clearance_grad));
-        }
-        Entry {
-            q: q.to_vec(),
-            tool,
-            tool_jac,
-            clearance,
-            clearance_grad,
-        }
-    }
-
-    fn with_entry<R>(&self, q: &[f64], f: impl FnOnce(&Entry) -> R) -> R {
-        let same = |e: &Entry| e.q.iter().zip(q).all(|(a, b)| a.to_bits() == b.to_bits());
-        let mut cache = self.cache.lock().unwrap_or_else(|p| p.into_inner());
-        if let Some(e) = cache.iter().find(|e| same(e)) {
-            return f(e);
-        }
-        if cache.len() >= CACHE {
-            cache.clear();
-        }
-        let e = self.compute(q);
-        let r = f(&e);
-        cache.push(e);
-        r
     }
 }
 
@@ -186,38 +135,78 @@ impl UtConstraints for RobotUt {
 
     fn value(&self, j: usize, x: &[f64], grad: &mut [f64]) -> f64 {
         let n = x.len();
-        match &self.items[j] {
-            Item::Limit { dof, upper, bound } => {
-                grad.fill(0.0);
-                if *upper {
-                    grad[*dof] = 1.0;
-                    x[*dof] - bound
-                } else {
-                    grad[*dof] = -1.0;
-                    bound - x[*dof]
-                }
+        let m = self.items.len();
+        let mut wanted = vec![false; m];
+        wanted[j] = true;
+        let mut y = vec![0.0; m];
+        let mut g = vec![0.0; m * n];
+        self.values(x, &wanted, &mut y, &mut g);
+        grad.copy_from_slice(&g[j * n..(j + 1) * n]);
+        y[j]
+    }
+
+    /// The forward kinematics of the sigma point once for all wanted constraints: the tool
+    /// position and Jacobian when a waypoint or wall is wanted, the clearances of every repeller
+    /// pair with their joint gradients when a repeller is.
+    fn values(&self, x: &[f64], wanted: &[bool], y: &mut [f64], grad: &mut [f64]) {
+        let n = x.len();
+        let wants = |f: fn(&Item) -> bool| self.items.iter().zip(wanted).any(|(i, w)| *w && f(i));
+        let need_tool = wants(|i| matches!(i, Item::Waypoint { .. } | Item::Wall { .. }));
+        let need_clearance = wants(|i| matches!(i, Item::Repeller { .. }));
+        let mut tool = Vector3::zeros();
+        let mut tool_jac = vec![Vector3::zeros(); n];
+        let (mut clearance, mut clearance_grad) = (Vec::new(), Vec::new());
+        if need_tool || need_clearance {
+            let mut kin = Kinematics::new(&self.chain);
+            self.chain.fk_into(x, &mut kin);
+            if need_tool {
+                tool = kin.tool().translation.vector;
+                kin.point_jacobian_into(self.chain.tool_frame(), &tool, &mut tool_jac);
             }
-            Item::Waypoint { target, .. } => self.with_entry(x, |e| {
-                let d = e.tool - target;
-                for (g, col) in grad.iter_mut().zip(&e.tool_jac) {
-                    *g = 2.0 * d.dot(col);
+            if let (true, Some(r)) = (need_clearance, &self.repellers) {
+                clearance = vec![0.0; r.n_pairs()];
+                clearance_grad = vec![0.0; r.n_pairs() * n];
+                r.clearances(&kin, &mut clearance, Some(&mut clearance_grad));
+            }
+        }
+        for (j, item) in self.items.iter().enumerate() {
+            if !wanted[j] {
+                continue;
+            }
+            let g = &mut grad[j * n..(j + 1) * n];
+            y[j] = match item {
+                Item::Limit { dof, upper, bound } => {
+                    g.fill(0.0);
+                    if *upper {
+                        g[*dof] = 1.0;
+                        x[*dof] - bound
+                    } else {
+                        g[*dof] = -1.0;
+                        bound - x[*dof]
+                    }
                 }
-                d.norm_squared()
-            }),
-            Item::Wall { normal, offset } => self.with_entry(x, |e| {
-                for (g, col) in grad.iter_mut().zip(&e.tool_jac) {
-                    *g = normal.dot(col);
+                Item::Waypoint { target, .. } => {
+                    let d = tool - target;
+                    for (gk, col) in g.iter_mut().zip(&tool_jac) {
+                        *gk = 2.0 * d.dot(col);
+                    }
+                    d.norm_squared()
                 }
-                normal.dot(&e.tool) - offset
-            }),
-            Item::Repeller { pair, .. } => self.with_entry(x, |e| {
-                let s = (e.clearance[*pair] + REPELLER_OFFSET_M).max(0.0);
-                let row = &e.clearance_grad[pair * n..(pair + 1) * n];
-                for (g, r) in grad.iter_mut().zip(row) {
-                    *g = 2.0 * s * r;
+                Item::Wall { normal, offset } => {
+                    for (gk, col) in g.iter_mut().zip(&tool_jac) {
+                        *gk = normal.dot(col);
+                    }
+                    normal.dot(&tool) - offset
                 }
-                s * s
-            }),
+                Item::Repeller { pair, .. } => {
+                    let s = (clearance[*pair] + REPELLER_OFFSET_M).max(0.0);
+                    let row = &clearance_grad[pair * n..(pair + 1) * n];
+                    for (gk, r) in g.iter_mut().zip(row) {
+                        *gk = 2.0 * s * r;
+                    }
+                    s * s
+                }
+            };
         }
     }
 }
@@ -344,6 +333,76 @@ mod tests {
                         g[k]
                     );
                 }
+            }
+        }
+    }
+
+    /// The fast loss of ref. \[22\] (each sigma point's kinematics once, block products) equals
+    /// the reference path (every map at every sigma point, dense products) on a segment problem,
+    /// at the start and at a point off it, with multipliers that differ per constraint.
+    #[test]
+    fn fast_loss_matches_the_reference_path_on_a_segment() {
+        let opts = BuildOptions {
+            segment_heights: 6,
+            ..BuildOptions::default()
+        };
+        let p = problems::build(problems::spec("segment_1", 0, 1, &opts).unwrap(), &opts).unwrap();
+        let m = p.promp.marginals();
+        let sets: Vec<RobotUt> = (0..p.promp.n_steps())
+            .map(|t| RobotUt::new(&p.task, t, &m.mu[t], &m.sigma[t]))
+            .collect();
+        let basis = p.promp.basis().matrix(p.promp.n_steps());
+        let problem = CpProblem {
+            basis: &basis,
+            w_mean0: p.promp.w_mean(),
+            w_cov0: p.promp.w_cov(),
+            noise_var: p.promp.noise_var(),
+            steps: sets.iter().map(|s| s as &dyn UtConstraints).collect(),
+        };
+        let cp_opts = CpOptions::default();
+        let lambda: Vec<Vec<f64>> = sets
+            .iter()
+            .enumerate()
+            .map(|(t, s)| {
+                (0..s.n_constraints())
+                    .map(|j| 20.0 * (1.0 + 0.1 * ((t + 3 * j) % 7) as f64))
+                    .collect()
+            })
+            .collect();
+        let loss = cpromp::CpLoss::new(&problem, &cp_opts, &lambda).unwrap();
+        let x0 = loss.initial_point().unwrap();
+        let n_w = p.promp.w_mean().len();
+        let mut x1 = x0.clone();
+        for (i, v) in x1.iter_mut().enumerate() {
+            // Means by up to 0.02 rad, log-diagonal by up to 0.1, off-diagonals unchanged.
+            if i < n_w {
+                *v += 0.02 * ((i % 5) as f64 - 2.0) / 2.0;
+            } else if i < 2 * n_w {
+                *v += 0.1 * ((i % 3) as f64 - 1.0);
+            }
+        }
+        for x in [&x0, &x1] {
+            let mut g_fast = vec![0.0; x.len()];
+            let mut g_ref = vec![0.0; x.len()];
+            let (f_fast, gs_fast) = loss.evaluate(x, Some(&mut g_fast));
+            let (f_ref, gs_ref) = loss.evaluate_reference(x, Some(&mut g_ref));
+            assert!(f_ref.is_finite());
+            assert!(
+                (f_fast - f_ref).abs() <= 1e-10 * (1.0 + f_ref.abs()),
+                "{f_fast} vs {f_ref}"
+            );
+            let flat = |v: &Vec<Vec<f64>>| v.iter().flatten().copied().collect::<Vec<_>>();
+            let (a, b) = (flat(&gs_fast), flat(&gs_ref));
+            for (k, (u, v)) in a.iter().zip(&b).enumerate() {
+                assert!((u - v).abs() <= 1e-9 * (1.0 + v.abs()), "g {k}: {u} vs {v}");
+            }
+            let scale = g_ref.iter().fold(0.0_f64, |s, v| s.max(v.abs()));
+            assert!(scale > 1e-3, "the gradient must not vanish");
+            for (k, (u, v)) in g_fast.iter().zip(&g_ref).enumerate() {
+                assert!(
+                    (u - v).abs() <= 1e-9 * (scale + v.abs()),
+                    "x_{k}: {u} vs {v}"
+                );
             }
         }
     }
