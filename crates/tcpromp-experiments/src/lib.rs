@@ -54,6 +54,8 @@ pub struct ExperimentOptions {
     pub quick: bool,
     /// Seed of every random choice in the experiment.
     pub seed: u64,
+    /// Configurations per scenario of Table 4 (`None`: the paper's 30, or 1 with `quick`).
+    pub configurations: Option<usize>,
 }
 
 /// The files an experiment writes into its output folder, each atomically, in order.

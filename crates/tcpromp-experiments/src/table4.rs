@@ -36,6 +36,7 @@ use crate::table2::mean_std;
 use crate::{ExperimentOptions, ExperimentSummary, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use std::fmt::Write;
 use tcpromp::constraints::monte_carlo;
 use tcpromp::optimize::Algorithm1Options;
@@ -45,13 +46,8 @@ use tcpromp::optimize::robot::{PrompOptimization, optimize_promp, range_kept};
 use tcpromp::promp::ProMp;
 use tcpromp_baselines::cpromp::{CpOptions, CpStatus};
 
-/// Configurations per scenario of the full run (the paper used 30; see the module docs and the
-/// summary for why fewer fit the time budget).
-pub const CONFIGURATIONS: usize = 2;
-/// L-BFGS iterations per round of ref. \[22\] in the full run (its default is 500; one evaluation
-/// of its loss over 30 steps costs ~30 ms here, so 10 × 500 iterations would take minutes per
-/// problem; the summary states the budget used).
-pub const CP_LBFGS_ITERATIONS: usize = 10;
+/// Configurations per scenario of the full run (the paper's 30; `--configurations` overrides).
+pub const CONFIGURATIONS: usize = 30;
 /// Configurations per scenario of `--quick`.
 pub const QUICK_CONFIGURATIONS: usize = 1;
 /// Trajectories sampled from each optimised ProMP for the success rate.
@@ -565,11 +561,11 @@ fn fmt_pct(v: f64) -> String {
 /// Problem building, optimisation or writing errors.
 pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
     let started = std::time::Instant::now();
-    let n_configs = if opts.quick {
+    let n_configs = opts.configurations.unwrap_or(if opts.quick {
         QUICK_CONFIGURATIONS
     } else {
         CONFIGURATIONS
-    };
+    });
     let samples = if opts.quick {
         QUICK_SUCCESS_SAMPLES
     } else {
@@ -596,7 +592,6 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
     let mut ours_opts = Algorithm1Options::default();
     let mut refit_opts = RefitOptions::default();
     let mut cp_opts = CpOptions::default();
-    cp_opts.lbfgs.max_iters = CP_LBFGS_ITERATIONS;
     if opts.quick {
         // A smoke test of the pipeline in the dev profile, not a measurement: short budgets.
         ours_opts.step.max_outer = 10;
@@ -617,9 +612,13 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
     for scenario in SCENARIOS {
         let mut per_method: Vec<Vec<MethodOutcome>> = vec![Vec::new(), Vec::new()];
         let mut n_feats = Vec::new();
-        for c in 0..n_configs {
-            let spec = problems::spec(scenario, c, opts.seed, &build)?;
-            let problem = problems::build(spec, &build)?;
+        // The problems are independent: build them in parallel; the methods then run one
+        // problem at a time so that their timings do not share the cores with each other.
+        let built: Vec<problems::Problem> = (0..n_configs)
+            .into_par_iter()
+            .map(|c| problems::build(problems::spec(scenario, c, opts.seed, &build)?, &build))
+            .collect::<Result<_>>()?;
+        for (c, problem) in built.into_iter().enumerate() {
             let seed = opts.seed.wrapping_add(1000 * c as u64 + 17);
             let context = |method: &str, e: String| {
                 tcpromp::Error::invalid(

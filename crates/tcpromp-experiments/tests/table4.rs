@@ -43,6 +43,7 @@ fn quick_table4_writes_the_documented_rows() {
         out_dir: dir.path().to_path_buf(),
         quick: true,
         seed: 1,
+        configurations: None,
     };
     let summary = run("table4", &opts).unwrap_or_else(|e| panic!("{e}"));
     assert!(summary.text.contains("paper"), "{}", summary.text);

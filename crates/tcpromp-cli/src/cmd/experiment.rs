@@ -19,6 +19,9 @@ pub struct Args {
     /// Seed of every random choice.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
+    /// Table 4 only: configurations per scenario (default: the paper's 30; 1 with --quick).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    pub configurations: Option<u64>,
 }
 
 /// Runs one experiment and prints its summary.
@@ -27,6 +30,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         out_dir: args.out.clone(),
         quick: args.quick,
         seed: args.seed,
+        configurations: args.configurations.map(|c| c as usize),
     };
     let existed = args.out.exists();
     let summary = tcpromp_experiments::run(&args.name, &opts).inspect_err(|_| {
