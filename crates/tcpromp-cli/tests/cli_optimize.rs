@@ -170,3 +170,33 @@ fn promp_in_a_scene_is_optimised_into_a_loadable_promp_with_a_report() {
         }
     }
 }
+
+#[test]
+fn redetect_rounds_and_the_per_step_violation_share_reach_the_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let problem = dir.path().join("p.json");
+    std::fs::write(&problem, small_problem().to_string()).unwrap();
+    let out = dir.path().join("ours.json");
+    let status = bin()
+        .args(["optimize", "--problem"])
+        .arg(&problem)
+        .args(["--samples", "2000", "--redetect-rounds", "2", "--out"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(
+        status.code() == Some(0) || status.code() == Some(1),
+        "{status}"
+    );
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(r["details"]["redetect_rounds"], 2);
+    let added = r["details"]["feature_steps_added"].as_array().unwrap();
+    assert!((1..=3).contains(&added.len()), "{added:?}");
+    let (step_max, union) = (
+        r["step_violation_max"].as_f64().unwrap(),
+        r["violation_rate"].as_f64().unwrap(),
+    );
+    assert!(step_max <= union + 1e-12, "{step_max} > {union}");
+    assert!(r["step_violation_max_step"].as_u64().unwrap() < 21);
+}

@@ -77,6 +77,10 @@ pub struct Args {
     /// points (which include the mean).
     #[arg(long, value_enum, default_value = "corners")]
     pub moment_set: MomentSetArg,
+    /// --problem with --method ours: rounds of feature-step re-detection on the refitted ProMP
+    /// (0: the paper's single pass).
+    #[arg(long)]
+    pub redetect_rounds: Option<usize>,
 }
 
 /// The moment-matching point set.
@@ -105,6 +109,9 @@ pub fn run(args: &Args) -> Result<Outcome> {
         MomentSetArg::Corners => MomentSet::Corners,
         MomentSetArg::SigmaPoints => MomentSet::SigmaPoints,
     };
+    if let Some(r) = args.redetect_rounds {
+        problem.redetect_rounds = r;
+    }
     let report = match args.method {
         Method::Ours => {
             let opts = Algorithm1Options {
@@ -120,11 +127,12 @@ pub fn run(args: &Args) -> Result<Outcome> {
     let json = serde_json::to_string_pretty(&report).context("serialising the report")?;
     tcpromp::io::write_atomic(&args.out, json.as_bytes())?;
     println!(
-        "{} on {}: kl {:.4}, violation rate {:.2e} ({} samples), time {:.4} s, {} parameters, min corner margin {:+.2e} -> {}",
+        "{} on {}: kl {:.4}, violation rate {:.2e} (largest per step {:.2e}, {} samples), time {:.4} s, {} parameters, min corner margin {:+.2e} -> {}",
         report.method,
         path.display(),
         report.kl,
         report.violation_rate,
+        report.step_violation_max,
         report.n_samples,
         report.time_s,
         report.optimized_parameters,

@@ -21,8 +21,8 @@ pub mod constraints;
 
 pub use constraints::{MomentSet, TaskConstraint, TaskSpaceSet};
 
-use super::refit::{ParameterCount, RefitOptions, RefitProblem, refit};
-use super::{ALPHA, Algorithm1Options, Marginals, StepConstraints, StepReport, optimize_marginals};
+use super::refit::{ParameterCount, RefitOptions, RefitProblem, RefitResult, refit};
+use super::{ALPHA, Algorithm1Options, Marginals, StepReport, StepStatus, optimize_step, step};
 use crate::constraints::{ConstraintSet, Evaluation};
 use crate::{Error, Result};
 use nalgebra::{DMatrix, DVector};
@@ -110,6 +110,13 @@ pub struct TaskSpaceProblem {
     /// the original joint ranges"; with identity kinematics the dimensions are the dofs).
     /// Default true; both methods get it.
     pub range_constraints: bool,
+    /// Rounds of feature-step re-detection after the refit (0: the paper's single pass). The
+    /// refit changes the marginals of every step, so a step that met its constraints at the
+    /// initial marginals can violate them in the refitted ProMP; each round adds the steps where
+    /// some F_j < α_j at the refitted marginals to the feature steps, optimises them (from their
+    /// initial marginals, as Algorithm 1 does) and refits again. Stops early when no step is
+    /// added. See [`TaskSpaceProblem::solve_ours`].
+    pub redetect_rounds: usize,
 }
 
 fn rows_to_matrix(what: &str, rows: &[Vec<f64>], ncols: Option<usize>) -> Result<DMatrix<f64>> {
@@ -254,6 +261,7 @@ impl TaskSpaceProblem {
             w_cov,
             moment_set: MomentSet::Corners,
             range_constraints: true,
+            redetect_rounds: 0,
         })
     }
 
@@ -383,28 +391,33 @@ impl TaskSpaceProblem {
         let n_chunks = n_samples.div_ceil(CHUNK);
         let (t_n, k_b) = self.basis.shape();
         let n = self.n_dims();
-        let counts = (0..n_chunks)
+        // Per chunk: [obstacle, wall, waypoint] trajectory counts and, per step, the number of
+        // trajectories inside some obstacle at that step.
+        let (counts, per_step) = (0..n_chunks)
             .into_par_iter()
             .map(|c| {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_add(c as u64));
                 let mut z = DVector::zeros(w_mean.len());
                 let mut x = vec![0.0; n];
                 let mut counts = [0usize; 3];
+                let mut per_step = vec![0usize; t_n];
                 let this = CHUNK.min(n_samples - c * CHUNK);
                 for _ in 0..this {
                     z.iter_mut()
                         .for_each(|v| *v = StandardNormal.sample(&mut rng));
                     let w = w_mean + &l * &z;
                     let (mut obstacle, mut wall, mut waypoint) = (false, false, false);
-                    for t in 0..t_n {
+                    for (t, inside_count) in per_step.iter_mut().enumerate() {
                         for (k, xk) in x.iter_mut().enumerate() {
                             *xk = self.basis.row(t).dot(&w.rows(k * k_b, k_b).transpose());
                         }
-                        obstacle |= self.file.repellers.iter().any(|r| {
+                        let inside = self.file.repellers.iter().any(|r| {
                             let d2: f64 =
                                 x.iter().zip(&r.center).map(|(a, b)| (a - b).powi(2)).sum();
                             d2 < r.radius * r.radius
                         });
+                        *inside_count += usize::from(inside);
+                        obstacle |= inside;
                         wall |= self.file.walls.iter().any(|wl| {
                             x.iter().zip(&wl.normal).map(|(a, b)| a * b).sum::<f64>() > wl.offset
                         });
@@ -420,14 +433,30 @@ impl TaskSpaceProblem {
                     counts[1] += usize::from(wall);
                     counts[2] += usize::from(waypoint);
                 }
-                counts
+                (counts, per_step)
             })
-            .reduce(|| [0; 3], |a, b| [a[0] + b[0], a[1] + b[1], a[2] + b[2]]);
+            .reduce(
+                || ([0; 3], vec![0; t_n]),
+                |(a, pa), (b, pb)| {
+                    (
+                        [a[0] + b[0], a[1] + b[1], a[2] + b[2]],
+                        pa.iter().zip(&pb).map(|(x, y)| x + y).collect(),
+                    )
+                },
+            );
         let f = |c: usize| c as f64 / n_samples.max(1) as f64;
+        let (worst_step, worst) = per_step
+            .iter()
+            .enumerate()
+            .max_by_key(|(_, c)| **c)
+            .map_or((0, 0), |(t, c)| (t, *c));
         Ok(MonteCarlo {
             n_samples,
             seed,
             violation_rate: f(counts[0]),
+            step_violation_max: f(worst),
+            step_violation_max_step: worst_step,
+            step_violation_sum: per_step.iter().map(|c| f(*c)).sum(),
             wall_violation_rate: f(counts[1]),
             waypoint_miss_rate: f(counts[2]),
         })
@@ -456,49 +485,96 @@ impl TaskSpaceProblem {
             .collect())
     }
 
-    /// Runs Algorithm 1 (Optimisation 1 on the feature steps, then the refit).
+    /// Runs Algorithm 1: Optimisation 1 on the feature steps (those where some F_j < α_j at the
+    /// initial marginals), every other step keeping its initial marginals, then the refit.
+    /// With `redetect_rounds` > 0, the steps where some F_j < α_j at the *refitted* marginals
+    /// join the feature steps, are optimised from their initial marginals and the refit is
+    /// repeated, at most `redetect_rounds` times (the set of steps only grows, so this ends).
     ///
     /// # Errors
     /// Only for inconsistent input (already validated by [`TaskSpaceProblem::new`]).
     pub fn solve_ours(&self, opts: &Algorithm1Options) -> Result<OursSolution> {
         let start = std::time::Instant::now();
-        let marginals = self.marginals_of(&self.w_mean, &self.w_cov)?;
+        let initial = self.marginals_of(&self.w_mean, &self.w_cov)?;
         let sets = self.step_sets();
-        let step_constraints: Vec<StepConstraints<'_>> = sets
-            .iter()
-            .map(|(s, a)| StepConstraints {
-                set: s as &dyn ConstraintSet,
-                alpha: a.clone(),
-            })
+        let violating = |m: &Marginals, t: usize| {
+            let p = step::probabilities(&sets[t].0, &m.mu_at(t), &m.sigma_at(t));
+            p.iter()
+                .zip(&sets[t].1)
+                .any(|(p, a)| *p < *a || !p.is_finite())
+        };
+        let mut is_feature: Vec<bool> = (0..self.n_steps())
+            .into_par_iter()
+            .map(|t| violating(&initial, t))
             .collect();
-        let result = optimize_marginals(&marginals, &step_constraints, opts)?;
-        let time_optimization1_s = start.elapsed().as_secs_f64();
+        let mut reports: Vec<StepReport> = Vec::new();
+        let mut added_per_round = Vec::new();
+        let mut targets = initial.clone();
+        let mut time_optimization1_s = 0.0;
         let noise = vec![0.0; self.n_dims()];
-        let fit = refit(
-            &RefitProblem {
-                basis: &self.basis,
-                w_mean0: &self.w_mean,
-                w_cov0: &self.w_cov,
-                noise_var: &noise,
-                targets: &result.marginals,
-            },
-            &RefitOptions::default(),
-        )?;
+        let mut round = 0;
+        let fit = loop {
+            let t0 = std::time::Instant::now();
+            let todo: Vec<usize> = (0..self.n_steps())
+                .filter(|&t| is_feature[t] && !reports.iter().any(|r| r.step == t))
+                .collect();
+            added_per_round.push(todo.len());
+            let run = |&t: &usize| {
+                optimize_step(
+                    t,
+                    &sets[t].0,
+                    &initial.mu_at(t),
+                    &initial.sigma_at(t),
+                    &sets[t].1,
+                    &opts.step,
+                )
+            };
+            let new: Vec<StepReport> = if opts.sequential {
+                todo.iter().map(run).collect()
+            } else {
+                todo.par_iter().map(run).collect()
+            };
+            for r in &new {
+                for k in 0..self.n_dims() {
+                    targets.mu[(r.step, k)] = r.mu[k];
+                    targets.sigma[(r.step, k)] = r.sigma[k];
+                }
+            }
+            reports.extend(new);
+            time_optimization1_s += t0.elapsed().as_secs_f64();
+            let fit = refit(
+                &RefitProblem {
+                    basis: &self.basis,
+                    w_mean0: &self.w_mean,
+                    w_cov0: &self.w_cov,
+                    noise_var: &noise,
+                    targets: &targets,
+                },
+                &RefitOptions::default(),
+            )?;
+            if round == self.redetect_rounds {
+                break fit;
+            }
+            round += 1;
+            let refitted = self.marginals_of(&fit.w_mean, &fit.w_cov)?;
+            let added: Vec<usize> = (0..self.n_steps())
+                .into_par_iter()
+                .filter(|&t| !is_feature[t] && violating(&refitted, t))
+                .collect();
+            if added.is_empty() {
+                break fit;
+            }
+            added.iter().for_each(|&t| is_feature[t] = true);
+        };
+        reports.sort_by_key(|r| r.step);
         let time_s = start.elapsed().as_secs_f64();
+        let feature_steps: Vec<usize> = reports.iter().map(|r| r.step).collect();
         Ok(OursSolution {
-            parameters: ParameterCount::new(
-                self.n_dims(),
-                self.n_basis(),
-                result.feature_steps.len(),
-            ),
-            feature_steps: result.feature_steps,
-            reports: result.reports,
-            w_mean: fit.w_mean.clone(),
-            w_cov: fit.w_cov.clone(),
-            refit_mean_residual_max: fit.mean_residual_max,
-            refit_sigma_residual_max: fit.sigma_residual_max,
-            refit_sigma_residual_rel_max: fit.sigma_residual_rel_max,
-            refit_iterations: fit.iterations,
+            parameters: ParameterCount::new(self.n_dims(), self.n_basis(), feature_steps.len()),
+            feature_steps,
+            reports,
+            feature_steps_added: added_per_round,
+            refit: fit,
             time_optimization1_s,
             time_s,
         })
@@ -530,8 +606,15 @@ pub struct MonteCarlo {
     pub n_samples: usize,
     /// Seed of the sampler.
     pub seed: u64,
-    /// Share of trajectories inside some obstacle at some step.
+    /// Share of trajectories inside some obstacle at some step (the union over steps).
     pub violation_rate: f64,
+    /// Largest share, over the steps, of trajectories inside some obstacle at that one step:
+    /// what the per-step bound `violation_probability_max` of both methods limits.
+    pub step_violation_max: f64,
+    /// The step where that largest share occurs.
+    pub step_violation_max_step: usize,
+    /// Sum over the steps of the per-step shares: the union bound, ≥ `violation_rate`.
+    pub step_violation_sum: f64,
     /// Share of trajectories on the wrong side of some wall at some step.
     pub wall_violation_rate: f64,
     /// Share of trajectories outside the tolerance of some waypoint at its step.
@@ -543,20 +626,13 @@ pub struct MonteCarlo {
 pub struct OursSolution {
     /// Steps optimised.
     pub feature_steps: Vec<usize>,
-    /// Their reports.
+    /// Their reports, by step.
     pub reports: Vec<StepReport>,
-    /// μ_w* after the refit.
-    pub w_mean: DVector<f64>,
-    /// Σ_w* after the refit.
-    pub w_cov: DMatrix<f64>,
-    /// Refit residual of the means.
-    pub refit_mean_residual_max: f64,
-    /// Refit residual of the standard deviations.
-    pub refit_sigma_residual_max: f64,
-    /// Relative refit residual of the standard deviations.
-    pub refit_sigma_residual_rel_max: f64,
-    /// L-BFGS iterations of the covariance refit.
-    pub refit_iterations: usize,
+    /// Number of steps optimised in each pass: the initial feature steps, then the steps each
+    /// re-detection round added (length 1 without re-detection).
+    pub feature_steps_added: Vec<usize>,
+    /// The last refit: μ_w*, Σ_w* and its residuals.
+    pub refit: RefitResult,
     /// Parameter counts.
     pub parameters: ParameterCount,
     /// Wall-clock time of Optimisation 1 alone (the per-step loops).
@@ -582,6 +658,11 @@ pub struct TaskSpaceReport {
     pub kl: f64,
     /// Share of sampled trajectories that enter an obstacle at any step.
     pub violation_rate: f64,
+    /// Largest per-step share of sampled trajectories inside an obstacle (the quantity
+    /// `violation_probability_max` bounds, per step, for both methods).
+    pub step_violation_max: f64,
+    /// The step of `step_violation_max`.
+    pub step_violation_max_step: usize,
     /// Share of sampled trajectories that cross a wall at any step.
     pub wall_violation_rate: f64,
     /// Share of sampled trajectories that miss a waypoint.
@@ -645,6 +726,8 @@ impl TaskSpaceProblem {
                 .collect(),
             kl,
             violation_rate: mc.violation_rate,
+            step_violation_max: mc.step_violation_max,
+            step_violation_max_step: mc.step_violation_max_step,
             wall_violation_rate: mc.wall_violation_rate,
             waypoint_miss_rate: mc.waypoint_miss_rate,
             n_samples,
@@ -669,21 +752,24 @@ impl TaskSpaceProblem {
         seed: u64,
     ) -> Result<TaskSpaceReport> {
         let s = self.solve_ours(opts)?;
-        let all_feasible = s.reports.iter().all(|r| {
-            matches!(
-                r.status,
-                super::StepStatus::Converged | super::StepStatus::MaxIters
-            )
-        });
+        let all_feasible = s
+            .reports
+            .iter()
+            .all(|r| matches!(r.status, StepStatus::Converged | StepStatus::MaxIters));
         let steps = serde_json::to_value(&s.reports).unwrap_or(serde_json::Value::Null);
         let details = serde_json::json!({
             "feature_steps": s.feature_steps,
+            "feature_steps_added": s.feature_steps_added,
+            "redetect_rounds": self.redetect_rounds,
+            "kl_steps_sum": s.reports.iter().map(|r| r.kl).sum::<f64>(),
             "parameters": s.parameters,
             "refit": {
-                "mean_residual_max": s.refit_mean_residual_max,
-                "sigma_residual_max": s.refit_sigma_residual_max,
-                "sigma_residual_rel_max": s.refit_sigma_residual_rel_max,
-                "iterations": s.refit_iterations,
+                "mean_residual_max": s.refit.mean_residual_max,
+                "mean_residual_rms": s.refit.mean_residual_rms,
+                "sigma_residual_max": s.refit.sigma_residual_max,
+                "sigma_residual_rel_max": s.refit.sigma_residual_rel_max,
+                "iterations": s.refit.iterations,
+                "status": s.refit.status,
             },
             "time_optimization1_s": s.time_optimization1_s,
             "options": opts,
@@ -692,8 +778,8 @@ impl TaskSpaceProblem {
         });
         self.report(
             "ours",
-            &s.w_mean,
-            &s.w_cov,
+            &s.refit.w_mean,
+            &s.refit.w_cov,
             s.time_s,
             s.parameters.paper_way,
             all_feasible,

@@ -1,0 +1,269 @@
+//! Task-space problems (identity kinematics): the Monte-Carlo rates of the report against an
+//! independent estimate, and the feature-step re-detection loop of Algorithm 1.
+
+use nalgebra::{DMatrix, DVector};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use tcpromp::constraints::ConstraintSet;
+use tcpromp::optimize::Algorithm1Options;
+use tcpromp::optimize::step::probabilities;
+use tcpromp::optimize::task_space::{MomentSet, ProblemFile, RepellerSpec, TaskSpaceProblem};
+
+/// Tolerances and sizes, in one place.
+mod tol {
+    /// Agreement of two independent Monte-Carlo estimates, in combined standard errors.
+    pub const STANDARD_ERRORS: f64 = 4.0;
+    /// Samples of the report's own estimate.
+    pub const N_REPORT: usize = 20_000;
+    /// Samples of the independent estimate.
+    pub const N_CHECK: usize = 20_000;
+}
+
+/// A small 2-D problem in the setting of the shipped ones: `n_steps` steps, `n_basis` normalised
+/// Gaussian basis functions over z = t/(n_steps − 1), prior weight covariance `var`·I, prior mean
+/// the least-squares straight line (−1, 0) → (1, 0), one obstacle at `center` of `radius`.
+fn small_problem(
+    n_steps: usize,
+    n_basis: usize,
+    var: f64,
+    center: [f64; 2],
+    radius: f64,
+) -> TaskSpaceProblem {
+    let width = 1.0 / (n_basis - 1) as f64;
+    let basis: Vec<Vec<f64>> = (0..n_steps)
+        .map(|t| {
+            let z = t as f64 / (n_steps - 1) as f64;
+            let r: Vec<f64> = (0..n_basis)
+                .map(|i| (-0.5 * ((z - i as f64 * width) / width).powi(2)).exp())
+                .collect();
+            let s: f64 = r.iter().sum();
+            r.iter().map(|v| v / s).collect()
+        })
+        .collect();
+    let psi = DMatrix::from_fn(n_steps, n_basis, |t, i| basis[t][i]);
+    let line = DVector::from_fn(n_steps, |t, _| -1.0 + 2.0 * t as f64 / (n_steps - 1) as f64);
+    let gram = psi.transpose() * &psi + DMatrix::identity(n_basis, n_basis) * 1e-9;
+    let wx = gram.cholesky().unwrap().solve(&(psi.transpose() * line));
+    let mut w_mean: Vec<f64> = wx.iter().copied().collect();
+    w_mean.extend(std::iter::repeat_n(0.0, n_basis));
+    let n_w = 2 * n_basis;
+    let w_cov = (0..n_w)
+        .map(|i| (0..n_w).map(|j| if i == j { var } else { 0.0 }).collect())
+        .collect();
+    TaskSpaceProblem::new(ProblemFile {
+        name: Some("small".into()),
+        n_dims: 2,
+        basis,
+        w_mean,
+        w_cov,
+        repellers: vec![RepellerSpec {
+            center: center.to_vec(),
+            radius,
+        }],
+        walls: vec![],
+        waypoints: vec![],
+        violation_probability_max: 1e-3,
+    })
+    .unwrap()
+}
+
+/// An estimate of the share of trajectories entering the obstacle at some step, sampled
+/// independently of [`TaskSpaceProblem::monte_carlo`]: weights through the symmetric eigen
+/// decomposition instead of the Cholesky factor, its own seed, trajectories as Ψ W.
+fn independent_violation_rate(
+    p: &TaskSpaceProblem,
+    mean: &DVector<f64>,
+    cov: &DMatrix<f64>,
+    n: usize,
+) -> f64 {
+    let eig = cov.clone().symmetric_eigen();
+    let root =
+        &eig.eigenvectors * DMatrix::from_diagonal(&eig.eigenvalues.map(|v| v.max(0.0).sqrt()));
+    let k_b = p.n_basis();
+    let mut rng = ChaCha8Rng::seed_from_u64(0x5eed_0f1d);
+    let r = &p.file.repellers[0];
+    let mut hits = 0usize;
+    for _ in 0..n {
+        let z = DVector::from_fn(mean.len(), |_, _| StandardNormal.sample(&mut rng));
+        let w = mean + &root * z;
+        let x = &p.basis * w.rows(0, k_b);
+        let y = &p.basis * w.rows(k_b, k_b);
+        let inside = (0..p.n_steps()).any(|t| {
+            (x[t] - r.center[0]).powi(2) + (y[t] - r.center[1]).powi(2) < r.radius * r.radius
+        });
+        hits += usize::from(inside);
+    }
+    hits as f64 / n as f64
+}
+
+/// P(x inside the disc) for x ~ N(m, S) in 2-D, by the midpoint rule over x₀ with the exact
+/// conditional normal probability in x₁ (`n` slices).
+fn disc_probability(m: [f64; 2], s: [[f64; 2]; 2], center: &[f64], radius: f64, n: usize) -> f64 {
+    use tcpromp::constraints::cdf::normal_cdf;
+    let sd0 = s[0][0].sqrt();
+    let h = 2.0 * radius / n as f64;
+    (0..n)
+        .map(|i| {
+            let x0 = center[0] - radius + (i as f64 + 0.5) * h;
+            let half = (radius * radius - (x0 - center[0]).powi(2)).max(0.0).sqrt();
+            let pdf = (-0.5 * ((x0 - m[0]) / sd0).powi(2)).exp()
+                / (sd0 * (2.0 * std::f64::consts::PI).sqrt());
+            let m1 = m[1] + s[0][1] / s[0][0] * (x0 - m[0]);
+            let sd1 = (s[1][1] - s[0][1] * s[0][1] / s[0][0]).max(1e-300).sqrt();
+            pdf * (normal_cdf((center[1] + half - m1) / sd1)
+                - normal_cdf((center[1] - half - m1) / sd1))
+                * h
+        })
+        .sum()
+}
+
+/// The exact per-step probability of being inside the (single) obstacle at step `t`.
+fn step_probability(
+    p: &TaskSpaceProblem,
+    mean: &DVector<f64>,
+    cov: &DMatrix<f64>,
+    t: usize,
+) -> f64 {
+    let k_b = p.n_basis();
+    let psi = p.basis.row(t).transpose();
+    let m = [0, 1].map(|a| psi.dot(&mean.rows(a * k_b, k_b)));
+    let s = [0, 1].map(|a| {
+        [0, 1].map(|b| (psi.transpose() * cov.view((a * k_b, b * k_b), (k_b, k_b)) * &psi)[0])
+    });
+    let r = &p.file.repellers[0];
+    disc_probability(m, s, &r.center, r.radius, 2000)
+}
+
+fn within_standard_errors(a: f64, na: usize, b: f64, nb: usize) -> bool {
+    let p = 0.5 * (a + b);
+    let se = (p * (1.0 - p) * (1.0 / na as f64 + 1.0 / nb as f64))
+        .sqrt()
+        .max(1e-12);
+    (a - b).abs() <= tol::STANDARD_ERRORS * se
+}
+
+#[test]
+fn the_reported_violation_rate_matches_an_independent_monte_carlo() {
+    // A case where the corner set lets Algorithm 1's result enter the obstacle often (about 12 %),
+    // so the comparison is not between two zeros.
+    let p = small_problem(31, 6, 0.1, [0.0, 0.25], 0.1);
+    let report = p
+        .run_ours(&Algorithm1Options::default(), tol::N_REPORT, 3)
+        .unwrap();
+    assert!(report.violation_rate > 0.01, "{}", report.violation_rate);
+    let mean = DVector::from_vec(report.w_mean.clone());
+    let cov = DMatrix::from_fn(mean.len(), mean.len(), |i, j| report.w_cov[i][j]);
+    let check = independent_violation_rate(&p, &mean, &cov, tol::N_CHECK);
+    eprintln!("report {} independent {check}", report.violation_rate);
+    assert!(
+        within_standard_errors(report.violation_rate, tol::N_REPORT, check, tol::N_CHECK),
+        "report {} vs independent {check}",
+        report.violation_rate
+    );
+    // The largest per-step share against the exact probability at that step.
+    let t = report.step_violation_max_step;
+    let exact = step_probability(&p, &mean, &cov, t);
+    let se = (exact * (1.0 - exact) / tol::N_REPORT as f64).sqrt();
+    assert!(
+        (report.step_violation_max - exact).abs() <= tol::STANDARD_ERRORS * se,
+        "step {t}: {} vs exact {exact}",
+        report.step_violation_max
+    );
+    let exact_max = (0..p.n_steps())
+        .map(|t| step_probability(&p, &mean, &cov, t))
+        .fold(0.0, f64::max);
+    assert!(report.step_violation_max + tol::STANDARD_ERRORS * se >= exact_max);
+    // The prior too, where the rate is large: the same agreement.
+    let prior = p
+        .monte_carlo(&p.w_mean, &p.w_cov, tol::N_REPORT, 3)
+        .unwrap();
+    let check = independent_violation_rate(&p, &p.w_mean, &p.w_cov, tol::N_CHECK);
+    assert!(
+        prior.violation_rate > 0.1,
+        "the prior must violate often: {}",
+        prior.violation_rate
+    );
+    assert!(within_standard_errors(
+        prior.violation_rate,
+        tol::N_REPORT,
+        check,
+        tol::N_CHECK
+    ));
+    // Per-step shares never exceed the union, and their sum bounds it.
+    assert!(prior.step_violation_max <= prior.violation_rate + 1e-15);
+    assert!(prior.step_violation_sum + 1e-12 >= prior.violation_rate);
+}
+
+/// Steps outside `features` where some F_j < α_j at the marginals of (`mean`, `cov`).
+fn violating_outside(
+    p: &TaskSpaceProblem,
+    features: &[usize],
+    mean: &DVector<f64>,
+    cov: &DMatrix<f64>,
+) -> Vec<usize> {
+    let sets = p.step_sets();
+    let m = p.marginals_of(mean, cov).unwrap();
+    (0..p.n_steps())
+        .filter(|t| !features.contains(t))
+        .filter(|&t| {
+            let f = probabilities(
+                &sets[t].0 as &dyn ConstraintSet,
+                &m.mu_at(t),
+                &m.sigma_at(t),
+            );
+            f.iter().zip(&sets[t].1).any(|(f, a)| f < a)
+        })
+        .collect()
+}
+
+#[test]
+fn redetection_terminates_and_leaves_no_violating_step_outside_the_feature_steps() {
+    let mut p = small_problem(31, 6, 0.02, [0.0, 0.3], 0.2);
+    p.moment_set = MomentSet::SigmaPoints;
+    let opts = Algorithm1Options::default();
+    let single = p.solve_ours(&opts).unwrap();
+    assert_eq!(single.feature_steps_added.len(), 1);
+    // The single pass: the refit moves steps next to the feature steps into violation.
+    let before = violating_outside(
+        &p,
+        &single.feature_steps,
+        &single.refit.w_mean,
+        &single.refit.w_cov,
+    );
+    assert!(!before.is_empty(), "this case must exercise the loop");
+    p.redetect_rounds = 10;
+    let again = p.solve_ours(&opts).unwrap();
+    let rounds = again.feature_steps_added.len();
+    assert!(
+        rounds >= 2 && rounds <= p.redetect_rounds + 1,
+        "{:?}",
+        again.feature_steps_added
+    );
+    assert!(
+        single
+            .feature_steps
+            .iter()
+            .all(|t| again.feature_steps.contains(t))
+    );
+    assert_eq!(
+        again.feature_steps.len(),
+        again.feature_steps_added.iter().sum::<usize>()
+    );
+    // It stopped because no step was added (not because the rounds ran out), so at its refitted
+    // marginals no step outside the feature steps violates a constraint.
+    assert!(rounds < p.redetect_rounds + 1);
+    let after = violating_outside(
+        &p,
+        &again.feature_steps,
+        &again.refit.w_mean,
+        &again.refit.w_cov,
+    );
+    assert!(after.is_empty(), "{after:?} (single pass: {before:?})");
+    // And a zero budget is the single pass.
+    p.redetect_rounds = 0;
+    assert_eq!(
+        p.solve_ours(&opts).unwrap().feature_steps,
+        single.feature_steps
+    );
+}
