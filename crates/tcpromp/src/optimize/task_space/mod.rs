@@ -16,6 +16,15 @@
 //! | x_t = Ψ_t w | trajectory point | identity kinematics: the task point itself |
 //! | α_rep = 1 − p_max | repeller confidence | from `violation_probability_max` |
 //! | α = 0.95 | wall and waypoint confidence | the paper's α |
+//!
+//! What the moment matching does on these problems (measured on `problems/`, see its README):
+//! the paper's corner set {μ_k ± 2σ_k} of a 2-D point is four points that never include the
+//! mean. Far from an obstacle it overstates the clearance's variance about 4×, so with
+//! α_rep = 0.999 nearly every step becomes a feature step (corner F = 0.994 at 3 m from the
+//! obstacle, where the exact probability of entering it is 3·10⁻⁶); near one it is blind, and
+//! Optimisation 1 finds the blind spots: a mean at the obstacle's centre with the four corners
+//! symmetric about it gives V ≈ 0 and F = 1 while 97 % of the step's mass lies inside. The 2D+1
+//! sigma points ([`MomentSet::SigmaPoints`]) contain the mean and close that hole.
 
 pub mod constraints;
 
