@@ -6,6 +6,7 @@
 //! (a filter such as `segment` or `ours_vs_cpromp` selects groups). The whole run at the default
 //! budget takes tens of seconds, so it is timed once, outside criterion, and only when the
 //! filter names it: `cargo bench -p tcpromp-baselines --bench cpromp -- segment_full_run`.
+//! `CPROMP_SCENARIO=single` (or segment_2, segment_3) runs these two on another scenario.
 //! On a shared machine the wall-clock time depends on the load, so `segment_cpu` (300 loss
 //! evaluations with gradient) and `segment_full_run` also print the process CPU time (user +
 //! system, all threads, from `/proc/self/stat`; Linux only, otherwise not printed).
@@ -18,12 +19,14 @@ use tcpromp_baselines::cpromp::{self, CpLoss, CpOptions, CpProblem, UtConstraint
 use tcpromp_experiments::problems::{self, BuildOptions};
 use tcpromp_experiments::table4::RobotUt;
 
-/// The Table 4 problem of the benchmarks: segment 1, nominal configuration, seed 7 (the
-/// experiment's default), default builder options (35 basis functions per joint).
+/// The Table 4 problem of the benchmarks: segment 1 (or the scenario in the environment
+/// variable `CPROMP_SCENARIO`: single, segment_1, segment_2, segment_3), nominal configuration,
+/// seed 7 (the experiment's default), default builder options (35 basis functions per joint).
 fn segment_problem() -> problems::Problem {
+    let scenario = std::env::var("CPROMP_SCENARIO").unwrap_or_else(|_| "segment_1".into());
     let opts = BuildOptions::default();
-    let spec = problems::spec("segment_1", 0, 7, &opts).expect("segment_1 spec");
-    problems::build(spec, &opts).expect("segment_1 problem")
+    let spec = problems::spec(&scenario, 0, 7, &opts).expect("Table 4 scenario");
+    problems::build(spec, &opts).expect("Table 4 problem")
 }
 
 fn robot_sets(p: &problems::Problem) -> Vec<RobotUt> {
@@ -135,9 +138,10 @@ fn segment_full_run() {
             .flatten()
             .fold(f64::NEG_INFINITY, |a, b| a.max(*b));
     println!(
-        "cpromp_segment/full_run: {secs:.3} s wall, CPU {}, {} rounds, {} L-BFGS iterations, {} evaluations \
+        "cpromp_segment/full_run ({}): {secs:.3} s wall, CPU {}, {} rounds, {} L-BFGS iterations, {} evaluations \
          ({:.3} ms each), status {:?}, rounds {:?}, KL {:.6}, max g {max_g:.3e}, {} constraints \
          over {} steps, {} parameters",
+        p.spec.scenario,
         cpu.map_or("n/a".into(), |c| format!("{c:.3} s")),
         r.rounds,
         r.iterations,

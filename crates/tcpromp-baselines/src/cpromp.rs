@@ -11,6 +11,16 @@
 //! through the UT, the Cholesky factor of each marginal (Murray 2016's backward rule) and the
 //! Gamma/normal CDFs; they are checked against central differences in the tests.
 //!
+//! One loss evaluation, as computed (the first, straightforward path is kept in `reference.rs`
+//! as the tests' oracle; both give the same loss and gradient up to rounding): every sigma point
+//! of a step is mapped once for all of its constraints ([`UtConstraints::values`]; a robot's
+//! forward kinematics and clearances once per point), the rows of all A_t = Ψ_t L and the chain
+//! rule back into L are each one product over all steps, using that L is lower triangular and
+//! Ψ block-diagonal over dofs, and V⁰⁻¹ L is formed only on its lower block triangle; the steps
+//! run in parallel (rayon), beside V⁰⁻¹ L. On a Table 4 segment problem (245 weights, 30 380
+//! parameters, 1 262 constraints over 30 steps) this is ≈ 15× less CPU time than the first path
+//! (`cargo bench -p tcpromp-baselines --bench cpromp -- segment_cpu`).
+//!
 //! | symbol | code | meaning |
 //! |---|---|---|
 //! | m, L | `w_mean`, packed factor | decision variables, n_w + n_w(n_w+1)/2 values |
@@ -87,7 +97,10 @@ pub struct CpOptions {
     pub lr: f64,
     /// Rounds of L-BFGS + multiplier update (≤ 10).
     pub max_rounds: usize,
-    /// L-BFGS budgets per round (≤ 500 iterations).
+    /// L-BFGS budgets per round (≤ 500 iterations). A round also ends when ‖∇‖∞ ≤ 10⁻⁹·max(1, |f|)
+    /// or the relative decrease of f is ≤ 10⁻¹² (ref. \[22\]'s own implementation stops its
+    /// inner L-BFGS at ‖∇‖∞ ≤ 10⁻⁶ with the loss at |f| ~ 10³, about the same test); on Table 4's
+    /// segment problems neither holds within 500 iterations, so the budget is spent.
     pub lbfgs: LbfgsOptions,
     /// UT spread α (0.1).
     pub ut_alpha: f64,
