@@ -115,7 +115,8 @@ fn segment_cpu() {
     );
 }
 
-/// One whole run of ref. \[22\] at its default budget on the segment problem, timed once.
+/// One whole run of ref. \[22\] at its default budget on the segment problem, timed once, after
+/// one run of ours on the same problem.
 fn segment_full_run() {
     let p = segment_problem();
     let sets = robot_sets(&p);
@@ -127,6 +128,28 @@ fn segment_full_run() {
         noise_var: p.promp.noise_var(),
         steps: sets.iter().map(|s| s as &dyn UtConstraints).collect(),
     };
+    // Ours (Algorithm 1 + refit, Table 4's defaults) on the same problem, in the same run.
+    let (start, cpu0) = (std::time::Instant::now(), cpu_seconds());
+    let ours = tcpromp::optimize::robot::optimize_promp(
+        &p.promp,
+        &p.task,
+        &Algorithm1Options::default(),
+        &tcpromp::optimize::refit::RefitOptions::default(),
+    );
+    let (secs, cpu) = (
+        start.elapsed().as_secs_f64(),
+        cpu_seconds().zip(cpu0).map(|(b, a)| b - a),
+    );
+    match ours {
+        Ok(o) => println!(
+            "ours (Algorithm 1 + refit) on the same problem: {secs:.3} s wall, CPU {}, time_s {:.3} \
+             (Optimisation 1 {:.3} s)",
+            cpu.map_or("n/a".into(), |c| format!("{c:.3} s")),
+            o.time_s,
+            o.time_optimization1_s,
+        ),
+        Err(e) => println!("ours on the same problem: {e}"),
+    }
     let opts = CpOptions::default();
     let (start, cpu0) = (std::time::Instant::now(), cpu_seconds());
     let r = cpromp::optimize(&cp, &opts).expect("ref. [22] run");
