@@ -56,6 +56,9 @@ pub struct ExperimentOptions {
     pub seed: u64,
     /// Configurations per scenario of Table 4 (`None`: the paper's 30, or 1 with `quick`).
     pub configurations: Option<usize>,
+    /// Configurations per scenario on which Table 4 also runs ref. \[22\] (`None`: the table's
+    /// default; at most `configurations`).
+    pub cpromp_configurations: Option<usize>,
 }
 
 /// The files an experiment writes into its output folder, each atomically, in order.

@@ -48,6 +48,11 @@ use tcpromp_baselines::cpromp::{CpOptions, CpStatus};
 
 /// Configurations per scenario of the full run (the paper's 30; `--configurations` overrides).
 pub const CONFIGURATIONS: usize = 30;
+/// Configurations per scenario on which ref. \[22\] runs in the full run (the first ones of each
+/// scenario; ours runs on all). At its default budget (10 rounds × ≤ 500 L-BFGS iterations) one
+/// problem takes 17–36 s of CPU on this 2-core machine, so all 120 would take about an hour;
+/// `--cpromp-configurations` overrides, and every row states its own n.
+pub const CPROMP_CONFIGURATIONS: usize = 10;
 /// Configurations per scenario of `--quick`.
 pub const QUICK_CONFIGURATIONS: usize = 1;
 /// Trajectories sampled from each optimised ProMP for the success rate.
@@ -599,6 +604,12 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
         cp_opts.max_rounds = 1;
         cp_opts.lbfgs.max_iters = 5;
     }
+    let n_cp = opts
+        .cpromp_configurations
+        .unwrap_or(CPROMP_CONFIGURATIONS)
+        .min(n_configs);
+    // (ours, ref. [22]) times on the problems both ran, for the same-run speed ratio.
+    let mut paired_times: Vec<(f64, f64)> = Vec::new();
     let mut rows = Vec::new();
     let mut records = Vec::new();
     let mut mc_checks = Vec::new();
@@ -634,17 +645,36 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
                 other => other,
             }
             .map_err(|e| context("ours", e.to_string()))?;
-            let cp = cpromp_robot::run(&problem.promp, &problem.task, &cp_opts)
-                .map_err(|e| context("cpromp", e.to_string()))?;
-            eprintln!(
-                "table4 {scenario} c{c}: {} feature steps; ours {:.2} s, ref. [22] {:.2} s ({:?})",
-                problem.feature_steps.len(),
-                ours.time_s,
-                cp.time_s,
-                cp.result.status
-            );
+            let cp = if c < n_cp {
+                Some(
+                    cpromp_robot::run(&problem.promp, &problem.task, &cp_opts)
+                        .map_err(|e| context("cpromp", e.to_string()))?,
+                )
+            } else {
+                None
+            };
+            match &cp {
+                Some(cp) => {
+                    eprintln!(
+                        "table4 {scenario} c{c}: {} feature steps; ours {:.3} s, ref. [22] {:.2} s ({:?})",
+                        problem.feature_steps.len(),
+                        ours.time_s,
+                        cp.time_s,
+                        cp.result.status
+                    );
+                    paired_times.push((ours.time_s, cp.time_s));
+                }
+                None => eprintln!(
+                    "table4 {scenario} c{c}: {} feature steps; ours {:.3} s",
+                    problem.feature_steps.len(),
+                    ours.time_s
+                ),
+            }
             let o = ours_outcome(&problem, &ours, samples, seed)?;
-            let p = cpromp_outcome(&problem, &cp, samples, seed)?;
+            let p = cp
+                .as_ref()
+                .map(|cp| cpromp_outcome(&problem, cp, samples, seed))
+                .transpose()?;
             if c == 0 {
                 mc_checks.push(monte_carlo_check(&problem, &ours, mc_samples, opts.seed)?);
                 write(
@@ -668,13 +698,13 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
                 feature_steps: problem.feature_steps.clone(),
                 danger_feature_steps: problem.danger_feature_steps.clone(),
                 initial_success_rate: initial_success as f64 / samples as f64,
-                methods: vec![o.clone(), p.clone()],
+                methods: std::iter::once(o.clone()).chain(p.clone()).collect(),
             });
             per_method[0].push(o);
-            per_method[1].push(p);
+            per_method[1].extend(p);
         }
         let (feat_mean, _) = mean_std(&n_feats);
-        for outcomes in &per_method {
+        for outcomes in per_method.iter().filter(|o| !o.is_empty()) {
             let f = |g: &dyn Fn(&MethodOutcome) -> f64| {
                 mean_std(&outcomes.iter().map(g).collect::<Vec<_>>())
             };
@@ -728,7 +758,7 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
     write("table4_problems.json", to_json(&records)?, &mut files)?;
     write("table4_monte_carlo.json", to_json(&mc_checks)?, &mut files)?;
     let mut text = format!(
-        "Table 4 — {n_configs} configuration(s) per scenario (the paper: 30), {samples} sampled trajectories per optimised ProMP checked by the ground-truth check; ref. [22] budget: {} rounds × ≤ {} L-BFGS iterations{}; total {:.1} s\n",
+        "Table 4 — {n_configs} configuration(s) per scenario for ours, the first {n_cp} for ref. [22] (the paper: 30), {samples} sampled trajectories per optimised ProMP checked by the ground-truth check; ref. [22] budget: {} rounds × ≤ {} L-BFGS iterations{}; total {:.1} s\n",
         cp_opts.max_rounds,
         cp_opts.lbfgs.max_iters,
         if opts.quick {
@@ -761,6 +791,21 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
             fmt_pct(r.success_rate),
             fmt_pct(r.range_kept_mean),
             fmt_pct(r.range_kept_std),
+        );
+    }
+    if !paired_times.is_empty() {
+        let (ours_t, cp_t): (Vec<f64>, Vec<f64>) = paired_times.iter().copied().unzip();
+        let (mo, _) = mean_std(&ours_t);
+        let (mc, _) = mean_std(&cp_t);
+        let ratio_min = paired_times
+            .iter()
+            .map(|(o, c)| c / o)
+            .fold(f64::INFINITY, f64::min);
+        let _ = writeln!(
+            text,
+            "Same problems, same run ({} problems): ours {mo:.3} s, ref. [22] {mc:.2} s on average — ref. [22] / ours = {:.0}× (lowest per problem {ratio_min:.0}×)",
+            paired_times.len(),
+            mc / mo
         );
     }
     for m in &mc_checks {

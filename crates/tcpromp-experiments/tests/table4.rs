@@ -44,6 +44,7 @@ fn quick_table4_writes_the_documented_rows() {
         quick: true,
         seed: 1,
         configurations: None,
+        cpromp_configurations: None,
     };
     let summary = run("table4", &opts).unwrap_or_else(|e| panic!("{e}"));
     assert!(summary.text.contains("paper"), "{}", summary.text);

@@ -22,6 +22,10 @@ pub struct Args {
     /// Table 4 only: configurations per scenario (default: the paper's 30; 1 with --quick).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
     pub configurations: Option<u64>,
+    /// Table 4 only: on how many of the configurations ref. [22] also runs (default 10: at its
+    /// default budget it takes 17–36 s of CPU per problem).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    pub cpromp_configurations: Option<u64>,
 }
 
 /// Runs one experiment and prints its summary.
@@ -31,6 +35,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         quick: args.quick,
         seed: args.seed,
         configurations: args.configurations.map(|c| c as usize),
+        cpromp_configurations: args.cpromp_configurations.map(|c| c as usize),
     };
     let existed = args.out.exists();
     let summary = tcpromp_experiments::run(&args.name, &opts).inspect_err(|_| {
