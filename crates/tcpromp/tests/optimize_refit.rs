@@ -300,13 +300,9 @@ fn refit_keeps_the_range_optimisation_1_kept_on_a_robot_segment() {
     let before = range_kept(&initial, &targets).unwrap();
     let after = range_kept(&initial, &initial_marginals(&out).unwrap()).unwrap();
     eprintln!(
-        "steps {chosen:?}: range kept {before:.4} before the refit, {after:.4} after; {fit:?}",
-        fit = (
-            fit.sigma_residual_rel_max_reachable,
-            fit.targets_raised,
-            fit.iterations,
-            fit.status
-        )
+        "steps {chosen:?}: range kept {before:.4} before the refit, {after:.4} after; largest \
+         relative σ residual {:.3} (reachable targets), {} targets raised to the noise floor",
+        fit.sigma_residual_rel_max_reachable, fit.targets_raised
     );
     // The refit loses less range than Optimisation 1 itself removed (the refit this replaced
     // lost 0.67 on the whole segment, 0.80 → 0.13, against Optimisation 1's 0.20). It cannot
