@@ -10,8 +10,8 @@
 //!    not an approximation): ∂F/∂θ = Σ_s w_s (∂F/∂E + 2 ∂F/∂V (c_s − E)) ∇_q c_s · ∂q_s/∂θ.
 
 use super::kinds::{
-    JointRange, MomentProbability, Repellers, VirtualWall, Waypoint, Witness, gamma_at_most,
-    joint_range_probability, normal_at_least, normal_at_most,
+    JointRange, MomentProbability, Repellers, VirtualWall, Waypoint, Witness, WitnessClearance,
+    gamma_at_most, joint_range_probability, normal_at_least, normal_at_most,
 };
 use super::moment::{MomentPoints, MomentSet};
 use super::{ConstraintSet, Evaluation};
@@ -40,7 +40,16 @@ pub struct StepConstraints {
     /// dof that moves the pair's frame, so the pair's value and witness there are identical
     /// (forward kinematics is deterministic). Empty otherwise.
     pair_reps: Vec<usize>,
+    /// For pair i, the period P with `pair_reps[i · n_points + s] = s mod P` at every point s
+    /// (the corner set: P = 2^k for a pair moved by the first k dofs), or 0 when the pair's
+    /// points do not repeat that way or the periodic gradient (`periodic_pair_gradient`) does
+    /// not apply (a prismatic or unsorted chain, more than [`LANES`] dofs, unequal weights).
+    /// Such a pair's value and witness are stored only at its first P points.
+    pair_period: Vec<usize>,
 }
+
+/// Gradient lanes of the periodic repeller gradient: chains up to this many dofs use it.
+const LANES: usize = 8;
 
 /// Reused per-thread buffers of one evaluation.
 #[derive(Default)]
@@ -68,6 +77,40 @@ struct Scratch {
     needed: Vec<bool>,
     /// One pair's gradient terms (∂/∂μ, ∂/∂log σ) at every point, `n_points × n_dofs`.
     terms: Vec<(f64, f64)>,
+    /// `point_jac` and the offsets by lane, every point.
+    jac_lanes: Vec<JacobianLanes>,
+    /// Axes, o_k × a_k and offsets at the first points, by lane (zero past the chain's dofs).
+    dof_lanes: Vec<DofLanes>,
+    /// One periodic pair's gradient terms at its first P points, all lanes.
+    lane_terms: Vec<([f64; LANES], [f64; LANES])>,
+}
+
+/// The dof quantities of one point that a periodic pair's gradient needs, one lane per dof
+/// (zero past the chain's dofs), so that the terms of every dof are computed together.
+#[derive(Debug, Clone, Copy, Default)]
+struct DofLanes {
+    /// x, y, z of every dof's world axis a_k.
+    axis: [[f64; LANES]; 3],
+    /// x, y, z of o_k × a_k.
+    oxa: [[f64; LANES]; 3],
+    /// The point's offsets u_k.
+    u: [f64; LANES],
+}
+
+/// One point's Jacobian columns of a frame origin and its offsets, one lane per dof (zero past
+/// the chain's dofs).
+#[derive(Debug, Clone, Copy, Default)]
+struct JacobianLanes {
+    /// x, y, z of every column ∂p/∂q_k.
+    col: [[f64; LANES]; 3],
+    /// The point's offsets u_k.
+    u: [f64; LANES],
+}
+
+/// Whether a constraint's gradient can be non-zero: a density that underflowed to 0 makes both
+/// partials exactly 0, and then the whole gradient is exactly 0.
+fn active(p: &MomentProbability) -> bool {
+    p.d_mean != 0.0 || p.d_var != 0.0
 }
 
 thread_local! {
@@ -150,6 +193,7 @@ impl StepConstraints {
             .as_ref()
             .and_then(|r| r.witness_model())
             .map_or_else(Vec::new, |m| pair_representatives(m, &points, &template));
+        let pair_period = pair_periods(&pair_reps, &points, &template);
         Ok(StepConstraints {
             chain,
             points,
@@ -161,6 +205,7 @@ impl StepConstraints {
             corners: set == MomentSet::Corners,
             dof_joint,
             pair_reps,
+            pair_period,
         })
     }
 
@@ -244,7 +289,6 @@ impl StepConstraints {
         sc: &mut Scratch,
     ) {
         let nd = self.chain.n_dofs();
-        let nr = self.joint_ranges.len();
         out.reset(self.n_constraints(), nd, with_gradient);
         if mu.iter().chain(sigma).any(|v| !v.is_finite()) {
             // Probabilities stay 0 with zero gradients: never NaN.
@@ -280,11 +324,9 @@ impl StepConstraints {
         sc.q.resize(nd, 0.0);
         sc.values.resize(nc * np, 0.0);
         sc.clearance.resize(n_pairs, 0.0);
-        let witness_model = self
-            .repellers
-            .as_ref()
-            .and_then(|r| r.witness_model())
-            .filter(|_| with_gradient);
+        // The witness model also for values only: it reuses every pair's value across the points
+        // where its frame's pose repeats (the witnesses are a by-product).
+        let witness_model = self.repellers.as_ref().and_then(|r| r.witness_model());
         if witness_model.is_some() {
             sc.witnesses.resize(np * n_pairs, Witness::default());
         }
@@ -297,6 +339,41 @@ impl StepConstraints {
                 self.chain.fk_into(&sc.q, &mut sc.kins[s]);
             }
         }
+        self.values_pass(witness_model, sc);
+        self.probabilities_pass(out, sc);
+        if !with_gradient {
+            return;
+        }
+        let any_point_active = sc.partials[..nw + nwall].iter().any(active);
+        let any_pair_active = sc.partials[nw + nwall..nc].iter().any(active);
+        // Pass 2: gradients, one constraint at a time, its sums over the points in local
+        // accumulators. Every entry still adds the same point terms in point order starting from
+        // 0, so the sums are bit for bit those of a point-by-point assembly
+        // (`evaluate_reference` in the tests).
+        sc.acc.clear();
+        sc.acc.resize(2 * nd, 0.0);
+        if any_point_active {
+            self.point_gradients(sigma, out, sc);
+        }
+        if any_pair_active {
+            match witness_model {
+                Some(_) => self.witness_pair_gradients(sigma, out, sc),
+                None => self.plain_pair_gradients(sigma, out, sc),
+            }
+        }
+    }
+
+    /// c_j of every Cartesian constraint at every point (`sc.values`), with the repellers'
+    /// witnesses when `witness_model` is given.
+    #[inline(never)]
+    fn values_pass(
+        &self,
+        witness_model: Option<&(dyn WitnessClearance + Send + Sync)>,
+        sc: &mut Scratch,
+    ) {
+        let np = self.points.n_points();
+        let n_pairs = self.n_pairs();
+        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
         for s in 0..np {
             let kin = &sc.kins[s];
             for (i, w) in self.waypoints.iter().enumerate() {
@@ -310,10 +387,15 @@ impl StepConstraints {
             if let Some(r) = &self.repellers {
                 match witness_model {
                     Some(m) if !self.pair_reps.is_empty() => {
-                        // Pairs whose frame has the pose of an earlier point's are copied from it.
+                        // Pairs whose frame has the pose of an earlier point's are copied from
+                        // it; a periodic pair's values are copied after the loop, its witnesses
+                        // are read at the first P points only.
                         sc.needed.clear();
                         sc.needed
-                            .extend((0..n_pairs).map(|i| self.pair_reps[i * np + s] == s));
+                            .extend((0..n_pairs).map(|i| match self.pair_period[i] {
+                                0 => self.pair_reps[i * np + s] == s,
+                                period => s < period,
+                            }));
                         m.clearances_with_witnesses_of(
                             kin,
                             &sc.needed,
@@ -321,12 +403,16 @@ impl StepConstraints {
                             &mut sc.witnesses[s * n_pairs..(s + 1) * n_pairs],
                         );
                         for i in 0..n_pairs {
-                            let rep = self.pair_reps[i * np + s];
-                            if rep != s {
-                                sc.clearance[i] = sc.values[(nw + nwall + i) * np + rep];
+                            let row = (nw + nwall + i) * np;
+                            if sc.needed[i] {
+                                sc.values[row + s] = sc.clearance[i];
+                            } else if self.pair_period[i] == 0 {
+                                let rep = self.pair_reps[i * np + s];
+                                sc.values[row + s] = sc.values[row + rep];
                                 sc.witnesses[s * n_pairs + i] = sc.witnesses[rep * n_pairs + i];
                             }
                         }
+                        continue;
                     }
                     Some(m) => m.clearances_with_witnesses(
                         kin,
@@ -340,10 +426,28 @@ impl StepConstraints {
                 }
             }
         }
-        // Moments and probabilities.
+        if witness_model.is_some() && !self.pair_reps.is_empty() {
+            for (i, &period) in self.pair_period.iter().enumerate() {
+                let row = &mut sc.values[(nw + nwall + i) * np..(nw + nwall + i + 1) * np];
+                if period > 0 {
+                    for start in (period..np).step_by(period) {
+                        let len = period.min(np - start);
+                        row.copy_within(0..len, start);
+                    }
+                }
+            }
+        }
+    }
+
+    /// E, V, F and ∂F/∂E, ∂F/∂V of every Cartesian constraint (`sc.moments`, `sc.partials`).
+    #[inline(never)]
+    fn probabilities_pass(&self, out: &mut Evaluation, sc: &mut Scratch) {
+        let np = self.points.n_points();
+        let nr = self.joint_ranges.len();
+        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
         sc.partials.clear();
         sc.moments.clear();
-        for c in 0..nc {
+        for c in 0..self.n_cartesian() {
             let vals = &sc.values[c * np..(c + 1) * np];
             let (e, v) = super::moment::moments(vals, &self.points.weights);
             let p = if c < nw {
@@ -358,130 +462,198 @@ impl StepConstraints {
             sc.partials.push(p);
             sc.moments.push((e, v));
         }
-        if !with_gradient {
-            return;
-        }
-        let active = |p: &MomentProbability| p.d_mean != 0.0 || p.d_var != 0.0;
-        let any_point_active = sc.partials[..nw + nwall].iter().any(active);
-        let any_pair_active = sc.partials[nw + nwall..nc].iter().any(active);
-        if !any_point_active && !any_pair_active {
-            return;
-        }
-        // Pass 2: gradients, one constraint at a time, its sums over the points in local
-        // accumulators. Every entry still adds the same point terms in point order starting from
-        // 0, so the sums are bit for bit those of a point-by-point assembly
-        // (`evaluate_reference` in the tests).
-        sc.acc.clear();
-        sc.acc.resize(2 * nd, 0.0);
+    }
+
+    /// Gradients of the active waypoints and walls.
+    #[inline(never)]
+    fn point_gradients(&self, sigma: &[f64], out: &mut Evaluation, sc: &mut Scratch) {
+        let nd = self.chain.n_dofs();
+        let np = self.points.n_points();
+        let nr = self.joint_ranges.len();
+        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
         let weights = &self.points.weights[..np];
         let sigma = &sigma[..nd];
-        if any_point_active {
-            let mut jac_frame = usize::MAX;
-            for c in 0..nw + nwall {
-                let pr = sc.partials[c];
-                if !active(&pr) {
-                    continue;
+        let mut jac_frame = usize::MAX;
+        for c in 0..nw + nwall {
+            let pr = sc.partials[c];
+            if !active(&pr) {
+                continue;
+            }
+            let frame = if c < nw {
+                self.waypoints[c].frame
+            } else {
+                self.walls[c - nw].frame
+            };
+            if frame != jac_frame {
+                // The frame origin's Jacobian columns at every point, shared by every
+                // constraint on that frame.
+                sc.point_jac.resize(np * nd, Vector3::zeros());
+                for (kin, cols) in sc.kins[..np].iter().zip(sc.point_jac.chunks_exact_mut(nd)) {
+                    let p = kin.frames[frame].translation.vector;
+                    kin.point_jacobian_into(frame, &p, cols);
                 }
-                let frame = if c < nw {
-                    self.waypoints[c].frame
+                if nd <= LANES {
+                    sc.jac_lanes.resize(np, JacobianLanes::default());
+                    for (s, (l, cols)) in sc
+                        .jac_lanes
+                        .iter_mut()
+                        .zip(sc.point_jac.chunks_exact(nd))
+                        .enumerate()
+                    {
+                        *l = JacobianLanes::default();
+                        for (k, col) in cols.iter().enumerate() {
+                            for x in 0..3 {
+                                l.col[x][k] = col[x];
+                            }
+                        }
+                        l.u[..nd].copy_from_slice(self.points.offset(s));
+                    }
+                }
+                jac_frame = frame;
+            }
+            let (e, _) = sc.moments[c];
+            let vals = &sc.values[c * np..(c + 1) * np];
+            let row = (nr + c) * nd;
+            let dir_at = |s: usize| {
+                if c < nw {
+                    let w = &self.waypoints[c];
+                    2.0 * (sc.kins[s].frames[w.frame].translation.vector - w.target)
                 } else {
-                    self.walls[c - nw].frame
-                };
-                if frame != jac_frame {
-                    // The frame origin's Jacobian columns at every point, shared by every
-                    // constraint on that frame.
-                    sc.point_jac.resize(np * nd, Vector3::zeros());
-                    for (kin, cols) in sc.kins[..np].iter().zip(sc.point_jac.chunks_exact_mut(nd)) {
-                        let p = kin.frames[frame].translation.vector;
-                        kin.point_jacobian_into(frame, &p, cols);
-                    }
-                    jac_frame = frame;
+                    self.walls[c - nw].wall.normal
                 }
-                let (e, _) = sc.moments[c];
-                let (gm, gl) = sc.acc.split_at_mut(nd);
-                let gl = &mut gl[..nd];
-                gm.fill(0.0);
-                gl.fill(0.0);
-                let vals = &sc.values[c * np..(c + 1) * np];
-                for s in 0..np {
-                    let dir = if c < nw {
-                        let w = &self.waypoints[c];
-                        2.0 * (sc.kins[s].frames[w.frame].translation.vector - w.target)
-                    } else {
-                        self.walls[c - nw].wall.normal
-                    };
+            };
+            if nd <= LANES {
+                // Every dof at once: the same operations per dof, the same point order.
+                let mut sigma_lanes = [0.0; LANES];
+                sigma_lanes[..nd].copy_from_slice(sigma);
+                let (mut gm, mut gl) = ([0.0; LANES], [0.0; LANES]);
+                for (s, l) in sc.jac_lanes[..np].iter().enumerate() {
+                    let dir = dir_at(s);
                     let a = weights[s] * (pr.d_mean + 2.0 * pr.d_var * (vals[s] - e));
-                    let u = &self.points.offset(s)[..nd];
-                    let jac = &sc.point_jac[s * nd..(s + 1) * nd];
-                    for k in 0..nd {
-                        let g = a * dir.dot(&jac[k]);
-                        gm[k] += g;
-                        gl[k] += g * u[k] * sigma[k];
+                    let g = directional_lanes(l, &[dir.x, dir.y, dir.z], a);
+                    for k in 0..LANES {
+                        gm[k] += g[k];
+                        gl[k] += g[k] * l.u[k] * sigma_lanes[k];
                     }
                 }
-                let row = (nr + c) * nd;
-                out.grad_mu[row..row + nd].copy_from_slice(gm);
-                out.grad_log_sigma[row..row + nd].copy_from_slice(gl);
+                out.grad_mu[row..row + nd].copy_from_slice(&gm[..nd]);
+                out.grad_log_sigma[row..row + nd].copy_from_slice(&gl[..nd]);
+                continue;
+            }
+            let (gm, gl) = sc.acc.split_at_mut(nd);
+            let gl = &mut gl[..nd];
+            gm.fill(0.0);
+            gl.fill(0.0);
+            for s in 0..np {
+                let dir = dir_at(s);
+                let a = weights[s] * (pr.d_mean + 2.0 * pr.d_var * (vals[s] - e));
+                let u = &self.points.offset(s)[..nd];
+                let jac = &sc.point_jac[s * nd..(s + 1) * nd];
+                for k in 0..nd {
+                    let g = a * dir.dot(&jac[k]);
+                    gm[k] += g;
+                    gl[k] += g * u[k] * sigma[k];
+                }
+            }
+            out.grad_mu[row..row + nd].copy_from_slice(gm);
+            out.grad_log_sigma[row..row + nd].copy_from_slice(gl);
+        }
+    }
+
+    /// Gradients of the active repellers from the stored witnesses.
+    #[inline(never)]
+    fn witness_pair_gradients(&self, sigma: &[f64], out: &mut Evaluation, sc: &mut Scratch) {
+        let nd = self.chain.n_dofs();
+        let np = self.points.n_points();
+        let nr = self.joint_ranges.len();
+        let n_pairs = self.n_pairs();
+        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
+        let weights = &self.points.weights[..np];
+        let sigma = &sigma[..nd];
+        // ∂c/∂q_k = nᵀ (a_k × (p − o_k)) = a_k · (p × n) + (o_k × a_k) · n for a revolute
+        // dof (a_k axis, o_k origin), nᵀ a_k for a prismatic one, 0 for dofs after the
+        // witness's frame: one cross product per pair instead of one per dof.
+        sc.origin_x_axis.resize(np * nd, Vector3::zeros());
+        for (kin, oxa) in sc.kins[..np]
+            .iter()
+            .zip(sc.origin_x_axis.chunks_exact_mut(nd))
+        {
+            for ((x, o), a) in oxa.iter_mut().zip(&kin.origins).zip(&kin.axes) {
+                *x = o.cross(a);
             }
         }
-        if any_pair_active && witness_model.is_some() {
-            // ∂c/∂q_k = nᵀ (a_k × (p − o_k)) = a_k · (p × n) + (o_k × a_k) · n for a revolute
-            // dof (a_k axis, o_k origin), nᵀ a_k for a prismatic one, 0 for dofs after the
-            // witness's frame: one cross product per pair instead of one per dof.
-            sc.origin_x_axis.resize(np * nd, Vector3::zeros());
-            for (kin, oxa) in sc.kins[..np]
-                .iter()
-                .zip(sc.origin_x_axis.chunks_exact_mut(nd))
-            {
-                for ((x, o), a) in oxa.iter_mut().zip(&kin.origins).zip(&kin.axes) {
-                    *x = o.cross(a);
+        // The same by lane, at the points a periodic pair reads.
+        let max_period = self.pair_period.iter().copied().max().unwrap_or(0);
+        sc.dof_lanes.resize(max_period, DofLanes::default());
+        for (s, (d, oxa)) in sc
+            .dof_lanes
+            .iter_mut()
+            .zip(sc.origin_x_axis.chunks_exact(nd))
+            .enumerate()
+        {
+            let axes = &sc.kins[s].axes;
+            let u = self.points.offset(s);
+            for k in 0..nd {
+                for c in 0..3 {
+                    d.axis[c][k] = axes[k][c];
+                    d.oxa[c][k] = oxa[k][c];
                 }
+                d.u[k] = u[k];
             }
-            let dof_frames = &self.template.dof_frames[..nd];
-            let prismatic = &self.template.prismatic[..nd];
-            let prefix_revolute =
-                !prismatic.contains(&true) && dof_frames.windows(2).all(|f| f[0] <= f[1]);
-            for i in 0..n_pairs {
-                let c = nw + nwall + i;
-                let pr = sc.partials[c];
-                if !active(&pr) {
-                    continue;
-                }
-                let (e, _) = sc.moments[c];
-                let (gm, gl) = sc.acc.split_at_mut(nd);
-                let gl = &mut gl[..nd];
-                gm.fill(0.0);
-                gl.fill(0.0);
-                let vals = &sc.values[c * np..(c + 1) * np];
-                sc.terms.resize(np * nd, (0.0, 0.0));
-                for s in 0..np {
-                    let w = sc.witnesses[s * n_pairs + i];
-                    if prefix_revolute {
-                        // Sorted dof frames: the dofs moving the witness's frame are a prefix.
-                        let nk = dof_frames.partition_point(|&f| f <= w.frame);
-                        let rep = self.pair_reps.get(i * np + s).copied().unwrap_or(s);
-                        if rep != s && weights[rep].to_bits() == weights[s].to_bits() {
-                            // Same witness, value, weight, and (on these dofs) axes, origins and
-                            // offsets as at `rep`: the same terms, added again in point order.
-                            for k in 0..nk {
-                                let (tm, tl) = sc.terms[rep * nd + k];
-                                gm[k] += tm;
-                                gl[k] += tl;
-                            }
-                            continue;
-                        }
-                        let pxn = w.point.cross(&w.normal);
-                        let a = weights[s] * (pr.d_mean + 2.0 * pr.d_var * (vals[s] - e));
-                        let u = &self.points.offset(s)[..nd];
-                        let axes = &sc.kins[s].axes[..nd];
-                        let oxa = &sc.origin_x_axis[s * nd..(s + 1) * nd];
-                        let terms = &mut sc.terms[s * nd..(s + 1) * nd];
+        }
+        let dof_frames = &self.template.dof_frames[..nd];
+        let prismatic = &self.template.prismatic[..nd];
+        let prefix_revolute =
+            !prismatic.contains(&true) && dof_frames.windows(2).all(|f| f[0] <= f[1]);
+        for i in 0..n_pairs {
+            let c = nw + nwall + i;
+            let pr = sc.partials[c];
+            if !active(&pr) {
+                continue;
+            }
+            let (e, _) = sc.moments[c];
+            let period = self.pair_period.get(i).copied().unwrap_or(0);
+            if period > 0 {
+                let row = (nr + c) * nd;
+                let (gm, gl) = periodic_pair_gradient(
+                    PairTerms {
+                        i,
+                        c,
+                        n_pairs,
+                        period,
+                        a_mean: pr.d_mean,
+                        a_var: 2.0 * pr.d_var,
+                        e,
+                        dof_frames,
+                        sigma,
+                        points: &self.points,
+                    },
+                    weights,
+                    sc,
+                );
+                out.grad_mu[row..row + nd].copy_from_slice(&gm[..nd]);
+                out.grad_log_sigma[row..row + nd].copy_from_slice(&gl[..nd]);
+                continue;
+            }
+            let (gm, gl) = sc.acc.split_at_mut(nd);
+            let gl = &mut gl[..nd];
+            gm.fill(0.0);
+            gl.fill(0.0);
+            let vals = &sc.values[c * np..(c + 1) * np];
+            sc.terms.resize(np * nd, (0.0, 0.0));
+            for s in 0..np {
+                let w = sc.witnesses[s * n_pairs + i];
+                if prefix_revolute {
+                    // Sorted dof frames: the dofs moving the witness's frame are a prefix.
+                    let nk = dof_frames.partition_point(|&f| f <= w.frame);
+                    let rep = self.pair_reps.get(i * np + s).copied().unwrap_or(s);
+                    if rep != s && weights[rep].to_bits() == weights[s].to_bits() {
+                        // Same witness, value, weight, and (on these dofs) axes, origins and
+                        // offsets as at `rep`: the same terms, added again in point order.
                         for k in 0..nk {
-                            let g = a * (axes[k].dot(&pxn) + oxa[k].dot(&w.normal));
-                            let l = g * u[k] * sigma[k];
-                            terms[k] = (g, l);
-                            gm[k] += g;
-                            gl[k] += l;
+                            let (tm, tl) = sc.terms[rep * nd + k];
+                            gm[k] += tm;
+                            gl[k] += tl;
                         }
                         continue;
                     }
@@ -490,47 +662,72 @@ impl StepConstraints {
                     let u = &self.points.offset(s)[..nd];
                     let axes = &sc.kins[s].axes[..nd];
                     let oxa = &sc.origin_x_axis[s * nd..(s + 1) * nd];
-                    for k in 0..nd {
-                        if dof_frames[k] > w.frame {
-                            continue;
-                        }
-                        let dc = if prismatic[k] {
-                            w.normal.dot(&axes[k])
-                        } else {
-                            axes[k].dot(&pxn) + oxa[k].dot(&w.normal)
-                        };
-                        let g = a * dc;
+                    let terms = &mut sc.terms[s * nd..(s + 1) * nd];
+                    for k in 0..nk {
+                        let g = a * (axes[k].dot(&pxn) + oxa[k].dot(&w.normal));
+                        let l = g * u[k] * sigma[k];
+                        terms[k] = (g, l);
                         gm[k] += g;
-                        gl[k] += g * u[k] * sigma[k];
+                        gl[k] += l;
                     }
+                    continue;
                 }
-                let row = (nr + c) * nd;
-                out.grad_mu[row..row + nd].copy_from_slice(gm);
-                out.grad_log_sigma[row..row + nd].copy_from_slice(gl);
-            }
-        } else if any_pair_active {
-            let r = self
-                .repellers
-                .as_ref()
-                .expect("pairs exist only with repellers");
-            sc.clearance_grad.resize(n_pairs * nd, 0.0);
-            for (s, (kin, w_s)) in sc.kins[..np].iter().zip(weights).enumerate() {
-                let u = self.points.offset(s);
-                r.clearances(kin, &mut sc.clearance, Some(&mut sc.clearance_grad));
-                for i in 0..n_pairs {
-                    let c = nw + nwall + i;
-                    let pr = sc.partials[c];
-                    if !active(&pr) {
+                let pxn = w.point.cross(&w.normal);
+                let a = weights[s] * (pr.d_mean + 2.0 * pr.d_var * (vals[s] - e));
+                let u = &self.points.offset(s)[..nd];
+                let axes = &sc.kins[s].axes[..nd];
+                let oxa = &sc.origin_x_axis[s * nd..(s + 1) * nd];
+                for k in 0..nd {
+                    if dof_frames[k] > w.frame {
                         continue;
                     }
-                    let (e, _) = sc.moments[c];
-                    let a = w_s * (pr.d_mean + 2.0 * pr.d_var * (sc.values[c * np + s] - e));
-                    let row = (nr + c) * nd;
-                    for k in 0..nd {
-                        let g = a * sc.clearance_grad[i * nd + k];
-                        out.grad_mu[row + k] += g;
-                        out.grad_log_sigma[row + k] += g * u[k] * sigma[k];
-                    }
+                    let dc = if prismatic[k] {
+                        w.normal.dot(&axes[k])
+                    } else {
+                        axes[k].dot(&pxn) + oxa[k].dot(&w.normal)
+                    };
+                    let g = a * dc;
+                    gm[k] += g;
+                    gl[k] += g * u[k] * sigma[k];
+                }
+            }
+            let row = (nr + c) * nd;
+            out.grad_mu[row..row + nd].copy_from_slice(gm);
+            out.grad_log_sigma[row..row + nd].copy_from_slice(gl);
+        }
+    }
+
+    /// Gradients of the active repellers from the clearance model's own gradients.
+    #[inline(never)]
+    fn plain_pair_gradients(&self, sigma: &[f64], out: &mut Evaluation, sc: &mut Scratch) {
+        let nd = self.chain.n_dofs();
+        let np = self.points.n_points();
+        let nr = self.joint_ranges.len();
+        let n_pairs = self.n_pairs();
+        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
+        let weights = &self.points.weights[..np];
+        let sigma = &sigma[..nd];
+        let r = self
+            .repellers
+            .as_ref()
+            .expect("pairs exist only with repellers");
+        sc.clearance_grad.resize(n_pairs * nd, 0.0);
+        for (s, (kin, w_s)) in sc.kins[..np].iter().zip(weights).enumerate() {
+            let u = self.points.offset(s);
+            r.clearances(kin, &mut sc.clearance, Some(&mut sc.clearance_grad));
+            for i in 0..n_pairs {
+                let c = nw + nwall + i;
+                let pr = sc.partials[c];
+                if !active(&pr) {
+                    continue;
+                }
+                let (e, _) = sc.moments[c];
+                let a = w_s * (pr.d_mean + 2.0 * pr.d_var * (sc.values[c * np + s] - e));
+                let row = (nr + c) * nd;
+                for k in 0..nd {
+                    let g = a * sc.clearance_grad[i * nd + k];
+                    out.grad_mu[row + k] += g;
+                    out.grad_log_sigma[row + k] += g * u[k] * sigma[k];
                 }
             }
         }
@@ -542,6 +739,7 @@ impl StepConstraints {
     /// recomputed (254 instead of 896 revolute steps for D = 7). The two rotations per dof are
     /// computed once. Every frame gets exactly the floating-point operations of
     /// [`Chain::fk_into`] in the same order, so the results are identical to it.
+    #[inline(never)]
     fn corner_fk(&self, mu: &[f64], sigma: &[f64], sc: &mut Scratch) {
         let joints = self.chain.joints();
         let nd = self.chain.n_dofs();
@@ -669,6 +867,149 @@ impl ConstraintSet for StepConstraints {
             Err(_) => self.evaluate_with(mu, sigma, with_gradient, out, &mut Scratch::default()),
         });
     }
+}
+
+/// What [`periodic_pair_gradient`] needs of one pair besides the buffers.
+struct PairTerms<'a> {
+    /// The pair and its row among the Cartesian constraints.
+    i: usize,
+    c: usize,
+    n_pairs: usize,
+    /// Its period P over the points.
+    period: usize,
+    /// ∂F/∂E and 2 ∂F/∂V.
+    a_mean: f64,
+    a_var: f64,
+    /// E of its clearance.
+    e: f64,
+    dof_frames: &'a [usize],
+    sigma: &'a [f64],
+    points: &'a MomentPoints,
+}
+
+/// ∂F/∂μ and ∂F/∂log σ of a pair whose value and witness repeat with period P over the points
+/// (revolute dofs with sorted frames, equal weights, ≤ [`LANES`] dofs): the terms of its first
+/// P points are computed once, then every point adds its representative's terms in point order,
+/// all dofs at once. Every term is computed with the reference's operations in its order and
+/// every sum is the reference's sequence of additions (a dof that does not move the witness
+/// adds exact zeros to a zero), so the result is bit for bit that of the point-by-point
+/// assembly.
+fn periodic_pair_gradient(
+    pt: PairTerms<'_>,
+    weights: &[f64],
+    sc: &mut Scratch,
+) -> ([f64; LANES], [f64; LANES]) {
+    let nd = pt.sigma.len();
+    let np = weights.len();
+    let vals = &sc.values[pt.c * np..(pt.c + 1) * np];
+    let frame = sc.witnesses[pt.i].frame;
+    let uniform = (0..pt.period).all(|r| sc.witnesses[r * pt.n_pairs + pt.i].frame == frame);
+    sc.lane_terms.clear();
+    sc.lane_terms
+        .resize(pt.period, ([0.0; LANES], [0.0; LANES]));
+    if uniform && sc.dof_lanes.len() >= pt.period {
+        // Every dof's term at once; the lanes of dofs that do not move the witness (from nk
+        // on) are set to the reference's untouched +0 after the sums.
+        let mut sigma_lanes = [0.0; LANES];
+        sigma_lanes[..nd].copy_from_slice(pt.sigma);
+        for (r, ((tg, tl), d)) in sc.lane_terms.iter_mut().zip(&sc.dof_lanes).enumerate() {
+            let w = &sc.witnesses[r * pt.n_pairs + pt.i];
+            let p = w.point.cross(&w.normal);
+            let n = w.normal;
+            let a = weights[r] * (pt.a_mean + pt.a_var * (vals[r] - pt.e));
+            *tg = lane_terms_of(d, &[p.x, p.y, p.z], &[n.x, n.y, n.z], a);
+            *tl = std::array::from_fn(|k| tg[k] * d.u[k] * sigma_lanes[k]);
+        }
+        let (mut gm, mut gl) = accumulate_periodic(&sc.lane_terms, np);
+        let nk = pt.dof_frames.partition_point(|&f| f <= frame);
+        gm[nk..].fill(0.0);
+        gl[nk..].fill(0.0);
+        return (gm, gl);
+    }
+    for (r, (tg, tl)) in sc.lane_terms.iter_mut().enumerate() {
+        let w = sc.witnesses[r * pt.n_pairs + pt.i];
+        let nk = pt.dof_frames.partition_point(|&f| f <= w.frame);
+        let pxn = w.point.cross(&w.normal);
+        let a = weights[r] * (pt.a_mean + pt.a_var * (vals[r] - pt.e));
+        let u = &pt.points.offset(r)[..nd];
+        let axes = &sc.kins[r].axes[..nd];
+        let oxa = &sc.origin_x_axis[r * nd..(r + 1) * nd];
+        for k in 0..nk {
+            let g = a * (axes[k].dot(&pxn) + oxa[k].dot(&w.normal));
+            tg[k] = g;
+            tl[k] = g * u[k] * pt.sigma[k];
+        }
+    }
+    accumulate_periodic(&sc.lane_terms, np)
+}
+
+/// a (dir · J_k) of every lane k, the dot product summed as nalgebra's.
+fn directional_lanes(l: &JacobianLanes, dir: &[f64; 3], a: f64) -> [f64; LANES] {
+    let mut out = [0.0; LANES];
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = a * (dir[0] * l.col[0][k] + dir[1] * l.col[1][k] + dir[2] * l.col[2][k]);
+    }
+    out
+}
+
+/// a (a_k · (p × n) + (o_k × a_k) · n) of every lane k, each dot product summed as nalgebra's
+/// (`pxn` = p × n).
+fn lane_terms_of(d: &DofLanes, pxn: &[f64; 3], n: &[f64; 3], a: f64) -> [f64; LANES] {
+    let mut out = [0.0; LANES];
+    for (k, o) in out.iter_mut().enumerate() {
+        let dc = (d.axis[0][k] * pxn[0] + d.axis[1][k] * pxn[1] + d.axis[2][k] * pxn[2])
+            + (d.oxa[0][k] * n[0] + d.oxa[1][k] * n[1] + d.oxa[2][k] * n[2]);
+        *o = a * dc;
+    }
+    out
+}
+
+/// Σ over the points of the representative's terms, in point order, every lane at once.
+fn accumulate_periodic(
+    lane_terms: &[([f64; LANES], [f64; LANES])],
+    np: usize,
+) -> ([f64; LANES], [f64; LANES]) {
+    let period = lane_terms.len();
+    let (mut gm, mut gl) = ([0.0; LANES], [0.0; LANES]);
+    let mut r = 0;
+    for _ in 0..np {
+        let (tg, tl) = &lane_terms[r];
+        for k in 0..LANES {
+            gm[k] += tg[k];
+            gl[k] += tl[k];
+        }
+        r += 1;
+        if r == period {
+            r = 0;
+        }
+    }
+    (gm, gl)
+}
+
+/// [`StepConstraints::pair_period`] from the representatives.
+fn pair_periods(reps: &[usize], points: &MomentPoints, template: &Kinematics) -> Vec<usize> {
+    let (np, nd) = (points.n_points(), points.n_dofs);
+    let dof_frames = &template.dof_frames[..nd];
+    let applies = nd <= LANES
+        && !template.prismatic[..nd].contains(&true)
+        && dof_frames.windows(2).all(|f| f[0] <= f[1])
+        && points
+            .weights
+            .iter()
+            .all(|w| w.to_bits() == points.weights[0].to_bits());
+    if !applies || np == 0 {
+        return vec![0; reps.len() / np.max(1)];
+    }
+    reps.chunks_exact(np)
+        .map(|row| {
+            let period = (0..np).find(|&s| row[s] != s).unwrap_or(np);
+            if (0..np).all(|s| row[s] == s % period) {
+                period
+            } else {
+                0
+            }
+        })
+        .collect()
 }
 
 /// [`StepConstraints::pair_reps`]: for every pair whose frame the model names, and every point,
@@ -1047,15 +1388,35 @@ mod tests {
             };
             let gap = [0.0, 0.02, 0.5][case % 3];
             let c = arm_step(&mu, set, gap, case % 4 != 3);
-            for with_gradient in [true, false] {
-                let (mut fast, mut slow) = (Evaluation::default(), Evaluation::default());
-                c.evaluate(&mu, &sigma, with_gradient, &mut fast);
-                c.evaluate_reference(&mu, &sigma, with_gradient, &mut slow);
-                let label = format!("case {case} gradient {with_gradient}");
-                assert_bits_equal(&label, &fast.probabilities, &slow.probabilities);
-                assert_bits_equal(&label, &fast.grad_mu, &slow.grad_mu);
-                assert_bits_equal(&label, &fast.grad_log_sigma, &slow.grad_log_sigma);
-                n_nonzero += fast.grad_mu.iter().filter(|g| **g != 0.0).count();
+            let (mut fast, mut slow) = (Evaluation::default(), Evaluation::default());
+            c.evaluate(&mu, &sigma, true, &mut fast);
+            c.evaluate_reference(&mu, &sigma, true, &mut slow);
+            let label = format!("case {case} with gradient");
+            assert_bits_equal(&label, &fast.probabilities, &slow.probabilities);
+            assert_bits_equal(&label, &fast.grad_mu, &slow.grad_mu);
+            assert_bits_equal(&label, &fast.grad_log_sigma, &slow.grad_log_sigma);
+            n_nonzero += fast.grad_mu.iter().filter(|g| **g != 0.0).count();
+            // Values only: the fast path computes the clearances as the gradient path does (the
+            // witness model, every pair's value reused where its frame's pose repeats), so its
+            // probabilities are bit for bit those of the reference with gradients. The
+            // reference's values-only path uses the plain model, whose capsules are moved by a
+            // rotation matrix instead of the quaternion: the same values up to rounding.
+            let (mut values, mut plain) = (Evaluation::default(), Evaluation::default());
+            c.evaluate(&mu, &sigma, false, &mut values);
+            c.evaluate_reference(&mu, &sigma, false, &mut plain);
+            let label = format!("case {case} values only");
+            assert_bits_equal(&label, &values.probabilities, &slow.probabilities);
+            assert!(values.grad_mu.is_empty() && values.grad_log_sigma.is_empty());
+            for (j, (a, b)) in values
+                .probabilities
+                .iter()
+                .zip(&plain.probabilities)
+                .enumerate()
+            {
+                assert!(
+                    (a - b).abs() <= super::super::prec::VALUES_ONLY_ROUNDING,
+                    "{label}[{j}]: {a:e} vs the plain model's {b:e}"
+                );
             }
         }
         // The comparison covers real gradients, not only skipped (zero) ones.
