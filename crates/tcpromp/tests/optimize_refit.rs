@@ -11,7 +11,7 @@ use tcpromp::optimize::Marginals;
 use tcpromp::optimize::promp::{initial_marginals, refit_promp};
 use tcpromp::optimize::refit::{RefitOptions, RefitProblem, refit};
 use tcpromp::optimize::robot::range_kept;
-use tcpromp::optimize::{StepConstraints, StepOptions, feature_steps, optimize_step};
+use tcpromp::optimize::{Algorithm1Options, StepConstraints, optimize_marginals};
 
 /// Tolerances, in one place.
 mod tol {
@@ -268,33 +268,12 @@ fn refit_keeps_the_range_optimisation_1_kept_on_a_robot_segment() {
         .iter()
         .map(|s| StepConstraints::uniform(s as &dyn ConstraintSet, task.alpha))
         .collect();
-    let features = feature_steps(&initial, &step_constraints).unwrap();
-    // Three feature steps keep the test to seconds: the first, one in the middle, and the
-    // last (the 1 mm end waypoint, whose targets are below the ProMP's noise).
-    let chosen = [
-        features[0],
-        features[features.len() / 2],
-        *features.last().unwrap(),
-    ];
-    let opts = StepOptions {
-        max_outer: 40,
-        ..StepOptions::default()
-    };
-    let mut targets = initial.clone();
-    for &t in &chosen {
-        let r = optimize_step(
-            t,
-            &sets[t],
-            &initial.mu_at(t),
-            &initial.sigma_at(t),
-            &step_constraints[t].alpha,
-            &opts,
-        );
-        for k in 0..initial.n_dofs() {
-            targets.mu[(t, k)] = r.mu[k];
-            targets.sigma[(t, k)] = r.sigma[k];
-        }
-    }
+    // Optimisation 1 on every feature step (the end waypoint and the links passing the
+    // obstacles), as Algorithm 1 runs it.
+    let opt1 =
+        optimize_marginals(&initial, &step_constraints, &Algorithm1Options::default()).unwrap();
+    let chosen = &opt1.feature_steps;
+    let targets = opt1.marginals.clone();
     let (out, fit) = refit_promp(&promp, &targets, &RefitOptions::default()).unwrap();
     assert!(out.w_cov().clone().cholesky().is_some());
     let before = range_kept(&initial, &targets).unwrap();

@@ -68,14 +68,15 @@ pub struct RefitProblem<'a> {
 /// Budgets and weights of the covariance fit.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct RefitOptions {
-    /// L-BFGS settings of each dof block's factor fit. On the robot segment problem 100
-    /// iterations keep 0.7820 of the ranges, 300 keep 0.7831 (at 3× the time).
+    /// L-BFGS settings of each dof block's factor fit. On the robot segment problem (same
+    /// targets) 100 iterations keep 0.7820 of the ranges, 300 keep 0.7831 (at 3× the time).
     pub lbfgs: LbfgsOptions,
     /// β of the term β·KL(N(0, Σ_kk) ‖ N(0, Σ_kk⁰)) beside the squared log-σ residuals. The
     /// targets are not reachable near the prior (see the module notes): the prior blocks have
     /// rank ≤ N − 1 plus a 1e-8 floor, and an exact fit inflates variance along directions no
     /// demonstration moved in (KL ≈ 10⁴); β picks the compromise. Range kept on the robot
-    /// segment problem (0.8015 before the refit): β = 1e-2: 0.734, 1e-3: 0.751, 1e-4: 0.783,
+    /// segment problem with the paper's multiplier loop as Optimisation 1 (0.8015 before the
+    /// refit): β = 1e-2: 0.734, 1e-3: 0.751, 1e-4: 0.783,
     /// 1e-5: 0.791 with 300 L-BFGS iterations; below 1e-4 the fit converges more slowly
     /// (3e-5 with 100 iterations: 0.770).
     pub kl_weight: f64,
