@@ -191,7 +191,7 @@ fn redetect_rounds_and_the_per_step_violation_share_reach_the_report() {
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     assert_eq!(r["details"]["redetect_rounds"], 2);
-    let added = r["details"]["feature_steps_added"].as_array().unwrap();
+    let added = r["details"]["steps_per_pass"].as_array().unwrap();
     assert!((1..=3).contains(&added.len()), "{added:?}");
     let (step_max, union) = (
         r["step_violation_max"].as_f64().unwrap(),

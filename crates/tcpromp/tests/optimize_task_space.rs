@@ -8,7 +8,9 @@ use rand_distr::{Distribution, StandardNormal};
 use tcpromp::constraints::ConstraintSet;
 use tcpromp::optimize::Algorithm1Options;
 use tcpromp::optimize::step::probabilities;
-use tcpromp::optimize::task_space::{MomentSet, ProblemFile, RepellerSpec, TaskSpaceProblem};
+use tcpromp::optimize::task_space::{
+    MomentSet, PassStop, ProblemFile, RepellerSpec, TaskSpaceProblem,
+};
 
 /// Tolerances and sizes, in one place.
 mod tol {
@@ -195,72 +197,84 @@ fn the_reported_violation_rate_matches_an_independent_monte_carlo() {
     assert!(prior.step_violation_sum + 1e-12 >= prior.violation_rate);
 }
 
-/// Steps outside `features` where some F_j < α_j at the marginals of (`mean`, `cov`).
-fn violating_outside(
+/// Steps where some F_j < α_j − `tol` at the marginals of (`mean`, `cov`).
+fn violating_steps(
     p: &TaskSpaceProblem,
-    features: &[usize],
     mean: &DVector<f64>,
     cov: &DMatrix<f64>,
+    tol: f64,
 ) -> Vec<usize> {
     let sets = p.step_sets();
     let m = p.marginals_of(mean, cov).unwrap();
     (0..p.n_steps())
-        .filter(|t| !features.contains(t))
         .filter(|&t| {
             let f = probabilities(
                 &sets[t].0 as &dyn ConstraintSet,
                 &m.mu_at(t),
                 &m.sigma_at(t),
             );
-            f.iter().zip(&sets[t].1).any(|(f, a)| f < a)
+            f.iter().zip(&sets[t].1).any(|(f, a)| *f < a - tol)
         })
         .collect()
 }
 
 #[test]
-fn redetection_terminates_and_leaves_no_violating_step_outside_the_feature_steps() {
+fn further_passes_terminate_and_reduce_the_violating_steps() {
     let mut p = small_problem(31, 6, 0.02, [0.0, 0.3], 0.2);
     p.moment_set = MomentSet::SigmaPoints;
     let opts = Algorithm1Options::default();
+    let tol = opts.step.feasibility_tol;
     let single = p.solve_ours(&opts).unwrap();
-    assert_eq!(single.feature_steps_added.len(), 1);
-    // The single pass: the refit moves steps next to the feature steps into violation.
-    let before = violating_outside(
-        &p,
-        &single.feature_steps,
-        &single.refit.w_mean,
-        &single.refit.w_cov,
-    );
+    assert_eq!(single.steps_per_pass.len(), 1);
+    assert_eq!(single.stop, PassStop::Budget);
+    // The single pass: the refitted ProMP violates constraints at some steps.
+    let before = violating_steps(&p, &single.refit.w_mean, &single.refit.w_cov, tol);
     assert!(!before.is_empty(), "this case must exercise the loop");
-    p.redetect_rounds = 10;
-    let again = p.solve_ours(&opts).unwrap();
-    let rounds = again.feature_steps_added.len();
-    assert!(
-        rounds >= 2 && rounds <= p.redetect_rounds + 1,
-        "{:?}",
-        again.feature_steps_added
-    );
-    assert!(
-        single
-            .feature_steps
-            .iter()
-            .all(|t| again.feature_steps.contains(t))
-    );
-    assert_eq!(
-        again.feature_steps.len(),
-        again.feature_steps_added.iter().sum::<usize>()
-    );
-    // It stopped because no step was added (not because the rounds ran out), so at its refitted
-    // marginals no step outside the feature steps violates a constraint.
-    assert!(rounds < p.redetect_rounds + 1);
-    let after = violating_outside(
-        &p,
-        &again.feature_steps,
-        &again.refit.w_mean,
-        &again.refit.w_cov,
-    );
-    assert!(after.is_empty(), "{after:?} (single pass: {before:?})");
-    // And a zero budget is the single pass.
+    let mc_before = p
+        .monte_carlo(&single.refit.w_mean, &single.refit.w_cov, tol::N_REPORT, 5)
+        .unwrap();
+    for budget in [1, 3, 30] {
+        p.redetect_rounds = budget;
+        let again = p.solve_ours(&opts).unwrap();
+        let passes = again.steps_per_pass.len();
+        assert!(
+            (2..=budget + 1).contains(&passes),
+            "{:?}",
+            again.steps_per_pass
+        );
+        assert_eq!(
+            again.reports.len(),
+            again.steps_per_pass.iter().sum::<usize>()
+        );
+        assert!(
+            single
+                .feature_steps
+                .iter()
+                .all(|t| again.feature_steps.contains(t))
+        );
+        let after = violating_steps(&p, &again.refit.w_mean, &again.refit.w_cov, tol);
+        let mc = p
+            .monte_carlo(&again.refit.w_mean, &again.refit.w_cov, tol::N_REPORT, 5)
+            .unwrap();
+        eprintln!(
+            "budget {budget}: passes {:?} {:?}, violating {} -> {}, union {} -> {}, step max {} -> {}",
+            again.steps_per_pass,
+            again.stop,
+            before.len(),
+            after.len(),
+            mc_before.violation_rate,
+            mc.violation_rate,
+            mc_before.step_violation_max,
+            mc.step_violation_max
+        );
+        match again.stop {
+            PassStop::NoViolation => assert!(after.is_empty(), "{after:?}"),
+            PassStop::Budget => assert_eq!(passes, budget + 1),
+            PassStop::NotPositiveDefinite => {}
+        }
+        assert!(after.len() < before.len(), "{after:?} vs {before:?}");
+    }
+    // A zero budget is the single pass.
     p.redetect_rounds = 0;
     assert_eq!(
         p.solve_ours(&opts).unwrap().feature_steps,

@@ -119,12 +119,10 @@ pub struct TaskSpaceProblem {
     /// the original joint ranges"; with identity kinematics the dimensions are the dofs).
     /// Default true; both methods get it.
     pub range_constraints: bool,
-    /// Rounds of feature-step re-detection after the refit (0: the paper's single pass). The
-    /// refit changes the marginals of every step, so a step that met its constraints at the
-    /// initial marginals can violate them in the refitted ProMP; each round adds the steps where
-    /// some F_j < α_j at the refitted marginals to the feature steps, optimises them (from their
-    /// initial marginals, as Algorithm 1 does) and refits again. Stops early when no step is
-    /// added. See [`TaskSpaceProblem::solve_ours`].
+    /// Further passes of Algorithm 1 on its own refitted result (0: the paper's single pass).
+    /// The refit changes the marginals of every step, so steps can violate their constraints in
+    /// the refitted ProMP; each pass re-detects the feature steps there, optimises them and
+    /// refits. Stops early when no step violates. See [`TaskSpaceProblem::solve_ours`].
     pub redetect_rounds: usize,
 }
 
@@ -496,38 +494,44 @@ impl TaskSpaceProblem {
 
     /// Runs Algorithm 1: Optimisation 1 on the feature steps (those where some F_j < α_j at the
     /// initial marginals), every other step keeping its initial marginals, then the refit.
-    /// With `redetect_rounds` > 0, the steps where some F_j < α_j at the *refitted* marginals
-    /// join the feature steps, are optimised from their initial marginals and the refit is
-    /// repeated, at most `redetect_rounds` times (the set of steps only grows, so this ends).
+    ///
+    /// With `redetect_rounds` = N > 0, Algorithm 1 is applied again to its own result, at most N
+    /// times: the refitted ProMP becomes the initial one, its feature steps (some F_j below
+    /// α_j − `feasibility_tol` at the refitted marginals) are optimised with the KL to the
+    /// refitted marginals, and the refit starts from the refitted weights. It stops early when no
+    /// step violates, so that "only the steps that violate are optimised" holds for the final
+    /// distribution. (Re-optimising a newly violating step from its *initial* marginals would
+    /// change nothing: those marginals meet the constraints, so they are that step's optimum.)
+    /// The constraints themselves (ranges from the first prior) do not change between passes.
     ///
     /// # Errors
     /// Only for inconsistent input (already validated by [`TaskSpaceProblem::new`]).
     pub fn solve_ours(&self, opts: &Algorithm1Options) -> Result<OursSolution> {
         let start = std::time::Instant::now();
-        let initial = self.marginals_of(&self.w_mean, &self.w_cov)?;
         let sets = self.step_sets();
-        let violating = |m: &Marginals, t: usize| {
+        let violating = |m: &Marginals, t: usize, tol: f64| {
             let p = step::probabilities(&sets[t].0, &m.mu_at(t), &m.sigma_at(t));
             p.iter()
                 .zip(&sets[t].1)
-                .any(|(p, a)| *p < *a || !p.is_finite())
+                .any(|(p, a)| *p < *a - tol || !p.is_finite())
         };
-        let mut is_feature: Vec<bool> = (0..self.n_steps())
-            .into_par_iter()
-            .map(|t| violating(&initial, t))
-            .collect();
-        let mut reports: Vec<StepReport> = Vec::new();
-        let mut added_per_round = Vec::new();
-        let mut targets = initial.clone();
-        let mut time_optimization1_s = 0.0;
         let noise = vec![0.0; self.n_dims()];
-        let mut round = 0;
+        let (mut w_mean, mut w_cov) = (self.w_mean.clone(), self.w_cov.clone());
+        let mut initial = self.marginals_of(&w_mean, &w_cov)?;
+        // The paper's detection (F < α) in the first pass; later passes allow the solver's
+        // tolerance, so a step the solver left just inside it is not optimised again and again.
+        let mut tol = 0.0;
+        let mut reports: Vec<StepReport> = Vec::new();
+        let mut per_pass = Vec::new();
+        let mut time_optimization1_s = 0.0;
+        let stop;
         let fit = loop {
             let t0 = std::time::Instant::now();
             let todo: Vec<usize> = (0..self.n_steps())
-                .filter(|&t| is_feature[t] && !reports.iter().any(|r| r.step == t))
+                .into_par_iter()
+                .filter(|&t| violating(&initial, t, tol))
                 .collect();
-            added_per_round.push(todo.len());
+            per_pass.push(todo.len());
             let run = |&t: &usize| {
                 optimize_step(
                     t,
@@ -543,6 +547,7 @@ impl TaskSpaceProblem {
             } else {
                 todo.par_iter().map(run).collect()
             };
+            let mut targets = initial.clone();
             for r in &new {
                 for k in 0..self.n_dims() {
                     targets.mu[(r.step, k)] = r.mu[k];
@@ -554,35 +559,46 @@ impl TaskSpaceProblem {
             let fit = refit(
                 &RefitProblem {
                     basis: &self.basis,
-                    w_mean0: &self.w_mean,
-                    w_cov0: &self.w_cov,
+                    w_mean0: &w_mean,
+                    w_cov0: &w_cov,
                     noise_var: &noise,
                     targets: &targets,
                 },
                 &RefitOptions::default(),
             )?;
-            if round == self.redetect_rounds {
+            if per_pass.len() > self.redetect_rounds {
+                stop = PassStop::Budget;
                 break fit;
             }
-            round += 1;
-            let refitted = self.marginals_of(&fit.w_mean, &fit.w_cov)?;
-            let added: Vec<usize> = (0..self.n_steps())
+            // A refitted covariance without a Cholesky factor cannot start another pass.
+            let refitted = match fit.w_cov.clone().cholesky() {
+                Some(_) => self.marginals_of(&fit.w_mean, &fit.w_cov).ok(),
+                None => None,
+            };
+            let Some(refitted) = refitted else {
+                stop = PassStop::NotPositiveDefinite;
+                break fit;
+            };
+            tol = opts.step.feasibility_tol;
+            if !(0..self.n_steps())
                 .into_par_iter()
-                .filter(|&t| !is_feature[t] && violating(&refitted, t))
-                .collect();
-            if added.is_empty() {
+                .any(|t| violating(&refitted, t, tol))
+            {
+                stop = PassStop::NoViolation;
                 break fit;
             }
-            added.iter().for_each(|&t| is_feature[t] = true);
+            (w_mean, w_cov, initial) = (fit.w_mean, fit.w_cov, refitted);
         };
-        reports.sort_by_key(|r| r.step);
         let time_s = start.elapsed().as_secs_f64();
-        let feature_steps: Vec<usize> = reports.iter().map(|r| r.step).collect();
+        let mut feature_steps: Vec<usize> = reports.iter().map(|r| r.step).collect();
+        feature_steps.sort_unstable();
+        feature_steps.dedup();
         Ok(OursSolution {
-            parameters: ParameterCount::new(self.n_dims(), self.n_basis(), feature_steps.len()),
+            parameters: ParameterCount::new(self.n_dims(), self.n_basis(), reports.len()),
             feature_steps,
             reports,
-            feature_steps_added: added_per_round,
+            steps_per_pass: per_pass,
+            stop,
             refit: fit,
             time_optimization1_s,
             time_s,
@@ -630,16 +646,29 @@ pub struct MonteCarlo {
     pub waypoint_miss_rate: f64,
 }
 
+/// Why [`TaskSpaceProblem::solve_ours`] ended its passes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PassStop {
+    /// `redetect_rounds` further passes were done (always the case for 0).
+    Budget,
+    /// No step violates its constraints at the refitted marginals.
+    NoViolation,
+    /// The refitted covariance has no Cholesky factor, so it cannot be the next pass's prior.
+    NotPositiveDefinite,
+}
+
 /// What Algorithm 1 produced on a task-space problem.
 #[derive(Debug, Clone)]
 pub struct OursSolution {
-    /// Steps optimised.
+    /// Steps optimised in some pass, ascending.
     pub feature_steps: Vec<usize>,
-    /// Their reports, by step.
+    /// The per-step reports of every pass, pass by pass (a step optimised in two passes has two).
     pub reports: Vec<StepReport>,
-    /// Number of steps optimised in each pass: the initial feature steps, then the steps each
-    /// re-detection round added (length 1 without re-detection).
-    pub feature_steps_added: Vec<usize>,
+    /// Number of steps optimised in each pass (length 1 without re-detection).
+    pub steps_per_pass: Vec<usize>,
+    /// Why the passes ended.
+    pub stop: PassStop,
     /// The last refit: μ_w*, Σ_w* and its residuals.
     pub refit: RefitResult,
     /// Parameter counts.
@@ -768,7 +797,8 @@ impl TaskSpaceProblem {
         let steps = serde_json::to_value(&s.reports).unwrap_or(serde_json::Value::Null);
         let details = serde_json::json!({
             "feature_steps": s.feature_steps,
-            "feature_steps_added": s.feature_steps_added,
+            "steps_per_pass": s.steps_per_pass,
+            "passes_stop": s.stop,
             "redetect_rounds": self.redetect_rounds,
             "kl_steps_sum": s.reports.iter().map(|r| r.kl).sum::<f64>(),
             "parameters": s.parameters,
