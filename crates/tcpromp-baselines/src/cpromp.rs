@@ -206,56 +206,6 @@ impl UtWeights {
     }
 }
 
-/// [`gamma_p_with_derivatives`] (P(a, x), ∂P/∂a, ∂P/∂x of the regularised lower incomplete gamma
-/// function) without its slow paths, and with one of its answers corrected. It sums the series
-/// P = e^{−x} Σ_n x^{a+n}/Γ(a+n+1) until a term falls below 10⁻¹⁷ of the sum. When the first term
-/// t₀ = e^{−x} x^a/Γ(a+1) is below the smallest normal double (x more than ≈ 37 σ from a, yet
-/// inside its 40-σ gates), that series crawls through subnormal numbers, or never ends: a term
-/// stuck at 0 never passes the relative test, and the loop runs its whole 200 000-term budget (on
-/// a Table 4 segment problem, 55 of 720 repeller calls per loss evaluation, 11 M terms, ≈ 80 % of
-/// the evaluation time). Here:
-/// - t₀ subnormal or 0 and x < a: P ≤ t₀ · a/(a − x) < 10⁻³⁰⁶, returned as (0, 0, ∂P/∂x) — the
-///   original returns the same or a value below 10⁻³⁰⁶;
-/// - t₀ subnormal or 0 and x > a: 1 − P ≤ t₀ · a/(x − a) < 10⁻³⁰⁶, returned as (1, 0, ∂P/∂x). The
-///   original returns P = 0 here when t₀ underflows to 0 (a violated repeller reported as met,
-///   with no gradient) and a P that is off by up to 10⁻⁹ when t₀ is subnormal;
-/// - otherwise the original's series, stopped also when a decreasing term becomes subnormal
-///   (the original then stops at the same term unless the sum is below 10⁻²⁹⁰).
-///
-/// Away from these cases the result is the original's, bit for bit (tested).
-fn gamma_p(a: f64, x: f64) -> (f64, f64, f64) {
-    use statrs::function::gamma::{digamma, ln_gamma};
-    // The gates of gamma_p_with_derivatives, in its order; their answers are cheap.
-    let gated = x <= 0.0
-        || a <= 0.0
-        || a.is_nan()
-        || x > a + 40.0 * x.sqrt() + 40.0
-        || x < a - 40.0 * a.sqrt() - 40.0
-        || a > 1e5;
-    if gated {
-        return gamma_p_with_derivatives(a, x);
-    }
-    let ln_x = x.ln();
-    let dp_dx = || (-x + (a - 1.0) * ln_x - ln_gamma(a)).exp();
-    let mut term = (-x + a * ln_x - ln_gamma(a + 1.0)).exp();
-    if term < f64::MIN_POSITIVE {
-        return (if x > a { 1.0 } else { 0.0 }, 0.0, dp_dx());
-    }
-    let mut psi = digamma(a + 1.0);
-    let (mut sum, mut dsum) = (0.0, 0.0);
-    for n in 0..200_000 {
-        sum += term;
-        dsum += term * (ln_x - psi);
-        let denom = a + n as f64 + 1.0;
-        if (term < 1e-17 * sum || term < f64::MIN_POSITIVE) && x < denom {
-            break;
-        }
-        term *= x / denom;
-        psi += 1.0 / denom;
-    }
-    (sum.min(1.0), dsum, dp_dx())
-}
-
 /// g and (∂g/∂E, ∂g/∂V) from the UT moments.
 fn g_of_moments(kind: UtKind, alpha_c: f64, e: f64, v: f64) -> (f64, f64, f64) {
     const DEGENERATE: f64 = 1e-300;
@@ -285,7 +235,7 @@ fn g_of_moments(kind: UtKind, alpha_c: f64, e: f64, v: f64) -> (f64, f64, f64) {
             }
             let shape = e * e / v;
             let rate = e / v;
-            let (p, dp_da, dp_dx) = gamma_p(shape, rate * radius_sq);
+            let (p, dp_da, dp_dx) = gamma_p_with_derivatives(shape, rate * radius_sq);
             let de = dp_da * 2.0 * e / v + dp_dx * radius_sq / v;
             let dv = dp_da * (-e * e / (v * v)) + dp_dx * (-e * radius_sq / (v * v));
             (offset + sign * p - alpha_c, sign * de, sign * dv)
@@ -1191,75 +1141,6 @@ mod tests {
                 "x_{i}: {} vs {fd}",
                 g[i]
             );
-        }
-    }
-
-    /// Where the original's first series term is a normal double, the fast version returns its
-    /// very bits; where it is not, the fast version's P is within 10⁻³⁰⁰ of the exact value
-    /// (statrs' `gamma_lr`, an independent continued-fraction / series implementation, as the
-    /// oracle), and so is the original's below a; above a the original's P = 0 is wrong.
-    #[test]
-    fn gamma_p_is_the_original_except_where_its_first_term_underflows() {
-        use statrs::function::gamma::{gamma_lr, ln_gamma};
-        let (mut same, mut tiny, mut below, mut above) = (0, 0, 0, 0);
-        for &a in &[0.3, 2.0, 53.2, 613.7, 1991.5, 5710.6, 9108.4, 4e4, 2e5] {
-            for i in 0..=60 {
-                // x from far below a to far above it, through both underflow windows.
-                let x = a * (0.02 + 0.04 * f64::from(i))
-                    + if i % 2 == 1 { 35.0 * a.sqrt() } else { 0.0 };
-                let fast = gamma_p(a, x);
-                let orig = gamma_p_with_derivatives(a, x);
-                let gated =
-                    x > a + 40.0 * x.sqrt() + 40.0 || x < a - 40.0 * a.sqrt() - 40.0 || a > 1e5;
-                let t0 = (-x + a * x.ln() - ln_gamma(a + 1.0)).exp();
-                if gated || (t0 >= f64::MIN_POSITIVE && orig.0 >= 1e-290) {
-                    let bits = |v: (f64, f64, f64)| [v.0.to_bits(), v.1.to_bits(), v.2.to_bits()];
-                    assert_eq!(bits(fast), bits(orig), "a {a} x {x}: {fast:?} vs {orig:?}");
-                    same += 1;
-                    continue;
-                }
-                if t0 >= f64::MIN_POSITIVE {
-                    // A sum below 10⁻²⁹⁰: the series may stop a few subnormal terms earlier.
-                    assert!((fast.0 - orig.0).abs() <= 1e-300 && (fast.1 - orig.1).abs() <= 1e-300);
-                    assert_eq!(fast.2.to_bits(), orig.2.to_bits());
-                    tiny += 1;
-                    continue;
-                }
-                let exact = gamma_lr(a, x);
-                assert!(
-                    (fast.0 - exact).abs() <= 1e-300,
-                    "a {a} x {x}: {fast:?} vs {exact}"
-                );
-                assert!(fast.1.abs() <= 1e-300 && fast.2.to_bits() == orig.2.to_bits());
-                if x < a {
-                    assert!((orig.0 - exact).abs() <= 1e-300 && orig.1.abs() <= 1e-300);
-                    below += 1;
-                } else {
-                    assert!((exact - 1.0).abs() < 1e-15);
-                    // The original's answer is off here (0 instead of 1) or only nearly 1.
-                    assert!(orig.0 < 1.0, "a {a} x {x}: {orig:?}");
-                    above += 1;
-                }
-            }
-        }
-        // The grid covers the ordinary series and both windows.
-        assert!(
-            same > 100 && tiny >= 1 && below >= 5 && above >= 5,
-            "{same} {tiny} {below} {above}"
-        );
-        // Two cases of the Table 4 trace that ran the whole 200 000-term budget.
-        for (a, x) in [
-            (9108.403955217193, 5260.303775118747),
-            (613.6715591959974, 80.62813974351441),
-        ] {
-            let (f, o) = (gamma_p(a, x), gamma_p_with_derivatives(a, x));
-            assert_eq!((f.0, f.1), (0.0, 0.0));
-            assert!(o.0.abs() < 1e-300 && o.1.abs() < 1e-300);
-        }
-        // The value agrees with the independent oracle on the ordinary series too.
-        for (a, x) in [(53.2, 40.0), (613.7, 600.0), (5710.6, 5800.0), (2.0, 3.5)] {
-            let (p, _, _) = gamma_p(a, x);
-            assert!((p - gamma_lr(a, x)).abs() < 1e-11, "a {a} x {x}");
         }
     }
 

@@ -10,6 +10,7 @@
 //! | ‖x − p‖² | waypoint value | squared distance to the waypoint |
 //! | E, V | `e`, `v` | mean and (population) variance over S |
 
+use crate::constraints::cdf::regularized_lower_gamma;
 use crate::constraints::cdf::{normal_cdf, normal_pdf};
 use crate::constraints::{ConstraintSet, Evaluation};
 
@@ -182,48 +183,18 @@ fn corner_value(c: &TaskConstraint, x: &[f64], dx: &mut [f64]) -> f64 {
 }
 
 /// P(X ≤ x) for X ~ Gamma(shape a, rate 1) — the regularised lower incomplete gamma function —
-/// returned as (P, ∂P/∂a, ∂P/∂x), from the series P = e^{−x} Σ_n x^{a+n}/Γ(a+n+1) and its term-wise shape
-/// derivative T_n (ln x − ψ(a+n+1)) (Abramowitz & Stegun 6.5.29). Beyond 40 standard deviations
-/// above the mean (x > a + 40√x + 40) P is 1 to double precision and the gradient 0.
+/// returned as (P, ∂P/∂a, ∂P/∂x): the crate's [`regularized_lower_gamma`] (series below a + 1,
+/// continued fraction above, so P is 1 far above the mean and 0 far below, with no slow path).
+/// `x ≤ 0` or `a ≤ 0` give (0, 0, 0); NaN gives NaN.
+///
+/// An earlier series-only version here returned P = 0 instead of 1 where x lay ≈ 37–40 σ above a
+/// (its first term underflowed) and ran its whole 200 000-term budget where the sum underflowed.
 pub fn gamma_p_with_derivatives(a: f64, x: f64) -> (f64, f64, f64) {
-    use statrs::function::gamma::{digamma, ln_gamma};
-    if x <= 0.0 || a <= 0.0 || a.is_nan() {
+    if x <= 0.0 || a <= 0.0 {
         return (0.0, 0.0, 0.0);
     }
-    if x > a + 40.0 * x.sqrt() + 40.0 {
-        return (1.0, 0.0, 0.0);
-    }
-    if x < a - 40.0 * a.sqrt() - 40.0 {
-        return (0.0, 0.0, 0.0);
-    }
-    if a > 1e5 {
-        // Wilson–Hilferty: (X/a)^{1/3} ≈ N(1 − 1/(9a), 1/(9a)); relative error O(1/a).
-        let s = (1.0 / (9.0 * a)).sqrt();
-        let r = (x / a).cbrt();
-        let z = (r - 1.0 + s * s) / s;
-        let phi = normal_pdf(z);
-        // ∂z/∂x = r/(3x s); ∂z/∂a = (−r/(3a) + ds²/da)/s − z/s · ds/da, s² = 1/(9a)
-        let ds_da = -0.5 * s / a;
-        let dz_dx = r / (3.0 * x * s);
-        let dz_da = (-r / (3.0 * a) + 2.0 * s * ds_da) / s - z / s * ds_da;
-        return (normal_cdf(z), phi * dz_da, phi * dz_dx);
-    }
-    let ln_x = x.ln();
-    let mut term = (-x + a * ln_x - ln_gamma(a + 1.0)).exp();
-    let mut psi = digamma(a + 1.0);
-    let (mut sum, mut dsum) = (0.0, 0.0);
-    for n in 0..200_000 {
-        sum += term;
-        dsum += term * (ln_x - psi);
-        let denom = a + n as f64 + 1.0;
-        if term < 1e-17 * sum && x < denom {
-            break;
-        }
-        term *= x / denom;
-        psi += 1.0 / denom;
-    }
-    let dp_dx = (-x + (a - 1.0) * ln_x - ln_gamma(a)).exp();
-    (sum.min(1.0), dsum, dp_dx)
+    let p = regularized_lower_gamma(a, x);
+    (p.value, p.d_shape, p.d_y)
 }
 
 impl ConstraintSet for TaskSpaceSet {
@@ -440,6 +411,37 @@ mod tests {
                     "ls c{j} k{k}: {g} vs {fd}"
                 );
             }
+        }
+    }
+
+    /// Where the first series term underflows (x ≈ 37–40 σ from a) the value is still exact: 1
+    /// above the mean, 0 below (statrs' `gamma_lr` as the oracle); the two cases of a Table 4
+    /// trace where a series-only version ran 200 000 terms.
+    #[test]
+    fn gamma_p_is_exact_where_the_first_series_term_underflows() {
+        use statrs::function::gamma::gamma_lr;
+        for a in [53.2, 613.7, 5710.6, 9108.4, 4e4] {
+            for sd in [-39.0, -37.5, 37.5, 39.0] {
+                let x: f64 = a + sd * f64::sqrt(a);
+                if x <= 0.0 {
+                    continue;
+                }
+                let (p, da, _) = gamma_p_with_derivatives(a, x);
+                let exact = gamma_lr(a, x);
+                assert!((p - exact).abs() < 1e-15, "a {a} x {x}: {p} vs {exact}");
+                assert!(da.abs() < 1e-12, "a {a} x {x}: dP/da {da}");
+                assert!((p - if sd > 0.0 { 1.0 } else { 0.0 }).abs() < 1e-15);
+            }
+        }
+        for (a, x) in [
+            (9108.403955217193, 5260.303775118747),
+            (613.6715591959974, 80.62813974351441),
+        ] {
+            let (p, da, _) = gamma_p_with_derivatives(a, x);
+            assert!(
+                p.abs() < 1e-300 && da.abs() < 1e-300,
+                "a {a} x {x}: {p} {da}"
+            );
         }
     }
 
