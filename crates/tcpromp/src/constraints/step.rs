@@ -46,6 +46,10 @@ pub struct StepConstraints {
     /// not apply (a prismatic or unsorted chain, more than [`LANES`] dofs, unequal weights).
     /// Such a pair's value and witness are stored only at its first P points.
     pair_period: Vec<usize>,
+    /// Whether pair i's value and witness are computed at point s (`s · n_pairs + i`): at a
+    /// periodic pair's first P points, at a non-periodic pair's representatives. Empty when
+    /// `pair_reps` is.
+    pair_needed: Vec<bool>,
 }
 
 /// Gradient lanes of the periodic repeller gradient: chains up to this many dofs use it.
@@ -73,8 +77,6 @@ struct Scratch {
     point_jac: Vec<Vector3<f64>>,
     /// o_k × a_k of every dof at every point, row-major `n_points × n_dofs`.
     origin_x_axis: Vec<Vector3<f64>>,
-    /// Pairs the witness model must compute at the current point.
-    needed: Vec<bool>,
     /// One pair's gradient terms (∂/∂μ, ∂/∂log σ) at every point, `n_points × n_dofs`.
     terms: Vec<(f64, f64)>,
     /// `point_jac` and the offsets by lane, every point.
@@ -194,6 +196,17 @@ impl StepConstraints {
             .and_then(|r| r.witness_model())
             .map_or_else(Vec::new, |m| pair_representatives(m, &points, &template));
         let pair_period = pair_periods(&pair_reps, &points, &template);
+        let np = points.n_points();
+        let n_pairs = pair_period.len();
+        let pair_needed = (0..np * n_pairs)
+            .map(|j| {
+                let (s, i) = (j / n_pairs, j % n_pairs);
+                match pair_period[i] {
+                    0 => pair_reps[i * np + s] == s,
+                    period => s < period,
+                }
+            })
+            .collect();
         Ok(StepConstraints {
             chain,
             points,
@@ -206,6 +219,7 @@ impl StepConstraints {
             dof_joint,
             pair_reps,
             pair_period,
+            pair_needed,
         })
     }
 
@@ -390,21 +404,16 @@ impl StepConstraints {
                         // Pairs whose frame has the pose of an earlier point's are copied from
                         // it; a periodic pair's values are copied after the loop, its witnesses
                         // are read at the first P points only.
-                        sc.needed.clear();
-                        sc.needed
-                            .extend((0..n_pairs).map(|i| match self.pair_period[i] {
-                                0 => self.pair_reps[i * np + s] == s,
-                                period => s < period,
-                            }));
+                        let needed = &self.pair_needed[s * n_pairs..(s + 1) * n_pairs];
                         m.clearances_with_witnesses_of(
                             kin,
-                            &sc.needed,
+                            needed,
                             &mut sc.clearance,
                             &mut sc.witnesses[s * n_pairs..(s + 1) * n_pairs],
                         );
-                        for i in 0..n_pairs {
+                        for (i, &computed) in needed.iter().enumerate() {
                             let row = (nw + nwall + i) * np;
-                            if sc.needed[i] {
+                            if computed {
                                 sc.values[row + s] = sc.clearance[i];
                             } else if self.pair_period[i] == 0 {
                                 let rep = self.pair_reps[i * np + s];
@@ -920,8 +929,12 @@ fn periodic_pair_gradient(
             *tg = lane_terms_of(d, &[p.x, p.y, p.z], &[n.x, n.y, n.z], a);
             *tl = std::array::from_fn(|k| tg[k] * d.u[k] * sigma_lanes[k]);
         }
-        let (mut gm, mut gl) = accumulate_periodic(&sc.lane_terms, np);
         let nk = pt.dof_frames.partition_point(|&f| f <= frame);
+        let (mut gm, mut gl) = if nk <= 4 {
+            accumulate_periodic::<4>(&sc.lane_terms, np)
+        } else {
+            accumulate_periodic::<LANES>(&sc.lane_terms, np)
+        };
         gm[nk..].fill(0.0);
         gl[nk..].fill(0.0);
         return (gm, gl);
@@ -940,7 +953,7 @@ fn periodic_pair_gradient(
             tl[k] = g * u[k] * pt.sigma[k];
         }
     }
-    accumulate_periodic(&sc.lane_terms, np)
+    accumulate_periodic::<LANES>(&sc.lane_terms, np)
 }
 
 /// a (dir · J_k) of every lane k, the dot product summed as nalgebra's.
@@ -965,7 +978,9 @@ fn lane_terms_of(d: &DofLanes, pxn: &[f64; 3], n: &[f64; 3], a: f64) -> [f64; LA
 }
 
 /// Σ over the points of the representative's terms, in point order, every lane at once.
-fn accumulate_periodic(
+/// Only the first `N` lanes are summed (the others stay 0): `N` = 4 serves pairs moved by at
+/// most four dofs at half the cost.
+fn accumulate_periodic<const N: usize>(
     lane_terms: &[([f64; LANES], [f64; LANES])],
     np: usize,
 ) -> ([f64; LANES], [f64; LANES]) {
@@ -974,7 +989,7 @@ fn accumulate_periodic(
     let mut r = 0;
     for _ in 0..np {
         let (tg, tl) = &lane_terms[r];
-        for k in 0..LANES {
+        for k in 0..N.min(LANES) {
             gm[k] += tg[k];
             gl[k] += tl[k];
         }
