@@ -8,6 +8,15 @@
 //! 4. gradients — only for constraints whose ∂F/∂E and ∂F/∂V are not both exactly zero (a
 //!    density that underflowed to 0 makes the whole gradient exactly 0, so skipping it is exact,
 //!    not an approximation): ∂F/∂θ = Σ_s w_s (∂F/∂E + 2 ∂F/∂V (c_s − E)) ∇_q c_s · ∂q_s/∂θ.
+//!
+//! Every fast path is bit-identical to `evaluate_reference` (the tests' oracle): work is shared
+//! only where its inputs are bit-identical (link poses that repeat over the 2^D corners, a
+//! pair's gradient terms at the points where its witness repeats), and every sum adds the same
+//! terms in the same order. Values only use the witness model as the gradient path does, so
+//! their probabilities are bit for bit the gradient path's (and within
+//! `prec::VALUES_ONLY_ROUNDING` of the reference's values-only path through the plain model,
+//! which moves capsules by a rotation matrix). The passes are separate, non-inlined functions so that a profiler
+//! (callgrind) attributes the instructions per pass.
 
 use super::kinds::{
     JointRange, MomentProbability, Repellers, VirtualWall, Waypoint, Witness, WitnessClearance,
