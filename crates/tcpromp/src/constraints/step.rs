@@ -8,6 +8,15 @@
 //! 4. gradients — only for constraints whose ∂F/∂E and ∂F/∂V are not both exactly zero (a
 //!    density that underflowed to 0 makes the whole gradient exactly 0, so skipping it is exact,
 //!    not an approximation): ∂F/∂θ = Σ_s w_s (∂F/∂E + 2 ∂F/∂V (c_s − E)) ∇_q c_s · ∂q_s/∂θ.
+//!
+//! Every fast path is bit-identical to `evaluate_reference` (the tests' oracle): work is shared
+//! only where its inputs are bit-identical (link poses that repeat over the 2^D corners, a
+//! pair's gradient terms at the points where its witness repeats), and every sum adds the same
+//! terms in the same order. Values only use the witness model as the gradient path does, so
+//! their probabilities are bit for bit the gradient path's (and within
+//! `prec::VALUES_ONLY_ROUNDING` of the reference's values-only path through the plain model,
+//! which moves capsules by a rotation matrix). The passes are separate, non-inlined functions so that a profiler
+//! (callgrind) attributes the instructions per pass.
 
 use super::kinds::{
     JointRange, MomentProbability, Repellers, VirtualWall, Waypoint, Witness, WitnessClearance,
@@ -46,10 +55,11 @@ pub struct StepConstraints {
     /// not apply (a prismatic or unsorted chain, more than [`LANES`] dofs, unequal weights).
     /// Such a pair's value and witness are stored only at its first P points.
     pair_period: Vec<usize>,
+    /// Whether pair i's value and witness are computed at point s (`s · n_pairs + i`): at a
+    /// periodic pair's first P points, at a non-periodic pair's representatives. Empty when
+    /// `pair_reps` is.
+    pair_needed: Vec<bool>,
 }
-
-/// Gradient lanes of the periodic repeller gradient: chains up to this many dofs use it.
-const LANES: usize = 8;
 
 /// Reused per-thread buffers of one evaluation.
 #[derive(Default)]
@@ -73,8 +83,6 @@ struct Scratch {
     point_jac: Vec<Vector3<f64>>,
     /// o_k × a_k of every dof at every point, row-major `n_points × n_dofs`.
     origin_x_axis: Vec<Vector3<f64>>,
-    /// Pairs the witness model must compute at the current point.
-    needed: Vec<bool>,
     /// One pair's gradient terms (∂/∂μ, ∂/∂log σ) at every point, `n_points × n_dofs`.
     terms: Vec<(f64, f64)>,
     /// `point_jac` and the offsets by lane, every point.
@@ -85,33 +93,20 @@ struct Scratch {
     lane_terms: Vec<([f64; LANES], [f64; LANES])>,
 }
 
-/// The dof quantities of one point that a periodic pair's gradient needs, one lane per dof
-/// (zero past the chain's dofs), so that the terms of every dof are computed together.
-#[derive(Debug, Clone, Copy, Default)]
-struct DofLanes {
-    /// x, y, z of every dof's world axis a_k.
-    axis: [[f64; LANES]; 3],
-    /// x, y, z of o_k × a_k.
-    oxa: [[f64; LANES]; 3],
-    /// The point's offsets u_k.
-    u: [f64; LANES],
-}
-
-/// One point's Jacobian columns of a frame origin and its offsets, one lane per dof (zero past
-/// the chain's dofs).
-#[derive(Debug, Clone, Copy, Default)]
-struct JacobianLanes {
-    /// x, y, z of every column ∂p/∂q_k.
-    col: [[f64; LANES]; 3],
-    /// The point's offsets u_k.
-    u: [f64; LANES],
-}
-
 /// Whether a constraint's gradient can be non-zero: a density that underflowed to 0 makes both
 /// partials exactly 0, and then the whole gradient is exactly 0.
 fn active(p: &MomentProbability) -> bool {
     p.d_mean != 0.0 || p.d_var != 0.0
 }
+
+mod lanes;
+#[cfg(test)]
+mod reference;
+
+use lanes::{
+    DofLanes, JacobianLanes, LANES, PairTerms, directional_lanes, pair_periods,
+    pair_representatives, periodic_pair_gradient,
+};
 
 thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
@@ -194,6 +189,17 @@ impl StepConstraints {
             .and_then(|r| r.witness_model())
             .map_or_else(Vec::new, |m| pair_representatives(m, &points, &template));
         let pair_period = pair_periods(&pair_reps, &points, &template);
+        let np = points.n_points();
+        let n_pairs = pair_period.len();
+        let pair_needed = (0..np * n_pairs)
+            .map(|j| {
+                let (s, i) = (j / n_pairs, j % n_pairs);
+                match pair_period[i] {
+                    0 => pair_reps[i * np + s] == s,
+                    period => s < period,
+                }
+            })
+            .collect();
         Ok(StepConstraints {
             chain,
             points,
@@ -206,6 +212,7 @@ impl StepConstraints {
             dof_joint,
             pair_reps,
             pair_period,
+            pair_needed,
         })
     }
 
@@ -390,21 +397,16 @@ impl StepConstraints {
                         // Pairs whose frame has the pose of an earlier point's are copied from
                         // it; a periodic pair's values are copied after the loop, its witnesses
                         // are read at the first P points only.
-                        sc.needed.clear();
-                        sc.needed
-                            .extend((0..n_pairs).map(|i| match self.pair_period[i] {
-                                0 => self.pair_reps[i * np + s] == s,
-                                period => s < period,
-                            }));
+                        let needed = &self.pair_needed[s * n_pairs..(s + 1) * n_pairs];
                         m.clearances_with_witnesses_of(
                             kin,
-                            &sc.needed,
+                            needed,
                             &mut sc.clearance,
                             &mut sc.witnesses[s * n_pairs..(s + 1) * n_pairs],
                         );
-                        for i in 0..n_pairs {
+                        for (i, &computed) in needed.iter().enumerate() {
                             let row = (nw + nwall + i) * np;
-                            if sc.needed[i] {
+                            if computed {
                                 sc.values[row + s] = sc.clearance[i];
                             } else if self.pair_period[i] == 0 {
                                 let rep = self.pair_reps[i * np + s];
@@ -866,403 +868,6 @@ impl ConstraintSet for StepConstraints {
             // Re-entered from inside a clearance model: use fresh buffers.
             Err(_) => self.evaluate_with(mu, sigma, with_gradient, out, &mut Scratch::default()),
         });
-    }
-}
-
-/// What [`periodic_pair_gradient`] needs of one pair besides the buffers.
-struct PairTerms<'a> {
-    /// The pair and its row among the Cartesian constraints.
-    i: usize,
-    c: usize,
-    n_pairs: usize,
-    /// Its period P over the points.
-    period: usize,
-    /// ∂F/∂E and 2 ∂F/∂V.
-    a_mean: f64,
-    a_var: f64,
-    /// E of its clearance.
-    e: f64,
-    dof_frames: &'a [usize],
-    sigma: &'a [f64],
-    points: &'a MomentPoints,
-}
-
-/// ∂F/∂μ and ∂F/∂log σ of a pair whose value and witness repeat with period P over the points
-/// (revolute dofs with sorted frames, equal weights, ≤ [`LANES`] dofs): the terms of its first
-/// P points are computed once, then every point adds its representative's terms in point order,
-/// all dofs at once. Every term is computed with the reference's operations in its order and
-/// every sum is the reference's sequence of additions (a dof that does not move the witness
-/// adds exact zeros to a zero), so the result is bit for bit that of the point-by-point
-/// assembly.
-fn periodic_pair_gradient(
-    pt: PairTerms<'_>,
-    weights: &[f64],
-    sc: &mut Scratch,
-) -> ([f64; LANES], [f64; LANES]) {
-    let nd = pt.sigma.len();
-    let np = weights.len();
-    let vals = &sc.values[pt.c * np..(pt.c + 1) * np];
-    let frame = sc.witnesses[pt.i].frame;
-    let uniform = (0..pt.period).all(|r| sc.witnesses[r * pt.n_pairs + pt.i].frame == frame);
-    sc.lane_terms.clear();
-    sc.lane_terms
-        .resize(pt.period, ([0.0; LANES], [0.0; LANES]));
-    if uniform && sc.dof_lanes.len() >= pt.period {
-        // Every dof's term at once; the lanes of dofs that do not move the witness (from nk
-        // on) are set to the reference's untouched +0 after the sums.
-        let mut sigma_lanes = [0.0; LANES];
-        sigma_lanes[..nd].copy_from_slice(pt.sigma);
-        for (r, ((tg, tl), d)) in sc.lane_terms.iter_mut().zip(&sc.dof_lanes).enumerate() {
-            let w = &sc.witnesses[r * pt.n_pairs + pt.i];
-            let p = w.point.cross(&w.normal);
-            let n = w.normal;
-            let a = weights[r] * (pt.a_mean + pt.a_var * (vals[r] - pt.e));
-            *tg = lane_terms_of(d, &[p.x, p.y, p.z], &[n.x, n.y, n.z], a);
-            *tl = std::array::from_fn(|k| tg[k] * d.u[k] * sigma_lanes[k]);
-        }
-        let (mut gm, mut gl) = accumulate_periodic(&sc.lane_terms, np);
-        let nk = pt.dof_frames.partition_point(|&f| f <= frame);
-        gm[nk..].fill(0.0);
-        gl[nk..].fill(0.0);
-        return (gm, gl);
-    }
-    for (r, (tg, tl)) in sc.lane_terms.iter_mut().enumerate() {
-        let w = sc.witnesses[r * pt.n_pairs + pt.i];
-        let nk = pt.dof_frames.partition_point(|&f| f <= w.frame);
-        let pxn = w.point.cross(&w.normal);
-        let a = weights[r] * (pt.a_mean + pt.a_var * (vals[r] - pt.e));
-        let u = &pt.points.offset(r)[..nd];
-        let axes = &sc.kins[r].axes[..nd];
-        let oxa = &sc.origin_x_axis[r * nd..(r + 1) * nd];
-        for k in 0..nk {
-            let g = a * (axes[k].dot(&pxn) + oxa[k].dot(&w.normal));
-            tg[k] = g;
-            tl[k] = g * u[k] * pt.sigma[k];
-        }
-    }
-    accumulate_periodic(&sc.lane_terms, np)
-}
-
-/// a (dir · J_k) of every lane k, the dot product summed as nalgebra's.
-fn directional_lanes(l: &JacobianLanes, dir: &[f64; 3], a: f64) -> [f64; LANES] {
-    let mut out = [0.0; LANES];
-    for (k, o) in out.iter_mut().enumerate() {
-        *o = a * (dir[0] * l.col[0][k] + dir[1] * l.col[1][k] + dir[2] * l.col[2][k]);
-    }
-    out
-}
-
-/// a (a_k · (p × n) + (o_k × a_k) · n) of every lane k, each dot product summed as nalgebra's
-/// (`pxn` = p × n).
-fn lane_terms_of(d: &DofLanes, pxn: &[f64; 3], n: &[f64; 3], a: f64) -> [f64; LANES] {
-    let mut out = [0.0; LANES];
-    for (k, o) in out.iter_mut().enumerate() {
-        let dc = (d.axis[0][k] * pxn[0] + d.axis[1][k] * pxn[1] + d.axis[2][k] * pxn[2])
-            + (d.oxa[0][k] * n[0] + d.oxa[1][k] * n[1] + d.oxa[2][k] * n[2]);
-        *o = a * dc;
-    }
-    out
-}
-
-/// Σ over the points of the representative's terms, in point order, every lane at once.
-fn accumulate_periodic(
-    lane_terms: &[([f64; LANES], [f64; LANES])],
-    np: usize,
-) -> ([f64; LANES], [f64; LANES]) {
-    let period = lane_terms.len();
-    let (mut gm, mut gl) = ([0.0; LANES], [0.0; LANES]);
-    let mut r = 0;
-    for _ in 0..np {
-        let (tg, tl) = &lane_terms[r];
-        for k in 0..LANES {
-            gm[k] += tg[k];
-            gl[k] += tl[k];
-        }
-        r += 1;
-        if r == period {
-            r = 0;
-        }
-    }
-    (gm, gl)
-}
-
-/// [`StepConstraints::pair_period`] from the representatives.
-fn pair_periods(reps: &[usize], points: &MomentPoints, template: &Kinematics) -> Vec<usize> {
-    let (np, nd) = (points.n_points(), points.n_dofs);
-    let dof_frames = &template.dof_frames[..nd];
-    let applies = nd <= LANES
-        && !template.prismatic[..nd].contains(&true)
-        && dof_frames.windows(2).all(|f| f[0] <= f[1])
-        && points
-            .weights
-            .iter()
-            .all(|w| w.to_bits() == points.weights[0].to_bits());
-    if !applies || np == 0 {
-        return vec![0; reps.len() / np.max(1)];
-    }
-    reps.chunks_exact(np)
-        .map(|row| {
-            let period = (0..np).find(|&s| row[s] != s).unwrap_or(np);
-            if (0..np).all(|s| row[s] == s % period) {
-                period
-            } else {
-                0
-            }
-        })
-        .collect()
-}
-
-/// [`StepConstraints::pair_reps`]: for every pair whose frame the model names, and every point,
-/// the first point with bit-identical offsets on the dofs that move that frame (itself when
-/// none is earlier); empty when no pair has a named frame.
-fn pair_representatives(
-    model: &(dyn super::kinds::WitnessClearance + Send + Sync),
-    points: &MomentPoints,
-    template: &Kinematics,
-) -> Vec<usize> {
-    let (np, nd, n_pairs) = (points.n_points(), points.n_dofs, model.n_pairs());
-    let n_frames = template.frames.len();
-    let frames: Vec<Option<usize>> = (0..n_pairs)
-        .map(|i| model.pair_frame(i).filter(|&f| f < n_frames))
-        .collect();
-    if frames.iter().all(Option::is_none) {
-        return Vec::new();
-    }
-    let mut by_frame: std::collections::HashMap<usize, Vec<usize>> = Default::default();
-    let mut reps = Vec::with_capacity(n_pairs * np);
-    for f in &frames {
-        match f {
-            None => reps.extend(0..np),
-            Some(f) => {
-                let row = by_frame.entry(*f).or_insert_with(|| {
-                    let moving: Vec<usize> =
-                        (0..nd).filter(|&k| template.dof_frames[k] <= *f).collect();
-                    let key = |s: usize| -> Vec<u64> {
-                        moving
-                            .iter()
-                            .map(|&k| points.offset(s)[k].to_bits())
-                            .collect()
-                    };
-                    let mut first: std::collections::HashMap<Vec<u64>, usize> = Default::default();
-                    (0..np).map(|s| *first.entry(key(s)).or_insert(s)).collect()
-                });
-                reps.extend_from_slice(row);
-            }
-        }
-    }
-    reps
-}
-
-#[cfg(test)]
-impl StepConstraints {
-    /// The evaluation as first written (forward kinematics of every point separately, gradient
-    /// assembly point by point): the oracle the fast [`StepConstraints::evaluate_with`] is
-    /// compared against bit for bit. Kept verbatim, hence the index loops.
-    #[allow(clippy::needless_range_loop)]
-    fn evaluate_reference(
-        &self,
-        mu: &[f64],
-        sigma: &[f64],
-        with_gradient: bool,
-        out: &mut Evaluation,
-    ) {
-        let sc = &mut Scratch::default();
-        let nd = self.chain.n_dofs();
-        let nr = self.joint_ranges.len();
-        out.reset(self.n_constraints(), nd, with_gradient);
-        if mu.iter().chain(sigma).any(|v| !v.is_finite()) {
-            // Probabilities stay 0 with zero gradients: never NaN.
-            return;
-        }
-        for (j, r) in self.joint_ranges.iter().enumerate() {
-            let (f, d_mu, d_ls) =
-                joint_range_probability(mu[r.dof], sigma[r.dof], r.lower, r.upper);
-            out.probabilities[j] = f;
-            if with_gradient {
-                out.grad_mu[j * nd + r.dof] = d_mu;
-                out.grad_log_sigma[j * nd + r.dof] = d_ls;
-            }
-        }
-        let nc = self.n_cartesian();
-        if nc == 0 {
-            return;
-        }
-        let np = self.points.n_points();
-        let n_pairs = self.n_pairs();
-        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
-        // Buffers: rebuild the FK buffers when they were made for another chain.
-        let stale = sc.kins.len() < np
-            || sc.kins.first().is_some_and(|k| {
-                k.frames.len() != self.template.frames.len()
-                    || k.dof_frames != self.template.dof_frames
-                    || k.prismatic != self.template.prismatic
-                    || k.tool_frame != self.template.tool_frame
-            });
-        if stale {
-            sc.kins = vec![self.template.clone(); np];
-        }
-        sc.q.resize(nd, 0.0);
-        sc.values.resize(nc * np, 0.0);
-        sc.clearance.resize(n_pairs, 0.0);
-        let witness_model = self
-            .repellers
-            .as_ref()
-            .and_then(|r| r.witness_model())
-            .filter(|_| with_gradient);
-        if witness_model.is_some() {
-            sc.witnesses.resize(np * n_pairs, Witness::default());
-        }
-        // Pass 1: forward kinematics and values at every point.
-        for s in 0..np {
-            self.points.point_into(s, mu, sigma, &mut sc.q);
-            self.chain.fk_into(&sc.q, &mut sc.kins[s]);
-        }
-        for s in 0..np {
-            let kin = &sc.kins[s];
-            for (i, w) in self.waypoints.iter().enumerate() {
-                let p = kin.frames[w.frame].translation.vector;
-                sc.values[i * np + s] = (p - w.target).norm_squared();
-            }
-            for (i, w) in self.walls.iter().enumerate() {
-                let p = kin.frames[w.frame].translation.vector;
-                sc.values[(nw + i) * np + s] = w.wall.normal.dot(&p) - w.wall.offset;
-            }
-            if let Some(r) = &self.repellers {
-                match witness_model {
-                    Some(m) => m.clearances_with_witnesses(
-                        kin,
-                        &mut sc.clearance,
-                        &mut sc.witnesses[s * n_pairs..(s + 1) * n_pairs],
-                    ),
-                    None => r.clearances(kin, &mut sc.clearance, None),
-                }
-                for (i, c) in sc.clearance.iter().enumerate() {
-                    sc.values[(nw + nwall + i) * np + s] = *c;
-                }
-            }
-        }
-        // Moments and probabilities.
-        sc.partials.clear();
-        sc.moments.clear();
-        for c in 0..nc {
-            let vals = &sc.values[c * np..(c + 1) * np];
-            let (e, v) = super::moment::moments(vals, &self.points.weights);
-            let p = if c < nw {
-                let d = self.waypoints[c].tolerance_m;
-                gamma_at_most(e, v, d * d)
-            } else if c < nw + nwall {
-                normal_at_most(e, v, 0.0)
-            } else {
-                normal_at_least(e, v, self.repellers.as_ref().map_or(0.0, |r| r.margin))
-            };
-            out.probabilities[nr + c] = p.value;
-            sc.partials.push(p);
-            sc.moments.push((e, v));
-        }
-        if !with_gradient {
-            return;
-        }
-        let active = |c: usize, sc: &Scratch| {
-            let p = sc.partials[c];
-            p.d_mean != 0.0 || p.d_var != 0.0
-        };
-        let any_point_active = (0..nw + nwall).any(|c| active(c, sc));
-        let any_pair_active = (nw + nwall..nc).any(|c| active(c, sc));
-        if !any_point_active && !any_pair_active {
-            return;
-        }
-        let mut jac = vec![Vector3::zeros(); nd];
-        if any_pair_active && witness_model.is_none() {
-            sc.clearance_grad.resize(n_pairs * nd, 0.0);
-        }
-        // Pass 2: gradients.
-        for s in 0..np {
-            let w_s = self.points.weights[s];
-            let u = self.points.offset(s);
-            let kin = &sc.kins[s];
-            let mut jac_frame = usize::MAX;
-            for c in 0..nw + nwall {
-                if !active(c, sc) {
-                    continue;
-                }
-                let (frame, dir) = if c < nw {
-                    let w = &self.waypoints[c];
-                    let p = kin.frames[w.frame].translation.vector;
-                    (w.frame, 2.0 * (p - w.target))
-                } else {
-                    let w = &self.walls[c - nw];
-                    (w.frame, w.wall.normal)
-                };
-                if frame != jac_frame {
-                    let p = kin.frames[frame].translation.vector;
-                    kin.point_jacobian_into(frame, &p, &mut jac);
-                    jac_frame = frame;
-                }
-                let (e, _) = sc.moments[c];
-                let pr = sc.partials[c];
-                let a = w_s * (pr.d_mean + 2.0 * pr.d_var * (sc.values[c * np + s] - e));
-                let row = (nr + c) * nd;
-                for k in 0..nd {
-                    let g = a * dir.dot(&jac[k]);
-                    out.grad_mu[row + k] += g;
-                    out.grad_log_sigma[row + k] += g * u[k] * sigma[k];
-                }
-            }
-            if any_pair_active && witness_model.is_some() {
-                // ∂c/∂q_k = nᵀ (a_k × (p − o_k)) = a_k · (p × n) + (o_k × a_k) · n for a revolute
-                // dof (a_k axis, o_k origin), nᵀ a_k for a prismatic one, 0 for dofs after the
-                // witness's frame: one cross product per pair instead of one per dof.
-                for k in 0..nd {
-                    jac[k] = kin.origins[k].cross(&kin.axes[k]);
-                }
-                for i in 0..n_pairs {
-                    let c = nw + nwall + i;
-                    if !active(c, sc) {
-                        continue;
-                    }
-                    let w = sc.witnesses[s * n_pairs + i];
-                    let pxn = w.point.cross(&w.normal);
-                    let (e, _) = sc.moments[c];
-                    let pr = sc.partials[c];
-                    let a = w_s * (pr.d_mean + 2.0 * pr.d_var * (sc.values[c * np + s] - e));
-                    let row = (nr + c) * nd;
-                    for k in 0..nd {
-                        if kin.dof_frames[k] > w.frame {
-                            continue;
-                        }
-                        let dc = if kin.prismatic[k] {
-                            w.normal.dot(&kin.axes[k])
-                        } else {
-                            kin.axes[k].dot(&pxn) + jac[k].dot(&w.normal)
-                        };
-                        let g = a * dc;
-                        out.grad_mu[row + k] += g;
-                        out.grad_log_sigma[row + k] += g * u[k] * sigma[k];
-                    }
-                }
-            } else if any_pair_active {
-                let r = self
-                    .repellers
-                    .as_ref()
-                    .expect("pairs exist only with repellers");
-                r.clearances(kin, &mut sc.clearance, Some(&mut sc.clearance_grad));
-                for i in 0..n_pairs {
-                    let c = nw + nwall + i;
-                    if !active(c, sc) {
-                        continue;
-                    }
-                    let (e, _) = sc.moments[c];
-                    let pr = sc.partials[c];
-                    let a = w_s * (pr.d_mean + 2.0 * pr.d_var * (sc.values[c * np + s] - e));
-                    let row = (nr + c) * nd;
-                    for k in 0..nd {
-                        let g = a * sc.clearance_grad[i * nd + k];
-                        out.grad_mu[row + k] += g;
-                        out.grad_log_sigma[row + k] += g * u[k] * sigma[k];
-                    }
-                }
-            }
-        }
     }
 }
 
