@@ -24,12 +24,7 @@ fn bench(c: &mut Criterion) {
     }
     let (promp, task) = segment::segment(0.0);
     let initial = initial_marginals(&promp).unwrap();
-    let sets: Vec<_> = (0..initial.n_steps())
-        .map(|t| {
-            task.for_step(t, &initial.mu_at(t), &initial.sigma_at(t))
-                .unwrap()
-        })
-        .collect();
+    let sets = task.for_steps(&initial.mu, &initial.sigma).unwrap();
     let step_constraints: Vec<StepConstraints<'_>> = sets
         .iter()
         .map(|s| StepConstraints::uniform(s as &dyn ConstraintSet, task.alpha))

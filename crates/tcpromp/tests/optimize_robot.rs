@@ -22,12 +22,7 @@ fn repeller_steps_of_a_segment_are_optimised_and_pass_a_monte_carlo_check() {
     }
     let (promp, task) = segment::segment(-0.03);
     let initial = tcpromp::optimize::promp::initial_marginals(&promp).unwrap();
-    let sets: Vec<_> = (0..initial.n_steps())
-        .map(|t| {
-            task.for_step(t, &initial.mu_at(t), &initial.sigma_at(t))
-                .unwrap()
-        })
-        .collect();
+    let sets = task.for_steps(&initial.mu, &initial.sigma).unwrap();
     let step_constraints: Vec<StepConstraints<'_>> = sets
         .iter()
         .map(|s| StepConstraints::uniform(s as &dyn ConstraintSet, task.alpha))

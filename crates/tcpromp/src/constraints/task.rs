@@ -123,6 +123,23 @@ impl TaskConstraints {
             .collect()
     }
 
+    /// The [`StepConstraints`] of every step, from the initial marginals as `n_steps × n_dofs`
+    /// matrices of means and standard deviations (row t is step t).
+    ///
+    /// # Errors
+    /// As [`TaskConstraints::for_step`], naming the first step that fails.
+    pub fn for_steps(
+        &self,
+        mu0: &nalgebra::DMatrix<f64>,
+        sigma0: &nalgebra::DMatrix<f64>,
+    ) -> Result<Vec<StepConstraints>> {
+        let row =
+            |m: &nalgebra::DMatrix<f64>, t: usize| m.row(t).iter().copied().collect::<Vec<_>>();
+        (0..mu0.nrows())
+            .map(|t| self.for_step(t, &row(mu0, t), &row(sigma0, t)))
+            .collect()
+    }
+
     /// The [`StepConstraints`] of step `t` with initial marginal (μ⁰_t, σ⁰_t).
     ///
     /// # Errors

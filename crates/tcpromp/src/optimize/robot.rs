@@ -128,9 +128,7 @@ pub fn optimize_promp(
     }
     let start = std::time::Instant::now();
     let initial = initial_marginals(promp)?;
-    let sets = (0..initial.n_steps())
-        .map(|t| task.for_step(t, &initial.mu_at(t), &initial.sigma_at(t)))
-        .collect::<Result<Vec<_>>>()?;
+    let sets = task.for_steps(&initial.mu, &initial.sigma)?;
     let step_constraints: Vec<StepConstraints<'_>> = sets
         .iter()
         .map(|s| StepConstraints::uniform(s as &dyn ConstraintSet, task.alpha))
