@@ -29,24 +29,45 @@ fn segment_problem() -> problems::Problem {
     problems::build(spec, &opts).expect("Table 4 problem")
 }
 
-fn robot_sets(p: &problems::Problem) -> Vec<RobotUt> {
-    let m = p.promp.marginals();
-    (0..p.promp.n_steps())
-        .map(|t| RobotUt::new(&p.task, t, &m.mu[t], &m.sigma[t]))
-        .collect()
+/// The segment problem with its per-step sigma-point constraint sets and basis matrix.
+struct Segment {
+    problem: problems::Problem,
+    sets: Vec<RobotUt>,
+    basis: nalgebra::DMatrix<f64>,
+}
+
+impl Segment {
+    fn load() -> Self {
+        let problem = segment_problem();
+        let m = problem.promp.marginals();
+        let sets = (0..problem.promp.n_steps())
+            .map(|t| RobotUt::new(&problem.task, t, &m.mu[t], &m.sigma[t]))
+            .collect();
+        let basis = problem.promp.basis().matrix(problem.promp.n_steps());
+        Segment {
+            problem,
+            sets,
+            basis,
+        }
+    }
+
+    /// Ref. \[22\]'s problem over the initial ProMP.
+    fn cp(&self) -> CpProblem<'_> {
+        let promp = &self.problem.promp;
+        CpProblem {
+            basis: &self.basis,
+            w_mean0: promp.w_mean(),
+            w_cov0: promp.w_cov(),
+            noise_var: promp.noise_var(),
+            steps: self.sets.iter().map(|s| s as &dyn UtConstraints).collect(),
+        }
+    }
 }
 
 fn segment(c: &mut Criterion) {
-    let p = segment_problem();
-    let sets = robot_sets(&p);
-    let basis = p.promp.basis().matrix(p.promp.n_steps());
-    let cp = CpProblem {
-        basis: &basis,
-        w_mean0: p.promp.w_mean(),
-        w_cov0: p.promp.w_cov(),
-        noise_var: p.promp.noise_var(),
-        steps: sets.iter().map(|s| s as &dyn UtConstraints).collect(),
-    };
+    let seg = Segment::load();
+    let sets = &seg.sets;
+    let cp = seg.cp();
     let opts = CpOptions::default();
     let lambda: Vec<Vec<f64>> = sets
         .iter()
@@ -79,16 +100,9 @@ fn cpu_seconds() -> Option<f64> {
 
 /// 300 loss evaluations with gradient on the segment problem: wall and CPU time per evaluation.
 fn segment_cpu() {
-    let p = segment_problem();
-    let sets = robot_sets(&p);
-    let basis = p.promp.basis().matrix(p.promp.n_steps());
-    let cp = CpProblem {
-        basis: &basis,
-        w_mean0: p.promp.w_mean(),
-        w_cov0: p.promp.w_cov(),
-        noise_var: p.promp.noise_var(),
-        steps: sets.iter().map(|s| s as &dyn UtConstraints).collect(),
-    };
+    let seg = Segment::load();
+    let sets = &seg.sets;
+    let cp = seg.cp();
     let opts = CpOptions::default();
     let lambda: Vec<Vec<f64>> = sets
         .iter()
@@ -118,16 +132,9 @@ fn segment_cpu() {
 /// One whole run of ref. \[22\] at its default budget on the segment problem, timed once, after
 /// one run of ours on the same problem.
 fn segment_full_run() {
-    let p = segment_problem();
-    let sets = robot_sets(&p);
-    let basis = p.promp.basis().matrix(p.promp.n_steps());
-    let cp = CpProblem {
-        basis: &basis,
-        w_mean0: p.promp.w_mean(),
-        w_cov0: p.promp.w_cov(),
-        noise_var: p.promp.noise_var(),
-        steps: sets.iter().map(|s| s as &dyn UtConstraints).collect(),
-    };
+    let seg = Segment::load();
+    let (p, sets) = (&seg.problem, &seg.sets);
+    let cp = seg.cp();
     // Ours (Algorithm 1 + refit, Table 4's defaults) on the same problem, in the same run.
     let (start, cpu0) = (std::time::Instant::now(), cpu_seconds());
     let ours = tcpromp::optimize::robot::optimize_promp(
