@@ -13,9 +13,12 @@
 //! (V ≤ [`DEGENERATE_VARIANCE`]) gives probability 1 or 0 by the sign and zero partials.
 
 use super::cdf::{gamma_cdf_with_derivatives, normal_cdf, normal_pdf};
-use crate::geometry::distance::distance_capsule_obstacle_below;
+use crate::geometry::distance::{AxisXy, CylinderSide, distance_capsule_obstacle_below};
 use crate::geometry::robot_geometry::MAX_CAPSULES_PER_LINK;
-use crate::geometry::{ArmClearance, Capsule, ClearanceModel, Wall, distance_capsule_obstacle};
+use crate::geometry::{
+    ArmClearance, Capsule, CapsuleDistance, ClearanceModel, Obstacle, Wall,
+    distance_capsule_obstacle,
+};
 use crate::robot::Kinematics;
 use nalgebra::Vector3;
 use std::sync::Arc;
@@ -187,23 +190,68 @@ impl ArmClearance {
                 *w = c.transformed(pose);
             }
             let n_caps = link.capsules.len().min(MAX_CAPSULES_PER_LINK);
+            let world = &world[..n_caps];
+            let mut axes = [None; MAX_CAPSULES_PER_LINK];
+            for (axis, cap) in axes.iter_mut().zip(world) {
+                *axis = Some(AxisXy::new(cap));
+            }
             for (m, obstacle) in self.obstacles().iter().enumerate() {
                 let i = slot * n_obs + m;
-                let best = match world[..n_caps].split_first() {
-                    Some((first, rest)) => {
-                        let mut best = distance_capsule_obstacle(first, obstacle);
-                        for cap in rest {
-                            // A NaN minimum gives a NaN bound: nothing is skipped, nothing replaces it.
-                            let bound = best.distance + CAPSULE_SKIP_MARGIN_M;
-                            if let Some(r) = distance_capsule_obstacle_below(cap, obstacle, bound) {
-                                if r.distance < best.distance {
-                                    best = r;
-                                }
+                let best = if n_caps == 0 {
+                    self.closest(kin, slot, m)
+                } else if let Obstacle::Cylinder(cyl) = obstacle {
+                    // Every capsule's side probe first (independent arithmetic the processor
+                    // overlaps), the values compared, and only the winner's normal built; the
+                    // full case analysis only where a probe is not exact. The same candidates
+                    // in the same order as the plain minimum, so the same winner.
+                    let mut sides = [CylinderSide::default(); MAX_CAPSULES_PER_LINK];
+                    for (side, axis) in sides.iter_mut().zip(axes.iter().flatten()) {
+                        *side = CylinderSide::probe(axis, cyl);
+                    }
+                    let mut best_value = f64::INFINITY;
+                    let mut best: Option<Result<usize, CapsuleDistance>> = None;
+                    for (c, (cap, side)) in world.iter().zip(&sides).enumerate() {
+                        let candidate = if side.is_exact_for(cyl) {
+                            Ok(c)
+                        } else {
+                            // A NaN minimum gives a NaN bound: nothing is skipped.
+                            let bound = if c == 0 {
+                                f64::INFINITY
+                            } else {
+                                best_value + CAPSULE_SKIP_MARGIN_M
+                            };
+                            match distance_capsule_obstacle_below(cap, obstacle, bound) {
+                                Some(r) => Err(r),
+                                None => continue,
+                            }
+                        };
+                        let value = match &candidate {
+                            Ok(c) => side.value(world[*c].radius, cyl),
+                            Err(r) => r.distance,
+                        };
+                        // The first capsule always; a later one only when strictly nearer (a
+                        // NaN never replaces).
+                        if c == 0 || value < best_value {
+                            best_value = value;
+                            best = Some(candidate);
+                        }
+                    }
+                    match best.expect("the first capsule is always a candidate") {
+                        Ok(c) => sides[c].distance(&world[c], cyl),
+                        Err(r) => r,
+                    }
+                } else {
+                    let mut best = distance_capsule_obstacle(&world[0], obstacle);
+                    for cap in &world[1..] {
+                        // A NaN minimum gives a NaN bound: nothing is skipped, nothing replaces it.
+                        let bound = best.distance + CAPSULE_SKIP_MARGIN_M;
+                        if let Some(r) = distance_capsule_obstacle_below(cap, obstacle, bound) {
+                            if r.distance < best.distance {
+                                best = r;
                             }
                         }
-                        best
                     }
-                    None => self.closest(kin, slot, m),
+                    best
                 };
                 values[i] = best.distance;
                 witnesses[i] = Witness {

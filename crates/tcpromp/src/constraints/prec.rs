@@ -47,3 +47,10 @@ pub const PROMP_RECOVERY_SIGMAS: f64 = 5.0;
 /// quaternion, so the clearances differ by rounding (~1e-16 m); F = Φ((E − margin)/√V) with
 /// √V ≥ 1e-4 m in the tests amplifies that to ≲ 1e-12.
 pub const VALUES_ONLY_ROUNDING: f64 = 1e-12;
+
+/// Agreement of the step constraints' repeller gradients with the reference's point-by-point
+/// sums, relative to the largest |entry| of the constraint's gradient row. The fast path sums a
+/// periodic pair's P distinct terms once and scales by np / P (exact for a power of two); the
+/// reference adds the same terms np / P times over, so the two differ by the rounding of a sum
+/// of ≤ 128 terms (~128 ε relative to the terms' size; the terms are of the row's size).
+pub const PERIODIC_SUM_ROUNDING: f64 = 1e-12;

@@ -9,10 +9,12 @@
 //!    density that underflowed to 0 makes the whole gradient exactly 0, so skipping it is exact,
 //!    not an approximation): ∂F/∂θ = Σ_s w_s (∂F/∂E + 2 ∂F/∂V (c_s − E)) ∇_q c_s · ∂q_s/∂θ.
 //!
-//! Every fast path is bit-identical to `evaluate_reference` (the tests' oracle): work is shared
-//! only where its inputs are bit-identical (link poses that repeat over the 2^D corners, a
-//! pair's gradient terms at the points where its witness repeats), and every sum adds the same
-//! terms in the same order. Values only use the witness model as the gradient path does, so
+//! Every fast path computes what `evaluate_reference` (the tests' oracle) computes: work is
+//! shared only where its inputs are bit-identical (link poses that repeat over the 2^D corners,
+//! a pair's gradient terms at the points where its witness repeats). Probabilities and the
+//! gradients of ranges, waypoints and walls are bit-identical to it (the same terms added in
+//! the same order); a periodic repeller's gradient sums its P distinct terms once and scales by
+//! np / P, within `prec::PERIODIC_SUM_ROUNDING` of the reference's np-term sum. Values only use the witness model as the gradient path does, so
 //! their probabilities are bit for bit the gradient path's (and within
 //! `prec::VALUES_ONLY_ROUNDING` of the reference's values-only path through the plain model,
 //! which moves capsules by a rotation matrix). The passes are separate, non-inlined functions so that a profiler
@@ -354,9 +356,9 @@ impl StepConstraints {
         let any_point_active = sc.partials[..nw + nwall].iter().any(active);
         let any_pair_active = sc.partials[nw + nwall..nc].iter().any(active);
         // Pass 2: gradients, one constraint at a time, its sums over the points in local
-        // accumulators. Every entry still adds the same point terms in point order starting from
-        // 0, so the sums are bit for bit those of a point-by-point assembly
-        // (`evaluate_reference` in the tests).
+        // accumulators: the same point terms in point order starting from 0 as a point-by-point
+        // assembly (`evaluate_reference` in the tests), except a periodic repeller's, summed
+        // over its period and scaled.
         sc.acc.clear();
         sc.acc.resize(2 * nd, 0.0);
         if any_point_active {
@@ -974,12 +976,32 @@ mod tests {
         }
     }
 
+    /// Each gradient row (one constraint's 7 entries) within `PERIODIC_SUM_ROUNDING` of its
+    /// largest |entry|; returns how many entries were not bit-identical.
+    fn assert_rows_close(label: &str, a: &[f64], b: &[f64], nd: usize) -> usize {
+        assert_eq!(a.len(), b.len(), "{label}");
+        let mut n_differ = 0;
+        for (j, (ra, rb)) in a.chunks(nd).zip(b.chunks(nd)).enumerate() {
+            let scale = rb.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (k, (x, y)) in ra.iter().zip(rb).enumerate() {
+                let tol = super::super::prec::PERIODIC_SUM_ROUNDING * scale;
+                assert!(
+                    (x - y).abs() <= tol,
+                    "{label}: constraint {j} dof {k}: {x:e} vs {y:e} (tolerance {tol:e})"
+                );
+                n_differ += usize::from(x.to_bits() != y.to_bits());
+            }
+        }
+        n_differ
+    }
+
     #[test]
-    fn fast_evaluation_is_bit_identical_to_the_reference() {
+    fn fast_evaluation_matches_the_reference() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let base = [0.1, -0.3, 0.2, 1.0, -0.2, 0.6, 0.1];
         let mut n_nonzero = 0;
+        let mut n_rounded = 0;
         for case in 0..24 {
             let mu: Vec<f64> = base
                 .iter()
@@ -998,8 +1020,22 @@ mod tests {
             c.evaluate_reference(&mu, &sigma, true, &mut slow);
             let label = format!("case {case} with gradient");
             assert_bits_equal(&label, &fast.probabilities, &slow.probabilities);
-            assert_bits_equal(&label, &fast.grad_mu, &slow.grad_mu);
-            assert_bits_equal(&label, &fast.grad_log_sigma, &slow.grad_log_sigma);
+            // Ranges, waypoints and walls (the rows before the repellers) bit for bit; the
+            // repellers within the periodic sum's rounding.
+            let n_pairs = c.repellers().map_or(0, |r| r.n_pairs());
+            let point_rows = (c.n_constraints() - n_pairs) * 7;
+            assert_bits_equal(
+                &label,
+                &fast.grad_mu[..point_rows],
+                &slow.grad_mu[..point_rows],
+            );
+            assert_bits_equal(
+                &label,
+                &fast.grad_log_sigma[..point_rows],
+                &slow.grad_log_sigma[..point_rows],
+            );
+            n_rounded += assert_rows_close(&label, &fast.grad_mu, &slow.grad_mu, 7);
+            n_rounded += assert_rows_close(&label, &fast.grad_log_sigma, &slow.grad_log_sigma, 7);
             n_nonzero += fast.grad_mu.iter().filter(|g| **g != 0.0).count();
             // Values only: the fast path computes the clearances as the gradient path does (the
             // witness model, every pair's value reused where its frame's pose repeats), so its
@@ -1024,7 +1060,12 @@ mod tests {
                 );
             }
         }
-        // The comparison covers real gradients, not only skipped (zero) ones.
+        // The comparison covers real gradients, not only skipped (zero) ones, and the periodic
+        // sums really ran (their rounding differs from the reference's somewhere).
         assert!(n_nonzero > 1000, "{n_nonzero}");
+        assert!(
+            n_rounded > 0,
+            "no periodic repeller gradient differed from the reference"
+        );
     }
 }

@@ -98,18 +98,6 @@ fn closest_param(a: &Vector3<f64>, d: &Vector3<f64>, p: &Vector3<f64>) -> f64 {
     }
 }
 
-/// Parameter t ∈ [0, 1] of the point of the segment closest to the vertical line through
-/// (`cx`, `cy`), measured in the xy plane; 0.5 (the middle of the minimising set) for a segment
-/// parallel to the line.
-fn closest_param_xy(a: &Vector3<f64>, d: &Vector3<f64>, cx: f64, cy: f64) -> f64 {
-    let dd = d.x * d.x + d.y * d.y;
-    if dd <= TINY_SQ {
-        0.5
-    } else {
-        (((cx - a.x) * d.x + (cy - a.y) * d.y) / dd).clamp(0.0, 1.0)
-    }
-}
-
 /// Horizontal unit vector from the axis (`cx`, `cy`) to `p`, and the horizontal distance. On the
 /// axis, a horizontal direction perpendicular to the segment direction `d` (x if `d` is vertical).
 fn radial(p: &Vector3<f64>, cx: f64, cy: f64, d: &Vector3<f64>) -> (Vector3<f64>, f64) {
@@ -177,26 +165,127 @@ pub fn distance_capsule_cylinder(capsule: &Capsule, cylinder: &Cylinder) -> Caps
     cylinder_below(capsule, cylinder, f64::INFINITY).expect("every distance is below +inf")
 }
 
+/// The side case of [`distance_capsule_cylinder`]: the capsule axis's point nearest the cylinder
+/// axis in the xy plane, its horizontal distance from the axis and its cap excess. The radial
+/// distance is a lower bound of the cylinder's signed distance field, exact wherever the point
+/// is not beyond a cap, and it is minimised at the xy-closest point; so where the point lies
+/// within the slab and radially outside, or deeper radially than axially
+/// ([`CylinderSide::is_exact_for`]), it is the distance. Callers taking many distances probe
+/// every pair first (one square root each, the segment's 1/|d_xy|² shared by all obstacles
+/// through [`AxisXy`]), compare the probes' values and build only the winner's normal; only
+/// where a probe is not exact they run the full case analysis. [`distance_capsule_cylinder`]
+/// goes through the same probe, so both ways give bit-identical results.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct CylinderSide {
+    /// Parameter of the xy-closest axis point.
+    t: f64,
+    /// The xy-closest axis point (world, m).
+    point: Vector3<f64>,
+    /// Its horizontal offset from the cylinder axis (m).
+    vx: f64,
+    vy: f64,
+    /// Its horizontal distance from the cylinder axis (m).
+    rho_c: f64,
+    /// How far it lies beyond the nearer cap (m; negative inside the slab).
+    h: f64,
+}
+
+/// A capsule axis prepared for [`CylinderSide::probe`]: start, direction and 1/|d_xy|² (0 for
+/// a vertical or zero-length segment).
+#[derive(Debug, Clone, Copy)]
+pub struct AxisXy {
+    a: Vector3<f64>,
+    d: Vector3<f64>,
+    inv_dd: f64,
+}
+
+impl AxisXy {
+    /// Prepares `capsule`'s axis.
+    #[inline(always)]
+    pub fn new(capsule: &Capsule) -> AxisXy {
+        let d = capsule.b - capsule.a;
+        let dd = d.x * d.x + d.y * d.y;
+        AxisXy {
+            a: capsule.a,
+            d,
+            inv_dd: if dd <= TINY_SQ { 0.0 } else { 1.0 / dd },
+        }
+    }
+}
+
+impl CylinderSide {
+    /// Probes the prepared capsule axis against `cylinder`. The parameter is the xy-closest
+    /// one clamped to [0, 1], 0.5 (the middle of the minimising set) for a segment parallel
+    /// to the cylinder axis.
+    #[inline(always)]
+    pub fn probe(axis: &AxisXy, cylinder: &Cylinder) -> CylinderSide {
+        let (a, d) = (&axis.a, &axis.d);
+        let t = if axis.inv_dd == 0.0 {
+            0.5
+        } else {
+            (((cylinder.x - a.x) * d.x + (cylinder.y - a.y) * d.y) * axis.inv_dd).clamp(0.0, 1.0)
+        };
+        let point = a + d * t;
+        let (vx, vy) = (point.x - cylinder.x, point.y - cylinder.y);
+        CylinderSide {
+            t,
+            point,
+            vx,
+            vy,
+            rho_c: (vx * vx + vy * vy).sqrt(),
+            h: cap_excess(cylinder, point.z),
+        }
+    }
+
+    /// Whether the side closed form is the distance to `cylinder` (the one probed).
+    #[inline(always)]
+    pub fn is_exact_for(&self, cylinder: &Cylinder) -> bool {
+        self.h <= 0.0 && self.rho_c - cylinder.radius >= self.h
+    }
+
+    /// The side closed form's distance value for a capsule of `radius` (valid where
+    /// [`Self::is_exact_for`] holds).
+    #[inline(always)]
+    pub fn value(&self, radius: f64, cylinder: &Cylinder) -> f64 {
+        (self.rho_c - cylinder.radius) - radius
+    }
+
+    /// The side closed form as a distance with witness and normal (valid where
+    /// [`Self::is_exact_for`] holds). On the cylinder axis the normal is horizontal and
+    /// perpendicular to the segment (x for a vertical one), as [`radial`] chooses.
+    #[inline(always)]
+    pub fn distance(&self, capsule: &Capsule, cylinder: &Cylinder) -> CapsuleDistance {
+        let normal = if self.rho_c > TINY {
+            let inv = 1.0 / self.rho_c;
+            Vector3::new(self.vx * inv, self.vy * inv, 0.0)
+        } else {
+            radial(
+                &self.point,
+                cylinder.x,
+                cylinder.y,
+                &(capsule.b - capsule.a),
+            )
+            .0
+        };
+        CapsuleDistance {
+            distance: self.value(capsule.radius, cylinder),
+            point: self.point,
+            normal,
+        }
+    }
+}
+
 /// [`distance_capsule_cylinder`], or `None` as soon as a lower bound shows the distance is not
 /// below `bound` (lets a caller taking the minimum over several capsules skip the rim search).
 fn cylinder_below(capsule: &Capsule, cylinder: &Cylinder, bound: f64) -> Option<CapsuleDistance> {
+    let side = CylinderSide::probe(&AxisXy::new(capsule), cylinder);
+    if side.is_exact_for(cylinder) {
+        return Some(side.distance(capsule, cylinder));
+    }
     let a = capsule.a;
     let d = capsule.b - capsule.a;
     let (cx, cy, big_r) = (cylinder.x, cylinder.y, cylinder.radius);
-    // Side: the radial distance is a lower bound of the field, exact wherever the point is not
-    // beyond a cap, and it is minimised at the xy-closest point.
-    let t_side = closest_param_xy(&a, &d, cx, cy);
-    let p_side = a + d * t_side;
-    let (dir, rho_c) = radial(&p_side, cx, cy, &d);
-    let rho = rho_c - big_r;
-    let h = cap_excess(cylinder, p_side.z);
-    if h <= 0.0 && rho >= h {
-        return Some(CapsuleDistance {
-            distance: rho - capsule.radius,
-            point: p_side,
-            normal: dir,
-        });
-    }
+    let (t_side, rho) = (side.t, side.rho_c - big_r);
     // Cap: the cap excess h is also a lower bound, exact where the point is radially inside; it
     // is minimised where z(t) is nearest the slab's middle (the lower end for a cylinder without
     // bottom, the upper end for one without top; anywhere for a horizontal segment).

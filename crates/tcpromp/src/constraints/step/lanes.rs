@@ -53,11 +53,9 @@ pub(super) struct PairTerms<'a> {
 
 /// ∂F/∂μ and ∂F/∂log σ of a pair whose value and witness repeat with period P over the points
 /// (revolute dofs with sorted frames, equal weights, ≤ [`LANES`] dofs): the terms of its first
-/// P points are computed once, then every point adds its representative's terms in point order,
-/// all dofs at once. Every term is computed with the reference's operations in its order and
-/// every sum is the reference's sequence of additions (a dof that does not move the witness
-/// adds exact zeros to a zero), so the result is bit for bit that of the point-by-point
-/// assembly.
+/// P points are computed once, all dofs at once, summed and scaled by np / P. Every term is
+/// computed with the reference's operations in its order (bit-identical terms); only the order
+/// of the sum differs from the point-by-point assembly (within `prec::PERIODIC_SUM_ROUNDING`).
 pub(super) fn periodic_pair_gradient(
     pt: PairTerms<'_>,
     weights: &[f64],
@@ -132,26 +130,28 @@ fn lane_terms_of(d: &DofLanes, pxn: &[f64; 3], n: &[f64; 3], a: f64) -> [f64; LA
     out
 }
 
-/// Σ over the points of the representative's terms, in point order, every lane at once.
-/// Only the first `N` lanes are summed (the others stay 0): `N` = 4 serves pairs moved by at
-/// most four dofs at half the cost.
+/// Σ over the points of the representative's terms, every lane at once: the P terms summed once
+/// and scaled by np / P (a power of two for the corner set, so the scaling is exact). Equal to
+/// the point-by-point sum up to rounding (the reference adds the P terms np / P times over; the
+/// tests bound the difference by `prec::PERIODIC_SUM_ROUNDING`). Only the first `N` lanes are
+/// summed (the others stay 0): `N` = 4 serves pairs moved by at most four dofs at half the cost.
 fn accumulate_periodic<const N: usize>(
     lane_terms: &[([f64; LANES], [f64; LANES])],
     np: usize,
 ) -> ([f64; LANES], [f64; LANES]) {
     let period = lane_terms.len();
     let (mut gm, mut gl) = ([0.0; LANES], [0.0; LANES]);
-    let mut r = 0;
-    for _ in 0..np {
-        let (tg, tl) = &lane_terms[r];
+    for (tg, tl) in lane_terms {
         for k in 0..N.min(LANES) {
             gm[k] += tg[k];
             gl[k] += tl[k];
         }
-        r += 1;
-        if r == period {
-            r = 0;
-        }
+    }
+    // np is a multiple of the period (`pair_periods` checks it).
+    let repeats = (np / period.max(1)) as f64;
+    for k in 0..N.min(LANES) {
+        gm[k] *= repeats;
+        gl[k] *= repeats;
     }
     (gm, gl)
 }
@@ -177,7 +177,7 @@ pub(super) fn pair_periods(
     reps.chunks_exact(np)
         .map(|row| {
             let period = (0..np).find(|&s| row[s] != s).unwrap_or(np);
-            if (0..np).all(|s| row[s] == s % period) {
+            if np % period == 0 && (0..np).all(|s| row[s] == s % period) {
                 period
             } else {
                 0
