@@ -49,10 +49,11 @@ use tcpromp_baselines::cpromp::{CpOptions, CpStatus};
 /// Configurations per scenario of the full run (the paper's 30; `--configurations` overrides).
 pub const CONFIGURATIONS: usize = 30;
 /// Configurations per scenario on which ref. \[22\] runs in the full run (the first ones of each
-/// scenario; ours runs on all). At its default budget (10 rounds × ≤ 500 L-BFGS iterations) one
-/// problem takes 17–36 s of CPU on this 2-core machine, so all 120 would take about an hour;
-/// `--cpromp-configurations` overrides, and every row states its own n.
-pub const CPROMP_CONFIGURATIONS: usize = 10;
+/// scenario; ours runs on all): all 30, as the paper. At its default budget (10 rounds × ≤ 500
+/// L-BFGS iterations) one problem takes 17–36 s of CPU on this 2-core machine, so the full
+/// Table 4 takes about 65 minutes; `--cpromp-configurations 10` gives a 25-minute run, and every
+/// row states its own n.
+pub const CPROMP_CONFIGURATIONS: usize = CONFIGURATIONS;
 /// Configurations per scenario of `--quick`.
 pub const QUICK_CONFIGURATIONS: usize = 1;
 /// Trajectories sampled from each optimised ProMP for the success rate.
@@ -757,8 +758,13 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
     write("table4.csv", csv, &mut files)?;
     write("table4_problems.json", to_json(&records)?, &mut files)?;
     write("table4_monte_carlo.json", to_json(&mc_checks)?, &mut files)?;
+    let which = if n_cp == n_configs {
+        "both methods".to_string()
+    } else {
+        format!("ours, the first {n_cp} for ref. [22]")
+    };
     let mut text = format!(
-        "Table 4 — {n_configs} configuration(s) per scenario for ours, the first {n_cp} for ref. [22] (the paper: 30), {samples} sampled trajectories per optimised ProMP checked by the ground-truth check; ref. [22] budget: {} rounds × ≤ {} L-BFGS iterations{}; total {:.1} s\n",
+        "Table 4 — {n_configs} configuration(s) per scenario for {which} (the paper: 30), {samples} sampled trajectories per optimised ProMP checked by the ground-truth check; ref. [22] budget: {} rounds × ≤ {} L-BFGS iterations{}; total {:.1} s\n",
         cp_opts.max_rounds,
         cp_opts.lbfgs.max_iters,
         if opts.quick {

@@ -22,8 +22,9 @@ pub struct Args {
     /// Table 4 only: configurations per scenario (default: the paper's 30; 1 with --quick).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
     pub configurations: Option<u64>,
-    /// Table 4 only: on how many of the configurations ref. [22] also runs (default 10: at its
-    /// default budget it takes 17–36 s of CPU per problem).
+    /// Table 4 only: on how many of the configurations ref. [22] also runs (default: all, as
+    /// the paper; at its default budget it takes 17–36 s of CPU per problem, so 10 makes the
+    /// full Table 4 a 25-minute run instead of about 65).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
     pub cpromp_configurations: Option<u64>,
 }

@@ -13,7 +13,9 @@
 //! (V ≤ [`DEGENERATE_VARIANCE`]) gives probability 1 or 0 by the sign and zero partials.
 
 use super::cdf::{gamma_cdf_with_derivatives, normal_cdf, normal_pdf};
-use crate::geometry::distance::{AxisXy, CylinderSide, distance_capsule_obstacle_below};
+use crate::geometry::distance::{
+    AxisXy, CylinderSide, cylinder_beyond_side, distance_capsule_obstacle_below,
+};
 use crate::geometry::robot_geometry::MAX_CAPSULES_PER_LINK;
 use crate::geometry::{
     ArmClearance, Capsule, CapsuleDistance, ClearanceModel, Obstacle, Wall,
@@ -220,7 +222,7 @@ impl ArmClearance {
                             } else {
                                 best_value + CAPSULE_SKIP_MARGIN_M
                             };
-                            match distance_capsule_obstacle_below(cap, obstacle, bound) {
+                            match cylinder_beyond_side(cap, cyl, side, bound) {
                                 Some(r) => Err(r),
                                 None => continue,
                             }

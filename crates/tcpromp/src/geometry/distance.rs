@@ -282,6 +282,18 @@ fn cylinder_below(capsule: &Capsule, cylinder: &Cylinder, bound: f64) -> Option<
     if side.is_exact_for(cylinder) {
         return Some(side.distance(capsule, cylinder));
     }
+    cylinder_beyond_side(capsule, cylinder, &side, bound)
+}
+
+/// [`distance_capsule_cylinder`] (or `None` under `bound`, as [`distance_capsule_obstacle_below`])
+/// where `side`, the probe of this capsule and cylinder, is not exact: the cap and rim cases.
+/// Lets a caller that probed first skip probing again.
+pub fn cylinder_beyond_side(
+    capsule: &Capsule,
+    cylinder: &Cylinder,
+    side: &CylinderSide,
+    bound: f64,
+) -> Option<CapsuleDistance> {
     let a = capsule.a;
     let d = capsule.b - capsule.a;
     let (cx, cy, big_r) = (cylinder.x, cylinder.y, cylinder.radius);
