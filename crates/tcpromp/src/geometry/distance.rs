@@ -252,7 +252,7 @@ impl CylinderSide {
 
     /// The side closed form as a distance with witness and normal (valid where
     /// [`Self::is_exact_for`] holds). On the cylinder axis the normal is horizontal and
-    /// perpendicular to the segment (x for a vertical one), as [`radial`] chooses.
+    /// perpendicular to the segment (x for a vertical one), as the full case analysis chooses.
     #[inline(always)]
     pub fn distance(&self, capsule: &Capsule, cylinder: &Cylinder) -> CapsuleDistance {
         let normal = if self.rho_c > TINY {
