@@ -51,7 +51,7 @@ pub const CONFIGURATIONS: usize = 30;
 /// Configurations per scenario on which ref. \[22\] runs in the full run (the first ones of each
 /// scenario; ours runs on all): all 30, as the paper. At its default budget (10 rounds × ≤ 500
 /// L-BFGS iterations) one problem takes 17–36 s of CPU on this 2-core machine, so the full
-/// Table 4 takes about 65 minutes; `--cpromp-configurations 10` gives a 25-minute run, and every
+/// Table 4 takes about 70 minutes; `--cpromp-configurations 10` gives a 25-minute run, and every
 /// row states its own n.
 pub const CPROMP_CONFIGURATIONS: usize = CONFIGURATIONS;
 /// Configurations per scenario of `--quick`.

@@ -24,7 +24,7 @@ pub struct Args {
     pub configurations: Option<u64>,
     /// Table 4 only: on how many of the configurations ref. [22] also runs (default: all, as
     /// the paper; at its default budget it takes 17–36 s of CPU per problem, so 10 makes the
-    /// full Table 4 a 25-minute run instead of about 65).
+    /// full Table 4 a 25-minute run instead of about 70).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
     pub cpromp_configurations: Option<u64>,
 }
