@@ -126,6 +126,13 @@ pub trait WitnessClearance: ClearanceModel {
     }
 }
 
+/// One capsule's candidate for a link's distance to a cylinder in the witness pass: its exact
+/// side probe (index; the normal is built only for the winner) or the full case analysis.
+enum CylinderCandidate {
+    Side(usize),
+    Full(CapsuleDistance),
+}
+
 /// Margin (m) by which a capsule's lower bound must exceed the running minimum before
 /// [`ArmClearance`]'s witness pass skips that capsule. The bound is exact in real arithmetic
 /// (see `distance_capsule_obstacle_below`); the margin absorbs its rounding and the ≤ 1e-12 m by
@@ -193,9 +200,9 @@ impl ArmClearance {
             }
             let n_caps = link.capsules.len().min(MAX_CAPSULES_PER_LINK);
             let world = &world[..n_caps];
-            let mut axes = [None; MAX_CAPSULES_PER_LINK];
+            let mut axes = [AxisXy::default(); MAX_CAPSULES_PER_LINK];
             for (axis, cap) in axes.iter_mut().zip(world) {
-                *axis = Some(AxisXy::new(cap));
+                *axis = AxisXy::new(cap);
             }
             for (m, obstacle) in self.obstacles().iter().enumerate() {
                 let i = slot * n_obs + m;
@@ -207,14 +214,14 @@ impl ArmClearance {
                     // full case analysis only where a probe is not exact. The same candidates
                     // in the same order as the plain minimum, so the same winner.
                     let mut sides = [CylinderSide::default(); MAX_CAPSULES_PER_LINK];
-                    for (side, axis) in sides.iter_mut().zip(axes.iter().flatten()) {
+                    for (side, axis) in sides.iter_mut().zip(&axes[..n_caps]) {
                         *side = CylinderSide::probe(axis, cyl);
                     }
                     let mut best_value = f64::INFINITY;
-                    let mut best: Option<Result<usize, CapsuleDistance>> = None;
+                    let mut best = None;
                     for (c, (cap, side)) in world.iter().zip(&sides).enumerate() {
-                        let candidate = if side.is_exact_for(cyl) {
-                            Ok(c)
+                        let (value, candidate) = if side.is_exact_for(cyl) {
+                            (side.value(cap.radius, cyl), CylinderCandidate::Side(c))
                         } else {
                             // A NaN minimum gives a NaN bound: nothing is skipped.
                             let bound = if c == 0 {
@@ -223,13 +230,9 @@ impl ArmClearance {
                                 best_value + CAPSULE_SKIP_MARGIN_M
                             };
                             match cylinder_beyond_side(cap, cyl, side, bound) {
-                                Some(r) => Err(r),
+                                Some(r) => (r.distance, CylinderCandidate::Full(r)),
                                 None => continue,
                             }
-                        };
-                        let value = match &candidate {
-                            Ok(c) => side.value(world[*c].radius, cyl),
-                            Err(r) => r.distance,
                         };
                         // The first capsule always; a later one only when strictly nearer (a
                         // NaN never replaces).
@@ -239,8 +242,8 @@ impl ArmClearance {
                         }
                     }
                     match best.expect("the first capsule is always a candidate") {
-                        Ok(c) => sides[c].distance(&world[c], cyl),
-                        Err(r) => r,
+                        CylinderCandidate::Side(c) => sides[c].distance(&world[c], cyl),
+                        CylinderCandidate::Full(r) => r,
                     }
                 } else {
                     let mut best = distance_capsule_obstacle(&world[0], obstacle);

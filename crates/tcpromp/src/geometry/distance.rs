@@ -191,8 +191,8 @@ pub struct CylinderSide {
 }
 
 /// A capsule axis prepared for [`CylinderSide::probe`]: start, direction and 1/|d_xy|² (0 for
-/// a vertical or zero-length segment).
-#[derive(Debug, Clone, Copy)]
+/// a vertical or zero-length segment; the default is a zero-length segment at the origin).
+#[derive(Debug, Clone, Copy, Default)]
 pub struct AxisXy {
     a: Vector3<f64>,
     d: Vector3<f64>,
