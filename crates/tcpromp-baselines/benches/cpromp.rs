@@ -64,15 +64,21 @@ impl Segment {
     }
 }
 
+impl Segment {
+    /// Every step's multipliers at ref. \[22\]'s λ⁰.
+    fn initial_multipliers(&self, opts: &CpOptions) -> Vec<Vec<f64>> {
+        self.sets
+            .iter()
+            .map(|s| vec![opts.lambda0; s.n_constraints()])
+            .collect()
+    }
+}
+
 fn segment(c: &mut Criterion) {
     let seg = Segment::load();
-    let sets = &seg.sets;
     let cp = seg.cp();
     let opts = CpOptions::default();
-    let lambda: Vec<Vec<f64>> = sets
-        .iter()
-        .map(|s| vec![opts.lambda0; s.n_constraints()])
-        .collect();
+    let lambda = seg.initial_multipliers(&opts);
     let loss = CpLoss::new(&cp, &opts, &lambda).expect("loss");
     let x = loss.initial_point().expect("x0");
     let mut grad = vec![0.0; x.len()];
@@ -101,13 +107,9 @@ fn cpu_seconds() -> Option<f64> {
 /// 300 loss evaluations with gradient on the segment problem: wall and CPU time per evaluation.
 fn segment_cpu() {
     let seg = Segment::load();
-    let sets = &seg.sets;
     let cp = seg.cp();
     let opts = CpOptions::default();
-    let lambda: Vec<Vec<f64>> = sets
-        .iter()
-        .map(|s| vec![opts.lambda0; s.n_constraints()])
-        .collect();
+    let lambda = seg.initial_multipliers(&opts);
     let loss = CpLoss::new(&cp, &opts, &lambda).expect("loss");
     let x = loss.initial_point().expect("x0");
     let mut grad = vec![0.0; x.len()];
