@@ -167,6 +167,39 @@ impl<'a> IkSolver<'a> {
         &self.bounds
     }
 
+    /// Replaces the per-dof band (as `IkOptions::bounds`) without reallocating the solver, e.g.
+    /// one band per trajectory step (Algorithm 2's μ*_t ± 2σ*_t).
+    ///
+    /// # Errors
+    /// As [`IkSolver::new`] for a band: wrong length, reversed or NaN, outside the hardware
+    /// limits. On error the previous band is kept.
+    pub fn set_bounds(&mut self, band: &[(f64, f64)]) -> Result<()> {
+        let hardware = self.chain.limits();
+        if band.len() != hardware.len() {
+            return Err(Error::DimensionMismatch {
+                what: "IK joint band".into(),
+                expected: hardware.len(),
+                found: band.len(),
+            });
+        }
+        for (d, (&(lo, hi), &(hw_lo, hw_hi))) in band.iter().zip(hardware).enumerate() {
+            if lo.is_nan() || hi.is_nan() || lo > hi || lo < hw_lo || hi > hw_hi {
+                return Err(Error::invalid(
+                    format!("IK band of joint {}", self.chain.dof_names()[d]),
+                    format!(
+                        "[{lo}, {hi}] is reversed, NaN or outside the hardware limits \
+                         [{hw_lo}, {hw_hi}]"
+                    ),
+                ));
+            }
+        }
+        for (d, &b) in band.iter().enumerate() {
+            self.bounds[d] = b;
+            self.sample_box[d] = sample_range(b);
+        }
+        Ok(())
+    }
+
     /// The options.
     pub fn options(&self) -> &IkOptions {
         &self.options

@@ -1,0 +1,503 @@
+//! The online stage of Algorithm 2 (paper §3.1 "task execution", Algorithm 2's repeat loop,
+//! method.md §7), with the ground-truth check of every executed trajectory.
+//!
+//! | symbol | code | meaning |
+//! |---|---|---|
+//! | k ~ modes | `active[rng]` | a non-excluded mode, uniformly |
+//! | p_via ~ N(μ_xyz, σ_xyz) | `via` | the sampled feature via-point |
+//! | success number | [`ExecutionSegment::success_number`] | feature steps whose bounded IK converged |
+//! | threshold | [`ExecutionSegment::threshold`] | accept when success number ≥ threshold |
+//!
+//! Per segment and attempt: generalise the mode's template through the sampled via-point,
+//! fine-tune, solve IK at every inner step within the plan's band from its initial value (a step
+//! whose bounded IK fails falls back to the hardware limits, warm-started from the previous step,
+//! and does not count); the first and last steps are the shared boundary configurations. An
+//! attempt whose success number reaches the threshold goes through the ground-truth check; a
+//! rejection there counts as a resample and as a false accept of the threshold. The joined
+//! trajectory is checked densely end to end before it is returned as a success.
+
+use super::fine_tune::tool_trajectory;
+use super::ik::{SegmentScene, ik_targets};
+use super::plan::{AdaptScene, ModePlan, Plan};
+use crate::check::{CheckReport, CheckScene, CheckSettings, check_trajectory};
+use crate::demo::Mode;
+use crate::generalize::Template;
+use crate::geometry::Cylinder;
+use crate::robot::{Chain, IkOptions, IkSolver, IkTarget};
+use crate::trajectory::JointTrajectory;
+use crate::{Error, Result};
+use nalgebra::{DMatrix, Isometry3, UnitQuaternion, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use serde::Serialize;
+use std::time::Instant;
+
+/// A usable mode, ready for execution.
+pub(crate) struct ModeRuntime {
+    pub(crate) mode: Mode,
+    template: Option<Template>,
+    via_step: usize,
+    mean: Vector3<f64>,
+    std: Vector3<f64>,
+    bands: Vec<Vec<(f64, f64)>>,
+    initial: Vec<Vec<f64>>,
+    feature: Vec<bool>,
+    threshold: usize,
+    n_feature: usize,
+}
+
+impl ModeRuntime {
+    /// The runtime form of a (non-excluded) mode plan.
+    pub(crate) fn new(m: &ModePlan, n_dofs: usize) -> Result<Self> {
+        let n = m.times_s.len();
+        let template = if m.template_positions.is_empty() {
+            None
+        } else {
+            Some(Template::from_trajectory(&m.template()?)?)
+        };
+        let mut feature = vec![false; n];
+        for &t in &m.feature_steps {
+            if t < n {
+                feature[t] = true;
+            }
+        }
+        if m.bounds.iter().any(|b| b.len() != n_dofs) {
+            return Err(Error::invalid("plan bounds", "rows need n_dofs bands"));
+        }
+        let v = |a: [f64; 3]| Vector3::new(a[0], a[1], a[2]);
+        Ok(ModeRuntime {
+            mode: m.mode,
+            template,
+            via_step: m.via_step,
+            mean: v(m.via_mean),
+            std: v(m.via_std),
+            bands: m
+                .bounds
+                .iter()
+                .map(|r| r.iter().map(|b| (b[0], b[1])).collect())
+                .collect(),
+            initial: m.initial_q.clone(),
+            feature,
+            threshold: m.threshold,
+            n_feature: m.feature_steps.len(),
+        })
+    }
+}
+
+/// Bounded IK of one tool trajectory with a mode's bands and initial values; the first and last
+/// rows are `q_start` and `q_end`. Returns the success number and the T × n_dofs solution, or
+/// `None` when some step has no solution even within the hardware limits.
+pub(crate) fn bounded_ik(
+    solver: &mut IkSolver<'_>,
+    hardware: &[(f64, f64)],
+    targets: &[IkTarget],
+    mode: &ModeRuntime,
+    q_start: &[f64],
+    q_end: &[f64],
+) -> Result<(usize, Option<DMatrix<f64>>)> {
+    let n = targets.len();
+    let n_dofs = q_start.len();
+    if mode.bands.len() != n || mode.initial.len() != n {
+        return Err(Error::DimensionMismatch {
+            what: "plan bands (steps)".into(),
+            expected: n,
+            found: mode.bands.len(),
+        });
+    }
+    let mut q = DMatrix::zeros(n, n_dofs);
+    let within = |t: usize, qv: &[f64]| {
+        mode.bands[t]
+            .iter()
+            .zip(qv)
+            .all(|(&(lo, hi), &v)| v >= lo - 1e-12 && v <= hi + 1e-12)
+    };
+    let mut success = 0;
+    for (t, pinned) in [(0, q_start), (n - 1, q_end)] {
+        q.row_mut(t).copy_from_slice(pinned);
+        if mode.feature[t] && within(t, pinned) {
+            success += 1;
+        }
+    }
+    let mut prev = q_start.to_vec();
+    for t in 1..n - 1 {
+        solver.set_bounds(&mode.bands[t])?;
+        let r = solver.solve(&targets[t], &mode.initial[t])?;
+        let r = if r.converged() {
+            if mode.feature[t] {
+                success += 1;
+            }
+            r
+        } else {
+            solver.set_bounds(hardware)?;
+            let r = solver.solve(&targets[t], &prev)?;
+            if !r.converged() {
+                return Ok((success, None));
+            }
+            r
+        };
+        q.row_mut(t).copy_from_slice(&r.q);
+        prev.copy_from_slice(&r.q);
+    }
+    Ok((success, Some(q)))
+}
+
+/// A mode excluded from a segment, with its reason.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Exclusion {
+    /// The mode.
+    pub mode: Mode,
+    /// Why.
+    pub reason: String,
+}
+
+/// How one segment of one execution went.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ExecutionSegment {
+    /// The accepted mode (`None`: no attempt was accepted).
+    pub mode: Option<Mode>,
+    /// The accepted sampled via-point (m).
+    pub via_point: Option<[f64; 3]>,
+    /// Feature steps of the accepted mode.
+    pub feature_steps: usize,
+    /// Its threshold.
+    pub threshold: Option<usize>,
+    /// The accepted attempt's success number.
+    pub success_number: Option<usize>,
+    /// Attempts before the accepted one (all attempts when none was accepted).
+    pub resamples: usize,
+    /// Attempts below the threshold.
+    pub below_threshold: usize,
+    /// Attempts with no joint solution at some step.
+    pub ik_failures: usize,
+    /// Attempts that reached the threshold.
+    pub threshold_accepts: usize,
+    /// Of those, the ones the ground-truth check rejected.
+    pub threshold_false_accepts: usize,
+    /// Modes the plan excludes for this segment.
+    pub excluded_modes: Vec<Exclusion>,
+}
+
+/// One execution: the joined trajectory, its check, and how each segment went.
+#[derive(Debug, Clone, Serialize)]
+pub struct Execution {
+    /// True only when every segment was accepted and the joined trajectory passed the dense
+    /// ground-truth check.
+    pub success: bool,
+    /// Why not, when not.
+    pub reason: Option<String>,
+    /// Per segment.
+    pub segments: Vec<ExecutionSegment>,
+    /// The joined joint trajectory (present when every segment was accepted).
+    #[serde(skip)]
+    pub trajectory: Option<JointTrajectory>,
+    /// The ground-truth check of the joined trajectory.
+    pub check: Option<CheckReport>,
+    /// Smallest obstacle clearance of the joined trajectory on the dense check (m).
+    pub min_clearance_m: Option<f64>,
+    /// Online time without the ground-truth checks (s).
+    pub online_s: f64,
+    /// Time of the ground-truth checks (s): per accepted attempt and the final one.
+    pub check_s: f64,
+    /// Attempts that reached the threshold (all segments).
+    pub threshold_accepts: usize,
+    /// Of those, the ones the ground-truth check rejected.
+    pub threshold_false_accepts: usize,
+}
+
+struct SegmentRuntime {
+    start: Vector3<f64>,
+    end: Vector3<f64>,
+    orientations: (UnitQuaternion<f64>, UnitQuaternion<f64>),
+    q_start: Vec<f64>,
+    q_end: Vec<f64>,
+    active: Vec<ModeRuntime>,
+    excluded: Vec<Exclusion>,
+    times_s: Vec<f64>,
+}
+
+/// Online execution of a plan on its scene. Build once, execute many times.
+pub struct Executor<'a> {
+    scene: &'a AdaptScene,
+    footprints: Vec<Cylinder>,
+    segments: Vec<SegmentRuntime>,
+    /// Resamples per segment before an execution gives up (from the plan).
+    pub max_resamples: usize,
+}
+
+fn quat(q: [f64; 4]) -> Result<UnitQuaternion<f64>> {
+    crate::io::unit_quaternion_wxyz(q, 1e-6)
+        .map_err(|n| Error::invalid("plan orientation", format!("quaternion norm {n}, not 1")))
+}
+
+impl<'a> Executor<'a> {
+    /// The executor of `plan` on `scene`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] when the plan was made for another scene or is inconsistent.
+    pub fn new(scene: &'a AdaptScene, plan: &Plan) -> Result<Self> {
+        plan.validate("given to Executor")?;
+        plan.check_scene(scene, "given to Executor")?;
+        let n_dofs = scene.chain.n_dofs();
+        let v = |a: [f64; 3]| Vector3::new(a[0], a[1], a[2]);
+        let segments = plan
+            .segments
+            .iter()
+            .map(|s| {
+                let mut active = Vec::new();
+                let mut excluded = Vec::new();
+                let mut times_s = Vec::new();
+                for m in &s.modes {
+                    match &m.excluded {
+                        Some(reason) => excluded.push(Exclusion {
+                            mode: m.mode,
+                            reason: reason.clone(),
+                        }),
+                        None => {
+                            times_s.clone_from(&m.times_s);
+                            active.push(ModeRuntime::new(m, n_dofs)?);
+                        }
+                    }
+                }
+                Ok(SegmentRuntime {
+                    start: v(s.start),
+                    end: v(s.end),
+                    orientations: (
+                        quat(s.start_orientation_wxyz)?,
+                        quat(s.end_orientation_wxyz)?,
+                    ),
+                    q_start: s.start_q.clone(),
+                    q_end: s.end_q.clone(),
+                    active,
+                    excluded,
+                    times_s,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Executor {
+            scene,
+            footprints: scene.footprints(),
+            segments,
+            max_resamples: plan.max_resamples,
+        })
+    }
+
+    /// Modes usable in each segment.
+    pub fn active_modes(&self) -> Vec<Vec<Mode>> {
+        self.segments
+            .iter()
+            .map(|s| s.active.iter().map(|m| m.mode).collect())
+            .collect()
+    }
+
+    /// One execution with the random stream of `seed` (ChaCha8; one stream per segment).
+    ///
+    /// # Errors
+    /// Errors of the generaliser, IK and check for inconsistent data; "no safe movement" is an
+    /// unsuccessful [`Execution`] with its reason, not an error.
+    pub fn execute(&self, seed: u64) -> Result<Execution> {
+        let clock = Instant::now();
+        let mut check_s = 0.0;
+        let chain: &Chain = &self.scene.chain;
+        let ik_opts = IkOptions {
+            max_iterations: 200,
+            ..IkOptions::default()
+        };
+        let mut solver = IkSolver::new(chain, ik_opts)?;
+        let hardware = chain.limits().to_vec();
+        let mut reports = Vec::with_capacity(self.segments.len());
+        let mut pieces: Vec<(Vec<f64>, DMatrix<f64>)> = Vec::new();
+        let mut reason = None;
+        for (i, seg) in self.segments.iter().enumerate() {
+            let mut rep = ExecutionSegment {
+                mode: None,
+                via_point: None,
+                feature_steps: 0,
+                threshold: None,
+                success_number: None,
+                resamples: 0,
+                below_threshold: 0,
+                ik_failures: 0,
+                threshold_accepts: 0,
+                threshold_false_accepts: 0,
+                excluded_modes: seg.excluded.clone(),
+            };
+            if seg.active.is_empty() {
+                let why: Vec<&str> = seg.excluded.iter().map(|e| e.reason.as_str()).collect();
+                reason = Some(format!(
+                    "segment {i}: every mode is excluded ({})",
+                    why.join("; ")
+                ));
+                reports.push(rep);
+                break;
+            }
+            let mut rng = ChaCha8Rng::seed_from_u64(
+                seed ^ ((i as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15)),
+            );
+            let seg_scene = SegmentScene {
+                chain,
+                geometry: &self.scene.geometry,
+                obstacles: &self.scene.obstacles,
+                walls: &self.scene.walls,
+                start: seg.start,
+                end: seg.end,
+            };
+            let mut accepted = None;
+            for attempt in 0..=self.max_resamples {
+                let m = &seg.active[rng.random_range(0..seg.active.len())];
+                let noise = Vector3::from_fn(|_, _| rng.sample::<f64, _>(StandardNormal));
+                let via = m.mean + m.std.component_mul(&noise);
+                let Some(template) = &m.template else {
+                    continue;
+                };
+                let tool = tool_trajectory(
+                    m.mode,
+                    &self.footprints,
+                    template,
+                    &seg.start,
+                    &seg.end,
+                    seg.orientations,
+                    m.via_step,
+                    &via,
+                )?;
+                let targets = ik_targets(&tool, &seg.orientations.0)?;
+                let (sn, q) = bounded_ik(
+                    &mut solver,
+                    &hardware,
+                    &targets,
+                    m,
+                    &seg.q_start,
+                    &seg.q_end,
+                )?;
+                let Some(q) = q else {
+                    rep.ik_failures += 1;
+                    continue;
+                };
+                if sn < m.threshold {
+                    rep.below_threshold += 1;
+                    continue;
+                }
+                rep.threshold_accepts += 1;
+                let t0 = Instant::now();
+                let check = seg_scene.check(&tool.times_s, &q)?;
+                check_s += t0.elapsed().as_secs_f64();
+                if !check.clear {
+                    rep.threshold_false_accepts += 1;
+                    continue;
+                }
+                rep.mode = Some(m.mode);
+                rep.via_point = Some([via.x, via.y, via.z]);
+                rep.feature_steps = m.n_feature;
+                rep.threshold = Some(m.threshold);
+                rep.success_number = Some(sn);
+                rep.resamples = attempt;
+                accepted = Some((tool.times_s, q));
+                break;
+            }
+            match accepted {
+                Some(piece) => pieces.push(piece),
+                None => {
+                    rep.resamples = self.max_resamples + 1;
+                    reason = Some(format!(
+                        "segment {i}: the resample budget ({} attempts) is spent: {} below the threshold, {} without a joint solution, {} rejected by the ground-truth check",
+                        self.max_resamples + 1,
+                        rep.below_threshold,
+                        rep.ik_failures,
+                        rep.threshold_false_accepts
+                    ));
+                }
+            }
+            let failed = reason.is_some();
+            reports.push(rep);
+            if failed {
+                break;
+            }
+        }
+        let threshold_accepts = reports.iter().map(|r| r.threshold_accepts).sum();
+        let threshold_false_accepts = reports.iter().map(|r| r.threshold_false_accepts).sum();
+        let mut out = Execution {
+            success: false,
+            reason,
+            segments: reports,
+            trajectory: None,
+            check: None,
+            min_clearance_m: None,
+            online_s: 0.0,
+            check_s,
+            threshold_accepts,
+            threshold_false_accepts,
+        };
+        if out.reason.is_some() {
+            out.online_s = clock.elapsed().as_secs_f64() - check_s;
+            return Ok(out);
+        }
+        let joined = join(&pieces)?;
+        out.online_s = clock.elapsed().as_secs_f64() - check_s;
+        let t0 = Instant::now();
+        let check = check_trajectory(
+            &CheckScene {
+                chain,
+                geometry: &self.scene.geometry,
+                obstacles: &self.scene.obstacles,
+                walls: &self.scene.walls,
+                start: self.scene.start.position,
+                end: self.scene.end.position,
+            },
+            &joined,
+            &CheckSettings::default(),
+        )?;
+        out.check_s += t0.elapsed().as_secs_f64();
+        out.min_clearance_m = Some(
+            check
+                .obstacle_clearances
+                .iter()
+                .map(|p| p.min_clearance_m)
+                .fold(f64::INFINITY, f64::min),
+        );
+        out.success = check.clear;
+        if !check.clear {
+            out.reason = Some(format!(
+                "the joined trajectory fails the ground-truth check: {}",
+                check.violations.join("; ")
+            ));
+        }
+        out.check = Some(check);
+        out.trajectory = Some(joined);
+        Ok(out)
+    }
+
+    /// Step times of each segment's template (s).
+    pub fn segment_times(&self) -> Vec<Vec<f64>> {
+        self.segments.iter().map(|s| s.times_s.clone()).collect()
+    }
+}
+
+/// Joins segment trajectories: each later segment's first row is the previous one's last row
+/// (the shared boundary configuration), so it is dropped; times continue from the previous end.
+fn join(pieces: &[(Vec<f64>, DMatrix<f64>)]) -> Result<JointTrajectory> {
+    let n_dofs = pieces[0].1.ncols();
+    let mut times = Vec::new();
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    let mut offset = 0.0;
+    for (k, (t, q)) in pieces.iter().enumerate() {
+        let skip = usize::from(k > 0);
+        let t0 = t[0];
+        for r in skip..q.nrows() {
+            times.push(offset + t[r] - t0);
+            rows.push(q.row(r).iter().copied().collect());
+        }
+        offset = *times.last().unwrap_or(&0.0);
+    }
+    let q = DMatrix::from_fn(rows.len(), n_dofs, |r, c| rows[r][c]);
+    JointTrajectory::new(times, q)
+}
+
+/// The tool pose of every row of a joint trajectory.
+///
+/// # Errors
+/// Those of forward kinematics (wrong length, NaN).
+pub fn tool_poses(chain: &Chain, trajectory: &JointTrajectory) -> Result<Vec<Isometry3<f64>>> {
+    (0..trajectory.n_steps())
+        .map(|i| Ok(*chain.fk(&trajectory.step(i))?.tool()))
+        .collect()
+}

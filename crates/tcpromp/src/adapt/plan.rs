@@ -1,0 +1,1113 @@
+//! The offline stage of Algorithm 2 and its plan file (paper §3.1–3.2, method.md §7).
+//!
+//! | symbol | code | meaning |
+//! |---|---|---|
+//! | N | [`ModePlan::training`] | safe tool trajectories that survive IK and the tool filter |
+//! | (μ_w⁰, Σ_w⁰) → (μ_w*, Σ_w*) | `optimize_promp` | Algorithm 1 and the refit |
+//! | (μ*_t ± 2σ*_t) ∩ limits | [`ModePlan::bounds`] | IK band per step, T × n_dofs × [lo, hi] |
+//! | q_t⁰ | [`ModePlan::initial_q`] | Ψ_tᵀ μ_w*, T × n_dofs |
+//! | threshold | [`ModePlan::threshold`] | from the sweep of the grid ([`ModePlan::sweep`]) |
+//!
+//! The threshold: every grid via-point is executed as online (generalise, fine-tune, bounded IK)
+//! and checked by the ground-truth check. The threshold is the smallest success number above
+//! which no swept trajectory failed ([`ModePlan::separable`]); when no threshold separates them,
+//! the one that accepts the most successes minus failures (the online ground-truth check then
+//! rejects the rest, and the result counts them). A mode is excluded, with its reason, when it
+//! cannot pass the obstacle (above an obstacle too high for the walls), when fewer than two
+//! training trajectories survive, or when no swept via-point passes the check.
+
+use super::execute::{ModeRuntime, bounded_ik};
+use super::fine_tune::{footprint, tool_trajectory};
+use super::grid::{feature_step, grid_gaussian, template_from, via_grid};
+use super::ik::{SegmentScene, ik_targets, joint_set, min_clearance_of};
+use super::segments::{BoundaryKind, segments, wall_z_limit};
+use super::{ABOVE_MARGIN_M, XARM7_DANGER_LINKS, XARM7_TOOL_LINKS};
+use crate::check::{CheckScene, CheckSettings, check_trajectory};
+use crate::constraints::{Repellers, TaskConstraints, VirtualWall};
+use crate::demo::{Mode, SyntheticDemonstrator, Trajectory};
+use crate::generalize::Template;
+use crate::geometry::{
+    ArmClearance, Capsule, Cylinder, Obstacle, RobotGeometry, Wall, distance_capsule_obstacle,
+};
+use crate::optimize::Algorithm1Options;
+use crate::optimize::refit::RefitOptions;
+use crate::optimize::robot::optimize_promp;
+use crate::promp::{Basis, FitOptions, ProMp};
+use crate::robot::{Chain, IkOptions, IkSolver, IkTarget};
+use crate::scene::{RobotSpec, Scene, TaskPose};
+use crate::trajectory::JointTrajectory;
+use crate::{Error, Result};
+use nalgebra::{DMatrix, UnitQuaternion, Vector3};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Version of the plan file format; a plan with another version is rejected on load.
+pub const PLAN_VERSION: u32 = 1;
+/// The `format` tag of a plan file.
+pub const PLAN_FORMAT: &str = "tcpromp-adapt-plan";
+
+/// Settings of the offline stage.
+#[derive(Debug, Clone)]
+pub struct AdaptOptions {
+    /// Grid values per varied axis (above: n³ via-points, left / right: n²).
+    pub grid_per_axis: usize,
+    /// Basis functions per joint of the ProMPs.
+    pub n_basis: usize,
+    /// ε on the diagonal of Σ_w (rad²); 1e-9 keeps the ±2σ corners within the 1 mm waypoints.
+    pub cov_regularization: f64,
+    /// Floor of Σ_n (rad²).
+    pub noise_floor: f64,
+    /// Resamples per segment online before the execution gives up.
+    pub max_resamples: usize,
+    /// Links that make up the tool (training trajectories where they touch an obstacle are
+    /// dropped).
+    pub tool_links: Vec<String>,
+    /// Links counted separately when they hit an obstacle on a training trajectory.
+    pub danger_links: Vec<String>,
+    /// Algorithm 1 settings.
+    pub algorithm1: Algorithm1Options,
+    /// Refit settings.
+    pub refit: RefitOptions,
+}
+
+impl Default for AdaptOptions {
+    fn default() -> Self {
+        AdaptOptions {
+            grid_per_axis: 4,
+            n_basis: 35,
+            cov_regularization: 1e-9,
+            noise_floor: 1e-9,
+            max_resamples: 100,
+            tool_links: XARM7_TOOL_LINKS.iter().map(|s| s.to_string()).collect(),
+            danger_links: XARM7_DANGER_LINKS.iter().map(|s| s.to_string()).collect(),
+            algorithm1: Algorithm1Options::default(),
+            refit: RefitOptions::default(),
+        }
+    }
+}
+
+/// One prepared (T-step) demonstration per mode.
+#[derive(Debug, Clone)]
+pub struct Demonstrations {
+    /// Over the obstacle.
+    pub above: Trajectory,
+    /// Around its +y side.
+    pub left: Trajectory,
+    /// Around its −y side.
+    pub right: Trajectory,
+}
+
+impl Demonstrations {
+    /// The synthetic demonstrations of `seed` (the shipped `data/demos/<mode>.csv` are seed 7),
+    /// prepared to `n_steps` steps.
+    ///
+    /// # Errors
+    /// Those of the demonstrator and of [`crate::demo::prepare`].
+    pub fn synthetic(seed: u64, n_steps: usize) -> Result<Self> {
+        let one =
+            |m: Mode| crate::demo::prepare(&SyntheticDemonstrator::new(m).generate(seed)?, n_steps);
+        Ok(Demonstrations {
+            above: one(Mode::Above)?,
+            left: one(Mode::Left)?,
+            right: one(Mode::Right)?,
+        })
+    }
+
+    /// The demonstration of `mode`.
+    pub fn get(&self, mode: Mode) -> &Trajectory {
+        match mode {
+            Mode::Above => &self.above,
+            Mode::Left => &self.left,
+            Mode::Right => &self.right,
+        }
+    }
+}
+
+/// A scene ready for Algorithm 2: the robot with its capsules, obstacles, walls, start and end.
+#[derive(Debug, Clone)]
+pub struct AdaptScene {
+    /// Scene name.
+    pub name: String,
+    /// The robot.
+    pub chain: Arc<Chain>,
+    /// Its capsules.
+    pub geometry: RobotGeometry,
+    /// Obstacles (world frame).
+    pub obstacles: Vec<Obstacle>,
+    /// Walls (world frame).
+    pub walls: Vec<Wall>,
+    /// Task start tool pose.
+    pub start: TaskPose,
+    /// Task end tool pose.
+    pub end: TaskPose,
+    /// The scene resolved into the world frame ([`Scene::to_json`]): a plan is only used with the
+    /// scene it was made for.
+    pub fingerprint: serde_json::Value,
+}
+
+impl AdaptScene {
+    /// The adaptation scene of a loaded scene file.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] when the scene has no start or end pose, no obstacle, or a robot
+    /// other than the built-in `xarm7` (the only one with link capsules).
+    pub fn from_scene(scene: &Scene) -> Result<Self> {
+        if !matches!(&scene.robot, RobotSpec::Builtin(n) if n == "xarm7") {
+            return Err(Error::invalid(
+                format!("scene {} robot", scene.name),
+                "Algorithm 2 needs the robot's link capsules; only the built-in xarm7 has them",
+            ));
+        }
+        let pose = |p: &Option<TaskPose>, what: &str| {
+            p.ok_or_else(|| {
+                Error::invalid(
+                    format!("scene {}", scene.name),
+                    format!("has no [{what}] pose; adaptation needs [start] and [end]"),
+                )
+            })
+        };
+        if scene.obstacles.is_empty() {
+            return Err(Error::invalid(
+                format!("scene {} obstacles", scene.name),
+                "none given; Algorithm 2 moves around at least one obstacle",
+            ));
+        }
+        let chain = scene.chain()?;
+        let geometry = RobotGeometry::xarm7(&chain)?;
+        Ok(AdaptScene {
+            name: scene.name.clone(),
+            chain: Arc::new(chain),
+            geometry,
+            obstacles: scene.obstacles.clone(),
+            walls: scene.walls.clone(),
+            start: pose(&scene.start, "start")?,
+            end: pose(&scene.end, "end")?,
+            fingerprint: scene.to_json(),
+        })
+    }
+
+    /// The obstacles' enclosing vertical cylinders.
+    pub fn footprints(&self) -> Vec<Cylinder> {
+        self.obstacles.iter().map(footprint).collect()
+    }
+}
+
+/// Progress of the offline stage, for an observer (the library never prints).
+#[derive(Debug, Clone)]
+pub enum AdaptEvent<'a> {
+    /// The segments and their boundary configurations are known.
+    Segments {
+        /// Number of segments.
+        n_segments: usize,
+    },
+    /// One mode of one segment is prepared (or excluded).
+    ModeDone {
+        /// Segment index.
+        segment: usize,
+        /// The mode's plan.
+        mode: &'a ModePlan,
+    },
+}
+
+/// Receives [`AdaptEvent`]s; called from worker threads.
+pub trait AdaptObserver: Sync {
+    /// One event.
+    fn event(&self, event: &AdaptEvent<'_>);
+}
+
+/// An observer that ignores everything.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoObserver;
+
+impl AdaptObserver for NoObserver {
+    fn event(&self, _: &AdaptEvent<'_>) {}
+}
+
+/// Training-set counts of a mode.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct TrainingCounts {
+    /// Grid via-points (= generalised tool trajectories).
+    pub grid: usize,
+    /// Trajectories kept for the ProMP.
+    pub kept: usize,
+    /// Dropped: IK failed at some step.
+    pub ik_failures: usize,
+    /// Dropped: a tool link touches an obstacle.
+    pub tool_unsafe: usize,
+    /// Kept, but a danger link hits an obstacle (what Algorithm 1 must repair).
+    pub danger_link_hits: usize,
+}
+
+/// What Algorithm 1 did for a mode.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct OptimizationSummary {
+    /// No feature step ended infeasible or in a numerical failure.
+    pub all_feasible: bool,
+    /// Feature steps that ended infeasible or failed.
+    pub infeasible_steps: Vec<usize>,
+    /// Share of the initial 2σ ranges kept.
+    pub range_kept: f64,
+    /// Optimisations 1 and 2 (s).
+    pub time_s: f64,
+}
+
+/// One swept grid via-point: its success number and the ground truth.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SweepPoint {
+    /// The via-point (m).
+    pub via: [f64; 3],
+    /// Feature steps whose bounded IK converged.
+    pub success_number: usize,
+    /// Every step has a joint solution (bounded, or in the hardware limits as a fallback).
+    pub executable: bool,
+    /// The ground-truth check passed (false when not executable).
+    pub clear: bool,
+    /// Smallest obstacle clearance on the dense check (m; null when not executable).
+    pub min_clearance_m: Option<f64>,
+}
+
+/// The offline result of one mode of one segment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ModePlan {
+    /// The mode.
+    pub mode: Mode,
+    /// Why the mode cannot be used (`None`: usable).
+    pub excluded: Option<String>,
+    /// Step times of the template (s).
+    pub times_s: Vec<f64>,
+    /// Template positions (m), T.
+    pub template_positions: Vec<[f64; 3]>,
+    /// Template orientations (w, x, y, z), T.
+    pub template_orientations_wxyz: Vec<[f64; 4]>,
+    /// t_via.
+    pub via_step: usize,
+    /// The feature via-point grid (m).
+    pub grid: Vec<[f64; 3]>,
+    /// μ_xyz of the grid (m).
+    pub via_mean: [f64; 3],
+    /// σ_xyz of the grid (m).
+    pub via_std: [f64; 3],
+    /// Training-set counts.
+    pub training: TrainingCounts,
+    /// Feature steps found by Algorithm 1.
+    pub feature_steps: Vec<usize>,
+    /// Algorithm 1 summary.
+    pub optimization: OptimizationSummary,
+    /// IK band per step and dof: (μ*_t − 2σ*_t, μ*_t + 2σ*_t) ∩ hardware limits, T × n_dofs.
+    pub bounds: Vec<Vec<[f64; 2]>>,
+    /// IK initial value per step: Ψ_tᵀ μ_w*, T × n_dofs.
+    pub initial_q: Vec<Vec<f64>>,
+    /// The grid sweep.
+    pub sweep: Vec<SweepPoint>,
+    /// Accept when the success number is ≥ this.
+    pub threshold: usize,
+    /// The threshold separates every swept success from every swept failure.
+    pub separable: bool,
+    /// Swept failures the threshold accepts (0 when separable).
+    pub grid_false_accepts: usize,
+    /// Offline time of this mode (s).
+    pub offline_s: f64,
+}
+
+impl ModePlan {
+    fn excluded(mode: Mode, reason: String) -> ModePlan {
+        ModePlan {
+            mode,
+            excluded: Some(reason),
+            times_s: Vec::new(),
+            template_positions: Vec::new(),
+            template_orientations_wxyz: Vec::new(),
+            via_step: 0,
+            grid: Vec::new(),
+            via_mean: [0.0; 3],
+            via_std: [0.0; 3],
+            training: TrainingCounts::default(),
+            feature_steps: Vec::new(),
+            optimization: OptimizationSummary::default(),
+            bounds: Vec::new(),
+            initial_q: Vec::new(),
+            sweep: Vec::new(),
+            threshold: 0,
+            separable: false,
+            grid_false_accepts: 0,
+            offline_s: 0.0,
+        }
+    }
+
+    /// The template trajectory stored in the plan.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] for a non-unit orientation or mismatched lengths.
+    pub fn template(&self) -> Result<Trajectory> {
+        let orientations = self
+            .template_orientations_wxyz
+            .iter()
+            .enumerate()
+            .map(|(t, q)| {
+                crate::io::unit_quaternion_wxyz(*q, 1e-6).map_err(|norm| {
+                    Error::invalid(
+                        format!("template orientation of step {t}"),
+                        format!("quaternion norm {norm}, not 1"),
+                    )
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Trajectory::new(
+            self.times_s.clone(),
+            self.template_positions
+                .iter()
+                .map(|p| Vector3::new(p[0], p[1], p[2]))
+                .collect(),
+            Some(orientations),
+        )
+    }
+}
+
+/// The offline result of one segment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SegmentPlan {
+    /// Segment index.
+    pub index: usize,
+    /// Index of the obstacle the segment passes.
+    pub obstacle: usize,
+    /// Local start (m).
+    pub start: [f64; 3],
+    /// Local end (m).
+    pub end: [f64; 3],
+    /// Tool orientation at the start (w, x, y, z).
+    pub start_orientation_wxyz: [f64; 4],
+    /// Tool orientation at the end (w, x, y, z).
+    pub end_orientation_wxyz: [f64; 4],
+    /// How the end was chosen.
+    pub end_kind: BoundaryKind,
+    /// Joint configuration at the start, shared with the previous segment (rad).
+    pub start_q: Vec<f64>,
+    /// Joint configuration at the end, shared with the next segment (rad).
+    pub end_q: Vec<f64>,
+    /// One plan per mode (above, left, right).
+    pub modes: Vec<ModePlan>,
+    /// Offline time of the segment (s).
+    pub offline_s: f64,
+}
+
+/// The offline result: everything online execution needs. Versioned JSON ([`Plan::to_json`],
+/// [`Plan::from_json_str`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    /// Always [`PLAN_FORMAT`].
+    pub format: String,
+    /// [`PLAN_VERSION`].
+    pub version: u32,
+    /// The scene the plan was made for (resolved, [`Scene::to_json`]).
+    pub scene: serde_json::Value,
+    /// Robot name.
+    pub robot: String,
+    /// Dofs of the robot.
+    pub n_dofs: usize,
+    /// Resamples per segment online.
+    pub max_resamples: usize,
+    /// The segments, in order.
+    pub segments: Vec<SegmentPlan>,
+    /// Offline wall-clock time (s; segments run in parallel).
+    pub offline_s: f64,
+}
+
+fn invalid_plan(source: &str, what: impl std::fmt::Display) -> Error {
+    Error::invalid(format!("plan {source}"), what.to_string())
+}
+
+impl Plan {
+    /// The plan as pretty JSON.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] when serialisation fails (non-finite numbers cannot occur: the
+    /// plan is validated when made).
+    pub fn to_json(&self) -> Result<String> {
+        serde_json::to_string_pretty(self)
+            .map_err(|e| Error::invalid("plan", format!("cannot be written as JSON: {e}")))
+    }
+
+    /// Reads and validates a plan (`source` names it in errors).
+    ///
+    /// # Errors
+    /// [`Error::Parse`] for malformed JSON or missing fields; [`Error::InvalidInput`] for another
+    /// format or version, or values that are out of range or inconsistent.
+    pub fn from_json_str(text: &str, source: &str) -> Result<Plan> {
+        let plan: Plan = serde_json::from_str(text)
+            .map_err(|e| Error::parse(source, e.line(), format!("not a plan file: {e}")))?;
+        plan.validate(source)?;
+        Ok(plan)
+    }
+
+    /// Checks the plan's values: format and version, shapes, finite numbers, bands lo ≤ hi.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] naming the first bad field.
+    pub fn validate(&self, source: &str) -> Result<()> {
+        if self.format != PLAN_FORMAT {
+            return Err(invalid_plan(
+                source,
+                format!("format {:?}, expected {PLAN_FORMAT:?}", self.format),
+            ));
+        }
+        if self.version != PLAN_VERSION {
+            return Err(invalid_plan(
+                source,
+                format!(
+                    "version {} but this program reads version {PLAN_VERSION}; make a new plan",
+                    self.version
+                ),
+            ));
+        }
+        if self.segments.is_empty() {
+            return Err(invalid_plan(source, "has no segments"));
+        }
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        for (i, s) in self.segments.iter().enumerate() {
+            let at = |f: &str| format!("segment {i}: {f}");
+            if s.index != i {
+                return Err(invalid_plan(source, at("index out of order")));
+            }
+            if !finite(&s.start) || !finite(&s.end) {
+                return Err(invalid_plan(source, at("start or end not finite")));
+            }
+            if s.start_q.len() != self.n_dofs || s.end_q.len() != self.n_dofs {
+                return Err(invalid_plan(source, at("start_q / end_q length != n_dofs")));
+            }
+            if !finite(&s.start_q) || !finite(&s.end_q) {
+                return Err(invalid_plan(source, at("start_q / end_q not finite")));
+            }
+            if i > 0 && self.segments[i - 1].end_q != s.start_q {
+                return Err(invalid_plan(
+                    source,
+                    at("start_q differs from the previous segment's end_q"),
+                ));
+            }
+            for m in &s.modes {
+                if m.excluded.is_some() {
+                    continue;
+                }
+                let at = |f: &str| format!("segment {i} mode {}: {f}", m.mode.name());
+                let n = m.times_s.len();
+                if n < 3
+                    || m.template_positions.len() != n
+                    || m.template_orientations_wxyz.len() != n
+                {
+                    return Err(invalid_plan(
+                        source,
+                        at("template lengths differ or < 3 steps"),
+                    ));
+                }
+                if m.via_step == 0 || m.via_step >= n - 1 {
+                    return Err(invalid_plan(source, at("via_step outside 1..T-2")));
+                }
+                if m.grid.is_empty() || !m.grid.iter().all(|p| finite(p)) {
+                    return Err(invalid_plan(source, at("grid empty or not finite")));
+                }
+                if !finite(&m.via_mean) || !m.via_std.iter().all(|v| v.is_finite() && *v >= 0.0) {
+                    return Err(invalid_plan(
+                        source,
+                        at("via_mean / via_std not finite or σ < 0"),
+                    ));
+                }
+                if m.bounds.len() != n || m.initial_q.len() != n {
+                    return Err(invalid_plan(source, at("bounds / initial_q need T rows")));
+                }
+                for t in 0..n {
+                    if m.bounds[t].len() != self.n_dofs || m.initial_q[t].len() != self.n_dofs {
+                        return Err(invalid_plan(
+                            source,
+                            at(&format!("step {t}: not n_dofs values")),
+                        ));
+                    }
+                    if !finite(&m.initial_q[t])
+                        || !m.bounds[t].iter().all(|b| finite(b) && b[0] <= b[1])
+                    {
+                        return Err(invalid_plan(
+                            source,
+                            at(&format!("step {t}: a band is reversed or not finite")),
+                        ));
+                    }
+                }
+                if m.feature_steps.iter().any(|&t| t >= n) {
+                    return Err(invalid_plan(source, at("feature step beyond T")));
+                }
+                m.template()
+                    .map_err(|e| invalid_plan(source, at(&e.to_string())))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks that the plan was made for `scene` (same resolved obstacles, walls, poses, robot).
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] when it was not.
+    pub fn check_scene(&self, scene: &AdaptScene, source: &str) -> Result<()> {
+        if self.scene != scene.fingerprint || self.n_dofs != scene.chain.n_dofs() {
+            let name = self.scene["name"].as_str().unwrap_or("?");
+            return Err(invalid_plan(
+                source,
+                format!(
+                    "made for scene {name:?} with other obstacles, walls or poses than scene {:?}; \
+                     run without --plan to make a plan for this scene",
+                    scene.name
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+fn wxyz(q: &UnitQuaternion<f64>) -> [f64; 4] {
+    [q.w, q.i, q.j, q.k]
+}
+
+fn xyz(p: &Vector3<f64>) -> [f64; 3] {
+    [p.x, p.y, p.z]
+}
+
+fn describe(o: &Obstacle) -> String {
+    match o {
+        Obstacle::Cylinder(c) => format!(
+            "cylinder at ({:.3}, {:.3}), radius {:.3} m, z {}–{} m",
+            c.x, c.y, c.radius, c.z_min, c.z_max
+        ),
+        Obstacle::Sphere(s) => format!(
+            "sphere at ({:.3}, {:.3}, {:.3}), radius {:.3} m",
+            s.center.x, s.center.y, s.center.z, s.radius
+        ),
+        Obstacle::Box(b) => format!(
+            "box at ({:.3}, {:.3}, {:.3})",
+            b.center.x, b.center.y, b.center.z
+        ),
+    }
+}
+
+/// Reasons a task point cannot be used: inside an obstacle. `None` when clear.
+fn point_inside(scene: &AdaptScene, what: &str, p: &Vector3<f64>) -> Option<String> {
+    let probe = Capsule {
+        a: *p,
+        b: *p,
+        radius: 0.0,
+    };
+    scene.obstacles.iter().enumerate().find_map(|(i, o)| {
+        let d = distance_capsule_obstacle(&probe, o).distance;
+        (d < 0.0).then(|| {
+            format!(
+                "the {what} ({:.3}, {:.3}, {:.3}) is {:.1} mm inside obstacle {i} ({})",
+                p.x,
+                p.y,
+                p.z,
+                -d * 1e3,
+                describe(o)
+            )
+        })
+    })
+}
+
+/// IK of a boundary pose, warm-started, then the whole-arm check of that configuration.
+fn boundary_configuration(
+    scene: &AdaptScene,
+    what: &str,
+    p: &Vector3<f64>,
+    o: &UnitQuaternion<f64>,
+    initial: &[f64],
+) -> Result<std::result::Result<Vec<f64>, String>> {
+    let opts = IkOptions {
+        max_iterations: 200,
+        restarts: 30,
+        ..IkOptions::default()
+    };
+    let mut solver = IkSolver::new(&scene.chain, opts)?;
+    let target = IkTarget::pose_wxyz(xyz(p), wxyz(o))?;
+    let r = solver.solve(&target, initial)?;
+    if !r.converged() {
+        return Ok(Err(format!(
+            "the {what} pose ({:.3}, {:.3}, {:.3}) is out of reach of the robot (best IK residual {:.1} mm, {:.3} rad)",
+            p.x,
+            p.y,
+            p.z,
+            r.position_error_m * 1e3,
+            r.rotation_error_rad
+        )));
+    }
+    let q = DMatrix::from_fn(2, r.q.len(), |_, k| r.q[k]);
+    let check = check_trajectory(
+        &CheckScene {
+            chain: &scene.chain,
+            geometry: &scene.geometry,
+            obstacles: &scene.obstacles,
+            walls: &scene.walls,
+            start: *p,
+            end: *p,
+        },
+        &JointTrajectory::new(vec![0.0, 1.0], q)?,
+        &CheckSettings::default(),
+    )?;
+    if !check.clear {
+        return Ok(Err(format!(
+            "the robot collides at the {what} pose ({:.3}, {:.3}, {:.3}): {}",
+            p.x,
+            p.y,
+            p.z,
+            check.violations.first().map_or("", String::as_str)
+        )));
+    }
+    Ok(Ok(r.q))
+}
+
+/// Runs the offline stage of Algorithm 2 on `scene` (see the module documentation): segments,
+/// their shared boundary configurations, then every (segment, mode) in parallel.
+///
+/// # Errors
+/// [`Error::NoSolution`] when the task has no safe movement before any mode is tried (the start
+/// or end inside an obstacle or out of reach, no segment boundary); the errors of the
+/// generaliser, IK, ProMP fit, Algorithm 1 and the check for bad inputs. Excluded modes are data
+/// in the plan, not errors.
+pub fn plan(
+    scene: &AdaptScene,
+    demos: &Demonstrations,
+    opts: &AdaptOptions,
+    observer: &dyn AdaptObserver,
+) -> Result<Plan> {
+    let clock = Instant::now();
+    if opts.grid_per_axis < 2 {
+        return Err(Error::invalid(
+            "grid_per_axis",
+            "needs at least 2 values per axis",
+        ));
+    }
+    let (start, end) = (scene.start.position, scene.end.position);
+    for (what, p) in [("start", &start), ("end", &end)] {
+        if let Some(reason) = point_inside(scene, what, p) {
+            return Err(Error::NoSolution(reason));
+        }
+    }
+    let footprints = scene.footprints();
+    let bounds = segments(&footprints, &start, &end, &scene.walls)?;
+    observer.event(&AdaptEvent::Segments {
+        n_segments: bounds.len(),
+    });
+    // Boundary orientations and configurations, in order (each warm-starts the next).
+    let mut poses = vec![(start, scene.start.orientation, 0.0)];
+    for b in &bounds {
+        let o = scene
+            .start
+            .orientation
+            .slerp(&scene.end.orientation, b.end_along);
+        poses.push((b.end, o, b.end_along));
+    }
+    let mut configs: Vec<Vec<f64>> = Vec::with_capacity(poses.len());
+    for (k, (p, o, _)) in poses.iter().enumerate() {
+        let what = match k {
+            0 => "start".to_string(),
+            k if k == poses.len() - 1 => "end".to_string(),
+            k => format!("boundary {k}"),
+        };
+        if k > 0 && k < poses.len() - 1 {
+            if let Some(reason) = point_inside(scene, &what, p) {
+                return Err(Error::NoSolution(reason));
+            }
+        }
+        let initial = configs
+            .last()
+            .map_or(scene.chain.home().to_vec(), Clone::clone);
+        match boundary_configuration(scene, &what, p, o, &initial)? {
+            Ok(q) => configs.push(q),
+            Err(reason) => return Err(Error::NoSolution(reason)),
+        }
+    }
+    let jobs: Vec<(usize, Mode)> = (0..bounds.len())
+        .flat_map(|s| Mode::ALL.into_iter().map(move |m| (s, m)))
+        .collect();
+    let done: Vec<ModePlan> = jobs
+        .par_iter()
+        .map(|&(s, mode)| {
+            let b = &bounds[s];
+            let ctx = ModeJob {
+                scene,
+                footprints: &footprints,
+                obstacle: b.obstacle,
+                start: b.start,
+                end: b.end,
+                orientations: (poses[s].1, poses[s + 1].1),
+                q_start: &configs[s],
+                q_end: &configs[s + 1],
+                opts,
+            };
+            let m = prepare_mode(&ctx, mode, demos.get(mode))?;
+            observer.event(&AdaptEvent::ModeDone {
+                segment: s,
+                mode: &m,
+            });
+            Ok(m)
+        })
+        .collect::<Result<_>>()?;
+    let mut modes = done.into_iter();
+    let segments = bounds
+        .iter()
+        .enumerate()
+        .map(|(s, b)| {
+            let modes: Vec<ModePlan> = modes.by_ref().take(Mode::ALL.len()).collect();
+            SegmentPlan {
+                index: s,
+                obstacle: b.obstacle,
+                start: xyz(&b.start),
+                end: xyz(&b.end),
+                start_orientation_wxyz: wxyz(&poses[s].1),
+                end_orientation_wxyz: wxyz(&poses[s + 1].1),
+                end_kind: b.end_kind,
+                start_q: configs[s].clone(),
+                end_q: configs[s + 1].clone(),
+                offline_s: modes.iter().map(|m| m.offline_s).sum(),
+                modes,
+            }
+        })
+        .collect();
+    let plan = Plan {
+        format: PLAN_FORMAT.into(),
+        version: PLAN_VERSION,
+        scene: scene.fingerprint.clone(),
+        robot: scene.chain.name().to_string(),
+        n_dofs: scene.chain.n_dofs(),
+        max_resamples: opts.max_resamples,
+        segments,
+        offline_s: clock.elapsed().as_secs_f64(),
+    };
+    plan.validate("made by plan()")?;
+    Ok(plan)
+}
+
+/// Everything one (segment, mode) job needs.
+struct ModeJob<'a> {
+    scene: &'a AdaptScene,
+    footprints: &'a [Cylinder],
+    obstacle: usize,
+    start: Vector3<f64>,
+    end: Vector3<f64>,
+    orientations: (UnitQuaternion<f64>, UnitQuaternion<f64>),
+    q_start: &'a [f64],
+    q_end: &'a [f64],
+    opts: &'a AdaptOptions,
+}
+
+fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<ModePlan> {
+    let clock = Instant::now();
+    let scene = job.scene;
+    let name = mode.name();
+    let fp = job.footprints[job.obstacle];
+    let exclude = |reason: String| {
+        let mut m = ModePlan::excluded(mode, reason);
+        m.offline_s = clock.elapsed().as_secs_f64();
+        Ok(m)
+    };
+    if mode == Mode::Above {
+        let need = fp.z_max + ABOVE_MARGIN_M;
+        let limit = wall_z_limit(&scene.walls);
+        if !need.is_finite() {
+            return exclude(format!(
+                "above: obstacle {} has no top (unbounded)",
+                job.obstacle
+            ));
+        }
+        if need > limit {
+            return exclude(format!(
+                "above: obstacle top {:.2} m is out of reach (the tool point would need z ≥ {need:.2} m; the wall is at z = {limit:.3} m)",
+                fp.z_max
+            ));
+        }
+    }
+    let template = template_from(
+        demo,
+        &job.start,
+        &job.end,
+        job.orientations.0,
+        job.orientations.1,
+    )?;
+    let via_step = feature_step(&template)?;
+    let grid = via_grid(
+        mode,
+        &fp,
+        &template.positions[via_step],
+        job.opts.grid_per_axis,
+    );
+    let learned = Template::from_trajectory(&template)?;
+    let tools = grid
+        .iter()
+        .map(|v| {
+            tool_trajectory(
+                mode,
+                job.footprints,
+                &learned,
+                &job.start,
+                &job.end,
+                job.orientations,
+                via_step,
+                v,
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let ik_opts = IkOptions {
+        max_iterations: 200,
+        ..IkOptions::default()
+    };
+    let mut solver = IkSolver::new(&scene.chain, ik_opts)?;
+    let seg_scene = SegmentScene {
+        chain: &scene.chain,
+        geometry: &scene.geometry,
+        obstacles: &scene.obstacles,
+        walls: &scene.walls,
+        start: job.start,
+        end: job.end,
+    };
+    let set = joint_set(
+        &mut solver,
+        &seg_scene,
+        &tools,
+        &job.orientations.0,
+        job.q_start,
+        Some(job.q_end),
+        &job.opts.tool_links,
+        &job.opts.danger_links,
+    )?;
+    let training = TrainingCounts {
+        grid: grid.len(),
+        kept: set.joint_trajectories.len(),
+        ik_failures: set.ik_failures,
+        tool_unsafe: set.tool_unsafe,
+        danger_link_hits: set.danger_link_hits,
+    };
+    if set.joint_trajectories.len() < 2 {
+        let mut m = ModePlan::excluded(
+            mode,
+            format!(
+                "{name}: only {} of {} grid trajectories survive IK ({} failed) and the tool filter ({} unsafe); a ProMP needs at least 2",
+                training.kept, training.grid, training.ik_failures, training.tool_unsafe
+            ),
+        );
+        m.training = training;
+        m.offline_s = clock.elapsed().as_secs_f64();
+        return Ok(m);
+    }
+    let fit = FitOptions {
+        basis: Basis::new(job.opts.n_basis, FitOptions::default().basis.overlap)?,
+        cov_regularization: job.opts.cov_regularization,
+        noise_floor: job.opts.noise_floor,
+        ..FitOptions::default()
+    };
+    let promp = ProMp::fit(
+        &set.joint_trajectories,
+        scene
+            .chain
+            .dof_names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+        &fit,
+    )?;
+    let n_steps = template.len();
+    let mut task = TaskConstraints::new(scene.chain.clone());
+    let tool_frame = scene.chain.tool_frame();
+    task.walls = scene
+        .walls
+        .iter()
+        .map(|w| VirtualWall {
+            frame: tool_frame,
+            wall: *w,
+        })
+        .collect();
+    let model = ArmClearance::new(scene.geometry.clone(), scene.obstacles.clone())?;
+    task.repellers = Some(Repellers::with_witnesses(Arc::new(model), 0.0));
+    let task = task.with_start_end(job.start, job.end, n_steps);
+    let opt = optimize_promp(&promp, &task, &job.opts.algorithm1, &job.opts.refit)?;
+    let marginals = opt.promp.marginals_at(n_steps);
+    let hardware = scene.chain.limits();
+    let n_dofs = scene.chain.n_dofs();
+    let mut bands = vec![vec![[0.0; 2]; n_dofs]; n_steps];
+    let mut initial = vec![vec![0.0; n_dofs]; n_steps];
+    for t in 0..n_steps {
+        for k in 0..n_dofs {
+            let (mu, s) = (marginals.mu[t][k], marginals.sigma[t][k]);
+            let (hw_lo, hw_hi) = hardware[k];
+            let (mut lo, mut hi) = ((mu - 2.0 * s).max(hw_lo), (mu + 2.0 * s).min(hw_hi));
+            if lo > hi {
+                let c = mu.clamp(hw_lo, hw_hi);
+                (lo, hi) = (c, c);
+            }
+            bands[t][k] = [lo, hi];
+            initial[t][k] = mu.clamp(lo, hi);
+        }
+    }
+    let infeasible_steps = opt
+        .marginals
+        .feature_steps
+        .iter()
+        .zip(&opt.marginals.reports)
+        .filter(|(_, r)| {
+            !matches!(
+                r.status,
+                crate::optimize::StepStatus::Converged | crate::optimize::StepStatus::MaxIters
+            )
+        })
+        .map(|(t, _)| *t)
+        .collect();
+    let (mean, std) = grid_gaussian(&grid);
+    let mut m = ModePlan {
+        mode,
+        excluded: None,
+        times_s: template.times_s.clone(),
+        template_positions: template.positions.iter().map(xyz).collect(),
+        template_orientations_wxyz: template
+            .orientations
+            .as_ref()
+            .map(|o| o.iter().map(wxyz).collect())
+            .unwrap_or_default(),
+        via_step,
+        grid: grid.iter().map(xyz).collect(),
+        via_mean: xyz(&mean),
+        via_std: xyz(&std),
+        training,
+        feature_steps: opt.marginals.feature_steps.clone(),
+        optimization: OptimizationSummary {
+            all_feasible: opt.marginals.all_feasible(),
+            infeasible_steps,
+            range_kept: opt.range_kept,
+            time_s: opt.time_s,
+        },
+        bounds: bands,
+        initial_q: initial,
+        sweep: Vec::new(),
+        threshold: 0,
+        separable: false,
+        grid_false_accepts: 0,
+        offline_s: 0.0,
+    };
+    // The sweep: every grid via-point executed as online, against the ground truth.
+    let runtime = ModeRuntime::new(&m, n_dofs)?;
+    for (tool, via) in tools.iter().zip(&grid) {
+        let targets = ik_targets(tool, &job.orientations.0)?;
+        let (sn, q) = bounded_ik(
+            &mut solver,
+            hardware,
+            &targets,
+            &runtime,
+            job.q_start,
+            job.q_end,
+        )?;
+        let (clear, min_clearance_m) = match &q {
+            Some(q) => {
+                let c = seg_scene.check(&tool.times_s, q)?;
+                let min = min_clearance_of(&c, &scene_links(&scene.geometry));
+                (c.clear, Some(min))
+            }
+            None => (false, None),
+        };
+        m.sweep.push(SweepPoint {
+            via: xyz(via),
+            success_number: sn,
+            executable: q.is_some(),
+            clear,
+            min_clearance_m,
+        });
+    }
+    match choose_threshold(&m.sweep, m.feature_steps.len()) {
+        Some((threshold, separable, false_accepts)) => {
+            m.threshold = threshold;
+            m.separable = separable;
+            m.grid_false_accepts = false_accepts;
+        }
+        None => {
+            let executable = m.sweep.iter().filter(|p| p.executable).count();
+            let worst = m
+                .sweep
+                .iter()
+                .filter_map(|p| p.min_clearance_m)
+                .fold(f64::INFINITY, f64::min);
+            let mut e = ModePlan::excluded(
+                mode,
+                format!(
+                    "{name}: none of the {} grid via-points gave a trajectory that passes the ground-truth check ({executable} had a joint solution at every step; smallest clearance {:.1} mm)",
+                    m.sweep.len(),
+                    worst * 1e3
+                ),
+            );
+            e.training = m.training;
+            e.feature_steps = m.feature_steps;
+            e.sweep = m.sweep;
+            m = e;
+        }
+    }
+    m.offline_s = clock.elapsed().as_secs_f64();
+    Ok(m)
+}
+
+fn scene_links(geometry: &RobotGeometry) -> Vec<String> {
+    geometry.links.iter().map(|l| l.name.clone()).collect()
+}
+
+/// (threshold, separable, swept false accepts), or `None` when no swept point passed the check.
+fn choose_threshold(sweep: &[SweepPoint], n_feature: usize) -> Option<(usize, bool, usize)> {
+    let counts = |tau: usize| {
+        sweep
+            .iter()
+            .filter(|p| p.executable && p.success_number >= tau)
+            .fold((0usize, 0usize), |(tp, fp), p| {
+                if p.clear { (tp + 1, fp) } else { (tp, fp + 1) }
+            })
+    };
+    if counts(0).0 == 0 {
+        return None;
+    }
+    let top = n_feature.max(sweep.iter().map(|p| p.success_number).max().unwrap_or(0));
+    if let Some(tau) = (0..=top).find(|&t| {
+        let (tp, fp) = counts(t);
+        tp > 0 && fp == 0
+    }) {
+        return Some((tau, true, 0));
+    }
+    // Not separable: the threshold with the most successes minus failures (larger on ties).
+    let best = (0..=top).filter(|&t| counts(t).0 > 0).max_by_key(|&t| {
+        let (tp, fp) = counts(t);
+        (tp as i64 - fp as i64, t)
+    })?;
+    Some((best, false, counts(best).1))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point(sn: usize, clear: bool) -> SweepPoint {
+        SweepPoint {
+            via: [0.0; 3],
+            success_number: sn,
+            executable: true,
+            clear,
+            min_clearance_m: Some(0.0),
+        }
+    }
+
+    #[test]
+    fn threshold_separates_success_from_failure() {
+        let sweep = [
+            point(1, false),
+            point(2, false),
+            point(3, true),
+            point(5, true),
+        ];
+        assert_eq!(choose_threshold(&sweep, 5), Some((3, true, 0)));
+        let mixed = [
+            point(2, true),
+            point(4, false),
+            point(4, true),
+            point(5, true),
+        ];
+        assert_eq!(choose_threshold(&mixed, 5), Some((5, true, 0)));
+        let inseparable = [point(5, false), point(5, true), point(5, true)];
+        assert_eq!(choose_threshold(&inseparable, 5), Some((5, false, 1)));
+        assert_eq!(choose_threshold(&[point(3, false)], 5), None);
+    }
+}
