@@ -53,6 +53,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Algorithm 2: from a scene to a verified joint trajectory (offline plan, online execution).
+    Adapt(cmd::adapt::Args),
     /// Forward kinematics: every link frame and the tool point for one joint configuration.
     Fk(cmd::fk::Args),
     /// Inverse kinematics of a tool pose, within the joint limits.
@@ -83,6 +85,7 @@ fn main() -> ExitCode {
         Err(e) => return usage_error(&e),
     };
     let result = match &cli.command {
+        Command::Adapt(a) => cmd::adapt::run(a),
         Command::Fk(a) => cmd::fk::run(a),
         Command::Ik(a) => cmd::ik::run(a),
         Command::IkPath(a) => cmd::ik_path::run(a),

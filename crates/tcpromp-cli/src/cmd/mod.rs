@@ -1,5 +1,6 @@
 //! One module per subcommand: its arguments and its `run`.
 
+pub mod adapt;
 pub mod check;
 pub mod common;
 pub mod constraints;

@@ -1,0 +1,318 @@
+//! `tcpromp adapt --scene FILE --out DIR [--seed S] [--plan FILE] [--executions N]`: Algorithm 2
+//! from a scene to a verified joint trajectory (paper §3, `tcpromp::adapt`).
+//!
+//! Offline (skipped with `--plan`): segments, per mode a safe training set, Algorithm 1, bounds,
+//! thresholds and excluded modes; progress on stderr. Online: `--executions` executions with the
+//! seeds S, S+1, …; each is checked by the ground-truth check. Writes, atomically:
+//! DIR/plan.json (the offline plan), DIR/result.json (the report), and for a successful first
+//! execution DIR/trajectory.csv (`t,q1..q7`) and DIR/tool.csv (`t,x,y,z,qw,qx,qy,qz`).
+//! Exit 0 when the first execution succeeded, 1 when there is no safe movement (the reason is
+//! printed and in result.json), 2 for bad input.
+
+use crate::Outcome;
+use anyhow::{Context, Result, bail};
+use serde_json::{Value, json};
+use std::path::{Path, PathBuf};
+use tcpromp::adapt::execute::tool_poses;
+use tcpromp::adapt::{
+    AdaptEvent, AdaptObserver, AdaptOptions, AdaptScene, Demonstrations, Execution, Executor, Plan,
+    plan,
+};
+use tcpromp::demo::{DEFAULT_N_STEPS, Mode};
+use tcpromp::scene::Scene;
+
+/// Arguments of `tcpromp adapt`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// The scene file (TOML): xarm7, 1–5 obstacles (cylinders, spheres, boxes), walls, start and
+    /// end tool poses.
+    #[arg(long, value_name = "FILE")]
+    pub scene: PathBuf,
+    /// Output folder (created when missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Seed of the first execution (execution i uses S + i).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Reuse an offline plan (plan.json of an earlier run on the same scene): online only.
+    #[arg(long, value_name = "FILE")]
+    pub plan: Option<PathBuf>,
+    /// Executions to run (the first one's trajectory is written).
+    #[arg(long, default_value_t = 1)]
+    pub executions: usize,
+    /// Via-point grid values per varied axis (above: n³ via-points, left/right: n²).
+    #[arg(long, default_value_t = 4)]
+    pub grid: usize,
+    /// Folder with one demonstration CSV per mode (above.csv, left.csv, right.csv: t,x,y,z,qw,qx,qy,qz)
+    /// [default: the built-in synthetic demonstrations of seed 7, as in data/demos/].
+    #[arg(long, value_name = "DIR")]
+    pub demos: Option<PathBuf>,
+    /// Resamples per segment before an execution gives up.
+    #[arg(long, default_value_t = 100)]
+    pub max_resamples: usize,
+}
+
+struct Progress;
+
+impl AdaptObserver for Progress {
+    fn event(&self, event: &AdaptEvent<'_>) {
+        match event {
+            AdaptEvent::Segments { n_segments } => {
+                eprintln!("offline: {n_segments} segment(s), 3 modes each");
+            }
+            AdaptEvent::ModeDone { segment, mode } => match &mode.excluded {
+                Some(reason) => eprintln!("  segment {segment} excluded {reason}"),
+                None => eprintln!(
+                    "  segment {segment} {:<5}: {} of {} training trajectories, {} feature steps, threshold {}{} ({:.2} s)",
+                    mode.mode.name(),
+                    mode.training.kept,
+                    mode.training.grid,
+                    mode.feature_steps.len(),
+                    mode.threshold,
+                    if mode.separable {
+                        ""
+                    } else {
+                        " (not separable on the grid)"
+                    },
+                    mode.offline_s
+                ),
+            },
+        }
+    }
+}
+
+fn demonstrations(dir: Option<&Path>) -> Result<Demonstrations> {
+    let Some(dir) = dir else {
+        return Ok(Demonstrations::synthetic(7, DEFAULT_N_STEPS)?);
+    };
+    let one = |m: Mode| -> Result<_> {
+        let path = dir.join(format!("{}.csv", m.name()));
+        let raw = tcpromp::demo::load_csv(&path)?;
+        Ok(tcpromp::demo::prepare(&raw, DEFAULT_N_STEPS)
+            .with_context(|| format!("--demos {}", path.display()))?)
+    };
+    Ok(Demonstrations {
+        above: one(Mode::Above)?,
+        left: one(Mode::Left)?,
+        right: one(Mode::Right)?,
+    })
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    Some(v[v.len() / 2])
+}
+
+fn write(path: &Path, text: &str) -> Result<()> {
+    Ok(tcpromp::io::write_atomic(path, text.as_bytes())?)
+}
+
+/// The result.json of one run.
+fn result_json(
+    args: &Args,
+    plan: &Plan,
+    plan_reused: bool,
+    first: &Execution,
+    all: &[Execution],
+) -> Value {
+    let segments: Vec<Value> = plan
+        .segments
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let e = first.segments.get(i);
+            let modes: Vec<Value> = s
+                .modes
+                .iter()
+                .map(|m| {
+                    json!({"mode": m.mode, "excluded": m.excluded, "feature_steps": m.feature_steps.len(),
+                        "threshold": m.excluded.is_none().then_some(m.threshold),
+                        "separable": m.separable, "grid_false_accepts": m.grid_false_accepts,
+                        "training": m.training, "sweep_clear": m.sweep.iter().filter(|p| p.clear).count(),
+                        "sweep": m.sweep.len(), "all_feasible": m.optimization.all_feasible,
+                        "range_kept": m.optimization.range_kept, "offline_s": m.offline_s})
+                })
+                .collect();
+            let excluded: Vec<Value> = s
+                .modes
+                .iter()
+                .filter_map(|m| m.excluded.as_ref().map(|r| json!({"mode": m.mode, "reason": r})))
+                .collect();
+            json!({
+                "index": i, "start": s.start, "end": s.end, "end_kind": s.end_kind,
+                "mode": e.and_then(|e| e.mode),
+                "via_point": e.and_then(|e| e.via_point),
+                "feature_steps": e.map(|e| e.feature_steps),
+                "threshold": e.and_then(|e| e.threshold),
+                "success_number": e.and_then(|e| e.success_number),
+                "resamples": e.map(|e| e.resamples),
+                "below_threshold": e.map(|e| e.below_threshold),
+                "ik_failures": e.map(|e| e.ik_failures),
+                "threshold_accepts": e.map(|e| e.threshold_accepts),
+                "threshold_false_accepts": e.map(|e| e.threshold_false_accepts),
+                "excluded_modes": excluded,
+                "modes": modes,
+                "offline_s": s.offline_s,
+            })
+        })
+        .collect();
+    let successes = all.iter().filter(|e| e.success).count();
+    let accepts: usize = all.iter().map(|e| e.threshold_accepts).sum();
+    let false_accepts: usize = all.iter().map(|e| e.threshold_false_accepts).sum();
+    json!({
+        "success": first.success,
+        "reason": first.reason,
+        "scene": args.scene.display().to_string(),
+        "seed": args.seed,
+        "plan_reused": plan_reused,
+        "segments": segments,
+        "min_clearance_m": first.min_clearance_m,
+        "timing": {
+            "offline_s": if plan_reused { 0.0 } else { plan.offline_s },
+            "plan_offline_s": plan.offline_s,
+            "online_s": first.online_s,
+            "check_s": first.check_s,
+        },
+        "threshold_accepts": first.threshold_accepts,
+        "threshold_false_accepts": first.threshold_false_accepts,
+        "executions": {
+            "n": all.len(),
+            "successes": successes,
+            "success_rate": successes as f64 / all.len().max(1) as f64,
+            "online_s_median": median(all.iter().map(|e| e.online_s).collect()),
+            "check_s_median": median(all.iter().map(|e| e.check_s).collect()),
+            "threshold_accepts": accepts,
+            "threshold_false_accepts": false_accepts,
+            "threshold_false_accept_rate": if accepts > 0 { Some(false_accepts as f64 / accepts as f64) } else { None },
+            "failures": all.iter().enumerate().filter(|(_, e)| !e.success)
+                .map(|(i, e)| json!({"seed": args.seed + i as u64, "reason": e.reason})).collect::<Vec<_>>(),
+        },
+    })
+}
+
+/// Runs `tcpromp adapt`.
+pub fn run(args: &Args) -> Result<Outcome> {
+    if args.executions == 0 {
+        bail!("--executions must be at least 1");
+    }
+    if args.grid < 2 {
+        bail!("--grid must be at least 2");
+    }
+    let scene = Scene::load(&args.scene)?;
+    let scene = AdaptScene::from_scene(&scene)
+        .with_context(|| format!("--scene {}", args.scene.display()))?;
+    if args.out.exists() && !args.out.is_dir() {
+        bail!("--out {}: is a file; give a folder", args.out.display());
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("--out {}: cannot create the folder", args.out.display()))?;
+    let (plan_path, result_path) = (args.out.join("plan.json"), args.out.join("result.json"));
+    let (traj_path, tool_path) = (args.out.join("trajectory.csv"), args.out.join("tool.csv"));
+    // Never leave a trajectory of an earlier run beside a failed result.
+    for p in [&traj_path, &tool_path] {
+        if p.is_file() {
+            std::fs::remove_file(p).with_context(|| format!("cannot remove {}", p.display()))?;
+        }
+    }
+    let (the_plan, reused) = match &args.plan {
+        Some(path) => {
+            let text = tcpromp::io::read_text(path)?;
+            let source = path.display().to_string();
+            let p = Plan::from_json_str(&text, &source)?;
+            p.check_scene(&scene, &source)?;
+            eprintln!("offline: reusing {source}");
+            (p, true)
+        }
+        None => {
+            let demos = demonstrations(args.demos.as_deref())?;
+            let opts = AdaptOptions {
+                grid_per_axis: args.grid,
+                max_resamples: args.max_resamples,
+                ..AdaptOptions::default()
+            };
+            match plan(&scene, &demos, &opts, &Progress) {
+                Ok(p) => (p, false),
+                Err(tcpromp::Error::NoSolution(reason)) => {
+                    let result = json!({"success": false, "reason": reason, "scene": args.scene.display().to_string(),
+                        "segments": [], "min_clearance_m": null,
+                        "timing": {"offline_s": null, "online_s": null, "check_s": null},
+                        "threshold_false_accepts": 0});
+                    write(&result_path, &serde_json::to_string_pretty(&result)?)?;
+                    eprintln!("no safe movement: {reason}");
+                    eprintln!("report: {}", result_path.display());
+                    return Ok(Outcome::NoSolution);
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+    };
+    let mut the_plan = the_plan;
+    if !reused {
+        the_plan.max_resamples = args.max_resamples;
+    }
+    write(&plan_path, &the_plan.to_json()?)?;
+    let mut executor = Executor::new(&scene, &the_plan)?;
+    executor.max_resamples = args.max_resamples;
+    let all = (0..args.executions)
+        .map(|i| executor.execute(args.seed + i as u64))
+        .collect::<tcpromp::Result<Vec<_>>>()?;
+    let first = &all[0];
+    let result = result_json(args, &the_plan, reused, first, &all);
+    if first.success {
+        let trajectory = first
+            .trajectory
+            .as_ref()
+            .context("a successful execution has a trajectory")?;
+        trajectory.save(&traj_path)?;
+        let mut tool = String::from("t,x,y,z,qw,qx,qy,qz\n");
+        for (t, pose) in trajectory
+            .times
+            .iter()
+            .zip(tool_poses(&scene.chain, trajectory)?)
+        {
+            let (p, q) = (pose.translation.vector, pose.rotation);
+            tool.push_str(&format!(
+                "{t},{},{},{},{},{},{},{}\n",
+                p.x, p.y, p.z, q.w, q.i, q.j, q.k
+            ));
+        }
+        write(&tool_path, &tool)?;
+    }
+    write(&result_path, &serde_json::to_string_pretty(&result)?)?;
+    let successes = all.iter().filter(|e| e.success).count();
+    for (i, e) in first.segments.iter().enumerate() {
+        if let Some(m) = e.mode {
+            outln!(
+                "segment {i}: {} (success number {} of {} feature steps, threshold {}, {} resample(s))",
+                m.name(),
+                e.success_number.unwrap_or(0),
+                e.feature_steps,
+                e.threshold.unwrap_or(0),
+                e.resamples
+            );
+        }
+    }
+    if args.executions > 1 {
+        outln!("{successes} of {} executions succeeded", args.executions);
+    }
+    outln!("plan:   {}", plan_path.display());
+    outln!("report: {}", result_path.display());
+    if first.success {
+        outln!(
+            "trajectory: {} (tool poses: {}); checked clear, min clearance {:.4} m",
+            traj_path.display(),
+            tool_path.display(),
+            first.min_clearance_m.unwrap_or(f64::NAN)
+        );
+        Ok(Outcome::Success)
+    } else {
+        eprintln!(
+            "no safe movement: {}",
+            first.reason.as_deref().unwrap_or("(no reason recorded)")
+        );
+        Ok(Outcome::NoSolution)
+    }
+}
