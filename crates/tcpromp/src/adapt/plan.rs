@@ -608,7 +608,13 @@ fn point_inside(scene: &AdaptScene, what: &str, p: &Vector3<f64>) -> Option<Stri
     })
 }
 
-/// IK of a boundary pose, warm-started, then the whole-arm check of that configuration.
+/// Seeded random initial guesses tried for a boundary configuration when the warm-started
+/// solution collides or does not converge.
+const BOUNDARY_IK_CANDIDATES: usize = 64;
+
+/// IK of a boundary pose: the warm-started solution when it is clear of every obstacle (whole-arm
+/// check); otherwise, of [`BOUNDARY_IK_CANDIDATES`] seeded random starts, the clear solution
+/// nearest to the warm start. `Err(reason)` when no clear solution is found.
 fn boundary_configuration(
     scene: &AdaptScene,
     what: &str,
@@ -616,47 +622,82 @@ fn boundary_configuration(
     o: &UnitQuaternion<f64>,
     initial: &[f64],
 ) -> Result<std::result::Result<Vec<f64>, String>> {
+    use rand::{Rng, SeedableRng};
     let opts = IkOptions {
         max_iterations: 200,
-        restarts: 30,
         ..IkOptions::default()
     };
     let mut solver = IkSolver::new(&scene.chain, opts)?;
     let target = IkTarget::pose_wxyz(xyz(p), wxyz(o))?;
-    let r = solver.solve(&target, initial)?;
-    if !r.converged() {
-        return Ok(Err(format!(
-            "the {what} pose ({:.3}, {:.3}, {:.3}) is out of reach of the robot (best IK residual {:.1} mm, {:.3} rad)",
-            p.x,
-            p.y,
-            p.z,
-            r.position_error_m * 1e3,
-            r.rotation_error_rad
-        )));
+    let check = |q: &[f64]| -> Result<crate::check::CheckReport> {
+        let qm = DMatrix::from_fn(2, q.len(), |_, k| q[k]);
+        check_trajectory(
+            &CheckScene {
+                chain: &scene.chain,
+                geometry: &scene.geometry,
+                obstacles: &scene.obstacles,
+                walls: &scene.walls,
+                start: *p,
+                end: *p,
+            },
+            &JointTrajectory::new(vec![0.0, 1.0], qm)?,
+            &CheckSettings::default(),
+        )
+    };
+    let first = solver.solve(&target, initial)?;
+    let mut first_violation = None;
+    if first.converged() {
+        let c = check(&first.q)?;
+        if c.clear {
+            return Ok(Ok(first.q));
+        }
+        first_violation = c.violations.first().cloned();
     }
-    let q = DMatrix::from_fn(2, r.q.len(), |_, k| r.q[k]);
-    let check = check_trajectory(
-        &CheckScene {
-            chain: &scene.chain,
-            geometry: &scene.geometry,
-            obstacles: &scene.obstacles,
-            walls: &scene.walls,
-            start: *p,
-            end: *p,
-        },
-        &JointTrajectory::new(vec![0.0, 1.0], q)?,
-        &CheckSettings::default(),
-    )?;
-    if !check.clear {
-        return Ok(Err(format!(
-            "the robot collides at the {what} pose ({:.3}, {:.3}, {:.3}): {}",
-            p.x,
-            p.y,
-            p.z,
-            check.violations.first().map_or("", String::as_str)
-        )));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x00ad_a97);
+    let limits = scene.chain.limits().to_vec();
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    let mut any_converged = first.converged();
+    for _ in 0..BOUNDARY_IK_CANDIDATES {
+        let guess: Vec<f64> = limits
+            .iter()
+            .map(|&(lo, hi)| {
+                let (lo, hi) = (lo.max(-std::f64::consts::PI), hi.min(std::f64::consts::PI));
+                lo + (hi - lo) * rng.random::<f64>()
+            })
+            .collect();
+        let r = solver.solve(&target, &guess)?;
+        if !r.converged() {
+            continue;
+        }
+        any_converged = true;
+        let c = check(&r.q)?;
+        if !c.clear {
+            first_violation
+                .get_or_insert_with(|| c.violations.first().cloned().unwrap_or_default());
+            continue;
+        }
+        let d: f64 = r.q.iter().zip(initial).map(|(a, b)| (a - b).powi(2)).sum();
+        if best.as_ref().is_none_or(|b| d < b.0) {
+            best = Some((d, r.q));
+        }
     }
-    Ok(Ok(r.q))
+    if let Some((_, q)) = best {
+        return Ok(Ok(q));
+    }
+    let at = format!("({:.3}, {:.3}, {:.3})", p.x, p.y, p.z);
+    Ok(Err(if any_converged {
+        format!(
+            "the robot collides at the {what} pose {at} in every IK solution found ({} tried): {}",
+            BOUNDARY_IK_CANDIDATES + 1,
+            first_violation.unwrap_or_default()
+        )
+    } else {
+        format!(
+            "the {what} pose {at} is out of reach of the robot (best IK residual {:.1} mm, {:.3} rad)",
+            first.position_error_m * 1e3,
+            first.rotation_error_rad
+        )
+    }))
 }
 
 /// Runs the offline stage of Algorithm 2 on `scene` (see the module documentation): segments,
@@ -738,14 +779,22 @@ pub fn plan(
                 q_end: &configs[s + 1],
                 opts,
             };
-            let m = prepare_mode(&ctx, mode, demos.get(mode))?;
+            // A numerical failure of one mode (a fit without a Cholesky factor, an Algorithm 1
+            // error) excludes that mode with the error as its reason; it is not the task's end.
+            let m = prepare_mode(&ctx, mode, demos.get(mode)).unwrap_or_else(|e| {
+                let why = match e {
+                    Error::NoSolution(m) => m,
+                    other => format!("the ProMP fit failed: {other}"),
+                };
+                ModePlan::excluded(mode, format!("{}: {why}", mode.name()))
+            });
             observer.event(&AdaptEvent::ModeDone {
                 segment: s,
                 mode: &m,
             });
-            Ok(m)
+            m
         })
-        .collect::<Result<_>>()?;
+        .collect();
     let mut modes = done.into_iter();
     let segments = bounds
         .iter()
@@ -892,22 +941,38 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
         m.offline_s = clock.elapsed().as_secs_f64();
         return Ok(m);
     }
-    let fit = FitOptions {
-        basis: Basis::new(job.opts.n_basis, FitOptions::default().basis.overlap)?,
-        cov_regularization: job.opts.cov_regularization,
-        noise_floor: job.opts.noise_floor,
-        ..FitOptions::default()
+    // A training set whose trajectories nearly coincide leaves Σ_w numerically singular at the
+    // default ε; the ridge is raised (×100, at most twice) before giving up on the mode.
+    let mut promp = None;
+    let mut last_error = None;
+    for scale in [1.0, 1e2, 1e4] {
+        let fit = FitOptions {
+            basis: Basis::new(job.opts.n_basis, FitOptions::default().basis.overlap)?,
+            cov_regularization: job.opts.cov_regularization * scale,
+            noise_floor: job.opts.noise_floor,
+            ..FitOptions::default()
+        };
+        match ProMp::fit(
+            &set.joint_trajectories,
+            scene
+                .chain
+                .dof_names()
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+            &fit,
+        ) {
+            Ok(p) => {
+                promp = Some(p);
+                break;
+            }
+            Err(e @ Error::NotPositiveDefinite { .. }) => last_error = Some(e),
+            Err(e) => return Err(e),
+        }
+    }
+    let Some(promp) = promp else {
+        return Err(last_error.unwrap_or_else(|| Error::invalid("ProMP fit", "failed")));
     };
-    let promp = ProMp::fit(
-        &set.joint_trajectories,
-        scene
-            .chain
-            .dof_names()
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
-        &fit,
-    )?;
     let n_steps = template.len();
     let mut task = TaskConstraints::new(scene.chain.clone());
     let tool_frame = scene.chain.tool_frame();
@@ -922,7 +987,8 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
     let model = ArmClearance::new(scene.geometry.clone(), scene.obstacles.clone())?;
     task.repellers = Some(Repellers::with_witnesses(Arc::new(model), 0.0));
     let task = task.with_start_end(job.start, job.end, n_steps);
-    let opt = optimize_promp(&promp, &task, &job.opts.algorithm1, &job.opts.refit)?;
+    let opt = optimize_promp(&promp, &task, &job.opts.algorithm1, &job.opts.refit)
+        .map_err(|e| Error::NoSolution(format!("Algorithm 1 and the refit: {e}")))?;
     let marginals = opt.promp.marginals_at(n_steps);
     let hardware = scene.chain.limits();
     let n_dofs = scene.chain.n_dofs();
