@@ -27,13 +27,15 @@ use nalgebra::{DMatrix, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::Arc;
+use tcpromp::adapt::fine_tune::tool_trajectory;
+use tcpromp::adapt::ik::{SegmentScene, joint_set};
 use tcpromp::check::{CheckReport, CheckScene, CheckSettings, check_trajectory};
 use tcpromp::constraints::{Repellers, StepReport, TaskConstraints, VirtualWall, evaluate_steps};
 use tcpromp::demo::{Mode, Trajectory};
-use tcpromp::generalize::{Task, Template, Variant};
+use tcpromp::generalize::Template;
 use tcpromp::geometry::{ArmClearance, Cylinder, Obstacle, RobotGeometry, Wall};
 use tcpromp::promp::{Basis, FitOptions, ProMp};
-use tcpromp::robot::{Chain, IkOptions, IkSolver, IkTarget, XARM7_HOME, xarm7_gripper};
+use tcpromp::robot::{Chain, IkOptions, IkSolver, XARM7_HOME, xarm7_gripper};
 use tcpromp::trajectory::JointTrajectory;
 
 /// Basis functions per joint of the initial ProMPs (paper §4.1).
@@ -328,152 +330,34 @@ pub fn spec(
     })
 }
 
-/// Radius of the sphere that models the tool (gripper and link 7) in the quick safety test of
-/// the fine-tuning (method.md §7), m: the gripper body capsule (radius 0.074 m, half length
-/// 0.016 m) plus 1 cm.
-pub const TOOL_SPHERE_RADIUS_M: f64 = 0.10;
-/// Height the tool point keeps above an obstacle's top in mode `above`, m.
-pub const ABOVE_MARGIN_M: f64 = 0.02;
-/// Extra distance a fine-tuned point is moved beyond the safety boundary, m.
-pub const FINE_TUNE_EXTRA_M: f64 = 0.005;
-/// Bounded number of fine-tuning rounds per trajectory.
-pub const FINE_TUNE_ROUNDS: usize = 8;
-
-/// How far the tool point `p` is inside the danger zone of obstacle `o` in `mode` (≤ 0: safe),
-/// and the point moved to safety (Z up for `above`, Y away from the axis otherwise).
-fn danger(mode: Mode, o: &Cylinder, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
-    let horizontal = ((p.x - o.x).powi(2) + (p.y - o.y).powi(2)).sqrt();
-    let lateral = o.radius + TOOL_SPHERE_RADIUS_M - horizontal;
-    let vertical = o.z_max + ABOVE_MARGIN_M - p.z;
-    let deficit = lateral.min(vertical);
-    let mut moved = *p;
-    match mode {
-        Mode::Above => moved.z += vertical + FINE_TUNE_EXTRA_M,
-        Mode::Left | Mode::Right => {
-            let side = if mode == Mode::Left { 1.0 } else { -1.0 };
-            // The y that puts the point at the safe horizontal distance on the mode's side.
-            let need = o.radius + TOOL_SPHERE_RADIUS_M + FINE_TUNE_EXTRA_M;
-            let dx = (p.x - o.x).abs().min(need);
-            moved.y = o.y + side * (need * need - dx * dx).sqrt();
-        }
-    }
-    (deficit, moved)
-}
-
-/// The paper's fine-tuning (§4.1, method.md §7): while some inner step of `trajectory` is inside
-/// an obstacle's danger zone (tool sphere model), the most dangerous step is moved to safety and
-/// made a via-point, and the trajectory is regenerated (at most [`FINE_TUNE_ROUNDS`] rounds).
-fn fine_tune(
-    spec: &ProblemSpec,
-    template: &Template,
-    mut task: Task,
-    mut trajectory: Trajectory,
-) -> Result<Trajectory> {
-    let n = trajectory.positions.len();
-    for _ in 0..FINE_TUNE_ROUNDS {
-        let mut worst: Option<(f64, usize, Vector3<f64>)> = None;
-        for (t, p) in trajectory.positions.iter().enumerate().take(n - 1).skip(1) {
-            for o in &spec.obstacles {
-                let (d, moved) = danger(spec.mode, o, p);
-                if d > 0.0 && worst.is_none_or(|w| d > w.0) {
-                    worst = Some((d, t, moved));
-                }
-            }
-        }
-        let Some((_, step, moved)) = worst else {
-            break;
-        };
-        task.via_points.retain(|v| v.step != step);
-        task = task.with_via(step, moved);
-        trajectory = template.generate(&task, Variant::Exact)?;
-    }
-    Ok(trajectory)
-}
+pub use tcpromp::adapt::{
+    ABOVE_MARGIN_M, FINE_TUNE_EXTRA_M, FINE_TUNE_ROUNDS, TOOL_SPHERE_RADIUS_M,
+};
 
 /// The generalised tool trajectories of a spec: one per via-point, exact variant, gripper down,
-/// fine-tuned to keep the tool out of the obstacles' danger zones.
+/// fine-tuned to keep the tool out of the obstacles' danger zones
+/// ([`tcpromp::adapt::fine_tune::tool_trajectory`]).
 ///
 /// # Errors
 /// Those of the generaliser.
 pub fn tool_trajectories(spec: &ProblemSpec) -> Result<Vec<Trajectory>> {
     let template = Template::from_trajectory(&spec.template)?;
+    let q = scenarios::tool_orientation();
     spec.via_points
         .iter()
         .map(|p| {
-            let mut task = Task::new(spec.start, spec.end).with_via(spec.via_step, *p);
-            task.start_orientation = Some(scenarios::tool_orientation());
-            task.end_orientation = Some(scenarios::tool_orientation());
-            let first = template.generate(&task, Variant::Exact)?;
-            fine_tune(spec, &template, task, first)
+            Ok(tool_trajectory(
+                spec.mode,
+                &spec.obstacles,
+                &template,
+                &spec.start,
+                &spec.end,
+                (q, q),
+                spec.via_step,
+                p,
+            )?)
         })
         .collect()
-}
-
-/// IK targets (tool pose, gripper down) of a tool trajectory.
-fn ik_targets(tool: &Trajectory) -> Result<Vec<IkTarget>> {
-    let q = scenarios::tool_orientation();
-    tool.positions
-        .iter()
-        .enumerate()
-        .map(|(t, p)| {
-            let o = tool.orientations.as_ref().map_or(q, |o| o[t]);
-            Ok(IkTarget::pose_wxyz([p.x, p.y, p.z], [o.w, o.i, o.j, o.k])?)
-        })
-        .collect()
-}
-
-/// Trajectory IK that also agrees at the end: a forward pass warm-started from `initial` (the
-/// shared start solution); with an `end_anchor` (the first trajectory's end solution), also a
-/// backward pass from it, and every step is then re-solved from the blend
-/// (1 − w_t) q_fwd + w_t q_bwd, w_t = smoothstep(t / (T − 1)). A 7-dof arm drifts in its null
-/// space along different paths, so forward passes alone end in different joint configurations
-/// at the same end pose; the per-joint-independent moment matching would read that spread as a
-/// violated end waypoint. Returns `None` when some step does not converge.
-fn two_sided_ik(
-    solver: &mut IkSolver<'_>,
-    targets: &[IkTarget],
-    initial: &[f64],
-    end_anchor: Option<&[f64]>,
-) -> Result<Option<(DMatrix<f64>, f64, f64)>> {
-    let n = targets.len();
-    let forward = solver.solve_trajectory(targets, initial)?;
-    if !forward.all_converged() {
-        return Ok(None);
-    }
-    let n_dofs = initial.len();
-    let errors = |steps: &[tcpromp::robot::IkReport]| {
-        steps.iter().fold((0.0_f64, 0.0_f64), |(p, r), s| {
-            (p.max(s.position_error_m), r.max(s.rotation_error_rad))
-        })
-    };
-    let Some(anchor) = end_anchor else {
-        let (p, r) = errors(&forward.steps);
-        let q = DMatrix::from_fn(n, n_dofs, |t, k| forward.steps[t].q[k]);
-        return Ok(Some((q, p, r)));
-    };
-    let reversed: Vec<IkTarget> = targets.iter().rev().cloned().collect();
-    let backward = solver.solve_trajectory(&reversed, anchor)?;
-    if !backward.all_converged() {
-        return Ok(None);
-    }
-    let mut steps = Vec::with_capacity(n);
-    let mut guess = vec![0.0; n_dofs];
-    for (t, target) in targets.iter().enumerate() {
-        let s = t as f64 / (n - 1).max(1) as f64;
-        let w = s * s * (3.0 - 2.0 * s);
-        let (qf, qb) = (&forward.steps[t].q, &backward.steps[n - 1 - t].q);
-        for k in 0..n_dofs {
-            guess[k] = (1.0 - w) * qf[k] + w * qb[k];
-        }
-        let r = solver.solve(target, &guess)?;
-        if !r.converged() {
-            return Ok(None);
-        }
-        steps.push(r);
-    }
-    let (p, r) = errors(&steps);
-    let q = DMatrix::from_fn(n, n_dofs, |t, k| steps[t].q[k]);
-    Ok(Some((q, p, r)))
 }
 
 /// Builds the problem of a spec (see the module documentation).
@@ -496,49 +380,34 @@ pub fn build(spec: ProblemSpec, opts: &BuildOptions) -> Result<Problem> {
         max_iterations: 200,
         ..IkOptions::default()
     };
-    let mut kept_tools = Vec::new();
-    let mut joints = Vec::new();
-    let (mut ik_failures, mut tool_unsafe, mut danger_link_hits) = (0, 0, 0);
-    let (mut max_pos, mut max_rot) = (0.0_f64, 0.0_f64);
     let mut solver = IkSolver::new(&chain, ik_options)?;
-    let mut initial = XARM7_HOME.to_vec();
-    let mut end_anchor: Option<Vec<f64>> = None;
+    let names = |l: &[&str]| l.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let scene = SegmentScene {
+        chain: &chain,
+        geometry: &geometry,
+        obstacles: &obstacles,
+        walls: &walls,
+        start: spec.start,
+        end: spec.end,
+    };
     // Warm start: the first trajectory from the home pose; every later one starts from the first
-    // one's start solution and is pulled towards its end solution (see `two_sided_ik`), so all
-    // trajectories lie on one IK branch and share their end configurations.
-    for tool in tools {
-        let targets = ik_targets(&tool)?;
-        let Some((q, pos_err, rot_err)) =
-            two_sided_ik(&mut solver, &targets, &initial, end_anchor.as_deref())?
-        else {
-            ik_failures += 1;
-            continue;
-        };
-        let check = check_joint_trajectory(&chain, &geometry, &obstacles, &walls, &spec, &q)?;
-        let min_of = |names: &[&str]| {
-            check
-                .obstacle_clearances
-                .iter()
-                .filter(|p| names.iter().any(|n| p.label.starts_with(&format!("{n}/"))))
-                .map(|p| p.min_clearance_m)
-                .fold(f64::INFINITY, f64::min)
-        };
-        if min_of(&TOOL_LINKS) < 0.0 {
-            tool_unsafe += 1;
-            continue;
-        }
-        if min_of(&DANGER_LINKS) < 0.0 {
-            danger_link_hits += 1;
-        }
-        max_pos = max_pos.max(pos_err);
-        max_rot = max_rot.max(rot_err);
-        if joints.is_empty() {
-            initial = q.row(0).iter().copied().collect();
-            end_anchor = Some(q.row(N_STEPS - 1).iter().copied().collect());
-        }
-        joints.push(q);
-        kept_tools.push(tool);
-    }
+    // one's start solution and is pulled towards its end solution, so all trajectories lie on one
+    // IK branch and share their end configurations.
+    let set = joint_set(
+        &mut solver,
+        &scene,
+        &tools,
+        &scenarios::tool_orientation(),
+        &XARM7_HOME,
+        None,
+        &names(&TOOL_LINKS),
+        &names(&DANGER_LINKS),
+    )?;
+    let (ik_failures, tool_unsafe, danger_link_hits) =
+        (set.ik_failures, set.tool_unsafe, set.danger_link_hits);
+    let (max_pos, max_rot) = (set.ik_max_position_error_m, set.ik_max_rotation_error_rad);
+    let kept_tools: Vec<Trajectory> = set.kept.iter().map(|&i| tools[i].clone()).collect();
+    let joints = set.joint_trajectories;
     if joints.len() < 2 {
         return Err(tcpromp::Error::NoSolution(format!(
             "{} configuration {}: only {} of {} tool trajectories survive IK ({ik_failures} failed) and the tool filter ({tool_unsafe} unsafe); a ProMP needs at least 2",

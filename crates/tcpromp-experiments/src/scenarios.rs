@@ -23,7 +23,6 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use tcpromp::demo::synthetic::gripper_down;
 use tcpromp::demo::{self, Mode, SyntheticDemonstrator, Trajectory};
-use tcpromp::generalize::{Task, Template, Variant};
 use tcpromp::geometry::Cylinder;
 
 /// Steps T of every template and generated trajectory.
@@ -150,16 +149,7 @@ pub fn segments_for(
         .collect()
 }
 
-/// `n` equally spaced values from `lo` to `hi` (the midpoint for n = 1).
-pub fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
-    match n {
-        0 => Vec::new(),
-        1 => vec![(lo + hi) / 2.0],
-        _ => (0..n)
-            .map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64)
-            .collect(),
-    }
-}
+pub use tcpromp::adapt::grid::linspace;
 
 /// The raw default demonstration of `mode` (what `tcpromp demo --mode MODE --seed 7` writes).
 ///
@@ -225,10 +215,13 @@ pub fn template_from(
     start: &Vector3<f64>,
     end: &Vector3<f64>,
 ) -> tcpromp::Result<Trajectory> {
-    let mut task = Task::new(*start, *end);
-    task.start_orientation = Some(tool_orientation());
-    task.end_orientation = Some(tool_orientation());
-    Template::from_trajectory(demonstration)?.generate(&task, Variant::Paper)
+    tcpromp::adapt::grid::template_from(
+        demonstration,
+        start,
+        end,
+        tool_orientation(),
+        tool_orientation(),
+    )
 }
 
 /// The feature via-point grid of `mode` on the single-obstacle scene around `template_point`
@@ -244,27 +237,8 @@ pub fn single_via_grid_around(
     template_point: &Vector3<f64>,
     n: usize,
 ) -> Vec<Vector3<f64>> {
-    let around = |c: f64, half: f64| linspace(c - half, c + half, n);
-    let mut grid = Vec::new();
-    match mode {
-        Mode::Above => {
-            for x in around(b.x, R_SAFE_M) {
-                for y in around(b.y, R_SAFE_M) {
-                    for z in around(template_point.z, VIA_HALF_RANGE_M) {
-                        grid.push(Vector3::new(x, y, z));
-                    }
-                }
-            }
-        }
-        Mode::Left | Mode::Right => {
-            for y in around(template_point.y, VIA_HALF_RANGE_M) {
-                for z in around(template_point.z, VIA_HALF_RANGE_M) {
-                    grid.push(Vector3::new(template_point.x, y, z));
-                }
-            }
-        }
-    }
-    grid
+    // The library's grid uses the obstacle's radius for the above grid; the bottle's is R_safe.
+    tcpromp::adapt::grid::via_grid(mode, b, template_point, n)
 }
 
 #[cfg(test)]
