@@ -1,0 +1,133 @@
+//! `tcpromp adapt`: files, result fields, plan reuse, exit codes 0 / 1 / 2.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_tcpromp"))
+}
+
+fn scenes() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes")
+}
+
+#[test]
+fn single_obstacle_writes_a_checked_trajectory_and_a_reusable_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let run = |extra: &[&str], out: &Path| {
+        bin()
+            .args(["adapt", "--grid", "3", "--seed", "4", "--scene"])
+            .arg(scenes().join("single_obstacle.toml"))
+            .arg("--out")
+            .arg(out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = run(&[], &out);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("offline: 1 segment(s)"), "{stderr}");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("trajectory.csv") && stdout.contains("result.json"));
+    let traj = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    assert!(traj.starts_with("t,q1,q2,q3,q4,q5,q6,q7"), "{}", &traj[..40]);
+    let tool = std::fs::read_to_string(out.join("tool.csv")).unwrap();
+    assert!(tool.starts_with("t,x,y,z,qw,qx,qy,qz\n"));
+    assert_eq!(tool.lines().count(), traj.lines().count());
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("result.json")).unwrap()).unwrap();
+    assert_eq!(r["success"], true);
+    assert!(r["min_clearance_m"].as_f64().unwrap() >= 0.0);
+    for k in ["offline_s", "online_s", "check_s"] {
+        assert!(r["timing"][k].as_f64().is_some(), "{k}");
+    }
+    assert!(r["threshold_false_accepts"].as_u64().is_some());
+    let seg = &r["segments"][0];
+    for k in ["mode", "feature_steps", "threshold", "success_number", "resamples"] {
+        assert!(!seg[k].is_null(), "{k}");
+    }
+    assert!(seg["excluded_modes"].is_array());
+    // The plan written and read back: online only, the same execution.
+    let again = dir.path().join("again");
+    let plan = out.join("plan.json");
+    let o2 = run(&["--plan", plan.to_str().unwrap()], &again);
+    assert_eq!(o2.status.code(), Some(0), "{}", String::from_utf8_lossy(&o2.stderr));
+    assert!(String::from_utf8_lossy(&o2.stderr).contains("reusing"));
+    assert_eq!(
+        std::fs::read_to_string(again.join("trajectory.csv")).unwrap(),
+        traj
+    );
+    let r2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(again.join("result.json")).unwrap())
+            .unwrap();
+    assert_eq!(r2["plan_reused"], true);
+    // The plan of another scene is bad input.
+    let o3 = bin()
+        .arg("adapt")
+        .arg("--scene")
+        .arg(scenes().join("infinitely_high.toml"))
+        .arg("--out")
+        .arg(dir.path().join("other"))
+        .arg("--plan")
+        .arg(&plan)
+        .output()
+        .unwrap();
+    assert_eq!(o3.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o3.stderr).contains("made for scene"));
+}
+
+#[test]
+fn a_start_inside_an_obstacle_exits_1_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(scenes().join("single_obstacle.toml"))
+        .unwrap()
+        .replace("position = [0.25, 0.0, 0.10]", "position = [0.40, 0.0, 0.10]");
+    let scene = dir.path().join("inside.toml");
+    std::fs::write(&scene, text).unwrap();
+    let out = dir.path().join("out");
+    let o = bin()
+        .arg("adapt")
+        .arg("--scene")
+        .arg(&scene)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("inside obstacle 0"), "{stderr}");
+    assert!(!out.join("trajectory.csv").exists());
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("result.json")).unwrap()).unwrap();
+    assert_eq!(r["success"], false);
+    assert!(r["reason"].as_str().unwrap().contains("inside"));
+}
+
+#[test]
+fn a_malformed_plan_exits_2_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("plan.json");
+    for text in [
+        "{\"format\": \"tcpromp-adapt-plan\", \"version\": 1",
+        "{\"format\": \"tcpromp-adapt-plan\", \"version\": 99}",
+        "[1, 2, 3]",
+    ] {
+        std::fs::write(&plan, text).unwrap();
+        let o = bin()
+            .arg("adapt")
+            .arg("--scene")
+            .arg(scenes().join("single_obstacle.toml"))
+            .arg("--out")
+            .arg(dir.path().join("out"))
+            .arg("--plan")
+            .arg(&plan)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{text}: {stderr}");
+        assert!(stderr.contains("plan.json"), "{stderr}");
+        assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    }
+}
