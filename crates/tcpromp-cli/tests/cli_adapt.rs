@@ -32,7 +32,11 @@ fn single_obstacle_writes_a_checked_trajectory_and_a_reusable_plan() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("trajectory.csv") && stdout.contains("result.json"));
     let traj = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
-    assert!(traj.starts_with("t,q1,q2,q3,q4,q5,q6,q7"), "{}", &traj[..40]);
+    assert!(
+        traj.starts_with("t,q1,q2,q3,q4,q5,q6,q7"),
+        "{}",
+        &traj[..40]
+    );
     let tool = std::fs::read_to_string(out.join("tool.csv")).unwrap();
     assert!(tool.starts_with("t,x,y,z,qw,qx,qy,qz\n"));
     assert_eq!(tool.lines().count(), traj.lines().count());
@@ -45,7 +49,13 @@ fn single_obstacle_writes_a_checked_trajectory_and_a_reusable_plan() {
     }
     assert!(r["threshold_false_accepts"].as_u64().is_some());
     let seg = &r["segments"][0];
-    for k in ["mode", "feature_steps", "threshold", "success_number", "resamples"] {
+    for k in [
+        "mode",
+        "feature_steps",
+        "threshold",
+        "success_number",
+        "resamples",
+    ] {
         assert!(!seg[k].is_null(), "{k}");
     }
     assert!(seg["excluded_modes"].is_array());
@@ -53,15 +63,19 @@ fn single_obstacle_writes_a_checked_trajectory_and_a_reusable_plan() {
     let again = dir.path().join("again");
     let plan = out.join("plan.json");
     let o2 = run(&["--plan", plan.to_str().unwrap()], &again);
-    assert_eq!(o2.status.code(), Some(0), "{}", String::from_utf8_lossy(&o2.stderr));
+    assert_eq!(
+        o2.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o2.stderr)
+    );
     assert!(String::from_utf8_lossy(&o2.stderr).contains("reusing"));
     assert_eq!(
         std::fs::read_to_string(again.join("trajectory.csv")).unwrap(),
         traj
     );
     let r2: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(again.join("result.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(again.join("result.json")).unwrap()).unwrap();
     assert_eq!(r2["plan_reused"], true);
     // The plan of another scene is bad input.
     let o3 = bin()
@@ -83,7 +97,10 @@ fn a_start_inside_an_obstacle_exits_1_with_the_reason() {
     let dir = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(scenes().join("single_obstacle.toml"))
         .unwrap()
-        .replace("position = [0.25, 0.0, 0.10]", "position = [0.40, 0.0, 0.10]");
+        .replace(
+            "position = [0.25, 0.0, 0.10]",
+            "position = [0.40, 0.0, 0.10]",
+        );
     let scene = dir.path().join("inside.toml");
     std::fs::write(&scene, text).unwrap();
     let out = dir.path().join("out");

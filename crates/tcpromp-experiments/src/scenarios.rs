@@ -241,6 +241,114 @@ pub fn single_via_grid_around(
     tcpromp::adapt::grid::via_grid(mode, b, template_point, n)
 }
 
+/// The scenarios of the varied configurations (Tables 4–5, Figure 5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VariedScenario {
+    /// The three high hazardous obstacles (`scenes/three_obstacles.toml`, Figure 4).
+    Hazardous,
+    /// The nearly infinitely high bottle (`scenes/infinitely_high.toml`, Figure 5c).
+    InfinitelyHigh,
+    /// Varying relative positions: even configurations from `scenes/varying_between.toml`
+    /// (Figure 5a), odd ones from `scenes/varying_above.toml` (Figure 5b).
+    Varying,
+}
+
+impl VariedScenario {
+    /// All three, in table order.
+    pub const ALL: [VariedScenario; 3] = [
+        VariedScenario::Hazardous,
+        VariedScenario::InfinitelyHigh,
+        VariedScenario::Varying,
+    ];
+
+    /// The name used in result files.
+    pub fn name(self) -> &'static str {
+        match self {
+            VariedScenario::Hazardous => "hazardous",
+            VariedScenario::InfinitelyHigh => "infinitely_high",
+            VariedScenario::Varying => "varying",
+        }
+    }
+}
+
+/// Configurations per scenario in the paper's Tables 4–5.
+pub const VARIED_CONFIGURATIONS: usize = 30;
+/// Half range of the seeded obstacle displacement in x and y of a varied configuration (m).
+pub const VARIED_OBSTACLE_M: f64 = 0.01;
+/// Half range of the seeded start and end displacement per axis of a varied configuration (m).
+pub const VARIED_ENDPOINT_M: f64 = 0.01;
+
+/// Configuration `configuration` of `scenario`: the shipped scene with every obstacle moved by up
+/// to [`VARIED_OBSTACLE_M`] in x and y and the start and end by up to [`VARIED_ENDPOINT_M`] per
+/// axis, uniformly, seeded by (`seed`, scenario, configuration) with ChaCha8. Configuration 0
+/// (and 1 for [`VariedScenario::Varying`]) is the shipped scene itself.
+///
+/// # Errors
+/// Those of the scene parser (the shipped files are compiled in, so none in practice).
+pub fn varied_scene(
+    scenario: VariedScenario,
+    configuration: usize,
+    seed: u64,
+) -> tcpromp::Result<tcpromp::scene::Scene> {
+    use rand::{Rng, SeedableRng};
+    let (text, file) = match (scenario, configuration % 2) {
+        (VariedScenario::Hazardous, _) => (
+            include_str!("../../../scenes/three_obstacles.toml"),
+            "three_obstacles.toml",
+        ),
+        (VariedScenario::InfinitelyHigh, _) => (
+            include_str!("../../../scenes/infinitely_high.toml"),
+            "infinitely_high.toml",
+        ),
+        (VariedScenario::Varying, 0) => (
+            include_str!("../../../scenes/varying_between.toml"),
+            "varying_between.toml",
+        ),
+        (VariedScenario::Varying, _) => (
+            include_str!("../../../scenes/varying_above.toml"),
+            "varying_above.toml",
+        ),
+    };
+    let mut scene = tcpromp::scene::Scene::from_toml_str(text, file, std::path::Path::new("."))?;
+    let nominal = match scenario {
+        VariedScenario::Varying => configuration < 2,
+        _ => configuration == 0,
+    };
+    if nominal {
+        return Ok(scene);
+    }
+    let tag = scenario
+        .name()
+        .bytes()
+        .fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
+        });
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
+        seed ^ tag ^ (configuration as u64).wrapping_mul(0x9e37_79b9),
+    );
+    let mut j = |h: f64| rng.random_range(-h..=h);
+    for o in &mut scene.obstacles {
+        let (dx, dy) = (j(VARIED_OBSTACLE_M), j(VARIED_OBSTACLE_M));
+        match o {
+            tcpromp::geometry::Obstacle::Cylinder(c) => {
+                c.x += dx;
+                c.y += dy;
+            }
+            tcpromp::geometry::Obstacle::Sphere(s) => s.center += Vector3::new(dx, dy, 0.0),
+            tcpromp::geometry::Obstacle::Box(b) => b.center += Vector3::new(dx, dy, 0.0),
+        }
+    }
+    for pose in [&mut scene.start, &mut scene.end].into_iter().flatten() {
+        pose.position += Vector3::new(
+            j(VARIED_ENDPOINT_M),
+            j(VARIED_ENDPOINT_M),
+            j(VARIED_ENDPOINT_M),
+        );
+    }
+    scene.name = format!("{}_{configuration}", scene.name);
+    Ok(scene)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -290,6 +398,21 @@ mod tests {
         assert!((three.start.unwrap().position - three_start()).norm() < 1e-12);
         assert!((three.end.unwrap().position - three_end()).norm() < 1e-12);
         assert_walls(&three);
+    }
+
+    #[test]
+    fn varied_scenes_are_seeded_and_stay_near_the_shipped_ones() {
+        for sc in VariedScenario::ALL {
+            let a = varied_scene(sc, 5, 1).unwrap();
+            let b = varied_scene(sc, 5, 1).unwrap();
+            let c = varied_scene(sc, 5, 2).unwrap();
+            assert_eq!(a.obstacles, b.obstacles);
+            assert_ne!(a.obstacles, c.obstacles);
+            // Configuration 1 is nominal for `Varying` (odd: the above scene), 0 otherwise.
+            let nominal = varied_scene(sc, usize::from(sc == VariedScenario::Varying), 1).unwrap();
+            let d = (a.start.unwrap().position - nominal.start.unwrap().position).abs();
+            assert!(d.max() <= VARIED_ENDPOINT_M + 1e-12);
+        }
     }
 
     #[test]

@@ -8,7 +8,8 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 pub struct Args {
     /// Which experiment: table2 (similarity vs DMP), table3 (smoothness vs VMP), table4
-    /// (Algorithm 1 vs constrained ProMPs of ref. [22]).
+    /// (Algorithm 1 vs constrained ProMPs of ref. [22]), adapt (Algorithm 2 on the paper's scenes
+    /// and the varied configurations, §4.1–4.2, Figure 5).
     pub name: String,
     /// Output folder for JSON, CSV and SVG files (created when missing).
     #[arg(long, default_value = "out")]
