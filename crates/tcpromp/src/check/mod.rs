@@ -16,6 +16,8 @@
 //! `clear` is computed from the violation list in one place; NaN in any measure counts as a
 //! violation.
 
+pub mod validity;
+
 use crate::geometry::{
     ArmClearance, ClearanceModel, Obstacle, RobotGeometry, SelfClearance, Wall,
     distance_capsule_wall,

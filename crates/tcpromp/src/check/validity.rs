@@ -1,0 +1,586 @@
+//! Fast validity of single configurations and of straight joint-space motions, with the model and
+//! the verdicts of the ground-truth check ([`super::check_trajectory`]): the planners' inner loop.
+//!
+//! | symbol | code | meaning |
+//! |---|---|---|
+//! | q | `q` | joint positions (rad), length `n_dofs` |
+//! | q(s) | | q_a + s (q_b − q_a), s ∈ [0, 1], a straight motion in joint space |
+//! | δ | `resolution_rad` | largest change of any joint between two checked configurations |
+//! | margin | `CheckSettings::clearance_margin_m` | required obstacle clearance (m) |
+//!
+//! A configuration is valid exactly when the ground-truth check finds nothing at it: every joint
+//! within its limits, the wall points on the allowed side, every link capsule (the base included)
+//! at least the margin from every obstacle, every self-collision pair apart. The difference is
+//! speed: the tests run cheapest first (limits, walls, obstacles, self-collision), each pair is
+//! culled by the capsule's bounding sphere, and the first violation ends the test. The static
+//! links (the base) are tested once, when the checker is built. A motion is tested at
+//! ⌈max_k |q_b,k − q_a,k| / δ⌉ equal intervals in bisection order (midpoint first), so a colliding
+//! motion is usually rejected after a few configurations.
+
+use super::{CheckScene, CheckSettings, WallPoints};
+use crate::geometry::distance::distance_capsule_obstacle_below;
+use crate::geometry::robot_geometry::MAX_CAPSULES_PER_LINK;
+use crate::geometry::{Capsule, Obstacle, Wall, distance_capsule_capsule, distance_capsule_wall};
+use crate::robot::{Chain, Kinematics};
+use crate::{Error, Result};
+use std::fmt;
+
+/// The first thing found wrong with a configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Violation {
+    /// A joint beyond its limits (or NaN).
+    JointLimit {
+        /// Joint name.
+        joint: String,
+        /// Its position (rad or m).
+        position: f64,
+    },
+    /// A wall point on the forbidden side of a wall.
+    Wall {
+        /// Wall index.
+        wall: usize,
+        /// "tool" or a link name.
+        part: String,
+    },
+    /// A link closer to an obstacle than the margin.
+    Obstacle {
+        /// Link name.
+        link: String,
+        /// Obstacle index.
+        obstacle: usize,
+        /// The capsule's signed clearance (m).
+        clearance_m: f64,
+    },
+    /// Two links of a self-collision pair overlap.
+    SelfCollision {
+        /// First link name.
+        link_a: String,
+        /// Second link name.
+        link_b: String,
+    },
+}
+
+impl fmt::Display for Violation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Violation::JointLimit { joint, position } => {
+                write!(f, "joint {joint} at {position:.4} is outside its limits")
+            }
+            Violation::Wall { wall, part } => write!(f, "{part} beyond wall {wall}"),
+            Violation::Obstacle {
+                link,
+                obstacle,
+                clearance_m,
+            } => write!(
+                f,
+                "{link} clearance {clearance_m:.4} m to obstacle {obstacle} is below the margin"
+            ),
+            Violation::SelfCollision { link_a, link_b } => {
+                write!(f, "self-collision {link_a}/{link_b}")
+            }
+        }
+    }
+}
+
+/// One link's capsules in its own frame.
+#[derive(Debug, Clone)]
+struct LinkCapsules {
+    name: String,
+    frame: usize,
+    moves: bool,
+    n: usize,
+    local: [Capsule; MAX_CAPSULES_PER_LINK],
+}
+
+fn placeholder() -> Capsule {
+    Capsule {
+        a: nalgebra::Vector3::zeros(),
+        b: nalgebra::Vector3::zeros(),
+        radius: 0.0,
+    }
+}
+
+/// A lower bound of the capsule's distance to the obstacle from its bounding sphere (−∞ when
+/// there is no cheap bound).
+fn bounding_gap(c: &Capsule, obstacle: &Obstacle) -> f64 {
+    let m = (c.a + c.b) * 0.5;
+    let rho = 0.5 * (c.b - c.a).norm() + c.radius;
+    match obstacle {
+        Obstacle::Cylinder(cy) => {
+            let horizontal = (m.x - cy.x).hypot(m.y - cy.y) - cy.radius;
+            let above = m.z - cy.z_max;
+            let below = cy.z_min - m.z;
+            horizontal.max(above).max(below) - rho
+        }
+        Obstacle::Sphere(s) => (m - s.center).norm() - s.radius - rho,
+        Obstacle::Box(_) => f64::NEG_INFINITY,
+    }
+}
+
+fn sphere_gap(a: &Capsule, b: &Capsule) -> f64 {
+    let (ma, mb) = ((a.a + a.b) * 0.5, (b.a + b.b) * 0.5);
+    (ma - mb).norm() - 0.5 * ((a.b - a.a).norm() + (b.b - b.a).norm()) - a.radius - b.radius
+}
+
+/// Early-exit validity tests of configurations and motions for one scene (see the module doc).
+/// Holds its own forward-kinematics buffer: use one checker per thread (it is `Clone`).
+#[derive(Debug, Clone)]
+pub struct ValidityChecker {
+    chain: Chain,
+    links: Vec<LinkCapsules>,
+    obstacles: Vec<Obstacle>,
+    walls: Vec<Wall>,
+    self_pairs: Vec<(usize, usize)>,
+    margin: f64,
+    wall_points: WallPoints,
+    static_violation: Option<Violation>,
+    kin: Kinematics,
+    world: Vec<[Capsule; MAX_CAPSULES_PER_LINK]>,
+    n_checks: u64,
+}
+
+impl ValidityChecker {
+    /// A checker for `scene` with the obstacle margin and wall points of `settings` (the
+    /// sub-step count and the endpoint tolerance concern trajectories, not configurations).
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] for a geometry made for another chain, an invalid obstacle or wall,
+    /// or a margin that is negative or not finite.
+    pub fn new(scene: &CheckScene, settings: &CheckSettings) -> Result<Self> {
+        let chain = scene.chain;
+        let geometry = scene.geometry;
+        if geometry.n_dofs != chain.n_dofs() {
+            return Err(Error::invalid(
+                "robot geometry",
+                format!(
+                    "made for a chain with {} dofs, the chain has {}",
+                    geometry.n_dofs,
+                    chain.n_dofs()
+                ),
+            ));
+        }
+        if !(settings.clearance_margin_m.is_finite() && settings.clearance_margin_m >= 0.0) {
+            return Err(Error::invalid(
+                "check settings",
+                "the clearance margin must be finite and ≥ 0 (m)",
+            ));
+        }
+        for (i, o) in scene.obstacles.iter().enumerate() {
+            o.validate()
+                .map_err(|e| Error::invalid(format!("obstacle {i}"), e.to_string()))?;
+        }
+        for (i, w) in scene.walls.iter().enumerate() {
+            let ok = w.offset.is_finite()
+                && w.normal.iter().all(|v| v.is_finite())
+                && (w.normal.norm() - 1.0).abs() < 1e-9;
+            if !ok {
+                return Err(Error::invalid(
+                    format!("wall {i}"),
+                    "needs a finite unit normal and a finite offset (build it with Wall::new)",
+                ));
+            }
+        }
+        let mut links = Vec::with_capacity(geometry.links.len());
+        for l in &geometry.links {
+            if l.frame >= chain.n_frames() || l.capsules.len() > MAX_CAPSULES_PER_LINK {
+                return Err(Error::invalid(
+                    "robot geometry",
+                    format!("link {} does not fit the chain {}", l.name, chain.name()),
+                ));
+            }
+            let mut local = [placeholder(); MAX_CAPSULES_PER_LINK];
+            local[..l.capsules.len()].copy_from_slice(&l.capsules);
+            links.push(LinkCapsules {
+                name: l.name.clone(),
+                frame: l.frame,
+                moves: l.moves,
+                n: l.capsules.len(),
+                local,
+            });
+        }
+        let kin = Kinematics::new(chain);
+        let mut checker = ValidityChecker {
+            chain: chain.clone(),
+            world: vec![[placeholder(); MAX_CAPSULES_PER_LINK]; links.len()],
+            links,
+            obstacles: scene.obstacles.to_vec(),
+            walls: scene.walls.to_vec(),
+            self_pairs: geometry.self_pairs.clone(),
+            margin: settings.clearance_margin_m,
+            wall_points: settings.wall_points,
+            static_violation: None,
+            kin,
+            n_checks: 0,
+        };
+        // Static links do not move: their obstacle test holds for every configuration.
+        let home = chain.home().to_vec();
+        chain.fk_into(&home, &mut checker.kin);
+        checker.place_capsules();
+        checker.static_violation = (0..checker.links.len())
+            .filter(|&l| !checker.links[l].moves)
+            .find_map(|l| checker.link_obstacle_violation(l));
+        Ok(checker)
+    }
+
+    /// The chain.
+    pub fn chain(&self) -> &Chain {
+        &self.chain
+    }
+
+    /// Configurations tested so far (by every call of this checker).
+    pub fn n_checks(&self) -> u64 {
+        self.n_checks
+    }
+
+    /// The violation of a static link (the base in an obstacle), which makes every configuration
+    /// invalid.
+    pub fn static_violation(&self) -> Option<&Violation> {
+        self.static_violation.as_ref()
+    }
+
+    fn place_capsules(&mut self) {
+        for (l, link) in self.links.iter().enumerate() {
+            let pose = &self.kin.frames[link.frame];
+            let rot = pose.rotation.to_rotation_matrix();
+            let t = pose.translation.vector;
+            for (o, c) in self.world[l].iter_mut().zip(&link.local[..link.n]) {
+                *o = Capsule {
+                    a: rot * c.a + t,
+                    b: rot * c.b + t,
+                    radius: c.radius,
+                };
+            }
+        }
+    }
+
+    fn link_obstacle_violation(&self, l: usize) -> Option<Violation> {
+        let link = &self.links[l];
+        for (m, obstacle) in self.obstacles.iter().enumerate() {
+            for c in &self.world[l][..link.n] {
+                if bounding_gap(c, obstacle) >= self.margin {
+                    continue;
+                }
+                if let Some(r) = distance_capsule_obstacle_below(c, obstacle, self.margin) {
+                    if r.distance.is_nan() || r.distance < self.margin {
+                        return Some(Violation::Obstacle {
+                            link: link.name.clone(),
+                            obstacle: m,
+                            clearance_m: r.distance,
+                        });
+                    }
+                }
+            }
+        }
+        None
+    }
+
+    /// The first violation found at `q`, or `None` when `q` is valid (the ground-truth check's
+    /// verdict at one configuration).
+    ///
+    /// # Panics
+    /// When `q` does not have `n_dofs` values (a programming error).
+    pub fn first_violation(&mut self, q: &[f64]) -> Option<Violation> {
+        assert_eq!(
+            q.len(),
+            self.chain.n_dofs(),
+            "ValidityChecker: wrong q length"
+        );
+        self.n_checks += 1;
+        if let Some(v) = &self.static_violation {
+            return Some(v.clone());
+        }
+        for (k, (&qk, &(lo, hi))) in q.iter().zip(self.chain.limits()).enumerate() {
+            let excess = (lo - qk).max(qk - hi);
+            if excess.is_nan() || excess > 0.0 {
+                return Some(Violation::JointLimit {
+                    joint: self.chain.dof_names()[k].to_string(),
+                    position: qk,
+                });
+            }
+        }
+        self.chain.fk_into(q, &mut self.kin);
+        let tool = self.kin.tool().translation.vector;
+        for (w, wall) in self.walls.iter().enumerate() {
+            let c = wall.clearance_of_point(&tool);
+            if c.is_nan() || c < 0.0 {
+                return Some(Violation::Wall {
+                    wall: w,
+                    part: "tool".into(),
+                });
+            }
+        }
+        self.place_capsules();
+        if self.wall_points == WallPoints::AllCapsules {
+            for (w, wall) in self.walls.iter().enumerate() {
+                for (l, link) in self.links.iter().enumerate().filter(|(_, l)| l.moves) {
+                    for c in &self.world[l][..link.n] {
+                        let d = distance_capsule_wall(c, wall).distance;
+                        if d.is_nan() || d < 0.0 {
+                            return Some(Violation::Wall {
+                                wall: w,
+                                part: link.name.clone(),
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        for l in 0..self.links.len() {
+            if self.links[l].moves {
+                if let Some(v) = self.link_obstacle_violation(l) {
+                    return Some(v);
+                }
+            }
+        }
+        for &(i, j) in &self.self_pairs {
+            let (li, lj) = (&self.links[i], &self.links[j]);
+            for a in &self.world[i][..li.n] {
+                for b in &self.world[j][..lj.n] {
+                    if sphere_gap(a, b) >= 0.0 {
+                        continue;
+                    }
+                    let d = distance_capsule_capsule(a, b).distance;
+                    if d.is_nan() || d < 0.0 {
+                        return Some(Violation::SelfCollision {
+                            link_a: li.name.clone(),
+                            link_b: lj.name.clone(),
+                        });
+                    }
+                }
+            }
+        }
+        None
+    }
+
+    /// Whether `q` is valid (see [`ValidityChecker::first_violation`]).
+    ///
+    /// # Panics
+    /// When `q` does not have `n_dofs` values.
+    pub fn is_valid(&mut self, q: &[f64]) -> bool {
+        self.first_violation(q).is_none()
+    }
+
+    /// Number of intervals a motion from `a` to `b` is tested at: ⌈max_k |b_k − a_k| / δ⌉ (≥ 1).
+    pub fn n_intervals(a: &[f64], b: &[f64], resolution_rad: f64) -> usize {
+        let span = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (y - x).abs())
+            .fold(0.0, f64::max);
+        ((span / resolution_rad).ceil() as usize).max(1)
+    }
+
+    /// The first invalid configuration on the straight motion from `a` (assumed valid, not
+    /// tested) to `b` (tested), at resolution `resolution_rad`: `Some((s, violation))` with
+    /// q(s) the configuration found, or `None` when every tested configuration is valid. The
+    /// configurations are tested in bisection order, so `s` is *a* colliding point, not
+    /// necessarily the first along the motion.
+    ///
+    /// # Panics
+    /// When `a` or `b` has the wrong length or `resolution_rad` is not positive.
+    pub fn motion_violation(
+        &mut self,
+        a: &[f64],
+        b: &[f64],
+        resolution_rad: f64,
+    ) -> Option<(f64, Violation)> {
+        assert!(resolution_rad > 0.0, "resolution must be positive");
+        let n = Self::n_intervals(a, b, resolution_rad);
+        let mut q = vec![0.0; a.len()];
+        let mut eval = |this: &mut Self, j: usize| {
+            let s = j as f64 / n as f64;
+            for ((qk, x), y) in q.iter_mut().zip(a).zip(b) {
+                *qk = x + s * (y - x);
+            }
+            if j == n {
+                q.copy_from_slice(b);
+            }
+            this.first_violation(&q).map(|v| (s, v))
+        };
+        if let Some(v) = eval(self, n) {
+            return Some(v);
+        }
+        // Bisection order over 1..n: odd multiples of the largest power of two first.
+        let mut stride = n.next_power_of_two();
+        while stride >= 1 {
+            let mut j = stride;
+            while j < n {
+                if (j / stride) % 2 == 1 {
+                    if let Some(v) = eval(self, j) {
+                        return Some(v);
+                    }
+                }
+                j += stride;
+            }
+            stride /= 2;
+        }
+        None
+    }
+
+    /// Whether the straight motion from `a` to `b` is valid at resolution `resolution_rad`
+    /// (see [`ValidityChecker::motion_violation`]).
+    ///
+    /// # Panics
+    /// As [`ValidityChecker::motion_violation`].
+    pub fn is_motion_valid(&mut self, a: &[f64], b: &[f64], resolution_rad: f64) -> bool {
+        self.motion_violation(a, b, resolution_rad).is_none()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::check::check_trajectory;
+    use crate::geometry::{Cuboid, Cylinder, RobotGeometry, Sphere};
+    use crate::robot::xarm7_gripper;
+    use crate::trajectory::JointTrajectory;
+    use nalgebra::{DMatrix, UnitQuaternion, Vector3};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn scene_parts() -> (Vec<Obstacle>, Vec<Wall>) {
+        let obstacles = vec![
+            Obstacle::Cylinder(Cylinder::new(0.4, 0.0, 0.0, 0.2, 0.036).unwrap()),
+            Obstacle::Cylinder(Cylinder::unbounded(0.3, -0.3, 0.05).unwrap()),
+            Obstacle::Sphere(Sphere::new(Vector3::new(0.2, 0.3, 0.4), 0.08).unwrap()),
+            Obstacle::Box(
+                Cuboid::new(
+                    Vector3::new(-0.3, 0.2, 0.2),
+                    Vector3::new(0.05, 0.1, 0.2),
+                    UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3),
+                )
+                .unwrap(),
+            ),
+        ];
+        let walls = vec![
+            Wall::new(Vector3::new(0.0, 0.0, -1.0), -0.01).unwrap(),
+            Wall::new(Vector3::new(0.0, 1.0, 0.0), 0.45).unwrap(),
+        ];
+        (obstacles, walls)
+    }
+
+    /// The ground-truth check of one configuration: a 2-step trajectory that stands still, with
+    /// start and end at its tool position.
+    fn oracle(scene: &CheckScene, settings: &CheckSettings, q: &[f64]) -> bool {
+        let tool = scene.chain.fk(q).unwrap().tool().translation.vector;
+        let s = CheckScene {
+            start: tool,
+            end: tool,
+            ..*scene
+        };
+        let m = DMatrix::from_fn(2, q.len(), |_, k| q[k]);
+        let traj = JointTrajectory::new(vec![0.0, 1.0], m).unwrap();
+        check_trajectory(&s, &traj, settings).unwrap().clear
+    }
+
+    #[test]
+    fn same_verdict_as_the_ground_truth_check_on_random_configurations() {
+        let chain = xarm7_gripper();
+        let geometry = RobotGeometry::xarm7(&chain).unwrap();
+        let (obstacles, walls) = scene_parts();
+        let scene = CheckScene {
+            chain: &chain,
+            geometry: &geometry,
+            obstacles: &obstacles,
+            walls: &walls,
+            start: Vector3::zeros(),
+            end: Vector3::zeros(),
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for (settings, n) in [
+            (CheckSettings::default(), 600),
+            (
+                CheckSettings {
+                    clearance_margin_m: 0.02,
+                    wall_points: WallPoints::AllCapsules,
+                    ..CheckSettings::default()
+                },
+                300,
+            ),
+        ] {
+            let mut checker = ValidityChecker::new(&scene, &settings).unwrap();
+            let (mut n_valid, mut n_invalid) = (0, 0);
+            for _ in 0..n {
+                // Sample a little beyond the limits so the limit test is exercised too.
+                let q: Vec<f64> = chain
+                    .limits()
+                    .iter()
+                    .map(|&(lo, hi)| {
+                        let pad = 0.02 * (hi - lo);
+                        rng.random_range(lo - pad..hi + pad)
+                    })
+                    .collect();
+                let fast = checker.is_valid(&q);
+                assert_eq!(fast, oracle(&scene, &settings, &q), "q = {q:?}");
+                if fast {
+                    n_valid += 1;
+                } else {
+                    n_invalid += 1;
+                }
+            }
+            // Both verdicts must occur, or the comparison says little.
+            assert!(
+                n_valid > n / 20 && n_invalid > n / 20,
+                "{n_valid} / {n_invalid}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_motion_through_an_obstacle_is_rejected_and_a_free_one_accepted() {
+        let chain = xarm7_gripper();
+        let geometry = RobotGeometry::xarm7(&chain).unwrap();
+        let settings = CheckSettings::default();
+        let free_scene = CheckScene {
+            chain: &chain,
+            geometry: &geometry,
+            obstacles: &[],
+            walls: &[],
+            start: Vector3::zeros(),
+            end: Vector3::zeros(),
+        };
+        let a = crate::robot::XARM7_HOME.to_vec();
+        let mut b = a.clone();
+        b[0] += 1.0;
+        // The tool point's world position halfway: put a sphere there.
+        let mut mid = a.clone();
+        mid[0] += 0.5;
+        let p = chain.fk(&mid).unwrap().tool().translation.vector;
+        let obstacles = [Obstacle::Sphere(Sphere::new(p, 0.02).unwrap())];
+        let blocked = CheckScene {
+            obstacles: &obstacles,
+            ..free_scene
+        };
+        let mut free = ValidityChecker::new(&free_scene, &settings).unwrap();
+        assert!(free.is_valid(&a) && free.is_valid(&b));
+        assert!(free.is_motion_valid(&a, &b, 0.01));
+        let mut checker = ValidityChecker::new(&blocked, &settings).unwrap();
+        assert!(checker.is_valid(&a) && checker.is_valid(&b));
+        let (s, v) = checker.motion_violation(&a, &b, 0.01).unwrap();
+        assert!(matches!(v, Violation::Obstacle { .. }), "{v}");
+        assert!((0.3..0.7).contains(&s), "{s}");
+        // Midpoint first: found at the first test after the end point.
+        assert_eq!(checker.n_checks(), 2 + 2);
+        assert_eq!(ValidityChecker::n_intervals(&a, &b, 0.01), 100);
+    }
+
+    #[test]
+    fn base_in_an_obstacle_makes_everything_invalid() {
+        let chain = xarm7_gripper();
+        let geometry = RobotGeometry::xarm7(&chain).unwrap();
+        let obstacles = [Obstacle::Sphere(
+            Sphere::new(Vector3::new(0.0, 0.0, 0.05), 0.02).unwrap(),
+        )];
+        let scene = CheckScene {
+            chain: &chain,
+            geometry: &geometry,
+            obstacles: &obstacles,
+            walls: &[],
+            start: Vector3::zeros(),
+            end: Vector3::zeros(),
+        };
+        let mut c = ValidityChecker::new(&scene, &CheckSettings::default()).unwrap();
+        assert!(c.static_violation().is_some());
+        assert!(!c.is_valid(&crate::robot::XARM7_HOME));
+    }
+}
