@@ -1,10 +1,14 @@
 //! The methods the paper compares with, each implemented as its authors meant it
 //! (`../shared/notes/baselines.md`): DMP, VMP, the constrained ProMPs of the paper's ref. \[22\]
-//! (Frank et al., T-RO 2021), and later RRT-Connect and STOMP.
+//! (Frank et al., T-RO 2021), and the motion planners RRT-Connect and STOMP behind one
+//! [`planner::MotionPlanner`] trait.
 #![warn(missing_docs)]
 
 pub mod cpromp;
 pub mod dmp;
+pub mod planner;
+pub mod rrt_connect;
+pub mod stomp;
 pub mod vmp;
 
 /// Errors of the baselines.
