@@ -12,7 +12,9 @@
 //! within its limits, the wall points on the allowed side, every link capsule (the base included)
 //! at least the margin from every obstacle, every self-collision pair apart. The difference is
 //! speed: the tests run cheapest first (limits, walls, obstacles, self-collision), each pair is
-//! culled by the capsule's bounding sphere, and the first violation ends the test. The static
+//! culled first by the links' bounding spheres (squared distances, no square root), then by the
+//! capsules' (a link's capsules are moved into the world only when its sphere is not clear), and
+//! the first violation ends the test. The static
 //! links (the base) are tested once, when the checker is built. A motion is tested at
 //! ⌈max_k |q_b,k − q_a,k| / δ⌉ equal intervals in bisection order (midpoint first), so a colliding
 //! motion is usually rejected after a few configurations.
@@ -23,6 +25,7 @@ use crate::geometry::robot_geometry::MAX_CAPSULES_PER_LINK;
 use crate::geometry::{Capsule, Obstacle, Wall, distance_capsule_capsule, distance_capsule_wall};
 use crate::robot::{Chain, Kinematics};
 use crate::{Error, Result};
+use nalgebra::{Matrix3, Vector3};
 use std::fmt;
 
 /// The first thing found wrong with a configuration.
@@ -82,7 +85,7 @@ impl fmt::Display for Violation {
     }
 }
 
-/// One link's capsules in its own frame.
+/// One link's capsules in its own frame, with bounding spheres.
 #[derive(Debug, Clone)]
 struct LinkCapsules {
     name: String,
@@ -90,36 +93,82 @@ struct LinkCapsules {
     moves: bool,
     n: usize,
     local: [Capsule; MAX_CAPSULES_PER_LINK],
+    /// Each capsule's bounding sphere radius (half length + radius).
+    rho: [f64; MAX_CAPSULES_PER_LINK],
+    /// Centre (link frame) and radius of a sphere enclosing all the link's capsules.
+    center: Vector3<f64>,
+    radius: f64,
+}
+
+impl LinkCapsules {
+    fn new(name: &str, frame: usize, moves: bool, capsules: &[Capsule]) -> Self {
+        let mut local = [placeholder(); MAX_CAPSULES_PER_LINK];
+        local[..capsules.len()].copy_from_slice(capsules);
+        let mut rho = [0.0; MAX_CAPSULES_PER_LINK];
+        for (r, c) in rho.iter_mut().zip(capsules) {
+            *r = 0.5 * (c.b - c.a).norm() + c.radius;
+        }
+        let center = capsules
+            .iter()
+            .map(|c| c.a + c.b)
+            .fold(Vector3::zeros(), |s, v| s + v)
+            / (2.0 * capsules.len().max(1) as f64);
+        // A capsule lies in the ball around `center` reaching its farther end plus its radius.
+        let radius = capsules
+            .iter()
+            .map(|c| (c.a - center).norm().max((c.b - center).norm()) + c.radius)
+            .fold(0.0, f64::max);
+        LinkCapsules {
+            name: name.to_string(),
+            frame,
+            moves,
+            n: capsules.len(),
+            local,
+            rho,
+            center,
+            radius,
+        }
+    }
+}
+
+/// One link placed in the world at the current configuration; its capsules are moved only when
+/// a bounding sphere test needs them.
+#[derive(Debug, Clone, Copy)]
+struct Placed {
+    rot: Matrix3<f64>,
+    t: Vector3<f64>,
+    center: Vector3<f64>,
+    ready: bool,
+    caps: [Capsule; MAX_CAPSULES_PER_LINK],
 }
 
 fn placeholder() -> Capsule {
     Capsule {
-        a: nalgebra::Vector3::zeros(),
-        b: nalgebra::Vector3::zeros(),
+        a: Vector3::zeros(),
+        b: Vector3::zeros(),
         radius: 0.0,
     }
 }
 
-/// A lower bound of the capsule's distance to the obstacle from its bounding sphere (−∞ when
-/// there is no cheap bound).
-fn bounding_gap(c: &Capsule, obstacle: &Obstacle) -> f64 {
-    let m = (c.a + c.b) * 0.5;
-    let rho = 0.5 * (c.b - c.a).norm() + c.radius;
+/// Whether a sphere (centre `m`, radius `rho`) is at least `margin` from the obstacle: then so is
+/// everything inside it. `false` means "not known", never "closer".
+fn sphere_clear_of(m: &Vector3<f64>, rho: f64, obstacle: &Obstacle, margin: f64) -> bool {
+    let reach = rho + margin;
     match obstacle {
         Obstacle::Cylinder(cy) => {
-            let horizontal = (m.x - cy.x).hypot(m.y - cy.y) - cy.radius;
-            let above = m.z - cy.z_max;
-            let below = cy.z_min - m.z;
-            horizontal.max(above).max(below) - rho
+            let (dx, dy) = (m.x - cy.x, m.y - cy.y);
+            let r = cy.radius + reach;
+            dx * dx + dy * dy >= r * r || m.z - cy.z_max >= reach || cy.z_min - m.z >= reach
         }
-        Obstacle::Sphere(s) => (m - s.center).norm() - s.radius - rho,
-        Obstacle::Box(_) => f64::NEG_INFINITY,
+        Obstacle::Sphere(s) => {
+            let r = s.radius + reach;
+            (m - s.center).norm_squared() >= r * r
+        }
+        Obstacle::Box(b) => {
+            let r = b.half_extents.norm() + reach;
+            (m - b.center).norm_squared() >= r * r
+        }
     }
-}
-
-fn sphere_gap(a: &Capsule, b: &Capsule) -> f64 {
-    let (ma, mb) = ((a.a + a.b) * 0.5, (b.a + b.b) * 0.5);
-    (ma - mb).norm() - 0.5 * ((a.b - a.a).norm() + (b.b - b.a).norm()) - a.radius - b.radius
 }
 
 /// Early-exit validity tests of configurations and motions for one scene (see the module doc).
@@ -135,7 +184,7 @@ pub struct ValidityChecker {
     wall_points: WallPoints,
     static_violation: Option<Violation>,
     kin: Kinematics,
-    world: Vec<[Capsule; MAX_CAPSULES_PER_LINK]>,
+    world: Vec<Placed>,
     n_checks: u64,
 }
 
@@ -188,20 +237,19 @@ impl ValidityChecker {
                     format!("link {} does not fit the chain {}", l.name, chain.name()),
                 ));
             }
-            let mut local = [placeholder(); MAX_CAPSULES_PER_LINK];
-            local[..l.capsules.len()].copy_from_slice(&l.capsules);
-            links.push(LinkCapsules {
-                name: l.name.clone(),
-                frame: l.frame,
-                moves: l.moves,
-                n: l.capsules.len(),
-                local,
-            });
+            links.push(LinkCapsules::new(&l.name, l.frame, l.moves, &l.capsules));
         }
         let kin = Kinematics::new(chain);
+        let placed = Placed {
+            rot: Matrix3::identity(),
+            t: Vector3::zeros(),
+            center: Vector3::zeros(),
+            ready: false,
+            caps: [placeholder(); MAX_CAPSULES_PER_LINK],
+        };
         let mut checker = ValidityChecker {
             chain: chain.clone(),
-            world: vec![[placeholder(); MAX_CAPSULES_PER_LINK]; links.len()],
+            world: vec![placed; links.len()],
             links,
             obstacles: scene.obstacles.to_vec(),
             walls: scene.walls.to_vec(),
@@ -215,9 +263,12 @@ impl ValidityChecker {
         // Static links do not move: their obstacle test holds for every configuration.
         let home = chain.home().to_vec();
         chain.fk_into(&home, &mut checker.kin);
-        checker.place_capsules();
-        checker.static_violation = (0..checker.links.len())
+        checker.place_links();
+        let fixed: Vec<usize> = (0..checker.links.len())
             .filter(|&l| !checker.links[l].moves)
+            .collect();
+        checker.static_violation = fixed
+            .into_iter()
             .find_map(|l| checker.link_obstacle_violation(l));
         Ok(checker)
     }
@@ -238,36 +289,83 @@ impl ValidityChecker {
         self.static_violation.as_ref()
     }
 
-    fn place_capsules(&mut self) {
-        for (l, link) in self.links.iter().enumerate() {
+    /// Link poses and bounding sphere centres from the current kinematics; capsules not yet.
+    fn place_links(&mut self) {
+        for (p, link) in self.world.iter_mut().zip(&self.links) {
             let pose = &self.kin.frames[link.frame];
-            let rot = pose.rotation.to_rotation_matrix();
-            let t = pose.translation.vector;
-            for (o, c) in self.world[l].iter_mut().zip(&link.local[..link.n]) {
-                *o = Capsule {
-                    a: rot * c.a + t,
-                    b: rot * c.b + t,
-                    radius: c.radius,
-                };
-            }
+            p.rot = *pose.rotation.to_rotation_matrix().matrix();
+            p.t = pose.translation.vector;
+            p.center = p.rot * link.center + p.t;
+            p.ready = false;
         }
     }
 
-    fn link_obstacle_violation(&self, l: usize) -> Option<Violation> {
-        let link = &self.links[l];
-        for (m, obstacle) in self.obstacles.iter().enumerate() {
-            for c in &self.world[l][..link.n] {
-                if bounding_gap(c, obstacle) >= self.margin {
+    /// Link `l`'s capsules in the world (moved on first use after [`Self::place_links`]).
+    fn capsules(&mut self, l: usize) -> [Capsule; MAX_CAPSULES_PER_LINK] {
+        let p = &mut self.world[l];
+        if !p.ready {
+            let link = &self.links[l];
+            for (o, c) in p.caps.iter_mut().zip(&link.local[..link.n]) {
+                *o = Capsule {
+                    a: p.rot * c.a + p.t,
+                    b: p.rot * c.b + p.t,
+                    radius: c.radius,
+                };
+            }
+            p.ready = true;
+        }
+        p.caps
+    }
+
+    fn link_obstacle_violation(&mut self, l: usize) -> Option<Violation> {
+        let n = self.links[l].n;
+        let mut caps = None;
+        for m in 0..self.obstacles.len() {
+            let obstacle = &self.obstacles[m];
+            let (center, radius) = (self.world[l].center, self.links[l].radius);
+            if sphere_clear_of(&center, radius, obstacle, self.margin) {
+                continue;
+            }
+            let caps = *caps.get_or_insert_with(|| self.capsules(l));
+            let obstacle = &self.obstacles[m];
+            for (c, &rho) in caps[..n].iter().zip(&self.links[l].rho) {
+                if sphere_clear_of(&((c.a + c.b) * 0.5), rho, obstacle, self.margin) {
                     continue;
                 }
                 if let Some(r) = distance_capsule_obstacle_below(c, obstacle, self.margin) {
                     if r.distance.is_nan() || r.distance < self.margin {
                         return Some(Violation::Obstacle {
-                            link: link.name.clone(),
+                            link: self.links[l].name.clone(),
                             obstacle: m,
                             clearance_m: r.distance,
                         });
                     }
+                }
+            }
+        }
+        None
+    }
+
+    fn self_pair_violation(&mut self, i: usize, j: usize) -> Option<Violation> {
+        let reach = self.links[i].radius + self.links[j].radius;
+        if (self.world[i].center - self.world[j].center).norm_squared() >= reach * reach {
+            return None;
+        }
+        let (ci, cj) = (self.capsules(i), self.capsules(j));
+        let (li, lj) = (&self.links[i], &self.links[j]);
+        for (a, ra) in ci[..li.n].iter().zip(&li.rho) {
+            let ma = (a.a + a.b) * 0.5;
+            for (b, rb) in cj[..lj.n].iter().zip(&lj.rho) {
+                let gap = ra + rb;
+                if (ma - (b.a + b.b) * 0.5).norm_squared() >= gap * gap {
+                    continue;
+                }
+                let d = distance_capsule_capsule(a, b).distance;
+                if d.is_nan() || d < 0.0 {
+                    return Some(Violation::SelfCollision {
+                        link_a: li.name.clone(),
+                        link_b: lj.name.clone(),
+                    });
                 }
             }
         }
@@ -309,16 +407,20 @@ impl ValidityChecker {
                 });
             }
         }
-        self.place_capsules();
+        self.place_links();
         if self.wall_points == WallPoints::AllCapsules {
-            for (w, wall) in self.walls.iter().enumerate() {
-                for (l, link) in self.links.iter().enumerate().filter(|(_, l)| l.moves) {
-                    for c in &self.world[l][..link.n] {
-                        let d = distance_capsule_wall(c, wall).distance;
+            for w in 0..self.walls.len() {
+                for l in 0..self.links.len() {
+                    if !self.links[l].moves {
+                        continue;
+                    }
+                    let caps = self.capsules(l);
+                    for c in &caps[..self.links[l].n] {
+                        let d = distance_capsule_wall(c, &self.walls[w]).distance;
                         if d.is_nan() || d < 0.0 {
                             return Some(Violation::Wall {
                                 wall: w,
-                                part: link.name.clone(),
+                                part: self.links[l].name.clone(),
                             });
                         }
                     }
@@ -332,21 +434,10 @@ impl ValidityChecker {
                 }
             }
         }
-        for &(i, j) in &self.self_pairs {
-            let (li, lj) = (&self.links[i], &self.links[j]);
-            for a in &self.world[i][..li.n] {
-                for b in &self.world[j][..lj.n] {
-                    if sphere_gap(a, b) >= 0.0 {
-                        continue;
-                    }
-                    let d = distance_capsule_capsule(a, b).distance;
-                    if d.is_nan() || d < 0.0 {
-                        return Some(Violation::SelfCollision {
-                            link_a: li.name.clone(),
-                            link_b: lj.name.clone(),
-                        });
-                    }
-                }
+        for p in 0..self.self_pairs.len() {
+            let (i, j) = self.self_pairs[p];
+            if let Some(v) = self.self_pair_violation(i, j) {
+                return Some(v);
             }
         }
         None
