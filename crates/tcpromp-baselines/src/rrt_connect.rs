@@ -8,19 +8,24 @@
 //! | q_rand | `target` | uniform sample within the joint limits |
 //! | ε | `RrtConnectConfig::range_rad` | EXTEND step: largest Euclidean joint-space distance of a new edge |
 //! | δ | `RrtConnectConfig::resolution_rad` | edge check resolution: largest change of any joint between checked configurations |
+//! | n_out | | output steps of an edge: ⌈max_k |Δq_k| / output step⌉ |
 //!
 //! One iteration: EXTEND T_a toward q_rand (one step of at most ε from the nearest node, added
 //! when its edge is valid), then CONNECT T_b toward the new node (EXTEND repeatedly until it is
 //! reached or an edge is invalid); a reached connection joins the trees. Edges are checked by
-//! [`ValidityChecker::motion_violation`] at resolution δ, in bisection order with early exit.
+//! [`ValidityChecker::motion_violation_intervals`] in bisection order with early exit, at
+//! n_out · n_sub · m equal intervals (n_sub the check's sub-steps, m the smallest integer that
+//! makes the spacing ≤ δ): the output samples every final segment at the same n_out steps, so
+//! every configuration the ground-truth check will test on the trajectory has been tested by the
+//! planner (a partial shortcut splits segments, so the smoothed path's segments are re-tested
+//! with their own counts at the end; if one fails, the vertex-reduced path is returned instead).
 //! With [`RrtConnectConfig::try_direct_first`] (the default) the straight motion from start to
 //! goal is tested before the trees grow.
 //! The path is smoothed by greedy vertex reduction, random partial shortcuts (two random points
 //! on the path joined when the straight motion between them is valid) and a final vertex
 //! reduction; then [`time_parametrize`] samples it at steps of at most
-//! [`RrtConnectConfig::output_step_rad`] per joint. Choose δ ≤ output step / sub-steps of the
-//! check, so that the ground-truth check tests no finer than the planner did (the defaults:
-//! δ = 0.01 rad, steps of 0.05 rad, 10 sub-steps).
+//! [`RrtConnectConfig::output_step_rad`] per joint (defaults: δ = 0.01 rad, output steps of
+//! 0.1 rad, 10 sub-steps, so m = 1).
 
 use crate::planner::{MotionPlanner, PlanReport, PlanStatus, PlanningProblem, time_parametrize};
 use crate::{Error, Result};
@@ -56,12 +61,12 @@ pub struct RrtConnectConfig {
 impl Default for RrtConnectConfig {
     fn default() -> Self {
         RrtConnectConfig {
-            range_rad: 1.0,
+            range_rad: 0.5,
             resolution_rad: 0.01,
             max_iterations: 20_000,
             time_budget_s: 5.0,
             shortcut_attempts: 40,
-            output_step_rad: 0.05,
+            output_step_rad: 0.1,
             velocity_scale: 0.5,
             max_acceleration_rad_s2: 5.0,
             try_direct_first: true,
@@ -167,9 +172,21 @@ struct Search<'a> {
     config: &'a RrtConnectConfig,
     checker: ValidityChecker,
     scratch: Vec<f64>,
+    /// Tested intervals per output step: n_sub · m.
+    per_output_step: usize,
 }
 
 impl Search<'_> {
+    /// Tested intervals of the motion a → b: n_out · n_sub · m (see the module doc).
+    fn intervals(&self, a: &[f64], b: &[f64]) -> usize {
+        ValidityChecker::n_intervals(a, b, self.config.output_step_rad) * self.per_output_step
+    }
+
+    fn valid_between(&mut self, a: &[f64], b: &[f64]) -> bool {
+        let n = self.intervals(a, b);
+        self.checker.motion_violation_intervals(a, b, n).is_none()
+    }
+
     /// EXTEND(T, q): one step of at most ε from the nearest node toward `target`.
     fn extend(&mut self, tree: &mut Tree, target: &[f64]) -> Extend {
         let near = tree.nearest(target);
@@ -193,10 +210,8 @@ impl Search<'_> {
             self.scratch.copy_from_slice(target);
         }
         let q_near = q_near.to_vec();
-        if !self
-            .checker
-            .is_motion_valid(&q_near, &self.scratch, self.config.resolution_rad)
-        {
+        let q_new = self.scratch.clone();
+        if !self.valid_between(&q_near, &q_new) {
             return Extend::Trapped;
         }
         let new = tree.push(&self.scratch, near);
@@ -215,11 +230,6 @@ impl Search<'_> {
                 other => return other,
             }
         }
-    }
-
-    fn valid_between(&mut self, a: &[f64], b: &[f64]) -> bool {
-        self.checker
-            .is_motion_valid(a, b, self.config.resolution_rad)
     }
 
     /// Greedy vertex reduction: from each kept vertex, jump to the farthest later vertex that it
@@ -290,6 +300,8 @@ impl Search<'_> {
                     .collect()
             };
             let (pa, pb) = (point(ia, u), point(ib, v));
+            // The split segments are sampled afresh by the output: `plan` re-tests the final
+            // segments with their own counts.
             if !self.checker.is_valid(&pa) || !self.valid_between(&pa, &pb) {
                 continue;
             }
@@ -317,10 +329,13 @@ impl MotionPlanner for RrtConnect {
         config.validate()?;
         problem.chain.validate_q(&problem.q_start)?;
         problem.chain.validate_q(&problem.q_goal)?;
+        let n_sub = problem.settings.sub_steps.max(1);
+        let m = ((config.output_step_rad / n_sub as f64) / config.resolution_rad).ceil();
         let mut search = Search {
             config,
             checker: problem.validity_checker()?,
             scratch: vec![0.0; problem.chain.n_dofs()],
+            per_output_step: n_sub * (m as usize).max(1),
         };
         let report = |status, trajectory, iterations, checks, message: String| PlanReport {
             planner: "rrt_connect".into(),
@@ -412,9 +427,20 @@ impl MotionPlanner for RrtConnect {
         path.pop();
         path.extend(rest);
         let raw_vertices = path.len();
-        let path = search.reduce_vertices(&path, &out_of_time);
-        let path = search.shortcut(path, &mut rng, &out_of_time);
-        let path = search.reduce_vertices(&path, &out_of_time);
+        let reduced = search.reduce_vertices(&path, &out_of_time);
+        let smoothed = search.shortcut(reduced.clone(), &mut rng, &out_of_time);
+        let smoothed = search.reduce_vertices(&smoothed, &out_of_time);
+        // A partial shortcut splits tested segments, which the output samples afresh: test the
+        // final segments at their own counts, and fall back to the vertex-reduced path (whose
+        // segments were tested so) when one fails.
+        let path = if smoothed
+            .windows(2)
+            .all(|w| search.valid_between(&w[0], &w[1]))
+        {
+            smoothed
+        } else {
+            reduced
+        };
         let velocity: Vec<f64> = problem
             .chain
             .dof_joints()

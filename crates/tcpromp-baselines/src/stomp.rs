@@ -62,7 +62,9 @@ pub struct StompConfig {
     pub joint_limit_weight: f64,
     /// Iterations to continue after the first valid trajectory (0: stop there).
     pub iterations_after_valid: usize,
-    /// Validity test resolution between steps (rad, as RRT-Connect's δ).
+    /// Validity test resolution between steps (rad, as RRT-Connect's δ): a step is tested at a
+    /// multiple of the check's sub-steps, with spacing ≤ this, so the planner's own test
+    /// includes every configuration the ground-truth check samples.
     pub resolution_rad: f64,
     /// Fraction of each joint's velocity limit the uniform time grid allows.
     pub velocity_scale: f64,
@@ -343,13 +345,18 @@ impl MotionPlanner for Stomp {
         let mut sigma = config.noise_std_rad;
         let mut valid_since: Option<usize> = None;
         let mut iterations = 0;
+        let n_sub = problem.settings.sub_steps.max(1);
         let valid = |q: &[f64], checker: &mut ValidityChecker| {
             (0..n_steps - 1).all(|i| {
-                checker.is_motion_valid(
+                let (a, b) = (
                     &q[i * n_dofs..(i + 1) * n_dofs],
                     &q[(i + 1) * n_dofs..(i + 2) * n_dofs],
-                    config.resolution_rad,
-                )
+                );
+                let per_sub =
+                    ValidityChecker::n_intervals(a, b, n_sub as f64 * config.resolution_rad);
+                checker
+                    .motion_violation_intervals(a, b, n_sub * per_sub)
+                    .is_none()
             })
         };
         let mut status = PlanStatus::Failed;

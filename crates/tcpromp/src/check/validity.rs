@@ -477,6 +477,27 @@ impl ValidityChecker {
     ) -> Option<(f64, Violation)> {
         assert!(resolution_rad > 0.0, "resolution must be positive");
         let n = Self::n_intervals(a, b, resolution_rad);
+        self.motion_violation_intervals(a, b, n)
+    }
+
+    /// [`ValidityChecker::motion_violation`] at `n` equal intervals (q(j/n), j = 1..=n, are
+    /// tested): lets a caller test exactly the configurations the ground-truth check will
+    /// sample, e.g. `n` = sub-steps × output steps of the motion.
+    ///
+    /// # Panics
+    /// When `a` or `b` has the wrong length or `n` is 0.
+    pub fn motion_violation_intervals(
+        &mut self,
+        a: &[f64],
+        b: &[f64],
+        n: usize,
+    ) -> Option<(f64, Violation)> {
+        assert!(n > 0, "a motion needs at least one interval");
+        assert_eq!(
+            a.len(),
+            b.len(),
+            "ValidityChecker: motion ends differ in length"
+        );
         let mut q = vec![0.0; a.len()];
         let mut eval = |this: &mut Self, j: usize| {
             let s = j as f64 / n as f64;
