@@ -4,6 +4,13 @@
 //! | symbol | code | meaning |
 //! |---|---|---|
 //! | q = (w, x, y, z) | `wxyz` | a quaternion as files write it, scalar first |
+//! | ‖q‖ | [`UNIT_QUATERNION_TOLERANCE`] | how far from 1 an input quaternion's norm may be |
+//! | p | [`MAX_POSITION_M`] | the largest position coordinate an input may hold (m) |
+//!
+//! One quaternion rule for every input (`ik --pose`, scene files, demonstration and tool CSVs,
+//! command-line orientations): a quaternion whose norm is within [`UNIT_QUATERNION_TOLERANCE`] of 1
+//! is normalised, any other is refused ([`unit_quaternion`]). Four-decimal values such as
+//! `0.7071,0.7071,0,0` (norm 0.99999) are therefore accepted everywhere.
 
 use crate::{Error, Result};
 use nalgebra::{Quaternion, UnitQuaternion};
@@ -80,8 +87,61 @@ pub fn parse_csv_number(source_name: &str, line: usize, column: &str, field: &st
     Ok(v)
 }
 
+/// How far an input quaternion's norm may be from 1 before it is refused; within it, the
+/// quaternion is normalised. 1e-3 accepts values written to four decimals (0.7071 for √½ gives a
+/// norm of 0.99999) and still refuses a mistyped or missing component, which moves the norm by
+/// far more.
+pub const UNIT_QUATERNION_TOLERANCE: f64 = 1e-3;
+
+/// The largest absolute position coordinate (m) an input may hold: a robot cell is a few metres,
+/// so a coordinate beyond 100 m is a unit or typing mistake (mm for m, 1e308), refused before any
+/// work rather than carried through as a number that overflows later.
+pub const MAX_POSITION_M: f64 = 100.0;
+
+/// The one quaternion rule of every input: the unit quaternion of `w, x, y, z` values whose norm
+/// is within [`UNIT_QUATERNION_TOLERANCE`] of 1 (then normalised). Callers check finiteness first
+/// and word their own error from the norm.
+///
+/// # Errors
+/// The norm, when it differs from 1 by more than [`UNIT_QUATERNION_TOLERANCE`].
+pub fn unit_quaternion(wxyz: [f64; 4]) -> std::result::Result<UnitQuaternion<f64>, f64> {
+    unit_quaternion_wxyz(wxyz, UNIT_QUATERNION_TOLERANCE)
+}
+
+/// Checks that every coordinate of a position is within ±[`MAX_POSITION_M`]; `what` names the
+/// position in the error (a file and line, an option).
+///
+/// # Errors
+/// [`Error::InvalidInput`] naming the first coordinate out of range.
+pub fn ensure_position_in_range(what: &str, position: &[f64]) -> Result<()> {
+    const AXES: [&str; 3] = ["x", "y", "z"];
+    match position.iter().position(|v| !(v.abs() <= MAX_POSITION_M)) {
+        None => Ok(()),
+        Some(i) => Err(Error::invalid(
+            what,
+            format!(
+                "{} = {} m is beyond ±{MAX_POSITION_M} m; positions are in metres in the robot \
+                 base frame",
+                AXES.get(i).copied().unwrap_or("coordinate"),
+                readable(position[i])
+            ),
+        )),
+    }
+}
+
+/// A number as a person reads it: plain for ordinary magnitudes, exponent form (1e308) for huge
+/// or tiny ones.
+fn readable(v: f64) -> String {
+    if v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 /// The unit quaternion of `w, x, y, z` values whose norm is within `tolerance` of 1 (they are
-/// then normalised). Callers check finiteness first and word their own error from the norm.
+/// then normalised). Inputs use [`unit_quaternion`], the one rule; this form is for callers that
+/// check a quaternion they computed themselves.
 ///
 /// # Errors
 /// The norm, when it differs from 1 by more than `tolerance`.
@@ -131,6 +191,24 @@ mod tests {
         assert!((q.into_inner().norm() - 1.0).abs() < 1e-12 && (q.i - 1.0).abs() < 1e-12);
         let norm = unit_quaternion_wxyz([1.0, 1.0, 0.0, 0.0], 1e-3).unwrap_err();
         assert!((norm - 2f64.sqrt()).abs() < 1e-12);
+        // The one input rule: four-decimal √½ is accepted and normalised, 1.002 is refused.
+        let q = unit_quaternion([0.7071, 0.7071, 0.0, 0.0]).unwrap();
+        assert!((q.into_inner().norm() - 1.0).abs() < 1e-15);
+        assert!((unit_quaternion([1.002, 0.0, 0.0, 0.0]).unwrap_err() - 1.002).abs() < 1e-15);
+    }
+
+    #[test]
+    fn positions_beyond_100_m_are_named() {
+        ensure_position_in_range("p", &[0.3, -100.0, 99.9]).unwrap();
+        let e = ensure_position_in_range("demo.csv:3", &[1e308, 0.0, 0.0])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("demo.csv:3") && e.contains("x = 1e308"), "{e}");
+        let e = ensure_position_in_range("p", &[0.0, 0.0, -150.0])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("z = -150"), "{e}");
+        assert!(ensure_position_in_range("p", &[f64::NAN]).is_err());
     }
 
     #[test]

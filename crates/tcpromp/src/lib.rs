@@ -14,7 +14,9 @@ pub mod metrics;
 pub mod optimize;
 pub mod promp;
 pub mod robot;
+pub mod ros;
 pub mod scene;
+pub mod timing;
 pub mod trajectory;
 
 pub use error::{Error, Result};

@@ -1,9 +1,9 @@
 //! Demonstration files: `t,x,y,z,qw,qx,qy,qz` CSV (s, m) and the 4×4 camera → base transform.
 //!
 //! Validation follows issue 3: a header line, 8 columns, finite numbers, strictly increasing time,
-//! at least [`MIN_SAMPLES`] samples, quaternion norm within [`QUAT_NORM_TOL`] of 1 (then
-//! normalised). Every error names the file and the line. Blank lines and lines starting with `#`
-//! are skipped.
+//! at least [`MIN_SAMPLES`] samples, positions within ±[`crate::io::MAX_POSITION_M`], quaternion
+//! norm within [`QUAT_NORM_TOL`] of 1 (then normalised). Every error names the file and the line.
+//! Blank lines and lines starting with `#` are skipped.
 
 use super::{MIN_SAMPLES, Trajectory};
 use crate::{Error, Result};
@@ -14,8 +14,9 @@ use std::path::Path;
 /// The header of a demonstration file, in this column order.
 pub const HEADER: [&str; 8] = ["t", "x", "y", "z", "qw", "qx", "qy", "qz"];
 
-/// How far a quaternion's norm may be from 1 before a row is rejected.
-pub const QUAT_NORM_TOL: f64 = 1e-3;
+/// How far a quaternion's norm may be from 1 before a row is rejected: the one input rule,
+/// [`crate::io::UNIT_QUATERNION_TOLERANCE`].
+pub const QUAT_NORM_TOL: f64 = crate::io::UNIT_QUATERNION_TOLERANCE;
 
 /// How far a camera → base matrix may be from a rigid transform (orthonormality, last row).
 pub const RIGID_TOL: f64 = 1e-6;
@@ -79,7 +80,8 @@ pub fn parse_csv(text: &str, source_name: &str) -> Result<Trajectory> {
             }
         }
         previous_time = Some((v[0], line_no));
-        let q = crate::io::unit_quaternion_wxyz([v[4], v[5], v[6], v[7]], QUAT_NORM_TOL).map_err(
+        crate::io::ensure_position_in_range(&format!("{source_name}:{line_no}"), &v[1..4])?;
+        let q = crate::io::unit_quaternion([v[4], v[5], v[6], v[7]]).map_err(
             |norm| {
                 Error::parse(
                     source_name,
@@ -285,6 +287,19 @@ mod tests {
             ));
         }
         s
+    }
+
+    #[test]
+    fn positions_beyond_100_m_are_refused_naming_the_line() {
+        let mut text = sample_csv(12);
+        text.push_str("2.0,1e308,0,0.1,1,0,0,0\n");
+        let e = parse_csv(&text, "d.csv").unwrap_err().to_string();
+        assert!(e.contains("d.csv:14") && e.contains("x = 1e308"), "{e}");
+        // Four-decimal quaternions (norm 0.99999) are normalised, not refused.
+        let mut text = sample_csv(12);
+        text.push_str("2.0,0.3,0,0.1,0.7071,0.7071,0,0\n");
+        let q = parse_csv(&text, "d.csv").unwrap().orientations.unwrap()[12];
+        assert!((q.into_inner().norm() - 1.0).abs() < 1e-15);
     }
 
     #[test]

@@ -15,8 +15,6 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 use std::path::Path;
 
-/// How far a quaternion's norm may be from 1 before it is rejected (then it is normalised).
-const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -117,6 +115,12 @@ impl Resolver<'_> {
         Ok(())
     }
 
+    /// A finite position within ±[`crate::io::MAX_POSITION_M`].
+    fn position(&self, what: &str, values: &[f64]) -> Result<()> {
+        self.finite(what, values)?;
+        crate::io::ensure_position_in_range(&format!("{what} in {}", self.source), values)
+    }
+
     fn positive(&self, what: &str, v: f64) -> Result<()> {
         if !(v.is_finite() && v > 0.0) {
             return Err(self.err(what, format!("{v} must be a positive finite number")));
@@ -129,7 +133,7 @@ impl Resolver<'_> {
             return Ok(UnitQuaternion::identity());
         };
         self.finite(what, &q)?;
-        crate::io::unit_quaternion_wxyz(q, QUATERNION_NORM_TOLERANCE).map_err(|norm| {
+        crate::io::unit_quaternion(q).map_err(|norm| {
             self.err(
                 what,
                 format!(
@@ -140,7 +144,7 @@ impl Resolver<'_> {
     }
 
     fn pose(&self, what: &str, raw: &RawPose) -> Result<TaskPose> {
-        self.finite(what, &raw.position)?;
+        self.position(what, &raw.position)?;
         let frame = self.frame(raw.frame, what)?;
         let local = Isometry3::from_parts(
             Translation3::from(Vector3::from(raw.position)),
@@ -166,7 +170,7 @@ impl Resolver<'_> {
             } => {
                 let z_min = z_min.unwrap_or(f64::NEG_INFINITY);
                 let z_max = z_max.unwrap_or(f64::INFINITY);
-                self.finite(&what, &[*x, *y])?;
+                self.position(&what, &[*x, *y])?;
                 self.positive(&format!("{what}.radius"), *radius)?;
                 if z_min.is_nan() || z_max.is_nan() || z_min >= z_max {
                     return Err(
@@ -194,7 +198,7 @@ impl Resolver<'_> {
                 center,
                 radius,
             } => {
-                self.finite(&what, center)?;
+                self.position(&what, center)?;
                 self.positive(&format!("{what}.radius"), *radius)?;
                 let c = self.frame(*frame, &what)? * nalgebra::Point3::from(Vector3::from(*center));
                 Ok(Obstacle::Sphere(Sphere {
@@ -208,7 +212,7 @@ impl Resolver<'_> {
                 half_extents,
                 quaternion_wxyz,
             } => {
-                self.finite(&what, center)?;
+                self.position(&what, center)?;
                 for (k, h) in half_extents.iter().enumerate() {
                     self.positive(&format!("{what}.half_extents[{k}]"), *h)?;
                 }
@@ -470,6 +474,11 @@ quaternion_wxyz = [0.0, 1.0, 0.0, 0.0]
                 "zero",
             ),
             ("[start]\nposition = [0.0, 0.0, nan]\n", "finite"),
+            ("[start]\nposition = [1e308, 0.0, 0.1]\n", "x = 1e308 m is beyond"),
+            (
+                "[[obstacles]]\ntype = \"sphere\"\ncenter = [0.0, 0.0, 250.0]\nradius = 0.1\n",
+                "obstacles[0] in test.toml",
+            ),
             (
                 "[start]\nposition = [0.0, 0.0, 0.1]\nquaternion_wxyz = [1.0, 1.0, 0.0, 0.0]\n",
                 "norm",

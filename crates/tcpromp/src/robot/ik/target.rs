@@ -4,8 +4,9 @@
 use crate::{Error, Result};
 use nalgebra::{Isometry3, Vector3};
 
-/// Largest deviation of a target quaternion's norm from 1 that is accepted (it is then normalised).
-pub const UNIT_QUATERNION_TOLERANCE: f64 = 1e-6;
+/// Largest deviation of a target quaternion's norm from 1 that is accepted (it is then
+/// normalised): the one input rule of [`crate::io::UNIT_QUATERNION_TOLERANCE`].
+pub use crate::io::UNIT_QUATERNION_TOLERANCE;
 
 /// What the tool must reach.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,12 +21,14 @@ impl IkTarget {
     /// A pose target from a position (m) and a quaternion written `qw, qx, qy, qz`.
     ///
     /// # Errors
-    /// [`Error::NotFinite`] for NaN or infinite values; [`Error::InvalidInput`] when the
-    /// quaternion's norm differs from 1 by more than [`UNIT_QUATERNION_TOLERANCE`].
+    /// [`Error::NotFinite`] for NaN or infinite values; [`Error::InvalidInput`] for a coordinate
+    /// beyond ±[`crate::io::MAX_POSITION_M`] or when the quaternion's norm differs from 1 by more
+    /// than [`UNIT_QUATERNION_TOLERANCE`].
     pub fn pose_wxyz(position: [f64; 3], quaternion_wxyz: [f64; 4]) -> Result<Self> {
         crate::error::ensure_finite("target position", &position)?;
+        crate::io::ensure_position_in_range("target position", &position)?;
         crate::error::ensure_finite("target quaternion (w, x, y, z)", &quaternion_wxyz)?;
-        let rotation = crate::io::unit_quaternion_wxyz(quaternion_wxyz, UNIT_QUATERNION_TOLERANCE)
+        let rotation = crate::io::unit_quaternion(quaternion_wxyz)
             .map_err(|norm| {
                 Error::invalid(
                     "target quaternion (w, x, y, z)",
@@ -44,9 +47,11 @@ impl IkTarget {
     /// A position-only target (m).
     ///
     /// # Errors
-    /// [`Error::NotFinite`] for NaN or infinite values.
+    /// [`Error::NotFinite`] for NaN or infinite values, [`Error::InvalidInput`] for a coordinate
+    /// beyond ±[`crate::io::MAX_POSITION_M`].
     pub fn position(position: [f64; 3]) -> Result<Self> {
         crate::error::ensure_finite("target position", &position)?;
+        crate::io::ensure_position_in_range("target position", &position)?;
         Ok(IkTarget::Position(Vector3::from(position)))
     }
 
