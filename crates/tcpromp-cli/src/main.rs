@@ -73,6 +73,8 @@ enum Command {
     Constraints(cmd::constraints::Args),
     /// Algorithm 1: optimise a ProMP under the scene's chance constraints.
     Optimize(cmd::optimize::Args),
+    /// A ProMP's mean and seeded samples as joint trajectory CSVs (and ROS JointTrajectory JSON).
+    Sample(cmd::sample::Args),
     /// Run one of the paper's experiments and write its tables and figures.
     Experiment(cmd::experiment::Args),
 }
@@ -93,6 +95,7 @@ fn main() -> ExitCode {
         Command::Encode(a) => cmd::encode::run(a),
         Command::Constraints(a) => cmd::constraints::run(a),
         Command::Optimize(a) => cmd::optimize::run(a),
+        Command::Sample(a) => cmd::sample::run(a),
         Command::Experiment(a) => cmd::experiment::run(a),
     };
     match result {
@@ -106,18 +109,75 @@ fn main() -> ExitCode {
 }
 
 /// Prints `--help` / `--version` as clap does; any other argument error as one line on stderr
-/// (clap's first line plus its tip, if any) with exit code 2.
+/// with exit code 2: clap's message with what it names (the missing arguments, which clap puts on
+/// the lines after its first) and its tip, if any.
 fn usage_error(e: &clap::Error) -> ExitCode {
     if !e.use_stderr() {
         let _ = e.print();
         return ExitCode::SUCCESS;
     }
-    let text = e.render().to_string();
-    let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
-    let first = lines.next().unwrap_or("error: invalid arguments");
-    let tip = lines
-        .find(|l| l.starts_with("tip:"))
-        .map_or(String::new(), |t| format!("; {t}"));
-    eprintln!("{first}{tip} (see --help)");
+    eprintln!("{} (see --help)", one_line(&e.render().to_string()));
     ExitCode::from(2)
+}
+
+/// clap's rendered error as one line: everything before its `Usage:` section, joined, with the
+/// lines that name arguments separated by commas.
+fn one_line(rendered: &str) -> String {
+    let mut lines = rendered
+        .lines()
+        .map(str::trim)
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+        .filter(|l| !l.is_empty());
+    let mut text = lines
+        .next()
+        .unwrap_or("error: invalid arguments")
+        .to_string();
+    let (tips, named): (Vec<&str>, Vec<&str>) = lines.partition(|l| l.starts_with("tip:"));
+    if !named.is_empty() {
+        if !text.ends_with(':') {
+            text.push(':');
+        }
+        text.push(' ');
+        text.push_str(&named.join(", "));
+    }
+    for t in tips {
+        text.push_str("; ");
+        text.push_str(t);
+    }
+    text
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn missing_arguments_are_named_on_one_line() {
+        for (args, needles) in [
+            (
+                &["tcpromp", "fk"][..],
+                &["not provided: --q <Q1,...,QN>"][..],
+            ),
+            (
+                &["tcpromp", "check", "--scene", "x"],
+                &["--trajectory <TRAJECTORY>"],
+            ),
+            (&["tcpromp", "experiment"], &["<NAME>"]),
+            (
+                &["tcpromp", "fk", "--q", "0", "--bogus"],
+                &["'--bogus'", "tip:"],
+            ),
+            (
+                &["tcpromp", "encode", "--n-basis", "x"],
+                &["'x'", "--n-basis"],
+            ),
+        ] {
+            let e = Cli::try_parse_from(args).err().expect("an argument error");
+            let line = one_line(&e.render().to_string());
+            assert!(!line.contains('\n'), "{line}");
+            for n in needles {
+                assert!(line.contains(n), "{args:?}: {line:?} lacks {n:?}");
+            }
+        }
+    }
 }

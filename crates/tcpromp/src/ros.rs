@@ -179,12 +179,9 @@ mod tests {
 
     #[test]
     fn a_message_round_trips_with_the_ros_field_names() {
-        let limits = TimingLimits::new(
-            vec!["a".into(), "b".into()],
-            vec![1.0, 2.0],
-            vec![3.0, 3.0],
-        )
-        .unwrap();
+        let limits =
+            TimingLimits::new(vec!["a".into(), "b".into()], vec![1.0, 2.0], vec![3.0, 3.0])
+                .unwrap();
         let q = nalgebra::DMatrix::from_fn(5, 2, |i, d| (i * (d + 1)) as f64 * 0.1);
         let timed = time_parametrize(&q, &limits, None).unwrap();
         let msg = RosJointTrajectory::from_timed(&timed).unwrap();

@@ -154,7 +154,9 @@ impl TimedTrajectory {
         for i in 0..self.n_steps() {
             for d in 0..self.q.ncols() {
                 ratio.0 = ratio.0.max(self.qd[(i, d)].abs() / limits.max_velocity[d]);
-                ratio.1 = ratio.1.max(self.qdd[(i, d)].abs() / limits.max_acceleration[d]);
+                ratio.1 = ratio
+                    .1
+                    .max(self.qdd[(i, d)].abs() / limits.max_acceleration[d]);
             }
         }
         ratio
@@ -365,7 +367,12 @@ mod tests {
 
     #[test]
     fn the_shortest_duration_meets_the_limits_and_is_tight() {
-        for (n, v, a) in [(30, 1.0, 2.0), (100, 0.5, 20.0), (7, 3.14, 0.3), (2, 1.0, 1.0)] {
+        for (n, v, a) in [
+            (30, 1.0, 2.0),
+            (100, 0.5, 20.0),
+            (7, 3.14, 0.3),
+            (2, 1.0, 1.0),
+        ] {
             let l = limits(2, v, a);
             let q = path(n);
             let tr = time_parametrize(&q, &l, None).unwrap();
@@ -399,7 +406,10 @@ mod tests {
         // finite-difference error of this smooth path.
         let mid = 15;
         let fd = (a.q[(mid + 1, 0)] - a.q[(mid - 1, 0)]) / (a.times[mid + 1] - a.times[mid - 1]);
-        assert!((fd - a.qd[(mid, 0)]).abs() < 0.02 * a.qd[(mid, 0)].abs().max(0.1), "{fd}");
+        assert!(
+            (fd - a.qd[(mid, 0)]).abs() < 0.02 * a.qd[(mid, 0)].abs().max(0.1),
+            "{fd}"
+        );
     }
 
     #[test]

@@ -2,6 +2,7 @@
 #![allow(dead_code)] // until every subcommand that uses them has landed
 
 use anyhow::{Context, Result, bail};
+use std::path::{Path, PathBuf};
 
 /// Parses a comma-separated list of numbers, naming the option in errors.
 pub fn parse_list(option: &str, text: &str) -> Result<Vec<f64>> {
@@ -81,9 +82,10 @@ pub fn load_robot(spec: &str, tip: Option<&str>) -> Result<tcpromp::robot::Chain
 }
 
 /// Checks before any work is done that `path` can become an output file: its folder exists and
-/// it is not itself a folder. Commands call this for every output first, so that a bad `--out`
-/// fails at once and never after another output file has been written.
-pub fn check_output(option: &str, path: &std::path::Path) -> Result<()> {
+/// can be written, and it is not itself a folder. Commands call this for every output first, so
+/// that a bad `--out` fails at once and never after another output file has been written. An
+/// existing file is replaced (atomically) when the command succeeds.
+pub fn check_output(option: &str, path: &Path) -> Result<()> {
     if path.is_dir() {
         bail!(
             "{option} {}: is a folder; give a file name inside it",
@@ -92,7 +94,7 @@ pub fn check_output(option: &str, path: &std::path::Path) -> Result<()> {
     }
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
-        _ => std::path::Path::new("."),
+        _ => Path::new("."),
     };
     if !dir.is_dir() {
         bail!(
@@ -101,7 +103,166 @@ pub fn check_output(option: &str, path: &std::path::Path) -> Result<()> {
             dir.display()
         );
     }
-    Ok(())
+    check_writable(option, path, dir)
+}
+
+/// Checks before any work is done that `path` can become an output folder: it is a folder
+/// already, or it does not exist and its parent folder does (the command creates it); either way
+/// it can be written. An existing *file* there is refused by name.
+pub fn check_output_dir(option: &str, path: &Path) -> Result<()> {
+    if path.is_dir() {
+        return check_writable(option, path, path);
+    }
+    if path.exists() {
+        bail!(
+            "{option} {}: a file of that name exists; give a folder (it is created when missing)",
+            path.display()
+        );
+    }
+    let parent = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !parent.is_dir() {
+        bail!(
+            "{option} {}: the folder {} does not exist; create it first",
+            path.display(),
+            parent.display()
+        );
+    }
+    check_writable(option, path, parent)
+}
+
+/// Creates the output folder `path` (after [`check_output_dir`]).
+pub fn create_output_dir(option: &str, path: &Path) -> Result<()> {
+    std::fs::create_dir_all(path)
+        .with_context(|| format!("{option} {}: cannot create the folder", path.display()))
+}
+
+/// Writes and removes a probe file in `dir`, so that a read-only folder is reported before the
+/// work, not after it.
+fn check_writable(option: &str, path: &Path, dir: &Path) -> Result<()> {
+    let probe = dir.join(format!(".tcpromp-write-probe.{}", std::process::id()));
+    match std::fs::File::create(&probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => bail!(
+            "{option} {}: cannot write in the folder {} ({e})",
+            path.display(),
+            dir.display()
+        ),
+    }
+}
+
+/// The file formats of a joint trajectory output.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum TrajectoryFormat {
+    /// The CSV `t,q1,...,qN` only.
+    Csv,
+    /// The CSV and, beside it, `NAME.ros.json`: a ROS `trajectory_msgs/JointTrajectory` with
+    /// times, velocities and accelerations within the limits.
+    RosJson,
+}
+
+/// The options of every command that writes a joint trajectory: its formats and, for the ROS
+/// form, the time parametrisation.
+#[derive(clap::Args, Debug, Clone)]
+pub struct TrajectoryOutputArgs {
+    /// Output formats: `csv`, or `ros-json` for the CSV plus a ROS JointTrajectory JSON
+    /// (NAME.ros.json beside each CSV) timed rest to rest within the robot's URDF velocity
+    /// limits and --max-acceleration.
+    #[arg(long, value_enum, default_value = "csv")]
+    pub format: TrajectoryFormat,
+    /// Duration of the trajectory (s) [default: the shortest the URDF velocity limits and
+    /// --max-acceleration allow, rounded up to 0.01 s]. A duration shorter than the limits
+    /// allow is refused (exit 2), never stretched silently.
+    #[arg(long, value_name = "SECONDS")]
+    pub duration: Option<f64>,
+    /// Joint acceleration limit of the timing (rad/s²), the same for every joint; URDF files
+    /// carry no acceleration limits.
+    #[arg(long, value_name = "RAD_PER_S2", default_value_t = tcpromp::timing::DEFAULT_MAX_ACCELERATION)]
+    pub max_acceleration: f64,
+}
+
+impl TrajectoryOutputArgs {
+    /// The ROS JSON path that goes with a CSV path: the same folder and stem, `.ros.json`.
+    pub fn ros_path(csv: &Path) -> PathBuf {
+        let stem = csv
+            .file_stem()
+            .map_or_else(|| "trajectory".into(), |s| s.to_string_lossy().into_owned());
+        csv.with_file_name(format!("{stem}.ros.json"))
+    }
+
+    /// Checks the option values (before any work).
+    pub fn validate(&self) -> Result<()> {
+        if let Some(d) = self.duration {
+            if !(d.is_finite() && d > 0.0) {
+                bail!("--duration {d}: must be a positive number of seconds");
+            }
+        }
+        if !(self.max_acceleration.is_finite() && self.max_acceleration > 0.0) {
+            bail!(
+                "--max-acceleration {}: must be a positive number (rad/s²)",
+                self.max_acceleration
+            );
+        }
+        Ok(())
+    }
+
+    /// Checks the option values and the output paths that go with `csv` before any work (see
+    /// [`check_output`]).
+    pub fn check(&self, option: &str, csv: &Path) -> Result<()> {
+        self.validate()?;
+        check_output(option, csv)?;
+        if self.format == TrajectoryFormat::RosJson {
+            check_output(option, &Self::ros_path(csv))?;
+        }
+        Ok(())
+    }
+
+    /// Times a path (n_steps × n_dofs at uniform phase) rest to rest within the robot's URDF
+    /// velocity limits, `--max-acceleration` and `--duration`; `name` names the trajectory in a
+    /// refusal.
+    pub fn time(
+        &self,
+        name: &str,
+        q: &nalgebra::DMatrix<f64>,
+        chain: &tcpromp::robot::Chain,
+    ) -> Result<tcpromp::timing::TimedTrajectory> {
+        let limits = tcpromp::timing::TimingLimits::from_chain(chain, self.max_acceleration)?;
+        tcpromp::timing::time_parametrize(q, &limits, self.duration)
+            .with_context(|| format!("--duration for {name}"))
+    }
+
+    /// Writes the CSV and, with `--format ros-json`, the ROS JSON of `timed` beside it (each
+    /// atomically); returns the paths written.
+    pub fn write(
+        &self,
+        csv: &Path,
+        trajectory: &tcpromp::trajectory::JointTrajectory,
+        timed: &tcpromp::timing::TimedTrajectory,
+    ) -> Result<Vec<PathBuf>> {
+        let ros = match self.format {
+            TrajectoryFormat::Csv => None,
+            TrajectoryFormat::RosJson => Some(tcpromp::ros::RosJointTrajectory::from_timed(timed)?),
+        };
+        trajectory.save(csv)?;
+        let mut written = vec![csv.to_path_buf()];
+        if let Some(msg) = ros {
+            let path = Self::ros_path(csv);
+            msg.save(&path)?;
+            written.push(path);
+        }
+        Ok(written)
+    }
+}
+
+/// Checks a position given on the command line against the physical range
+/// ([`tcpromp::io::MAX_POSITION_M`]).
+pub fn check_position(option: &str, xyz: &[f64]) -> Result<()> {
+    Ok(tcpromp::io::ensure_position_in_range(option, xyz)?)
 }
 
 #[cfg(test)]
@@ -130,6 +291,17 @@ mod tests {
         assert!(e.to_string().contains("does not exist"), "{e}");
         let e = check_output("--out", dir.path()).unwrap_err();
         assert!(e.to_string().contains("is a folder"), "{e}");
-        check_output("--out", std::path::Path::new("plain.csv")).unwrap();
+        check_output("--out", Path::new("plain.csv")).unwrap();
+        let file = dir.path().join("f");
+        std::fs::write(&file, "x").unwrap();
+        let e = check_output_dir("--out", &file).unwrap_err().to_string();
+        assert!(e.contains("a file of that name exists"), "{e}");
+        check_output_dir("--out", &dir.path().join("new")).unwrap();
+        let e = check_output_dir("--out", &dir.path().join("no/new")).unwrap_err();
+        assert!(e.to_string().contains("does not exist"), "{e}");
+        assert_eq!(
+            TrajectoryOutputArgs::ros_path(Path::new("out/mean.csv")),
+            Path::new("out/mean.ros.json")
+        );
     }
 }

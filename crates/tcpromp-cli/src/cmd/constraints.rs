@@ -11,6 +11,10 @@ use tcpromp::constraints::{
 use tcpromp::promp::ProMp;
 use tcpromp::scene::Scene;
 
+/// The most Monte-Carlo samples per step: 10⁶ estimate a probability to ±0.001 (95 %) and take
+/// seconds per step; more only makes the command slow.
+pub const MAX_MONTE_CARLO_SAMPLES: usize = 1_000_000;
+
 /// Arguments of `tcpromp constraints`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -29,7 +33,8 @@ pub struct Args {
     /// Required confidence α.
     #[arg(long, allow_hyphen_values = true, default_value_t = 0.95)]
     pub alpha: f64,
-    /// Moment-matching set: `corners` (2^D, the paper's) or `sigma` (2D+1 sigma points).
+    /// Moment-matching set: `corners` (2^D, the paper's) or `sigma-points` (2D+1 sigma points;
+    /// `sigma` is accepted too), the spelling of `optimize --moment-set`.
     #[arg(long, default_value = "corners")]
     pub moment_set: String,
     /// Joint ranges: `learned` (μ⁰ ∓ 2σ⁰ ∩ hardware limits, the paper's) or `hardware`.
@@ -54,13 +59,23 @@ pub fn run(args: &Args) -> Result<Outcome> {
     if !(args.margin.is_finite() && args.margin >= 0.0) {
         bail!("--margin {} must be a finite number ≥ 0 (m)", args.margin);
     }
-    let set = match args.moment_set.as_str() {
-        "corners" => MomentSet::Corners,
-        "sigma" => MomentSet::SigmaPoints {
-            kappa: tcpromp::constraints::moment::DEFAULT_SIGMA_POINT_KAPPA,
-        },
-        other => bail!("--moment-set {other:?}: use corners or sigma"),
+    let (set, moment_set) = match args.moment_set.as_str() {
+        "corners" => (MomentSet::Corners, "corners"),
+        "sigma-points" | "sigma" => (
+            MomentSet::SigmaPoints {
+                kappa: tcpromp::constraints::moment::DEFAULT_SIGMA_POINT_KAPPA,
+            },
+            "sigma-points",
+        ),
+        other => bail!("--moment-set {other:?}: use corners or sigma-points"),
     };
+    if args.monte_carlo > MAX_MONTE_CARLO_SAMPLES {
+        bail!(
+            "--monte-carlo {}: at most {MAX_MONTE_CARLO_SAMPLES} samples per step (the default \
+             {DEFAULT_MONTE_CARLO_SAMPLES} estimates a probability to about ±0.002)",
+            args.monte_carlo
+        );
+    }
     let joint_range_mode = match args.joint_ranges.as_str() {
         "learned" => JointRangeMode::Learned,
         "hardware" => JointRangeMode::HardwareOnly,
@@ -111,7 +126,7 @@ pub fn run(args: &Args) -> Result<Outcome> {
             "promp": args.promp.display().to_string(),
             "n_steps": n_steps,
             "alpha": args.alpha,
-            "moment_set": args.moment_set,
+            "moment_set": moment_set,
             "joint_ranges": args.joint_ranges,
             "monte_carlo_samples": args.monte_carlo,
             "feature_steps": features,
@@ -127,7 +142,7 @@ pub fn run(args: &Args) -> Result<Outcome> {
         n_steps,
         promp.n_dofs(),
         args.alpha,
-        args.moment_set
+        moment_set
     );
     if features.is_empty() {
         println!("no feature steps: every constraint holds with probability ≥ α at every step");

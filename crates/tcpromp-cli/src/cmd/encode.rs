@@ -4,7 +4,17 @@ use crate::Outcome;
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
 use tcpromp::promp::{Basis, DEFAULT_N_BASIS, DEFAULT_N_STEPS, FitOptions, ProMp};
-use tcpromp::trajectory::JointTrajectory;
+use tcpromp::trajectory::{JointTrajectory, MAX_N_STEPS};
+
+/// The most weights D·K `encode` writes: Σ_w then has 4 million entries (32 MB in memory, about
+/// 80 MB of JSON) and the fit takes seconds. The paper's ProMPs have 7 × 35 = 245; far larger ones
+/// take minutes and gigabytes for no gain (see [`MAX_BASIS_PER_STEP`]).
+pub const MAX_WEIGHTS: usize = 2_000;
+
+/// The most basis functions per resampled step, K ≤ 2T: the fit has T equations per joint, so
+/// weights beyond them are set by the ridge term alone, not by the data. The paper's K = 35 for
+/// T = 30 is within.
+pub const MAX_BASIS_PER_STEP: usize = 2;
 
 /// Arguments of `tcpromp encode`.
 #[derive(clap::Args)]
@@ -54,12 +64,40 @@ fn collect_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
 
 /// Runs `tcpromp encode`.
 pub fn run(args: &Args) -> Result<Outcome> {
+    if args.n_steps < 2 || args.n_steps > MAX_N_STEPS {
+        bail!(
+            "--n-steps {}: give 2 to {MAX_N_STEPS} steps (the paper uses {DEFAULT_N_STEPS})",
+            args.n_steps
+        );
+    }
+    if args.n_basis == 0 || args.n_basis > MAX_BASIS_PER_STEP * args.n_steps {
+        bail!(
+            "--n-basis {}: give 1 to {} basis functions for --n-steps {} (at most \
+             {MAX_BASIS_PER_STEP} per step: more are not determined by the data; the paper uses \
+             K = {DEFAULT_N_BASIS} for T = {DEFAULT_N_STEPS})",
+            args.n_basis,
+            MAX_BASIS_PER_STEP * args.n_steps,
+            args.n_steps
+        );
+    }
     super::common::check_output("--out", &args.out)?;
     let files = collect_files(&args.trajectories)?;
     let mut resampled = Vec::with_capacity(files.len());
     let mut dof_names: Option<(Vec<String>, &Path)> = None;
     for f in &files {
         let tr = JointTrajectory::load(f, None)?;
+        let n_weights = tr.n_dofs().saturating_mul(args.n_basis);
+        if n_weights > MAX_WEIGHTS {
+            bail!(
+                "--n-basis {}: {} joints × {} basis functions = {n_weights} weights, above the \
+                 {MAX_WEIGHTS} encode supports (Σ_w would hold {n_weights}² numbers); use at most \
+                 {} basis functions",
+                args.n_basis,
+                tr.n_dofs(),
+                args.n_basis,
+                MAX_WEIGHTS / tr.n_dofs().max(1)
+            );
+        }
         match &dof_names {
             None => dof_names = Some((tr.dof_names(), f)),
             Some((names, first)) if *names != tr.dof_names() => bail!(
@@ -91,7 +129,7 @@ pub fn run(args: &Args) -> Result<Outcome> {
         lo = lo.min(*s);
         hi = hi.max(*s);
     }
-    println!(
+    outln!(
         "encoded {} trajectories ({} joints, T = {}, K = {}) into {}; per-step σ from {:.3e} to {:.3e} rad",
         files.len(),
         promp.n_dofs(),

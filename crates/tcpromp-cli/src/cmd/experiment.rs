@@ -8,9 +8,11 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 pub struct Args {
     /// Which experiment: table2 (similarity vs DMP), table3 (smoothness vs VMP), table4
-    /// (Algorithm 1 vs constrained ProMPs of ref. [22]).
+    /// (Algorithm 1 vs constrained ProMPs of ref. [22]), or paper (all of them and
+    /// OUT/report.html).
     pub name: String,
-    /// Output folder for JSON, CSV and SVG files (created when missing).
+    /// Output folder for JSON, CSV and SVG files (created when missing; an existing file of that
+    /// name is refused).
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
     /// A fast, smaller version for smoke tests.
@@ -38,6 +40,14 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         configurations: args.configurations.map(|c| c as usize),
         cpromp_configurations: args.cpromp_configurations.map(|c| c as usize),
     };
+    if !tcpromp_experiments::EXPERIMENTS.contains(&args.name.as_str()) {
+        anyhow::bail!(
+            "experiment {:?}: unknown; choose one of {}",
+            args.name,
+            tcpromp_experiments::EXPERIMENTS.join(", ")
+        );
+    }
+    super::common::check_output_dir("--out", &args.out)?;
     let existed = args.out.exists();
     let summary = tcpromp_experiments::run(&args.name, &opts).inspect_err(|_| {
         // Leave no trace of a failed run: remove the output folder if this run created it and

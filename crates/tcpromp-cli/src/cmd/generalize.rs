@@ -2,7 +2,7 @@
 //! (paper §2.1.1).
 
 use crate::Outcome;
-use crate::cmd::common::{check_output, parse_fixed, parse_list};
+use crate::cmd::common::{check_output, check_position, parse_fixed, parse_list};
 use anyhow::{Context, bail};
 use nalgebra::{UnitQuaternion, Vector3};
 use std::path::PathBuf;
@@ -48,20 +48,34 @@ pub struct Args {
 
 fn parse_quaternion(option: &str, text: &str) -> anyhow::Result<UnitQuaternion<f64>> {
     let v = parse_fixed(option, text, 4)?;
-    tcpromp::io::unit_quaternion_wxyz([v[0], v[1], v[2], v[3]], tcpromp::demo::QUAT_NORM_TOL)
-        .map_err(|norm| {
-            anyhow::anyhow!(
-                "{option}: quaternion w,x,y,z has norm {norm:.6}; give a unit quaternion"
-            )
-        })
+    tcpromp::io::unit_quaternion([v[0], v[1], v[2], v[3]]).map_err(|norm| {
+        anyhow::anyhow!(
+            "{option}: quaternion w,x,y,z has norm {norm:.6}, more than {} from 1; give a unit \
+             quaternion",
+            tcpromp::io::UNIT_QUATERNION_TOLERANCE
+        )
+    })
 }
 
 /// Runs `tcpromp generalize`.
 pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     let variant: Variant = args.variant.parse()?;
+    if args.steps < 3 || args.steps > tcpromp::trajectory::MAX_N_STEPS {
+        bail!(
+            "--steps {}: give 3 to {} output steps",
+            args.steps,
+            tcpromp::trajectory::MAX_N_STEPS
+        );
+    }
     check_output("--out", &args.out)?;
-    let start = Vector3::from_column_slice(&parse_fixed("--start", &args.start, 3)?);
-    let end = Vector3::from_column_slice(&parse_fixed("--end", &args.end, 3)?);
+    let start = parse_fixed("--start", &args.start, 3)?;
+    check_position("--start", &start)?;
+    let end = parse_fixed("--end", &args.end, 3)?;
+    check_position("--end", &end)?;
+    let (start, end) = (
+        Vector3::from_column_slice(&start),
+        Vector3::from_column_slice(&end),
+    );
     let mut task = Task::new(start, end);
     for (i, v) in args.via.iter().enumerate() {
         let values = parse_list("--via", v)?;
@@ -72,6 +86,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
                 values.len()
             );
         }
+        check_position(&format!("--via #{}", i + 1), &values[1..])?;
         let step = values[0];
         if step < 0.0 || step.fract().abs() > 0.0 || step >= args.steps as f64 {
             bail!(

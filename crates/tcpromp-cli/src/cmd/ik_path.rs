@@ -1,6 +1,6 @@
 //! `tcpromp ik-path --poses TOOL.csv --out JOINTS.csv`: trajectory IK, warm-started step by step.
 
-use super::common::{RobotArgs, check_output};
+use super::common::{RobotArgs, TrajectoryFormat, TrajectoryOutputArgs};
 use super::fk::parse_joints;
 use crate::Outcome;
 use nalgebra::UnitQuaternion;
@@ -14,6 +14,10 @@ use tcpromp::trajectory::JointTrajectory;
     after_help = "Each step starts from the previous step's solution; the first from \
     --initial (default: the robot's home configuration) with seeded random restarts if needed. \
     Nothing is written unless every step converges.\n\n\
+    The CSV keeps the times of the tool trajectory. With --format ros-json, JOINTS.ros.json beside \
+    it holds the same steps as a ROS trajectory_msgs/JointTrajectory, retimed rest to rest within \
+    the URDF velocity limits and --max-acceleration (the steps are taken as equally spaced in \
+    phase, as `generalize` writes them).\n\n\
     Example:\n  \
     tcpromp generalize --demo data/demos/right.csv --start 0.25,0,0.10 --end 0.55,0,0.10 --out tool.csv\n  \
     tcpromp ik-path --poses tool.csv --out joints.csv\n  \
@@ -40,11 +44,19 @@ pub struct Args {
     /// Seed of the random restarts.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    #[command(flatten)]
+    pub output: TrajectoryOutputArgs,
 }
 
 /// Solves every step and writes the joint trajectory when all converge.
 pub fn run(args: &Args) -> anyhow::Result<Outcome> {
-    check_output("--out", &args.out)?;
+    args.output.check("--out", &args.out)?;
+    if let (Some(d), TrajectoryFormat::Csv) = (args.output.duration, args.output.format) {
+        anyhow::bail!(
+            "--duration {d}: applies to the ROS timing; add --format ros-json (the CSV keeps the \
+             times of --poses)"
+        );
+    }
     let chain = args.robot.load()?;
     let poses = tcpromp::demo::load_csv(&args.poses)?;
     let initial = match &args.initial {
@@ -94,8 +106,12 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         .flat_map(|s| s.q.iter().copied())
         .collect();
     let q = nalgebra::DMatrix::from_row_slice(report.steps.len(), n_dofs, &values);
+    let timed = args
+        .output
+        .time(&args.out.display().to_string(), &q, &chain)?;
     let trajectory = JointTrajectory::new(poses.times_s.clone(), q)?;
-    trajectory.save(&args.out)?;
+    let written = args.output.write(&args.out, &trajectory, &timed)?;
+    let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     let worst_p = report
         .steps
         .iter()
@@ -112,7 +128,16 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         worst_p,
         worst_r,
         report.max_joint_step(),
-        args.out.display()
+        names.join(", ")
     );
+    if args.output.format == TrajectoryFormat::RosJson {
+        outln!(
+            "ROS trajectory timed rest to rest in {:.2} s (shortest within the limits {:.3} s: URDF \
+             velocity limits, {} rad/s²)",
+            timed.duration_s,
+            timed.min_duration_s,
+            args.output.max_acceleration
+        );
+    }
     Ok(Outcome::Success)
 }

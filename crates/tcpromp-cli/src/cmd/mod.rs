@@ -11,4 +11,5 @@ pub mod generalize;
 pub mod ik;
 pub mod ik_path;
 pub mod optimize;
+pub mod sample;
 pub mod scene;

@@ -15,7 +15,6 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 use std::path::Path;
 
-
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawScene {
@@ -474,7 +473,10 @@ quaternion_wxyz = [0.0, 1.0, 0.0, 0.0]
                 "zero",
             ),
             ("[start]\nposition = [0.0, 0.0, nan]\n", "finite"),
-            ("[start]\nposition = [1e308, 0.0, 0.1]\n", "x = 1e308 m is beyond"),
+            (
+                "[start]\nposition = [1e308, 0.0, 0.1]\n",
+                "x = 1e308 m is beyond",
+            ),
             (
                 "[[obstacles]]\ntype = \"sphere\"\ncenter = [0.0, 0.0, 250.0]\nradius = 0.1\n",
                 "obstacles[0] in test.toml",

@@ -28,16 +28,15 @@ impl IkTarget {
         crate::error::ensure_finite("target position", &position)?;
         crate::io::ensure_position_in_range("target position", &position)?;
         crate::error::ensure_finite("target quaternion (w, x, y, z)", &quaternion_wxyz)?;
-        let rotation = crate::io::unit_quaternion(quaternion_wxyz)
-            .map_err(|norm| {
-                Error::invalid(
-                    "target quaternion (w, x, y, z)",
-                    format!(
-                        "its norm is {norm}, not 1 (within {UNIT_QUATERNION_TOLERANCE}); give a \
+        let rotation = crate::io::unit_quaternion(quaternion_wxyz).map_err(|norm| {
+            Error::invalid(
+                "target quaternion (w, x, y, z)",
+                format!(
+                    "its norm is {norm}, not 1 (within {UNIT_QUATERNION_TOLERANCE}); give a \
                          unit quaternion"
-                    ),
-                )
-            })?;
+                ),
+            )
+        })?;
         Ok(IkTarget::Pose(Isometry3::from_parts(
             Vector3::from(position).into(),
             rotation,
