@@ -164,8 +164,8 @@ mod tests {
             ),
             (&["tcpromp", "experiment"], &["<NAME>"]),
             (
-                &["tcpromp", "fk", "--q", "0", "--bogus"],
-                &["'--bogus'", "tip:"],
+                &["tcpromp", "fk", "--qq", "0"],
+                &["'--qq'", "tip:", "'--q'"],
             ),
             (
                 &["tcpromp", "encode", "--n-basis", "x"],

@@ -564,9 +564,13 @@ fn demo_generalize_and_encode_reject_bad_input_without_writing_anything() {
     }
     let joints = joints_csv();
     encode(&[&joints, &i.p("j3.csv")], &[], &["j3.csv", "differ"]);
-    encode(&[&joints], &["--n-basis", "0"], &["n_basis"]);
-    encode(&[&joints], &["--n-basis", "100000"], &["n_basis"]);
-    encode(&[&joints], &["--n-steps", "1000000000"], &["n_steps"]);
+    encode(&[&joints], &["--n-basis", "0"], &["--n-basis 0"]);
+    encode(&[&joints], &["--n-basis", "100000"], &["--n-basis 100000"]);
+    encode(
+        &[&joints],
+        &["--n-steps", "1000000000"],
+        &["--n-steps 1000000000"],
+    );
     encode(&[&joints], &["--ridge", "-1"], &["ridge"]);
     encode(
         &[&joints],
@@ -687,4 +691,358 @@ fn encode_rejects_a_tool_pose_csv_naming_the_file_line_and_expected_header() {
         &["b_tool.csv:1", "tool-pose CSV"],
         Some(&promp),
     );
+}
+
+/// A shipped-like demonstration with one row moved to x = 1e308 (or `x` given).
+fn demo_with_row_x(dir: &Path, x: &str) -> String {
+    let mut text = String::from("t,x,y,z,qw,qx,qy,qz\n");
+    for i in 0..12 {
+        let row_x = if i == 5 {
+            x.to_string()
+        } else {
+            format!("{}", 0.3 + 0.01 * f64::from(i))
+        };
+        text.push_str(&format!("{},{row_x},0,0.1,0,1,0,0\n", f64::from(i) * 0.1));
+    }
+    let p = dir.join(format!("demo_x{x}.csv"));
+    std::fs::write(&p, text).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+#[test]
+fn missing_arguments_are_named() {
+    for (args, needle) in [
+        (&["fk"][..], "--q <Q1,...,QN>"),
+        (&["check", "--scene", "x.toml"], "--trajectory <TRAJECTORY>"),
+        (&["optimize", "--out", "x.json"], "--problem <FILE.json>"),
+        (&["experiment"], "<NAME>"),
+        (&["sample", "--out", "x"], "--promp <PROMP>"),
+    ] {
+        case(args, 2, &["not provided", needle], None);
+    }
+    case(
+        &["encode", "--n-basis", "x"],
+        2,
+        &["'x'", "--n-basis"],
+        None,
+    );
+}
+
+#[test]
+fn quaternions_within_1e_3_of_unit_norm_are_normalised_everywhere() {
+    // ik --pose: four-decimal √½ (norm 0.99999) is accepted and solved.
+    let out = run(&[
+        "ik",
+        "--pose",
+        "0.3,0,0.3,0.7071,0.7071,0,0",
+        "--restarts",
+        "5",
+    ]);
+    assert_ne!(out.status.code(), Some(2), "{out:?}");
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("quaternion"));
+    // 1e-3 off is the edge of the rule; 2e-3 is refused, in ik and in generalize alike.
+    case(
+        &["ik", "--pose", "0.3,0,0.3,1.002,0,0,0"],
+        2,
+        &["--pose", "norm", "unit quaternion"],
+        None,
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let out_csv = path(dir.path(), "g.csv");
+    let demo = format!("{}/../../data/demos/above.csv", env!("CARGO_MANIFEST_DIR"));
+    let base = [
+        "generalize",
+        "--demo",
+        &demo,
+        "--start",
+        "0.25,0,0.1",
+        "--end",
+        "0.55,0,0.1",
+        "--out",
+        &out_csv,
+    ];
+    let ok = run(&[&base[..], &["--start-orientation", "0,0.7071,0.7071,0"]].concat());
+    assert!(ok.status.success(), "{ok:?}");
+    std::fs::remove_file(&out_csv).unwrap();
+    case(
+        &[&base[..], &["--start-orientation", "0,1.002,0,0"]].concat(),
+        2,
+        &["--start-orientation", "norm 1.002"],
+        Some(&out_csv),
+    );
+}
+
+#[test]
+fn positions_beyond_100_m_are_refused_before_the_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_csv = path(dir.path(), "g.csv");
+    let far = demo_with_row_x(dir.path(), "1e308");
+    // The demonstration row with x = 1e308 is line 7 (header, then rows 0..5).
+    case(
+        &[
+            "generalize",
+            "--demo",
+            &far,
+            "--start",
+            "0.25,0,0.1",
+            "--end",
+            "0.55,0,0.1",
+            "--out",
+            &out_csv,
+        ],
+        2,
+        &["demo_x1e308.csv:7", "x = 1e308 m is beyond"],
+        Some(&out_csv),
+    );
+    let demo = demo_with_row_x(dir.path(), "0.35");
+    for (option, value, needle) in [
+        ("--start", "1e308,0,0.1", "--start"),
+        ("--end", "0.5,-250,0.1", "y = -250"),
+    ] {
+        let mut args = vec![
+            "generalize",
+            "--demo",
+            &demo,
+            "--start",
+            "0.25,0,0.1",
+            "--end",
+            "0.55,0,0.1",
+            "--out",
+            &out_csv,
+        ];
+        let k = args.iter().position(|a| *a == option).unwrap();
+        args[k + 1] = value;
+        case(&args, 2, &[option, needle], Some(&out_csv));
+    }
+    case(
+        &[
+            "generalize",
+            "--demo",
+            &demo,
+            "--start",
+            "0.25,0,0.1",
+            "--end",
+            "0.55,0,0.1",
+            "--via",
+            "10,0.4,0,1000",
+            "--out",
+            &out_csv,
+        ],
+        2,
+        &["--via #1", "z = 1000"],
+        Some(&out_csv),
+    );
+    case(
+        &["ik", "--pose", "0,0,1e300,0,1,0,0"],
+        2,
+        &["target position", "beyond"],
+        None,
+    );
+    let scene = path(dir.path(), "far.toml");
+    std::fs::write(&scene, "[start]\nposition = [0.3, 1e6, 0.1]\n").unwrap();
+    case(
+        &["scene", &scene],
+        2,
+        &["far.toml", "y = 1e6 m is beyond"],
+        None,
+    );
+}
+
+#[test]
+fn encode_refuses_sizes_beyond_the_data_and_memory_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = path(dir.path(), "p.json");
+    let joints = joints_csv();
+    let started = std::time::Instant::now();
+    case(
+        &[
+            "encode",
+            "--trajectories",
+            &joints,
+            "--n-basis",
+            "1000",
+            "--out",
+            &out,
+        ],
+        2,
+        &["--n-basis 1000", "1 to 60"],
+        Some(&out),
+    );
+    case(
+        &[
+            "encode",
+            "--trajectories",
+            &joints,
+            "--n-steps",
+            "500",
+            "--n-basis",
+            "1000",
+            "--out",
+            &out,
+        ],
+        2,
+        &["7 joints × 1000", "above the 2000"],
+        Some(&out),
+    );
+    case(
+        &[
+            "encode",
+            "--trajectories",
+            &joints,
+            "--n-steps",
+            "1",
+            "--out",
+            &out,
+        ],
+        2,
+        &["--n-steps 1"],
+        Some(&out),
+    );
+    // Refused before any fitting: far below the minutes the fit of 7000 weights took.
+    assert!(started.elapsed().as_secs() < 60, "{:?}", started.elapsed());
+}
+
+#[test]
+fn an_existing_file_or_unwritable_folder_as_out_is_refused_before_the_work() {
+    let i = Inputs::new();
+    let file = i.p("empty.csv");
+    case(
+        &["experiment", "table3", "--quick", "--out", &file],
+        2,
+        &["--out", "empty.csv", "a file of that name exists"],
+        None,
+    );
+    case(
+        &[
+            "sample",
+            "--promp",
+            &i.p("promp3.json"),
+            "--mean",
+            "--out",
+            &file,
+        ],
+        2,
+        &["--out", "a file of that name exists"],
+        None,
+    );
+    #[cfg(target_os = "linux")]
+    case(
+        &[
+            "sample",
+            "--promp",
+            &i.p("promp3.json"),
+            "--mean",
+            "--out",
+            "/sys/tcpromp-samples",
+        ],
+        2,
+        &["/sys/tcpromp-samples", "cannot write"],
+        Some("/sys/tcpromp-samples"),
+    );
+    let missing = path(i.dir.path(), "no/such/folder");
+    case(
+        &[
+            "sample",
+            "--promp",
+            &i.p("promp3.json"),
+            "--mean",
+            "--out",
+            &missing,
+        ],
+        2,
+        &["does not exist"],
+        Some(&missing),
+    );
+}
+
+#[test]
+fn sample_rejects_bad_requests_without_writing_anything() {
+    let i = Inputs::new();
+    let out = path(i.dir.path(), "samples");
+    let promp3 = i.p("promp3.json");
+    case(
+        &["sample", "--promp", &promp3, "--out", &out],
+        2,
+        &["--mean", "--n"],
+        Some(&out),
+    );
+    // promp3 has 3 joints, the built-in robot 7.
+    case(
+        &["sample", "--promp", &promp3, "--mean", "--out", &out],
+        2,
+        &["promp3.json", "3 joints", "has 7"],
+        Some(&out),
+    );
+    case(
+        &[
+            "sample",
+            "--promp",
+            &i.p("bad.json"),
+            "--mean",
+            "--out",
+            &out,
+        ],
+        2,
+        &["bad.json"],
+        Some(&out),
+    );
+    case(
+        &["sample", "--promp", &promp3, "--n", "20000", "--out", &out],
+        2,
+        &["--n 20000"],
+        Some(&out),
+    );
+    for (option, value) in [("--duration", "-1"), ("--max-acceleration", "0")] {
+        case(
+            &[
+                "sample", "--promp", &promp3, "--mean", "--out", &out, option, value,
+            ],
+            2,
+            &[option],
+            Some(&out),
+        );
+    }
+}
+
+#[test]
+fn one_spelling_of_the_moment_set_across_commands() {
+    let i = Inputs::new();
+    let promp = i.p("promp7.json");
+    let enc = run(&["encode", "--trajectories", &joints_csv(), "--out", &promp]);
+    assert!(enc.status.success(), "{enc:?}");
+    // `sigma-points` is optimize's spelling; constraints takes it (and its older `sigma`).
+    for spelling in ["sigma-points", "sigma"] {
+        let out = run(&[
+            "constraints",
+            "--promp",
+            &promp,
+            "--scene",
+            &scene(),
+            "--moment-set",
+            spelling,
+            "--monte-carlo",
+            "0",
+        ]);
+        assert!(out.status.success(), "{spelling}: {out:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stdout).contains("moment set sigma-points"),
+            "{out:?}"
+        );
+    }
+    case(
+        &[
+            "constraints",
+            "--promp",
+            &promp,
+            "--scene",
+            &scene(),
+            "--moment-set",
+            "sigmas",
+        ],
+        2,
+        &["use corners or sigma-points"],
+        None,
+    );
+    let help = run(&["experiment", "--help"]);
+    assert!(String::from_utf8_lossy(&help.stdout).contains("paper"));
 }

@@ -44,18 +44,19 @@ fn tour_commands(readme: &str) -> Vec<TourCommand> {
         if !in_block {
             continue;
         }
-        let (start, mut text) = pending
-            .take()
-            .unwrap_or((first_line + i, String::new()));
+        let (start, mut text) = pending.take().unwrap_or((first_line + i, String::new()));
         if let Some(body) = trimmed.strip_suffix('\\') {
-            text.push_str(body);
+            text.push_str(body.trim_end());
             text.push(' ');
             pending = Some((start, text));
             continue;
         }
         text.push_str(trimmed);
         let (command, comment) = match text.find(" #") {
-            Some(k) => (text[..k].trim().to_string(), text[k + 2..].trim().to_string()),
+            Some(k) => (
+                text[..k].trim().to_string(),
+                text[k + 2..].trim().to_string(),
+            ),
             None => (text.trim().to_string(), String::new()),
         };
         if command.is_empty() || command.starts_with('#') || command.starts_with("T=") {
@@ -66,7 +67,11 @@ fn tour_commands(readme: &str) -> Vec<TourCommand> {
             .collect::<Vec<_>>()
             .windows(2)
             .find(|w| w[0] == "exit")
-            .and_then(|w| w[1].trim_matches(|c: char| !c.is_ascii_digit()).parse().ok())
+            .and_then(|w| {
+                w[1].trim_matches(|c: char| !c.is_ascii_digit())
+                    .parse()
+                    .ok()
+            })
             .unwrap_or(0);
         commands.push(TourCommand {
             line: start,
@@ -108,7 +113,11 @@ fn tour_folder() -> tempfile::TempDir {
 fn the_readme_tour_runs_as_written() {
     let readme = std::fs::read_to_string(Path::new(REPO).join("README.md")).unwrap();
     let commands = tour_commands(&readme);
-    assert!(commands.len() >= 10, "the tour has {} commands", commands.len());
+    assert!(
+        commands.len() >= 10,
+        "the tour has {} commands",
+        commands.len()
+    );
     let dir = tour_folder();
     let shared: PathBuf = Path::new(REPO).join("../shared");
     let mut ran = 0;

@@ -295,8 +295,9 @@ pub fn time_parametrize(
         let (_, sd, sdd) = phase_of_time(tau);
         times.push(duration * tau);
         for d in 0..n_dofs {
-            qd[(i, d)] = d1[(i, d)] * sd / duration;
-            qdd[(i, d)] = (d2[(i, d)] * sd * sd + d1[(i, d)] * sdd) / (duration * duration);
+            // `+ 0.0` writes a zero as 0, not −0.
+            qd[(i, d)] = d1[(i, d)] * sd / duration + 0.0;
+            qdd[(i, d)] = (d2[(i, d)] * sd * sd + d1[(i, d)] * sdd) / (duration * duration) + 0.0;
         }
     }
     Ok(TimedTrajectory {

@@ -178,7 +178,7 @@ pub struct TrajectoryOutputArgs {
     /// Duration of the trajectory (s) [default: the shortest the URDF velocity limits and
     /// --max-acceleration allow, rounded up to 0.01 s]. A duration shorter than the limits
     /// allow is refused (exit 2), never stretched silently.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", allow_hyphen_values = true)]
     pub duration: Option<f64>,
     /// Joint acceleration limit of the timing (rad/s²), the same for every joint; URDF files
     /// carry no acceleration limits.
