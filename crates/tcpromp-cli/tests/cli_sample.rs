@@ -7,7 +7,8 @@ use std::process::{Command, Output};
 
 const SCENES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenes");
 
-/// URDF velocity limit of every xArm7 joint (rad/s).
+/// URDF velocity limit of every xArm7 joint (rad/s): the URDF's figure, not π.
+#[allow(clippy::approx_constant)]
 const XARM7_MAX_VELOCITY: f64 = 3.14;
 
 /// Relative slack of the limit checks: time_from_start is rounded to the nanosecond.
@@ -167,7 +168,12 @@ fn sample_writes_mean_and_seeded_samples_with_ros_trajectories_within_the_limits
         // The same points in both files; the CSV at uniform phase over the same duration.
         assert_eq!(q.len(), rows.len());
         for (a, b) in q.iter().zip(&rows) {
-            assert!(a.iter().zip(&b[1..]).all(|(x, y)| x == y), "{name}");
+            assert!(
+                a.iter()
+                    .zip(&b[1..])
+                    .all(|(x, y)| x.to_bits() == y.to_bits()),
+                "{name}"
+            );
         }
         let duration = *times.last().unwrap();
         assert!((rows.last().unwrap()[0] - duration).abs() < 1e-6, "{name}");

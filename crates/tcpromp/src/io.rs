@@ -115,7 +115,10 @@ pub fn unit_quaternion(wxyz: [f64; 4]) -> std::result::Result<UnitQuaternion<f64
 /// [`Error::InvalidInput`] naming the first coordinate out of range.
 pub fn ensure_position_in_range(what: &str, position: &[f64]) -> Result<()> {
     const AXES: [&str; 3] = ["x", "y", "z"];
-    match position.iter().position(|v| !(v.abs() <= MAX_POSITION_M)) {
+    match position
+        .iter()
+        .position(|v| v.is_nan() || v.abs() > MAX_POSITION_M)
+    {
         None => Ok(()),
         Some(i) => Err(Error::invalid(
             what,
@@ -177,6 +180,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::approx_constant)] // 0.7071: √½ as a person types it, on purpose
     fn numbers_and_quaternions_are_checked_with_their_place() {
         assert!((parse_csv_number("f.csv", 3, "x", " 0.5".trim()).unwrap() - 0.5).abs() < 1e-15);
         let e = parse_csv_number("f.csv", 3, "x", "abc")

@@ -84,7 +84,7 @@ impl TimingLimits {
             }
         }
         for (d, name) in joint_names.iter().enumerate() {
-            if !(max_velocity[d] > 0.0) {
+            if max_velocity[d].is_nan() || max_velocity[d] <= 0.0 {
                 return Err(Error::invalid(
                     format!("velocity limit of joint {name}"),
                     format!("{} must be positive (rad/s)", max_velocity[d]),
@@ -371,7 +371,7 @@ mod tests {
         for (n, v, a) in [
             (30, 1.0, 2.0),
             (100, 0.5, 20.0),
-            (7, 3.14, 0.3),
+            (7, 3.0, 0.3),
             (2, 1.0, 1.0),
         ] {
             let l = limits(2, v, a);
@@ -446,6 +446,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::approx_constant)] // 3.14: the URDF's figure, not π
     fn the_xarm_urdf_limits_are_used() {
         let chain = crate::robot::builtin("xarm7").unwrap();
         let l = TimingLimits::from_chain(&chain, DEFAULT_MAX_ACCELERATION).unwrap();

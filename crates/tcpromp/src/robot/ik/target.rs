@@ -8,6 +8,9 @@ use nalgebra::{Isometry3, Vector3};
 /// normalised): the one input rule of [`crate::io::UNIT_QUATERNION_TOLERANCE`].
 pub use crate::io::UNIT_QUATERNION_TOLERANCE;
 
+/// How far the norm of a target's `UnitQuaternion` (built unchecked by a caller) may be from 1.
+const UNCHECKED_NORM_TOLERANCE: f64 = 1e-6;
+
 /// What the tool must reach.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum IkTarget {
@@ -68,7 +71,9 @@ impl IkTarget {
         if let IkTarget::Pose(pose) = self {
             let c = pose.rotation.coords;
             crate::error::ensure_finite(&format!("{what} quaternion"), c.as_slice())?;
-            if (c.norm() - 1.0).abs() > UNIT_QUATERNION_TOLERANCE {
+            // A `UnitQuaternion` built unchecked must really be unit: input quaternions are
+            // normalised by `pose_wxyz`, so this is a programming error, not a rounding one.
+            if (c.norm() - 1.0).abs() > UNCHECKED_NORM_TOLERANCE {
                 return Err(Error::invalid(
                     format!("{what} quaternion"),
                     format!("its norm is {}, not 1", c.norm()),
