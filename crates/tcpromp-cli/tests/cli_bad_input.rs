@@ -835,7 +835,7 @@ fn positions_beyond_100_m_are_refused_before_the_work() {
     case(
         &["ik", "--pose", "0,0,1e300,0,1,0,0"],
         2,
-        &["target position", "beyond"],
+        &["--pose", "z = 1e300 m is beyond"],
         None,
     );
     let scene = path(dir.path(), "far.toml");

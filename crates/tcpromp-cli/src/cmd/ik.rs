@@ -1,6 +1,6 @@
 //! `tcpromp ik`: inverse kinematics of a tool pose (or position) within the joint limits.
 
-use super::common::{RobotArgs, parse_list};
+use super::common::{RobotArgs, check_position, parse_list};
 use super::fk::{parse_joints, pose_parts, tidy};
 use crate::Outcome;
 use serde_json::json;
@@ -50,6 +50,7 @@ pub struct Args {
 pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     let chain = args.robot.load()?;
     let values = parse_list("--pose", &args.pose)?;
+    check_position("--pose", &values[..values.len().min(3)])?;
     let target = match (values.len(), args.position_only) {
         (7, false) => IkTarget::pose_wxyz(
             [values[0], values[1], values[2]],

@@ -24,12 +24,10 @@ impl IkTarget {
     /// A pose target from a position (m) and a quaternion written `qw, qx, qy, qz`.
     ///
     /// # Errors
-    /// [`Error::NotFinite`] for NaN or infinite values; [`Error::InvalidInput`] for a coordinate
-    /// beyond ±[`crate::io::MAX_POSITION_M`] or when the quaternion's norm differs from 1 by more
-    /// than [`UNIT_QUATERNION_TOLERANCE`].
+    /// [`Error::NotFinite`] for NaN or infinite values; [`Error::InvalidInput`] when the
+    /// quaternion's norm differs from 1 by more than [`UNIT_QUATERNION_TOLERANCE`].
     pub fn pose_wxyz(position: [f64; 3], quaternion_wxyz: [f64; 4]) -> Result<Self> {
         crate::error::ensure_finite("target position", &position)?;
-        crate::io::ensure_position_in_range("target position", &position)?;
         crate::error::ensure_finite("target quaternion (w, x, y, z)", &quaternion_wxyz)?;
         let rotation = crate::io::unit_quaternion(quaternion_wxyz).map_err(|norm| {
             Error::invalid(
@@ -49,11 +47,9 @@ impl IkTarget {
     /// A position-only target (m).
     ///
     /// # Errors
-    /// [`Error::NotFinite`] for NaN or infinite values, [`Error::InvalidInput`] for a coordinate
-    /// beyond ±[`crate::io::MAX_POSITION_M`].
+    /// [`Error::NotFinite`] for NaN or infinite values.
     pub fn position(position: [f64; 3]) -> Result<Self> {
         crate::error::ensure_finite("target position", &position)?;
-        crate::io::ensure_position_in_range("target position", &position)?;
         Ok(IkTarget::Position(Vector3::from(position)))
     }
 
