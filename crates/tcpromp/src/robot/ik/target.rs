@@ -4,8 +4,12 @@
 use crate::{Error, Result};
 use nalgebra::{Isometry3, Vector3};
 
-/// Largest deviation of a target quaternion's norm from 1 that is accepted (it is then normalised).
-pub const UNIT_QUATERNION_TOLERANCE: f64 = 1e-6;
+/// Largest deviation of a target quaternion's norm from 1 that is accepted (it is then
+/// normalised): the one input rule of [`crate::io::UNIT_QUATERNION_TOLERANCE`].
+pub use crate::io::UNIT_QUATERNION_TOLERANCE;
+
+/// How far the norm of a target's `UnitQuaternion` (built unchecked by a caller) may be from 1.
+const UNCHECKED_NORM_TOLERANCE: f64 = 1e-6;
 
 /// What the tool must reach.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -25,16 +29,15 @@ impl IkTarget {
     pub fn pose_wxyz(position: [f64; 3], quaternion_wxyz: [f64; 4]) -> Result<Self> {
         crate::error::ensure_finite("target position", &position)?;
         crate::error::ensure_finite("target quaternion (w, x, y, z)", &quaternion_wxyz)?;
-        let rotation = crate::io::unit_quaternion_wxyz(quaternion_wxyz, UNIT_QUATERNION_TOLERANCE)
-            .map_err(|norm| {
-                Error::invalid(
-                    "target quaternion (w, x, y, z)",
-                    format!(
-                        "its norm is {norm}, not 1 (within {UNIT_QUATERNION_TOLERANCE}); give a \
+        let rotation = crate::io::unit_quaternion(quaternion_wxyz).map_err(|norm| {
+            Error::invalid(
+                "target quaternion (w, x, y, z)",
+                format!(
+                    "its norm is {norm}, not 1 (within {UNIT_QUATERNION_TOLERANCE}); give a \
                          unit quaternion"
-                    ),
-                )
-            })?;
+                ),
+            )
+        })?;
         Ok(IkTarget::Pose(Isometry3::from_parts(
             Vector3::from(position).into(),
             rotation,
@@ -64,7 +67,9 @@ impl IkTarget {
         if let IkTarget::Pose(pose) = self {
             let c = pose.rotation.coords;
             crate::error::ensure_finite(&format!("{what} quaternion"), c.as_slice())?;
-            if (c.norm() - 1.0).abs() > UNIT_QUATERNION_TOLERANCE {
+            // A `UnitQuaternion` built unchecked must really be unit: input quaternions are
+            // normalised by `pose_wxyz`, so this is a programming error, not a rounding one.
+            if (c.norm() - 1.0).abs() > UNCHECKED_NORM_TOLERANCE {
                 return Err(Error::invalid(
                     format!("{what} quaternion"),
                     format!("its norm is {}, not 1", c.norm()),
