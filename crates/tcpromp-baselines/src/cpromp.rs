@@ -162,6 +162,9 @@ pub struct CpResult {
     pub w_mean: DVector<f64>,
     /// Optimised V = L Lᵀ.
     pub w_cov: DMatrix<f64>,
+    /// L: the optimised lower-triangular factor (log-diagonal parameters, so its diagonal is
+    /// positive); build ProMPs from it (`ProMp::from_factor`), not by factorising V again.
+    pub w_cov_factor: DMatrix<f64>,
     /// How it ended.
     pub status: CpStatus,
     /// Rounds done.
@@ -820,6 +823,7 @@ pub fn optimize(problem: &CpProblem<'_>, opts: &CpOptions) -> crate::Result<CpRe
     Ok(CpResult {
         w_mean,
         w_cov,
+        w_cov_factor: l,
         status,
         rounds,
         iterations,

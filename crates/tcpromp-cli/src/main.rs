@@ -98,11 +98,38 @@ fn main() -> ExitCode {
     match result {
         Ok(Outcome::Success) => ExitCode::SUCCESS,
         Ok(Outcome::NoSolution) => ExitCode::from(1),
+        Err(e) if is_no_solution(&e) => {
+            eprintln!("{e:#}");
+            ExitCode::from(1)
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)
         }
     }
+}
+
+/// True when the error is, or wraps, a library `NoSolution` (the task has no solution: exit 1,
+/// not bad input). The baselines' and experiments' errors wrap the core's transparently, so they
+/// are looked into too.
+fn is_no_solution(e: &anyhow::Error) -> bool {
+    use tcpromp::Error::NoSolution;
+    e.chain().any(|c| {
+        matches!(c.downcast_ref::<tcpromp::Error>(), Some(NoSolution(_)))
+            || matches!(
+                c.downcast_ref::<tcpromp_baselines::Error>(),
+                Some(tcpromp_baselines::Error::Core(NoSolution(_)))
+            )
+            || matches!(
+                c.downcast_ref::<tcpromp_experiments::Error>(),
+                Some(
+                    tcpromp_experiments::Error::Core(NoSolution(_))
+                        | tcpromp_experiments::Error::Baseline(tcpromp_baselines::Error::Core(
+                            NoSolution(_)
+                        ))
+                )
+            )
+    })
 }
 
 /// Prints `--help` / `--version` as clap does; any other argument error as one line on stderr

@@ -25,7 +25,7 @@
 //! | (μ_w*, Σ_w*) | `PrompOptimization::promp`, `CpRun::promp` | optimised ProMPs |
 //! | F_{k,t} | `StepReport::probabilities` | moment-matched constraint probabilities |
 
-mod cpromp_robot;
+pub mod cpromp_robot;
 
 pub use cpromp_robot::{CpRun, REPELLER_OFFSET_M, RobotUt};
 
@@ -288,11 +288,14 @@ fn ours_outcome(
             &initial_marginals(&problem.promp)?,
             &r.marginals.marginals,
         )?,
-        feasible: r.marginals.all_feasible(),
+        feasible: r.marginals.estimated_all_feasible(),
         min_probability_after: min_p,
         steps_below_alpha_after: below,
         details: serde_json::json!({
             "time_optimization1_s": r.time_optimization1_s,
+            "verification_passed": r.verification.passed,
+            "verification_shortfalls": r.verification.shortfalls.len(),
+            "obstacle_union_violation_rate": r.verification.obstacle_union_violation_rate,
             "refit": {
                 "mean_residual_max": r.refit.mean_residual_max,
                 "mean_residual_rms": r.refit.mean_residual_rms,
@@ -349,7 +352,9 @@ fn cpromp_outcome(
             "iterations": r.result.iterations,
             "evaluations": r.result.evaluations,
             "kl": r.result.kl,
-            "cov_jitter": r.cov_jitter,
+            "verification_passed": r.verification.passed,
+            "verification_shortfalls": r.verification.shortfalls.len(),
+            "obstacle_union_violation_rate": r.verification.obstacle_union_violation_rate,
             "max_g_per_step": max_g,
         }),
     })
@@ -489,69 +494,6 @@ fn figure(problem: &Problem, r: &PrompOptimization) -> Figure {
     }
 }
 
-/// Algorithm 1 as [`optimize_promp`] runs it, for the case where its refit returns a Σ_w* whose
-/// rounding defeats the Cholesky factorisation of [`ProMp::new`]: the same Optimisation 1
-/// ([`tcpromp::optimize::optimize_marginals`]) and refit ([`tcpromp::optimize::refit::refit`]),
-/// then the smallest jitter δ I (δ = 1e-15 · mean diagonal, ×10) that makes Σ_w* factorise. Only
-/// the glue is repeated here; the jitter is reported in the problem details (`refit_cov_jitter`
-/// in `time_s` is not separated: both optimisations are timed as in `optimize_promp`).
-fn refit_jitter_fallback(
-    problem: &Problem,
-    opts: &Algorithm1Options,
-    refit_opts: &RefitOptions,
-) -> tcpromp::Result<PrompOptimization> {
-    use tcpromp::constraints::ConstraintSet;
-    use tcpromp::optimize::refit::{ParameterCount, RefitProblem, refit};
-    use tcpromp::optimize::{StepConstraints, optimize_marginals};
-    let promp = &problem.promp;
-    let start = std::time::Instant::now();
-    let initial = initial_marginals(promp)?;
-    let sets = (0..initial.n_steps())
-        .map(|t| {
-            problem
-                .task
-                .for_step(t, &initial.mu_at(t), &initial.sigma_at(t))
-        })
-        .collect::<tcpromp::Result<Vec<_>>>()?;
-    let step_constraints: Vec<StepConstraints<'_>> = sets
-        .iter()
-        .map(|s| StepConstraints::uniform(s as &dyn ConstraintSet, problem.task.alpha))
-        .collect();
-    let marginals = optimize_marginals(&initial, &step_constraints, opts)?;
-    let time_optimization1_s = start.elapsed().as_secs_f64();
-    let basis = promp.basis().matrix(promp.n_steps());
-    let r = refit(
-        &RefitProblem {
-            basis: &basis,
-            w_mean0: promp.w_mean(),
-            w_cov0: promp.w_cov(),
-            noise_var: promp.noise_var(),
-            targets: &marginals.marginals,
-        },
-        refit_opts,
-    )?;
-    let time_s = start.elapsed().as_secs_f64();
-    let (optimized, jitter) = cpromp_robot::promp_with_smallest_jitter(promp, &r.w_mean, &r.w_cov)?;
-    eprintln!(
-        "table4 {} configuration {}: refit Σ_w* needed a jitter of {jitter:.3e} to factorise",
-        problem.spec.scenario, problem.spec.configuration
-    );
-    let range = range_kept(&initial, &initial_marginals(&optimized)?)?;
-    Ok(PrompOptimization {
-        parameters: ParameterCount::new(
-            promp.n_dofs(),
-            promp.n_basis(),
-            marginals.feature_steps.len(),
-        ),
-        promp: optimized,
-        marginals,
-        refit: r,
-        range_kept: range,
-        time_optimization1_s,
-        time_s,
-    })
-}
-
 fn to_json<T: serde::Serialize>(v: &T) -> Result<String> {
     serde_json::to_string_pretty(v)
         .map_err(|e| tcpromp::Error::invalid("table4 JSON", e.to_string()).into())
@@ -638,14 +580,8 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
                     e,
                 )
             };
-            let ours = match optimize_promp(&problem.promp, &problem.task, &ours_opts, &refit_opts)
-            {
-                Err(tcpromp::Error::NotPositiveDefinite { .. }) => {
-                    refit_jitter_fallback(&problem, &ours_opts, &refit_opts)
-                }
-                other => other,
-            }
-            .map_err(|e| context("ours", e.to_string()))?;
+            let ours = optimize_promp(&problem.promp, &problem.task, &ours_opts, &refit_opts)
+                .map_err(|e| context("ours", e.to_string()))?;
             let cp = if c < n_cp {
                 Some(
                     cpromp_robot::run(&problem.promp, &problem.task, &cp_opts)

@@ -80,9 +80,11 @@ pub fn load_robot(spec: &str, tip: Option<&str>) -> Result<tcpromp::robot::Chain
     Ok(Chain::from_urdf_file(path, tip)?)
 }
 
-/// Checks before any work is done that `path` can become an output file: its folder exists and
-/// it is not itself a folder. Commands call this for every output first, so that a bad `--out`
-/// fails at once and never after another output file has been written.
+/// Checks before any work is done that `path` can become an output file: its folder exists, is
+/// writable (a probe file is created and removed there, the way the atomic write will create
+/// its temporary file) and `path` is not itself a folder. Commands call this for every output
+/// first, so that a bad `--out` fails at once and never after another output file has been
+/// written or an optimisation has run.
 pub fn check_output(option: &str, path: &std::path::Path) -> Result<()> {
     if path.is_dir() {
         bail!(
@@ -100,6 +102,22 @@ pub fn check_output(option: &str, path: &std::path::Path) -> Result<()> {
             path.display(),
             dir.display()
         );
+    }
+    let probe = dir.join(format!(".tcpromp-probe.{}", std::process::id()));
+    match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(e) => bail!(
+            "{option} {}: cannot write in the folder {} ({e})",
+            path.display(),
+            dir.display()
+        ),
     }
     Ok(())
 }

@@ -1,14 +1,21 @@
-//! `tcpromp optimize`: Algorithm 1 on a ProMP in a scene, or either method on a task-space problem.
+//! `tcpromp optimize`: Algorithm 1 (or ref. [22]) on a ProMP in a scene, or either method on a
+//! task-space problem; every result ends with the sampling verification.
 //!
-//! `tcpromp optimize --promp FILE --scene FILE --out FILE [--json] [--report FILE]` optimises a
-//! joint-space ProMP under the scene's chance constraints and writes the optimised ProMP (same
-//! format as `tcpromp encode`); the report (feature steps, per-step status, time) goes to
-//! `--report` and, with `--json`, to stdout.
+//! `tcpromp optimize --promp FILE --scene FILE --out FILE [--method ours|cpromp] [--json]
+//! [--report FILE]` optimises a joint-space ProMP under the scene's chance constraints and writes
+//! the optimised ProMP (same format as `tcpromp encode`); the report (feature steps, per-step
+//! status, the moment-matched estimate, the verification, time) goes to `--report` and, with
+//! `--json`, to stdout.
 //!
 //! `tcpromp optimize --problem FILE.json [--method ours|cpromp] --out FILE.json` reads a
 //! task-space problem (identity kinematics, see `tcpromp::optimize::task_space`), optimises it
-//! and writes the optimised weight distribution with its KL, Monte-Carlo violation rate, time and
-//! per-step report. Exit code 1 when the method cannot meet every constraint.
+//! and writes the optimised weight distribution with its KL, verification, time and per-step
+//! report.
+//!
+//! Exit code 0 only when the sampling verification passes (every constraint at every step has a
+//! sampled probability ≥ α − 3 SE); 1 when it does not (the shortfalls are in the report, a short
+//! line on stderr), whatever the method's own estimate says; 2 for bad input, found before any
+//! optimisation (outputs included).
 
 use crate::Outcome;
 use anyhow::{Context, Result, bail};
@@ -16,11 +23,15 @@ use std::path::{Path, PathBuf};
 use tcpromp::constraints::TaskConstraints;
 use tcpromp::optimize::Algorithm1Options;
 use tcpromp::optimize::refit::RefitOptions;
-use tcpromp::optimize::robot::optimize_promp;
+use tcpromp::optimize::robot::{default_verify_options, optimize_promp_with};
 use tcpromp::optimize::task_space::{MomentSet, TaskSpaceProblem};
+use tcpromp::optimize::verify::{MIN_SAMPLES, Verification, VerifyOptions};
 use tcpromp::promp::ProMp;
 use tcpromp::scene::Scene;
 use tcpromp_baselines::cpromp::{self, CpOptions};
+use tcpromp_experiments::table4::cpromp_robot;
+
+use super::common::check_output;
 
 /// Which optimiser to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -58,16 +69,17 @@ pub struct Args {
     /// Print the --promp report as JSON instead of a summary.
     #[arg(long)]
     pub json: bool,
-    /// The optimiser (--problem only; --promp always runs ours).
+    /// The optimiser (with --promp, cpromp is ref. [22] on the robot, as in Table 4).
     #[arg(long, value_enum, default_value = "ours")]
     pub method: Method,
     /// Output file (JSON), written atomically.
     #[arg(long, value_name = "FILE.json")]
     pub out: PathBuf,
-    /// Number of trajectories sampled for the Monte-Carlo violation rate.
-    #[arg(long, default_value_t = 100_000)]
-    pub samples: usize,
-    /// Seed of the Monte-Carlo sampler.
+    /// Trajectories sampled by the verification (every step checked on each; at least 10000)
+    /// [default: 100000 for --problem, 10000 for --promp].
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// Seed of the verification's sampler.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Optimise the feature steps one after another (default: in parallel).
@@ -92,17 +104,65 @@ pub enum MomentSetArg {
     SigmaPoints,
 }
 
+/// The verification settings from `--samples` and `--seed`.
+fn verify_options(args: &Args, default_samples: usize) -> Result<VerifyOptions> {
+    let n_samples = args.samples.unwrap_or(default_samples);
+    if n_samples < MIN_SAMPLES {
+        bail!("--samples {n_samples}: the verification needs at least {MIN_SAMPLES} per step");
+    }
+    Ok(VerifyOptions {
+        n_samples,
+        seed: args.seed,
+        ..VerifyOptions::default()
+    })
+}
+
+/// Exit code from the sampling verdict; on failure one short stderr line.
+fn outcome(method: &str, v: &Verification, report_in: &str) -> Outcome {
+    if v.passed {
+        return Outcome::Success;
+    }
+    eprintln!(
+        "{method}: the sampling verification failed: {} (constraint, step) pairs below α − {} SE, \
+         e.g. {} (all in {report_in})",
+        v.shortfalls.len(),
+        v.se_factor,
+        v.shortfall_summary(1)
+    );
+    Outcome::NoSolution
+}
+
+fn verdict_line(v: &Verification) -> String {
+    let worst = v.tightest.as_ref().map_or(String::new(), |t| {
+        format!(
+            "; tightest: step {} {} {:.5} (α {}, SE {:.1e})",
+            t.step, t.constraint, t.probability, t.alpha, t.standard_error
+        )
+    });
+    format!(
+        "verification ({} samples, seed {}): {} — {} shortfalls, obstacle union violation {:.2e}{worst}",
+        v.n_samples,
+        v.seed,
+        if v.passed { "passed" } else { "FAILED" },
+        v.shortfalls.len(),
+        v.obstacle_union_violation_rate
+    )
+}
+
 /// Runs `tcpromp optimize`.
 pub fn run(args: &Args) -> Result<Outcome> {
+    // Every output is checked before any work, so a bad one fails at once (exit 2).
+    check_output("--out", &args.out)?;
+    if let Some(r) = &args.report {
+        check_output("--report", r)?;
+    }
     if let (Some(promp), Some(scene)) = (&args.promp, &args.scene) {
         return run_promp(args, promp, scene);
     }
     let Some(path) = &args.problem else {
         bail!("give --promp FILE --scene FILE, or --problem FILE.json");
     };
-    if args.samples == 0 {
-        bail!("--samples must be at least 1");
-    }
+    let verify = verify_options(args, 100_000)?;
     let text = tcpromp::io::read_text(path)?;
     let mut problem = TaskSpaceProblem::parse(&text, &path.display().to_string())?;
     problem.moment_set = match args.moment_set {
@@ -118,44 +178,51 @@ pub fn run(args: &Args) -> Result<Outcome> {
                 sequential: args.sequential,
                 ..Algorithm1Options::default()
             };
-            problem.run_ours(&opts, args.samples, args.seed)?
+            problem.run_ours(&opts, verify.n_samples, verify.seed)?
         }
-        Method::Cpromp => {
-            cpromp::task_space::run(&problem, &CpOptions::default(), args.samples, args.seed)?
-        }
+        Method::Cpromp => cpromp::task_space::run(
+            &problem,
+            &CpOptions::default(),
+            verify.n_samples,
+            verify.seed,
+        )?,
     };
     let json = serde_json::to_string_pretty(&report).context("serialising the report")?;
     tcpromp::io::write_atomic(&args.out, json.as_bytes())?;
-    println!(
-        "{} on {}: kl {:.4}, violation rate {:.2e} (largest per step {:.2e}, {} samples), time {:.4} s, {} parameters, min corner margin {:+.2e} -> {}",
+    outln!(
+        "{} on {}: kl {:.4}, time {:.4} s, {} parameters; estimate (method's own): {}, min corner margin {:+.2e} -> {}",
         report.method,
         path.display(),
         report.kl,
-        report.violation_rate,
-        report.step_violation_max,
-        report.n_samples,
         report.time_s,
         report.optimized_parameters,
+        if report.estimated_all_feasible {
+            "all feasible"
+        } else {
+            "not all feasible"
+        },
         report.min_corner_margin,
         args.out.display()
     );
-    if report.all_feasible {
-        Ok(Outcome::Success)
-    } else {
-        eprintln!(
-            "{}: not every constraint could be met (see the per-step report in {})",
-            report.method,
-            args.out.display()
-        );
-        Ok(Outcome::NoSolution)
-    }
+    outln!(
+        "  {}; largest per-step obstacle share {:.2e} (step {})",
+        verdict_line(&report.verification),
+        report.step_violation_max,
+        report.step_violation_max_step
+    );
+    Ok(outcome(
+        &report.method,
+        &report.verification,
+        &args.out.display().to_string(),
+    ))
 }
 
-/// `--promp FILE --scene FILE`: Algorithm 1 on a joint-space ProMP.
+/// `--promp FILE --scene FILE`: Algorithm 1 (or ref. [22]) on a joint-space ProMP.
 fn run_promp(args: &Args, promp_path: &Path, scene_path: &Path) -> Result<Outcome> {
     if !args.margin.is_finite() {
         bail!("--margin must be finite");
     }
+    let verify = verify_options(args, default_verify_options().n_samples)?;
     let promp = ProMp::load(promp_path)?;
     let scene = Scene::load(scene_path)?;
     let task = TaskConstraints::from_scene(&scene, promp.n_steps(), args.margin)
@@ -168,11 +235,14 @@ fn run_promp(args: &Args, promp_path: &Path, scene_path: &Path) -> Result<Outcom
             task.chain.n_dofs()
         );
     }
+    if args.method == Method::Cpromp {
+        return run_promp_cpromp(args, &promp, &task, &verify);
+    }
     let opts = Algorithm1Options {
         sequential: args.sequential,
         ..Algorithm1Options::default()
     };
-    let result = optimize_promp(&promp, &task, &opts, &RefitOptions::default())?;
+    let result = optimize_promp_with(&promp, &task, &opts, &RefitOptions::default(), &verify)?;
     result.promp.save(&args.out)?;
     let report =
         serde_json::to_string_pretty(&result.report()).context("serialising the report")?;
@@ -180,11 +250,12 @@ fn run_promp(args: &Args, promp_path: &Path, scene_path: &Path) -> Result<Outcom
         tcpromp::io::write_atomic(p, report.as_bytes())?;
     }
     if args.json {
-        println!("{report}");
+        outln!("{report}");
     } else {
-        println!(
+        outln!(
             "{} feature steps of {}; time {:.4} s (optimisation 1: {:.4} s); range kept {:.1} %; \
-             refit residuals: mean {:.2e} rad, sigma {:.2e} rad; {} parameters (paper's count) -> {}",
+             refit residuals: mean {:.2e} rad, sigma {:.2e} rad; {} parameters (paper's count); \
+             estimate (moment matching): {} -> {}",
             result.marginals.feature_steps.len(),
             promp.n_steps(),
             result.time_s,
@@ -193,6 +264,11 @@ fn run_promp(args: &Args, promp_path: &Path, scene_path: &Path) -> Result<Outcom
             result.refit.mean_residual_max,
             result.refit.sigma_residual_max,
             result.parameters.paper_way,
+            if result.marginals.estimated_all_feasible() {
+                "all feasible"
+            } else {
+                "not all feasible"
+            },
             args.out.display()
         );
         for r in &result.marginals.reports {
@@ -203,17 +279,89 @@ fn run_promp(args: &Args, promp_path: &Path, scene_path: &Path) -> Result<Outcom
                 .enumerate()
                 .min_by(|a, b| (a.1.0 - a.1.1).total_cmp(&(b.1.0 - b.1.1)));
             if let Some((j, (p, _))) = worst {
-                println!(
+                outln!(
                     "  step {:>3}: {:?}, {} rounds, {} L-BFGS iterations, KL {:.4}, lowest F = {:.4} ({})",
-                    r.step, r.status, r.outer_iterations, r.inner_iterations, r.kl, p, r.labels[j]
+                    r.step,
+                    r.status,
+                    r.outer_iterations,
+                    r.inner_iterations,
+                    r.kl,
+                    p,
+                    r.labels[j]
                 );
             }
         }
+        outln!("  {}", verdict_line(&result.verification));
     }
-    if result.marginals.all_feasible() {
-        Ok(Outcome::Success)
+    let where_ = args
+        .report
+        .as_ref()
+        .map_or("the --report file".to_string(), |p| p.display().to_string());
+    Ok(outcome("ours", &result.verification, &where_))
+}
+
+/// The `--report` of `--promp --method cpromp`.
+#[derive(serde::Serialize)]
+struct CpPrompReport<'a> {
+    method: &'static str,
+    /// Ref. [22]'s own estimate: its unscented transform says every constraint holds.
+    estimated_all_feasible: bool,
+    status: cpromp::CpStatus,
+    rounds: usize,
+    iterations: usize,
+    kl: f64,
+    optimized_parameters: usize,
+    time_s: f64,
+    verification: &'a Verification,
+}
+
+/// `--promp --method cpromp`: ref. [22] on the robot (Table 4's adapter), then the verification.
+fn run_promp_cpromp(
+    args: &Args,
+    promp: &ProMp,
+    task: &TaskConstraints,
+    verify: &VerifyOptions,
+) -> Result<Outcome> {
+    let run = cpromp_robot::run_verified(promp, task, &CpOptions::default(), verify)?;
+    run.promp.save(&args.out)?;
+    let r = CpPrompReport {
+        method: "cpromp",
+        estimated_all_feasible: run.result.status == cpromp::CpStatus::Feasible,
+        status: run.result.status,
+        rounds: run.result.rounds,
+        iterations: run.result.iterations,
+        kl: run.result.kl,
+        optimized_parameters: run.result.optimized_parameters,
+        time_s: run.time_s,
+        verification: &run.verification,
+    };
+    let report = serde_json::to_string_pretty(&r).context("serialising the report")?;
+    if let Some(p) = &args.report {
+        tcpromp::io::write_atomic(p, report.as_bytes())?;
+    }
+    if args.json {
+        outln!("{report}");
     } else {
-        eprintln!("some feature steps cannot meet their constraints (status Infeasible above)");
-        Ok(Outcome::NoSolution)
+        outln!(
+            "cpromp (ref. [22]): {:?} after {} rounds, kl {:.4}, time {:.3} s, {} parameters; \
+             estimate (unscented transform): {} -> {}",
+            r.status,
+            r.rounds,
+            r.kl,
+            r.time_s,
+            r.optimized_parameters,
+            if r.estimated_all_feasible {
+                "all feasible"
+            } else {
+                "not all feasible"
+            },
+            args.out.display()
+        );
+        outln!("  {}", verdict_line(&run.verification));
     }
+    let where_ = args
+        .report
+        .as_ref()
+        .map_or("the --report file".to_string(), |p| p.display().to_string());
+    Ok(outcome("cpromp", &run.verification, &where_))
 }

@@ -21,6 +21,9 @@ use nalgebra::{DMatrix, Vector3};
 use std::sync::Arc;
 use tcpromp::constraints::{Repellers, TaskConstraints};
 use tcpromp::optimize::ALPHA;
+use tcpromp::optimize::promp::initial_marginals;
+use tcpromp::optimize::robot::default_verify_options;
+use tcpromp::optimize::verify::{Verification, VerifyOptions, verify_robot};
 use tcpromp::promp::ProMp;
 use tcpromp::robot::{Chain, Kinematics};
 use tcpromp_baselines::cpromp::{self, CpOptions, CpProblem, CpResult, UtConstraints, UtKind};
@@ -215,19 +218,27 @@ impl UtConstraints for RobotUt {
 pub struct CpRun {
     /// The optimised ProMP.
     pub promp: ProMp,
-    /// The baseline's result (status, rounds, g, λ, KL).
+    /// The baseline's result (status, rounds, g, λ, KL); its `status` is the unscented
+    /// transform's estimate.
     pub result: CpResult,
-    /// Wall-clock time (s).
+    /// Wall-clock time of the optimisation (s), the verification excluded.
     pub time_s: f64,
-    /// Jitter added to the diagonal of V so that it factorises (0 when none was needed).
-    pub cov_jitter: f64,
+    /// The sampling verification of the optimised ProMP: the verdict a success rests on.
+    pub verification: Verification,
 }
 
-/// Runs ref. \[22\] on `promp` under `task` (every constraint at every step).
+/// Runs ref. \[22\] on `promp` under `task` (every constraint at every step), then the sampling
+/// verification of the result with `verify_opts` (the same check as Algorithm 1's).
 ///
 /// # Errors
-/// Those of the baseline and of [`ProMp::new`] for the optimised weights.
-pub fn run(promp: &ProMp, task: &TaskConstraints, opts: &CpOptions) -> crate::Result<CpRun> {
+/// Those of the baseline, of [`ProMp::from_factor`] for the optimised weights and of the
+/// verification.
+pub fn run_verified(
+    promp: &ProMp,
+    task: &TaskConstraints,
+    opts: &CpOptions,
+    verify_opts: &VerifyOptions,
+) -> crate::Result<CpRun> {
     let start = std::time::Instant::now();
     let m = promp.marginals();
     let sets: Vec<RobotUt> = (0..promp.n_steps())
@@ -243,56 +254,35 @@ pub fn run(promp: &ProMp, task: &TaskConstraints, opts: &CpOptions) -> crate::Re
     };
     let result = cpromp::optimize(&problem, opts)?;
     let time_s = start.elapsed().as_secs_f64();
-    // V = L Lᵀ is positive definite in exact arithmetic, but ref. [22] may shrink some of L's
-    // diagonal far below the rest; then the product's rounding can defeat the Cholesky
-    // factorisation. The smallest jitter δ I (δ = 1e-15 · mean diagonal, ×10) that restores it
-    // is added and reported.
-    let (optimized, jitter) = promp_with_smallest_jitter(promp, &result.w_mean, &result.w_cov)?;
+    // V = L Lᵀ with L the optimised factor (positive diagonal): the ProMP is built from L, so it
+    // is positive definite by construction even where ref. [22] shrinks some of L's diagonal far
+    // below the rest (a Cholesky of the product would fail in rounding there).
+    let optimized = ProMp::from_factor(
+        promp.basis().clone(),
+        promp.dof_names().to_vec(),
+        promp.n_steps(),
+        result.w_mean.clone(),
+        result.w_cov_factor.clone(),
+        promp.noise_var().to_vec(),
+        promp.n_demos(),
+    )?;
+    let initial = initial_marginals(promp)?;
+    let verification = verify_robot(&optimized, task, &initial, verify_opts)?;
     Ok(CpRun {
         promp: optimized,
         result,
         time_s,
-        cov_jitter: jitter,
+        verification,
     })
 }
 
-/// `promp` with new weights (μ_w, Σ_w + δ I), for the smallest δ ∈ {0, 1e-15 · mean diagonal, ×10 …
-/// up to 1e-3 · mean diagonal} at which Σ_w factorises; returns the ProMP and δ.
+/// [`run_verified`] with the verification settings of Algorithm 1's robot results
+/// ([`default_verify_options`]).
 ///
 /// # Errors
-/// [`ProMp::new`]'s errors, or `NotPositiveDefinite` when even the largest δ fails.
-pub(crate) fn promp_with_smallest_jitter(
-    promp: &ProMp,
-    w_mean: &nalgebra::DVector<f64>,
-    w_cov: &DMatrix<f64>,
-) -> tcpromp::Result<(ProMp, f64)> {
-    let mean_diag = w_cov.diagonal().mean().abs().max(f64::MIN_POSITIVE);
-    let mut jitter = 0.0;
-    loop {
-        let mut cov = w_cov.clone();
-        for i in 0..cov.nrows() {
-            cov[(i, i)] += jitter;
-        }
-        match ProMp::new(
-            promp.basis().clone(),
-            promp.dof_names().to_vec(),
-            promp.n_steps(),
-            w_mean.clone(),
-            cov,
-            promp.noise_var().to_vec(),
-            promp.n_demos(),
-        ) {
-            Ok(p) => return Ok((p, jitter)),
-            Err(tcpromp::Error::NotPositiveDefinite { .. }) if jitter < 1e-3 * mean_diag => {
-                jitter = if jitter > 0.0 {
-                    jitter * 10.0
-                } else {
-                    1e-15 * mean_diag
-                };
-            }
-            Err(e) => return Err(e),
-        }
-    }
+/// As [`run_verified`].
+pub fn run(promp: &ProMp, task: &TaskConstraints, opts: &CpOptions) -> crate::Result<CpRun> {
+    run_verified(promp, task, opts, &default_verify_options())
 }
 
 #[cfg(test)]

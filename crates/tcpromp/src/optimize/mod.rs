@@ -18,6 +18,10 @@
 //! | F_{k,t} | `StepReport::probabilities` | constraint probabilities |
 //! | α | `alpha` | confidence, 0.95 |
 //! | t_feature | [`MarginalsResult::feature_steps`] | steps where some F < α initially |
+//!
+//! [`verify`] is the sampling verification every result ends with: the moment-matched
+//! feasibility of Optimisation 1 is an estimate (`estimated_all_feasible`), the verdict is the
+//! Monte-Carlo check of the final ProMP.
 
 pub mod kl;
 pub mod lbfgs;
@@ -26,6 +30,7 @@ pub mod refit;
 pub mod robot;
 pub mod step;
 pub mod task_space;
+pub mod verify;
 
 pub use step::{InnerSolver, Schedule, StepOptions, StepReport, StepStatus, optimize_step};
 
@@ -136,8 +141,11 @@ pub struct MarginalsResult {
 }
 
 impl MarginalsResult {
-    /// True when no feature step ended `Infeasible` or `NumericalFailure`.
-    pub fn all_feasible(&self) -> bool {
+    /// An estimate, not a check: true when no feature step ended `Infeasible` or
+    /// `NumericalFailure`, judged by the moment-matched probabilities of Optimisation 1 at the
+    /// optimised marginals (before the refit). A success needs the sampling verification of the
+    /// final ProMP ([`verify`]).
+    pub fn estimated_all_feasible(&self) -> bool {
         self.reports
             .iter()
             .all(|r| matches!(r.status, StepStatus::Converged | StepStatus::MaxIters))

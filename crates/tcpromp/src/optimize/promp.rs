@@ -48,12 +48,14 @@ pub fn refit_promp(
         },
         opts,
     )?;
-    let out = ProMp::new(
+    // Built from the refit's Cholesky factor: positive definite by construction, no
+    // refactorisation (the refit module notes).
+    let out = ProMp::from_factor(
         promp.basis().clone(),
         promp.dof_names().to_vec(),
         promp.n_steps(),
         r.w_mean.clone(),
-        r.w_cov.clone(),
+        r.w_cov_factor.clone(),
         promp.noise_var().to_vec(),
         promp.n_demos(),
     )?;

@@ -20,8 +20,13 @@
 //!
 //! The cross-dof blocks are the prior's carried over by the block-diagonal map
 //! A = diag(A_k), A_k = L_k C_k L_k⁻¹ (A_k Σ_kk⁰ A_kᵀ = Σ_kk*): Σ_w* = A Σ_w⁰ Aᵀ, assembled as the
-//! Gram matrix M Mᵀ of M = A L⁰ (L⁰ the Cholesky factor of Σ_w⁰), so it is positive definite by
-//! construction and in rounding. The prior's whitened cross-dof coherence
+//! Gram matrix M Mᵀ of M = A L⁰ (L⁰ the Cholesky factor of Σ_w⁰). M is itself a Cholesky factor
+//! of Σ_w*: block row k of L⁰ is L_k Q_k, so M_k = (L_k C_k) Q_k with Q_k = L_k⁻¹ L⁰_k, a product
+//! of lower-triangular matrices with positive diagonals; its diagonal, L_k,ii C_k,ii (L⁰_ii /
+//! L_k,ii), is a product of positive numbers, exactly in rounding. The result returns M
+//! ([`RefitResult::w_cov_factor`]) and the ProMP is built from it ([`crate::promp::ProMp::from_factor`]),
+//! so Σ_w* is positive definite by construction and never factorised again, however badly it
+//! is conditioned (a Cholesky of M Mᵀ can fail in rounding when a block shrinks by 10⁻⁶). The prior's whitened cross-dof coherence
 //! L_k⁻¹ Σ_kj⁰ L_j⁻ᵀ is kept exactly (with the fitted blocks' factors L_k C_k): the correlations
 //! of a redundant arm's joints survive the refit.
 //!
@@ -39,7 +44,7 @@
 //! | B_k = Ψ L_k | `b` | whitened basis of dof k |
 //! | C_k | `c` | fitted lower-triangular factor in the prior block's coordinates |
 //! | β | `kl_weight` | weight of the KL term of the block fit |
-//! | A_k | `l_c` = L_k (C_k − I) | block map A_k = L_k C_k L_k⁻¹ carrying Σ_w⁰ to Σ_w* |
+//! | A_k | `lc` = L_k C_k | block map A_k = L_k C_k L_k⁻¹ carrying Σ_w⁰ to Σ_w* |
 //! | L⁰, M = A L⁰ | `l0`, `m` | Cholesky factor of Σ_w⁰; Σ_w* = M Mᵀ |
 //! | σ_n² | `noise_var` | observation-noise variance per dof, added to every marginal |
 //! | μ_t*, σ_t* | `targets` | optimised marginals (Optimisation 1) |
@@ -109,8 +114,12 @@ impl Default for RefitOptions {
 pub struct RefitResult {
     /// μ_w*, dof-major.
     pub w_mean: DVector<f64>,
-    /// Σ_w* = A Σ_w⁰ Aᵀ (positive definite when Σ_w⁰ is).
+    /// Σ_w* = A Σ_w⁰ Aᵀ = M Mᵀ (positive definite when Σ_w⁰ is).
     pub w_cov: DMatrix<f64>,
+    /// M: the lower-triangular Cholesky factor of Σ_w* with a positive diagonal (module notes).
+    /// Not written to reports (`w_cov` is).
+    #[serde(skip)]
+    pub w_cov_factor: DMatrix<f64>,
     /// max_{t,k} |ψ_tᵀ μ_w,k* − μ_{t,k}*|.
     pub mean_residual_max: f64,
     /// Root mean square of the same.
@@ -266,10 +275,10 @@ impl Objective for BlockFit {
     }
 }
 
-/// One dof's fitted block: L_k, L_k (C_k − I), and the solver's outcome.
+/// One dof's fitted block: L_k, L_k C_k, and the solver's outcome.
 struct BlockResult {
     l: DMatrix<f64>,
-    l_c: DMatrix<f64>,
+    lc: DMatrix<f64>,
     iterations: usize,
     status: LbfgsStatus,
     raised: usize,
@@ -327,12 +336,8 @@ fn fit_block(
             .ok_or_else(|| not_positive_definite(&format!("the refitted block {k} of")))?
             .unpack();
     }
-    let mut c_minus_i = c;
-    for i in 0..n {
-        c_minus_i[(i, i)] -= 1.0;
-    }
     Ok(BlockResult {
-        l_c: &l * c_minus_i,
+        lc: &l * c,
         l,
         iterations: res.iterations,
         status: res.status,
@@ -408,7 +413,7 @@ pub fn refit(problem: &RefitProblem<'_>, opts: &RefitOptions) -> Result<RefitRes
         .collect::<Result<Vec<_>>>()?;
     // Σ_w* = A Σ_w⁰ Aᵀ = M Mᵀ with M = A L⁰ (L⁰ = chol Σ_w⁰), a Gram matrix, so rounding keeps it
     // positive definite. Block row k of L⁰ is L_k Q_k with orthonormal rows Q_k, so
-    // M_k = L⁰_k + L_k (C_k − I) Q_k; like L⁰_k it is zero beyond column (k + 1)·K.
+    // M_k = (L_k C_k) Q_k; like L⁰_k it is zero beyond column (k + 1)·K, and lower-triangular.
     let l0 = cov0
         .clone()
         .cholesky()
@@ -421,9 +426,27 @@ pub fn refit(problem: &RefitProblem<'_>, opts: &RefitOptions) -> Result<RefitRes
             let rows = l0.view((k * n_basis, 0), (n_basis, (k + 1) * n_basis));
             let mut q = rows.into_owned();
             blk.l.solve_lower_triangular_mut(&mut q);
-            &blk.l_c * q + rows
+            &blk.lc * q
         })
         .collect();
+    let mut w_cov_factor = DMatrix::zeros(n_w, n_w);
+    for (k, mk) in m.iter().enumerate() {
+        w_cov_factor
+            .view_mut((k * n_basis, 0), (n_basis, mk.ncols()))
+            .copy_from(mk);
+    }
+    // Exact zeros above the diagonal already (products of lower-triangular factors); made
+    // explicit so the factor's shape never depends on rounding.
+    w_cov_factor.fill_upper_triangle(0.0, 1);
+    if let Some(i) = (0..n_w).find(|&i| !(w_cov_factor[(i, i)] > 0.0)) {
+        return Err(Error::NotPositiveDefinite {
+            what: "the refitted weight covariance Σ_w*".into(),
+            reason: format!(
+                "its factor's diagonal entry {i} is {} (underflow); raise max_shrink",
+                w_cov_factor[(i, i)]
+            ),
+        });
+    }
     let pairs: Vec<(usize, usize)> = (0..n_dofs)
         .flat_map(|k| (k..n_dofs).map(move |j| (k, j)))
         .collect();
@@ -476,6 +499,7 @@ pub fn refit(problem: &RefitProblem<'_>, opts: &RefitOptions) -> Result<RefitRes
     Ok(RefitResult {
         w_mean,
         w_cov,
+        w_cov_factor,
         mean_residual_max: m_max,
         mean_residual_rms: (m_sq / (n_steps * n_dofs) as f64).sqrt(),
         sigma_residual_max: s_max,

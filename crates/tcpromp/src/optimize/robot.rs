@@ -9,9 +9,15 @@
 //! | F_{k,t} | `task.for_step(t, …)` | the step's chance constraints |
 //! | (μ_w*, Σ_w*) | [`PrompOptimization::promp`] | optimised ProMP |
 //! | range kept | [`range_kept`] | share of the original 2σ ranges kept (Table 4's "loss") |
+//!
+//! Every result ends with the sampling verification of the optimised ProMP
+//! ([`super::verify::verify_robot`]): whole joint trajectories sampled from (μ_w*, Σ_w*), every
+//! constraint at every step. [`PrompOptimization::verification`] is the verdict;
+//! [`MarginalsResult::estimated_all_feasible`] only the moment-matched estimate of Optimisation 1.
 
 use super::promp::{initial_marginals, refit_promp};
 use super::refit::{ParameterCount, RefitOptions, RefitResult};
+use super::verify::{Verification, VerifyOptions, verify_robot};
 use super::{Algorithm1Options, Marginals, MarginalsResult, StepConstraints, optimize_marginals};
 use crate::constraints::{ConstraintSet, TaskConstraints};
 use crate::promp::ProMp;
@@ -33,8 +39,10 @@ pub struct PrompOptimization {
     pub range_kept: f64,
     /// Wall-clock time of Optimisation 1 (s).
     pub time_optimization1_s: f64,
-    /// Wall-clock time of Optimisations 1 and 2 (s).
+    /// Wall-clock time of Optimisations 1 and 2 (s), the verification excluded.
     pub time_s: f64,
+    /// The sampling verification of the optimised ProMP: the verdict a success rests on.
+    pub verification: Verification,
 }
 
 /// The report part of [`PrompOptimization`], for files.
@@ -44,8 +52,11 @@ pub struct PrompOptimizationReport<'a> {
     pub feature_steps: &'a [usize],
     /// Per feature step: status, iterations, probabilities, KL.
     pub steps: &'a [super::StepReport],
-    /// True when no feature step is `Infeasible` or `NumericalFailure`.
-    pub all_feasible: bool,
+    /// An estimate, not a check: true when no feature step of Optimisation 1 ended
+    /// `Infeasible` or `NumericalFailure` by its moment-matched probabilities.
+    pub estimated_all_feasible: bool,
+    /// The sampling verification of the optimised ProMP (`passed` is the verdict).
+    pub verification: &'a Verification,
     /// Refit residuals.
     pub refit: &'a RefitResult,
     /// Parameter counts.
@@ -64,7 +75,8 @@ impl PrompOptimization {
         PrompOptimizationReport {
             feature_steps: &self.marginals.feature_steps,
             steps: &self.marginals.reports,
-            all_feasible: self.marginals.all_feasible(),
+            estimated_all_feasible: self.marginals.estimated_all_feasible(),
+            verification: &self.verification,
             refit: &self.refit,
             parameters: self.parameters,
             range_kept: self.range_kept,
@@ -97,17 +109,43 @@ pub fn range_kept(initial: &Marginals, optimized: &Marginals) -> Result<f64> {
     Ok(sum / initial.mu.len() as f64)
 }
 
-/// Runs Algorithm 1 on `promp` under `task` (its chain must have the ProMP's dofs).
+/// The verification settings of [`optimize_promp`]: [`super::verify::MIN_SAMPLES`] joint
+/// trajectories (every step's forward kinematics and clearances on each), seed 1, k = 3.
+pub fn default_verify_options() -> VerifyOptions {
+    VerifyOptions {
+        n_samples: super::verify::MIN_SAMPLES,
+        ..VerifyOptions::default()
+    }
+}
+
+/// Runs Algorithm 1 on `promp` under `task` (its chain must have the ProMP's dofs), then the
+/// sampling verification with [`default_verify_options`].
 ///
 /// # Errors
-/// [`Error::DimensionMismatch`] when the task's robot has another number of dofs; every error
-/// of [`TaskConstraints::for_step`] (a learned range outside the hardware limits) and of the
-/// refit. Steps that cannot meet their constraints are reported, not errors.
+/// As [`optimize_promp_with`].
 pub fn optimize_promp(
     promp: &ProMp,
     task: &TaskConstraints,
     opts: &Algorithm1Options,
     refit_opts: &RefitOptions,
+) -> Result<PrompOptimization> {
+    optimize_promp_with(promp, task, opts, refit_opts, &default_verify_options())
+}
+
+/// Runs Algorithm 1 on `promp` under `task`, then the sampling verification of the optimised
+/// ProMP with `verify_opts` against the constraints built from the initial marginals.
+///
+/// # Errors
+/// [`Error::DimensionMismatch`] when the task's robot has another number of dofs; every error
+/// of [`TaskConstraints::for_step`] (a learned range outside the hardware limits) and of the
+/// refit and of the verification (fewer than [`super::verify::MIN_SAMPLES`] samples). Steps that
+/// cannot meet their constraints are reported, not errors; so is a failed verification.
+pub fn optimize_promp_with(
+    promp: &ProMp,
+    task: &TaskConstraints,
+    opts: &Algorithm1Options,
+    refit_opts: &RefitOptions,
+    verify_opts: &VerifyOptions,
 ) -> Result<PrompOptimization> {
     if task.chain.n_dofs() != promp.n_dofs() {
         return Err(Error::DimensionMismatch {
@@ -138,7 +176,9 @@ pub fn optimize_promp(
     let (optimized, refit) = refit_promp(promp, &marginals.marginals, refit_opts)?;
     let time_s = start.elapsed().as_secs_f64();
     let range_kept = range_kept(&initial, &initial_marginals(&optimized)?)?;
+    let verification = verify_robot(&optimized, task, &initial, verify_opts)?;
     Ok(PrompOptimization {
+        verification,
         parameters: ParameterCount::new(
             promp.n_dofs(),
             promp.n_basis(),

@@ -6,9 +6,14 @@
 //!   "basis": { "n_basis": 35, "overlap": 0.7 },
 //!   "w_mean": [… D·K values, dof-major …],
 //!   "w_cov": [[… row 0 …], …],            // (D·K) × (D·K), rad²
-//!   "noise_var": [… D values …] }          // diagonal of Σ_n, rad²
+//!   "noise_var": [… D values …],          // diagonal of Σ_n, rad²
+//!   "w_cov_cholesky": [[l00], [l10, l11], …] }  // optional: Σ_w's lower Cholesky factor
 //! ```
-//! Numbers are written in shortest round-trip form, so save → load is exact.
+//! Numbers are written in shortest round-trip form, so save → load is exact. The factor rows
+//! (row i has i + 1 entries) are written by every save; when a file has them, the ProMP is built
+//! from the factor ([`ProMp::from_factor`]) and `w_cov` must equal L Lᵀ to rounding, so a
+//! positive definite but badly conditioned Σ_w (an optimised ProMP) loads without being
+//! factorised again. Files without the field (written by hand, or by older builds) are factorised.
 
 use super::basis::Basis;
 use super::model::ProMp;
@@ -36,6 +41,8 @@ struct ProMpFile {
     w_mean: Vec<f64>,
     w_cov: Vec<Vec<f64>>,
     noise_var: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    w_cov_cholesky: Option<Vec<Vec<f64>>>,
 }
 
 impl ProMp {
@@ -54,6 +61,18 @@ impl ProMp {
                 .map(|i| self.w_cov().row(i).iter().copied().collect())
                 .collect(),
             noise_var: self.noise_var().to_vec(),
+            w_cov_cholesky: Some(
+                (0..n_w)
+                    .map(|i| {
+                        self.w_cov_factor()
+                            .row(i)
+                            .iter()
+                            .take(i + 1)
+                            .copied()
+                            .collect()
+                    })
+                    .collect(),
+            ),
         };
         serde_json::to_string_pretty(&file).expect("a ProMP always serialises")
     }
@@ -117,16 +136,55 @@ impl ProMp {
             },
             other => other,
         };
-        ProMp::new(
+        let Some(rows) = file.w_cov_cholesky else {
+            return ProMp::new(
+                file.basis,
+                file.dof_names,
+                file.n_steps,
+                DVector::from_vec(file.w_mean),
+                w_cov,
+                file.noise_var,
+                file.n_demos,
+            )
+            .map_err(in_file);
+        };
+        if rows.len() != n_w {
+            return Err(Error::DimensionMismatch {
+                what: format!("{source_name}: w_cov_cholesky rows"),
+                expected: n_w,
+                found: rows.len(),
+            });
+        }
+        if let Some(i) = (0..n_w).find(|&i| rows[i].len() != i + 1) {
+            return Err(Error::DimensionMismatch {
+                what: format!("{source_name}: w_cov_cholesky row {i} (lower triangle)"),
+                expected: i + 1,
+                found: rows[i].len(),
+            });
+        }
+        let factor = DMatrix::from_fn(n_w, n_w, |i, j| if j <= i { rows[i][j] } else { 0.0 });
+        let p = ProMp::from_factor(
             file.basis,
             file.dof_names,
             file.n_steps,
             DVector::from_vec(file.w_mean),
-            w_cov,
+            factor,
             file.noise_var,
             file.n_demos,
         )
-        .map_err(in_file)
+        .map_err(in_file)?;
+        crate::error::ensure_finite("w_cov", w_cov.as_slice()).map_err(in_file)?;
+        let scale = p.w_cov().amax().max(f64::MIN_POSITIVE);
+        let diff = (p.w_cov() - &w_cov).amax();
+        if diff > 1e-9 * scale {
+            return Err(Error::invalid(
+                format!("w_cov in {source_name}"),
+                format!(
+                    "differs from w_cov_cholesky · w_cov_choleskyᵀ by {diff:e}; remove one of them"
+                ),
+            ));
+        }
+        Ok(p)
     }
 
     /// Writes the ProMP's JSON to `path` atomically.

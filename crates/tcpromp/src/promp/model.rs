@@ -104,6 +104,9 @@ pub struct ProMp {
     n_steps: usize,
     w_mean: DVector<f64>,
     w_cov: DMatrix<f64>,
+    /// Lower-triangular L with L Lᵀ = Σ_w (positive diagonal); sampling and every later
+    /// factorisation use it, so Σ_w is never factorised twice.
+    w_cov_factor: DMatrix<f64>,
     noise_var: Vec<f64>,
     n_demos: usize,
 }
@@ -127,50 +130,7 @@ impl ProMp {
         noise_var: Vec<f64>,
         n_demos: usize,
     ) -> Result<Self> {
-        basis.validate()?;
-        let n_dofs = dof_names.len();
-        if n_dofs == 0 {
-            return Err(Error::invalid(
-                "dof_names",
-                "a ProMP needs at least one joint",
-            ));
-        }
-        if n_steps < 2 {
-            return Err(Error::invalid("n_steps", format!("{n_steps} < 2")));
-        }
-        crate::trajectory::ensure_n_steps_bounded("n_steps", n_steps)?;
-        ensure_n_weights_bounded(n_dofs, basis.n_basis)?;
-        let n_w = n_dofs * basis.n_basis;
-        if w_mean.len() != n_w {
-            return Err(Error::DimensionMismatch {
-                what: "w_mean".into(),
-                expected: n_w,
-                found: w_mean.len(),
-            });
-        }
-        if w_cov.nrows() != n_w || w_cov.ncols() != n_w {
-            return Err(Error::DimensionMismatch {
-                what: "w_cov (rows × columns)".into(),
-                expected: n_w * n_w,
-                found: w_cov.nrows() * w_cov.ncols(),
-            });
-        }
-        if noise_var.len() != n_dofs {
-            return Err(Error::DimensionMismatch {
-                what: "noise_var".into(),
-                expected: n_dofs,
-                found: noise_var.len(),
-            });
-        }
-        crate::error::ensure_finite("w_mean", w_mean.as_slice())?;
-        crate::error::ensure_finite("w_cov", w_cov.as_slice())?;
-        crate::error::ensure_finite("noise_var", &noise_var)?;
-        if let Some(i) = noise_var.iter().position(|v| *v < 0.0) {
-            return Err(Error::invalid(
-                "noise_var",
-                format!("entry {i} is negative ({})", noise_var[i]),
-            ));
-        }
+        validate_parts(&basis, &dof_names, n_steps, &w_mean, &w_cov, &noise_var)?;
         let scale = w_cov.amax().max(f64::MIN_POSITIVE);
         let asym = (&w_cov - w_cov.transpose()).amax();
         if asym > 1e-9 * scale {
@@ -180,18 +140,58 @@ impl ProMp {
             ));
         }
         let w_cov = (&w_cov + w_cov.transpose()) * 0.5;
-        if w_cov.clone().cholesky().is_none() {
+        let Some(chol) = w_cov.clone().cholesky() else {
             return Err(Error::NotPositiveDefinite {
                 what: "w_cov".into(),
                 reason: "it has no Cholesky factor; fit with a larger cov_regularization".into(),
             });
-        }
+        };
         Ok(ProMp {
             basis,
             dof_names,
             n_steps,
             w_mean,
             w_cov,
+            w_cov_factor: chol.unpack(),
+            noise_var,
+            n_demos,
+        })
+    }
+
+    /// A ProMP whose weight covariance is given by a Cholesky factor L (Σ_w = L Lᵀ), validated
+    /// without factorising Σ_w: positive definite by construction, however badly conditioned
+    /// (the refit of Algorithm 1 and ref. \[22\] produce their covariances this way).
+    ///
+    /// # Errors
+    /// As [`ProMp::new`] for the other parts; [`Error::InvalidInput`] when L is not
+    /// lower-triangular, [`Error::NotPositiveDefinite`] when a diagonal entry of L is not > 0.
+    pub fn from_factor(
+        basis: Basis,
+        dof_names: Vec<String>,
+        n_steps: usize,
+        w_mean: DVector<f64>,
+        w_cov_factor: DMatrix<f64>,
+        noise_var: Vec<f64>,
+        n_demos: usize,
+    ) -> Result<Self> {
+        validate_parts(
+            &basis,
+            &dof_names,
+            n_steps,
+            &w_mean,
+            &w_cov_factor,
+            &noise_var,
+        )?;
+        validate_factor(&w_cov_factor)?;
+        let w_cov = &w_cov_factor * w_cov_factor.transpose();
+        let w_cov = (&w_cov + w_cov.transpose()) * 0.5;
+        Ok(ProMp {
+            basis,
+            dof_names,
+            n_steps,
+            w_mean,
+            w_cov,
+            w_cov_factor,
             noise_var,
             n_demos,
         })
@@ -350,6 +350,10 @@ impl ProMp {
     pub fn w_cov(&self) -> &DMatrix<f64> {
         &self.w_cov
     }
+    /// The lower-triangular Cholesky factor L of Σ_w (L Lᵀ = Σ_w, positive diagonal).
+    pub fn w_cov_factor(&self) -> &DMatrix<f64> {
+        &self.w_cov_factor
+    }
     /// Diagonal of Σ_n (rad²), length D.
     pub fn noise_var(&self) -> &[f64] {
         &self.noise_var
@@ -445,12 +449,12 @@ impl ProMp {
 
     /// `n` weight vectors drawn from N(μ_w, Σ_w) with a seeded generator.
     pub fn sample_weights<R: Rng + ?Sized>(&self, n: usize, rng: &mut R) -> Vec<DVector<f64>> {
-        let root = psd_sqrt(&self.w_cov);
+        let root = &self.w_cov_factor;
         let n_w = self.w_mean.len();
         (0..n)
             .map(|_| {
                 let z = DVector::from_iterator(n_w, (0..n_w).map(|_| rng.sample(StandardNormal)));
-                &self.w_mean + &root * z
+                &self.w_mean + root * z
             })
             .collect()
     }
@@ -542,19 +546,85 @@ impl ProMp {
     }
 }
 
-/// A matrix R with R Rᵀ = C for a symmetric positive semi-definite C: the Cholesky factor when
-/// it exists, else V √max(Λ, 0) from the eigen-decomposition (never NaN).
-fn psd_sqrt(c: &DMatrix<f64>) -> DMatrix<f64> {
-    if let Some(ch) = c.clone().cholesky() {
-        return ch.l();
+/// The checks shared by [`ProMp::new`] and [`ProMp::from_factor`]; `w_cov` is Σ_w or its factor.
+fn validate_parts(
+    basis: &Basis,
+    dof_names: &[String],
+    n_steps: usize,
+    w_mean: &DVector<f64>,
+    w_cov: &DMatrix<f64>,
+    noise_var: &[f64],
+) -> Result<()> {
+    basis.validate()?;
+    let n_dofs = dof_names.len();
+    if n_dofs == 0 {
+        return Err(Error::invalid(
+            "dof_names",
+            "a ProMP needs at least one joint",
+        ));
     }
-    let eig = c.clone().symmetric_eigen();
-    let mut v = eig.eigenvectors;
-    for (j, lambda) in eig.eigenvalues.iter().enumerate() {
-        let s = lambda.max(0.0).sqrt();
-        v.column_mut(j).scale_mut(s);
+    if n_steps < 2 {
+        return Err(Error::invalid("n_steps", format!("{n_steps} < 2")));
     }
-    v
+    crate::trajectory::ensure_n_steps_bounded("n_steps", n_steps)?;
+    ensure_n_weights_bounded(n_dofs, basis.n_basis)?;
+    let n_w = n_dofs * basis.n_basis;
+    if w_mean.len() != n_w {
+        return Err(Error::DimensionMismatch {
+            what: "w_mean".into(),
+            expected: n_w,
+            found: w_mean.len(),
+        });
+    }
+    if w_cov.nrows() != n_w || w_cov.ncols() != n_w {
+        return Err(Error::DimensionMismatch {
+            what: "w_cov (rows × columns)".into(),
+            expected: n_w * n_w,
+            found: w_cov.nrows() * w_cov.ncols(),
+        });
+    }
+    if noise_var.len() != n_dofs {
+        return Err(Error::DimensionMismatch {
+            what: "noise_var".into(),
+            expected: n_dofs,
+            found: noise_var.len(),
+        });
+    }
+    crate::error::ensure_finite("w_mean", w_mean.as_slice())?;
+    crate::error::ensure_finite("w_cov", w_cov.as_slice())?;
+    crate::error::ensure_finite("noise_var", noise_var)?;
+    if let Some(i) = noise_var.iter().position(|v| *v < 0.0) {
+        return Err(Error::invalid(
+            "noise_var",
+            format!("entry {i} is negative ({})", noise_var[i]),
+        ));
+    }
+    Ok(())
+}
+
+/// L must be lower-triangular with a positive diagonal (then L Lᵀ is positive definite).
+fn validate_factor(l: &DMatrix<f64>) -> Result<()> {
+    let n = l.nrows();
+    for j in 0..n {
+        for i in 0..j {
+            if l[(i, j)] != 0.0 {
+                return Err(Error::invalid(
+                    "w_cov factor",
+                    format!(
+                        "entry ({i}, {j}) above the diagonal is {} but must be 0",
+                        l[(i, j)]
+                    ),
+                ));
+            }
+        }
+        if !(l[(j, j)] > 0.0) {
+            return Err(Error::NotPositiveDefinite {
+                what: "w_cov factor".into(),
+                reason: format!("diagonal entry {j} is {} but must be > 0", l[(j, j)]),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The most weights n_dofs · K a ProMP may have (Σ_w then takes 800 MB); it keeps a mistyped K or

@@ -31,13 +31,11 @@ pub mod constraints;
 pub use constraints::{MomentSet, TaskConstraint, TaskSpaceSet};
 
 use super::refit::{ParameterCount, RefitOptions, RefitProblem, RefitResult, refit};
+use super::verify::{self, ConstraintKind, KindRates, Verification, VerifyOptions};
 use super::{ALPHA, Algorithm1Options, Marginals, StepReport, StepStatus, optimize_step, step};
 use crate::constraints::{ConstraintSet, Evaluation};
 use crate::{Error, Result};
 use nalgebra::{DMatrix, DVector};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -382,10 +380,12 @@ impl TaskSpaceProblem {
     }
 
     /// Monte-Carlo check of a weight distribution: shares of `n_samples` trajectories (seeded)
-    /// that enter an obstacle at any step, cross a wall at any step, miss a waypoint.
+    /// that enter an obstacle at any step, cross a wall at any step, miss a waypoint; the
+    /// sampler of [`super::verify`] (any `n_samples` ≥ 1, no verdict).
     ///
     /// # Errors
-    /// [`Error::NotPositiveDefinite`] when `w_cov` has no Cholesky factor.
+    /// [`Error::NotPositiveDefinite`] when `w_cov` has a clearly negative eigenvalue,
+    /// [`Error::InvalidInput`] for 0 samples.
     pub fn monte_carlo(
         &self,
         w_mean: &DVector<f64>,
@@ -393,80 +393,47 @@ impl TaskSpaceProblem {
         n_samples: usize,
         seed: u64,
     ) -> Result<MonteCarlo> {
-        let l = sampling_factor(w_cov)?;
-        const CHUNK: usize = 1000;
-        let n_chunks = n_samples.div_ceil(CHUNK);
-        let (t_n, k_b) = self.basis.shape();
-        let n = self.n_dims();
-        // Per chunk: [obstacle, wall, waypoint] trajectory counts and, per step, the number of
-        // trajectories inside some obstacle at that step.
-        let (counts, per_step) = (0..n_chunks)
-            .into_par_iter()
-            .map(|c| {
-                let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_add(c as u64));
-                let mut z = DVector::zeros(w_mean.len());
-                let mut x = vec![0.0; n];
-                let mut counts = [0usize; 3];
-                let mut per_step = vec![0usize; t_n];
-                let this = CHUNK.min(n_samples - c * CHUNK);
-                for _ in 0..this {
-                    z.iter_mut()
-                        .for_each(|v| *v = StandardNormal.sample(&mut rng));
-                    let w = w_mean + &l * &z;
-                    let (mut obstacle, mut wall, mut waypoint) = (false, false, false);
-                    for (t, inside_count) in per_step.iter_mut().enumerate() {
-                        for (k, xk) in x.iter_mut().enumerate() {
-                            *xk = self.basis.row(t).dot(&w.rows(k * k_b, k_b).transpose());
-                        }
-                        let inside = self.file.repellers.iter().any(|r| {
-                            let d2: f64 =
-                                x.iter().zip(&r.center).map(|(a, b)| (a - b).powi(2)).sum();
-                            d2 < r.radius * r.radius
-                        });
-                        *inside_count += usize::from(inside);
-                        obstacle |= inside;
-                        wall |= self.file.walls.iter().any(|wl| {
-                            x.iter().zip(&wl.normal).map(|(a, b)| a * b).sum::<f64>() > wl.offset
-                        });
-                        waypoint |= self.file.waypoints.iter().any(|wp| {
-                            wp.step == t && {
-                                let d2: f64 =
-                                    x.iter().zip(&wp.point).map(|(a, b)| (a - b).powi(2)).sum();
-                                d2 > wp.tolerance * wp.tolerance
-                            }
-                        });
-                    }
-                    counts[0] += usize::from(obstacle);
-                    counts[1] += usize::from(wall);
-                    counts[2] += usize::from(waypoint);
-                }
-                (counts, per_step)
-            })
-            .reduce(
-                || ([0; 3], vec![0; t_n]),
-                |(a, pa), (b, pb)| {
-                    (
-                        [a[0] + b[0], a[1] + b[1], a[2] + b[2]],
-                        pa.iter().zip(&pb).map(|(x, y)| x + y).collect(),
-                    )
-                },
-            );
-        let f = |c: usize| c as f64 / n_samples.max(1) as f64;
-        let (worst_step, worst) = per_step
-            .iter()
-            .enumerate()
-            .max_by_key(|(_, c)| **c)
-            .map_or((0, 0), |(t, c)| (t, *c));
-        Ok(MonteCarlo {
+        let factor = verify::sampling_factor(w_cov)?;
+        let rates = verify::rates(
+            &self.sampler(w_mean, &factor),
+            &verify::TaskSpaceConstraints::new(self),
             n_samples,
             seed,
-            violation_rate: f(counts[0]),
-            step_violation_max: f(worst),
-            step_violation_max_step: worst_step,
-            step_violation_sum: per_step.iter().map(|c| f(*c)).sum(),
-            wall_violation_rate: f(counts[1]),
-            waypoint_miss_rate: f(counts[2]),
-        })
+        )?;
+        Ok(MonteCarlo::from_rates(&rates, n_samples, seed))
+    }
+
+    /// The sampling verification ([`super::verify`]) of a weight distribution: every constraint
+    /// of every step (ranges, repellers at the per-step bound, walls, waypoints), p̂ ≥ α − k·SE.
+    ///
+    /// # Errors
+    /// As [`verify::verify`] and [`verify::sampling_factor`].
+    pub fn verify(
+        &self,
+        w_mean: &DVector<f64>,
+        w_cov: &DMatrix<f64>,
+        opts: &VerifyOptions,
+    ) -> Result<Verification> {
+        let factor = verify::sampling_factor(w_cov)?;
+        verify::verify(
+            &self.sampler(w_mean, &factor),
+            &verify::TaskSpaceConstraints::new(self),
+            opts,
+        )
+    }
+
+    fn sampler<'a>(
+        &'a self,
+        w_mean: &'a DVector<f64>,
+        factor: &'a DMatrix<f64>,
+    ) -> verify::WeightSampler<'a> {
+        const NO_NOISE: [f64; 10] = [0.0; 10];
+        verify::WeightSampler {
+            basis: &self.basis,
+            w_mean,
+            w_factor: factor,
+            noise_var: &NO_NOISE[..self.n_dims()],
+        }
     }
 
     /// Corner-set probabilities F_j of every step's constraints at the marginals of a weight
@@ -606,24 +573,6 @@ impl TaskSpaceProblem {
     }
 }
 
-/// A factor F with F Fᵀ = Σ for sampling: the Cholesky factor, or, when rounding makes Σ
-/// numerically indefinite, V·diag(√max(λ, 0)) from its eigendecomposition.
-fn sampling_factor(cov: &DMatrix<f64>) -> Result<DMatrix<f64>> {
-    if let Some(c) = cov.clone().cholesky() {
-        return Ok(c.l());
-    }
-    let eig = cov.clone().symmetric_eigen();
-    let floor = -1e-9 * eig.eigenvalues.amax().max(1e-300);
-    if eig.eigenvalues.iter().any(|v| *v < floor || !v.is_finite()) {
-        return Err(Error::NotPositiveDefinite {
-            what: "optimised w_cov".into(),
-            reason: "has a clearly negative eigenvalue".into(),
-        });
-    }
-    let d = eig.eigenvalues.map(|v| v.max(0.0).sqrt());
-    Ok(&eig.eigenvectors * DMatrix::from_diagonal(&d))
-}
-
 /// Monte-Carlo rates of a weight distribution (see [`TaskSpaceProblem::monte_carlo`]).
 #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct MonteCarlo {
@@ -644,6 +593,26 @@ pub struct MonteCarlo {
     pub wall_violation_rate: f64,
     /// Share of trajectories outside the tolerance of some waypoint at its step.
     pub waypoint_miss_rate: f64,
+}
+
+impl MonteCarlo {
+    /// The obstacle, wall and waypoint figures of the verifier's per-kind rates (0 for a kind
+    /// the problem does not have).
+    pub fn from_rates(rates: &[KindRates], n_samples: usize, seed: u64) -> Self {
+        let get = |kind| rates.iter().find(|r| r.kind == kind);
+        let obstacle = get(ConstraintKind::Repeller);
+        Self {
+            n_samples,
+            seed,
+            violation_rate: obstacle.map_or(0.0, |r| r.union_violation_rate),
+            step_violation_max: obstacle.map_or(0.0, |r| r.step_violation_max),
+            step_violation_max_step: obstacle.map_or(0, |r| r.step_violation_max_step),
+            step_violation_sum: obstacle.map_or(0.0, |r| r.step_violation_sum),
+            wall_violation_rate: get(ConstraintKind::Wall).map_or(0.0, |r| r.union_violation_rate),
+            waypoint_miss_rate: get(ConstraintKind::Waypoint)
+                .map_or(0.0, |r| r.union_violation_rate),
+        }
+    }
 }
 
 /// Why [`TaskSpaceProblem::solve_ours`] ended its passes.
@@ -680,7 +649,12 @@ pub struct OursSolution {
 }
 
 /// The output file of `tcpromp optimize --problem`: the optimised weight distribution in the
-/// input's layout, its KL to the prior, Monte-Carlo rates, time and the method's per-step report.
+/// input's layout, its KL to the prior, the sampling verification (the verdict, and the
+/// Monte-Carlo rates from the same samples), time and the method's per-step report.
+///
+/// Two feasibility figures, never to be confused: `estimated_all_feasible` is the method's own
+/// moment-matched (or unscented) estimate; `verification.passed` is the sampling verdict, the only
+/// one a success may rest on.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TaskSpaceReport {
     /// The problem's name, if it has one.
@@ -705,7 +679,7 @@ pub struct TaskSpaceReport {
     pub wall_violation_rate: f64,
     /// Share of sampled trajectories that miss a waypoint.
     pub waypoint_miss_rate: f64,
-    /// Number of sampled trajectories (10^5 by default).
+    /// Number of sampled trajectories (10^5 by default), every step checked on all of them.
     pub n_samples: usize,
     /// Seed of the sampler.
     pub seed: u64,
@@ -713,8 +687,13 @@ pub struct TaskSpaceReport {
     pub time_s: f64,
     /// Parameters optimised (ours: the paper's count; cpromp: mean + Cholesky factor).
     pub optimized_parameters: usize,
-    /// True when the method reports every constraint met.
-    pub all_feasible: bool,
+    /// An estimate, not a check: true when the method's own approximation (Algorithm 1's moment
+    /// matching per feature step; ref. \[22\]'s unscented transform) says every constraint is
+    /// met. See `verification` for the sampling verdict.
+    pub estimated_all_feasible: bool,
+    /// The sampling verification of every constraint at every step of the final distribution
+    /// (p̂ ≥ α − k·SE); `passed` is the verdict.
+    pub verification: Verification,
     /// Smallest F_j − α_j over all steps and constraints, with F_j the corner-set probability at
     /// the optimised marginals (the same yardstick for both methods; ≥ 0 means all met).
     pub min_corner_margin: f64,
@@ -725,10 +704,14 @@ pub struct TaskSpaceReport {
 }
 
 impl TaskSpaceProblem {
-    /// Builds the common parts of a [`TaskSpaceReport`] for any method's result.
+    /// Builds the common parts of a [`TaskSpaceReport`] for any method's result, the sampling
+    /// verification ([`TaskSpaceProblem::verify`], `n_samples` trajectories, seed `seed`, k = 3)
+    /// included; `all_feasible` is the method's own estimate and becomes
+    /// [`TaskSpaceReport::estimated_all_feasible`].
     ///
     /// # Errors
-    /// [`Error::NotPositiveDefinite`] when `w_cov` has no Cholesky factor.
+    /// [`Error::NotPositiveDefinite`] when `w_cov` has a clearly negative eigenvalue;
+    /// [`Error::InvalidInput`] for fewer than [`verify::MIN_SAMPLES`] samples.
     #[allow(clippy::too_many_arguments)]
     pub fn report(
         &self,
@@ -743,7 +726,16 @@ impl TaskSpaceProblem {
         n_samples: usize,
         seed: u64,
     ) -> Result<TaskSpaceReport> {
-        let mc = self.monte_carlo(w_mean, w_cov, n_samples, seed)?;
+        let verification = self.verify(
+            w_mean,
+            w_cov,
+            &VerifyOptions {
+                n_samples,
+                seed,
+                ..VerifyOptions::default()
+            },
+        )?;
+        let mc = MonteCarlo::from_rates(&verification.kinds, n_samples, seed);
         // A numerically singular result has no finite KL; it is written as null.
         let kl = super::kl::kl_gaussian(w_mean, w_cov, &self.w_mean, &self.w_cov)
             .unwrap_or(f64::INFINITY);
@@ -772,7 +764,8 @@ impl TaskSpaceProblem {
             seed,
             time_s,
             optimized_parameters,
-            all_feasible,
+            estimated_all_feasible: all_feasible,
+            verification,
             min_corner_margin,
             steps,
             details,

@@ -1,0 +1,923 @@
+//! Sampling verification of a final ProMP: a seeded Monte-Carlo check of every chance
+//! constraint at every step, the ground truth behind every "success" of Algorithm 1 and of
+//! ref. \[22\] (issue 10 item 1, method.md §5 "every feasibility claim is confirmed by sampling").
+//!
+//! Whole trajectories are sampled from the *weight* distribution, w = μ_w + L z with L Lᵀ = Σ_w
+//! and z ~ N(0, I), so the correlations between steps and between dofs are those of the ProMP
+//! (the moment matching of Optimisation 1 treats the dofs as independent; this check does not).
+//! Observation noise ε_n ~ N(0, Σ_n) is added per step when the ProMP has any. For every step t
+//! and constraint j the share p̂_{t,j} of trajectories for which the constraint holds at step t is
+//! counted, with its standard error SE = √(p̂(1 − p̂)/n). The verdict is *passed* only when every
+//! p̂_{t,j} ≥ α_j − k·SE (k = [`VerifyOptions::se_factor`], 3 by default; for obstacle problems α_j
+//! is the per-step bound 1 − p_max); otherwise every (constraint, step) pair that falls short is
+//! listed. Per constraint kind it also gives the union over whole trajectories: the share of
+//! trajectories that violate some constraint of that kind at some step.
+//!
+//! Speed: samples are drawn in fixed chunks of [`CHUNK`] (so the result depends on the seed only,
+//! not on the thread count), chunk c from `ChaCha8Rng` seeded with the seed on stream c. Inside a
+//! chunk the weights are one matrix product W = Z Lᵀ and each dof's trajectories one more,
+//! Xᵀ_k = W_k Ψᵀ (`CHUNK × n_steps`, a column per step), so a step's samples are contiguous and the
+//! task-space checks are loops over them that the compiler vectorises.
+//!
+//! | symbol | code | meaning |
+//! |---|---|---|
+//! | n | [`VerifyOptions::n_samples`] | sampled trajectories (≥ [`MIN_SAMPLES`] for a verdict) |
+//! | Ψ | `basis` | `n_steps × n_basis`, shared by every dof |
+//! | μ_w, L | `w_mean`, `w_factor` | weight mean and a factor with L Lᵀ = Σ_w |
+//! | σ_n² | `noise_var` | per-dof observation noise added to every step |
+//! | p̂_{t,j}, SE | [`StepCheck::probability`], [`StepCheck::standard_error`] | share that holds, its standard error |
+//! | α_j | [`StepCheck::alpha`] | required confidence of constraint j |
+//! | k | [`VerifyOptions::se_factor`] | pass when p̂ ≥ α − k·SE |
+
+use super::Marginals;
+use crate::constraints::{ConstraintSet, StepConstraints, TaskConstraints};
+use crate::robot::Kinematics;
+use crate::{Error, Result};
+use nalgebra::{DMatrix, DVector};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The fewest samples a verdict is given for: at 10⁴ the standard error of a 10⁻³ violation
+/// share is 3.2·10⁻⁴, so a per-step bound of 10⁻³ is resolved to about a factor 2.
+pub const MIN_SAMPLES: usize = 10_000;
+
+/// Samples per chunk: each chunk is seeded on its own stream, so results depend on the seed only.
+pub const CHUNK: usize = 512;
+
+/// Settings of the verification.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct VerifyOptions {
+    /// Number of sampled trajectories (every step sees all of them), ≥ [`MIN_SAMPLES`].
+    pub n_samples: usize,
+    /// Seed of the sampler.
+    pub seed: u64,
+    /// k of the pass test p̂ ≥ α − k·SE.
+    pub se_factor: f64,
+}
+
+impl Default for VerifyOptions {
+    /// 10⁵ samples, seed 1, k = 3.
+    fn default() -> Self {
+        Self {
+            n_samples: 100_000,
+            seed: 1,
+            se_factor: 3.0,
+        }
+    }
+}
+
+/// What a constraint constrains (for the per-kind union rates).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ConstraintKind {
+    /// A dof (joint, or task dimension) within its range.
+    Range,
+    /// Outside an obstacle (task-space repeller, or one link–obstacle pair of the robot).
+    Repeller,
+    /// On the allowed side of a wall.
+    Wall,
+    /// Within the tolerance of a waypoint.
+    Waypoint,
+}
+
+impl ConstraintKind {
+    /// Every kind, in the order of [`Verification::kinds`].
+    pub const ALL: [ConstraintKind; 4] = [
+        ConstraintKind::Range,
+        ConstraintKind::Repeller,
+        ConstraintKind::Wall,
+        ConstraintKind::Waypoint,
+    ];
+
+    fn bit(self) -> u8 {
+        1 << (self as u8)
+    }
+}
+
+/// The constraints of one step as the verifier sees them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepDescription {
+    /// Label of every constraint.
+    pub labels: Vec<String>,
+    /// Kind of every constraint.
+    pub kinds: Vec<ConstraintKind>,
+    /// α_j of every constraint.
+    pub alpha: Vec<f64>,
+}
+
+/// A family of per-step constraints that can be checked on a batch of sampled points.
+pub trait SampledConstraints: Sync {
+    /// Number of dofs of a point.
+    fn n_dofs(&self) -> usize;
+    /// The constraints of step `t`.
+    fn describe(&self, t: usize) -> &StepDescription;
+    /// Checks the batch of points `x[k][b]` (dof k, sample b; every slice has the same length B)
+    /// at step `t`: adds to `holds[j]` the number of points at which constraint j holds, and sets
+    /// in `violated[b]` the bit of the kind of every constraint that point b violates.
+    fn check(&self, t: usize, x: &[&[f64]], holds: &mut [u64], violated: &mut [u8]);
+}
+
+/// The sampled distribution: a ProMP's weights (any factor L with L Lᵀ = Σ_w) and basis.
+pub struct WeightSampler<'a> {
+    /// Ψ, `n_steps × n_basis`.
+    pub basis: &'a DMatrix<f64>,
+    /// μ_w, dof-major, `n_dofs · n_basis`.
+    pub w_mean: &'a DVector<f64>,
+    /// L with L Lᵀ = Σ_w, square of the same size (lower-triangular or not).
+    pub w_factor: &'a DMatrix<f64>,
+    /// σ_n² per dof (zeros for none).
+    pub noise_var: &'a [f64],
+}
+
+/// One step's result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepCheck {
+    /// Step index t.
+    pub step: usize,
+    /// Label of every constraint of the step.
+    pub labels: Vec<String>,
+    /// α_j.
+    pub alpha: Vec<f64>,
+    /// p̂_{t,j}: share of the sampled trajectories for which constraint j holds at step t.
+    pub probability: Vec<f64>,
+    /// √(p̂(1 − p̂)/n).
+    pub standard_error: Vec<f64>,
+}
+
+/// A (constraint, step) pair whose sampled probability falls short of α − k·SE.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Shortfall {
+    /// Step index t.
+    pub step: usize,
+    /// The constraint's label.
+    pub constraint: String,
+    /// Its kind.
+    pub kind: ConstraintKind,
+    /// α_j.
+    pub alpha: f64,
+    /// p̂_{t,j}.
+    pub probability: f64,
+    /// Its standard error.
+    pub standard_error: f64,
+}
+
+/// Per constraint kind: violation shares over whole trajectories and per step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct KindRates {
+    /// The kind.
+    pub kind: ConstraintKind,
+    /// Share of trajectories that violate some constraint of the kind at some step (the union
+    /// over steps and constraints).
+    pub union_violation_rate: f64,
+    /// Largest share, over the steps, of trajectories violating some constraint of the kind at
+    /// that one step.
+    pub step_violation_max: f64,
+    /// The step of `step_violation_max`.
+    pub step_violation_max_step: usize,
+    /// Sum over the steps of the per-step shares (the union bound, ≥ the union).
+    pub step_violation_sum: f64,
+}
+
+/// The sampling verdict on a final ProMP.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Verification {
+    /// True only when every constraint at every step has p̂ ≥ α − k·SE.
+    pub passed: bool,
+    /// Sampled trajectories.
+    pub n_samples: usize,
+    /// Seed of the sampler.
+    pub seed: u64,
+    /// k of the pass test.
+    pub se_factor: f64,
+    /// Every (constraint, step) pair that falls short, by step.
+    pub shortfalls: Vec<Shortfall>,
+    /// The pair with the smallest p̂ − α (a shortfall when the verdict failed), if any.
+    pub tightest: Option<Shortfall>,
+    /// Share of trajectories that enter some obstacle at some step (0 without obstacles).
+    pub obstacle_union_violation_rate: f64,
+    /// Per kind present in the problem: union and per-step violation shares.
+    pub kinds: Vec<KindRates>,
+    /// Every step's probabilities and standard errors.
+    pub steps: Vec<StepCheck>,
+    /// Wall-clock time of the verification (s).
+    pub time_s: f64,
+}
+
+impl Verification {
+    /// The rates of one kind, if the problem has constraints of that kind.
+    pub fn kind(&self, kind: ConstraintKind) -> Option<&KindRates> {
+        self.kinds.iter().find(|k| k.kind == kind)
+    }
+
+    /// A one-line summary of why the verdict failed (empty when it passed).
+    pub fn shortfall_summary(&self, max_listed: usize) -> String {
+        let mut s: Vec<String> = self
+            .shortfalls
+            .iter()
+            .take(max_listed)
+            .map(|f| {
+                format!(
+                    "step {} {}: {:.5} < {} (SE {:.1e})",
+                    f.step, f.constraint, f.probability, f.alpha, f.standard_error
+                )
+            })
+            .collect();
+        if self.shortfalls.len() > max_listed {
+            s.push(format!("{} more", self.shortfalls.len() - max_listed));
+        }
+        s.join("; ")
+    }
+}
+
+/// Raw counts of a sampling run.
+struct Counts {
+    /// Per step, per constraint: trajectories for which it holds.
+    holds: Vec<Vec<u64>>,
+    /// Per step, per kind: trajectories violating some constraint of the kind at that step.
+    step_any: Vec<[u64; 4]>,
+    /// Per kind: trajectories violating some constraint of the kind at some step.
+    union: [u64; 4],
+}
+
+fn validate_sampler(s: &WeightSampler<'_>, n_dofs: usize) -> Result<()> {
+    let n_w = n_dofs * s.basis.ncols();
+    let checks = [
+        ("w_mean", n_w, s.w_mean.len()),
+        ("w_factor rows", n_w, s.w_factor.nrows()),
+        ("w_factor columns", n_w, s.w_factor.ncols()),
+        ("noise_var", n_dofs, s.noise_var.len()),
+    ];
+    for (what, expected, found) in checks {
+        if expected != found {
+            return Err(Error::DimensionMismatch {
+                what: format!("verification: {what}"),
+                expected,
+                found,
+            });
+        }
+    }
+    crate::error::ensure_finite("verification w_mean", s.w_mean.as_slice())?;
+    crate::error::ensure_finite("verification w_factor", s.w_factor.as_slice())?;
+    crate::error::ensure_finite("verification noise_var", s.noise_var)?;
+    if let Some(k) = s.noise_var.iter().position(|v| *v < 0.0) {
+        return Err(Error::invalid(
+            "verification noise_var",
+            format!("entry {k} is negative"),
+        ));
+    }
+    Ok(())
+}
+
+/// Draws `n_samples` trajectories and counts, per step and constraint, where they hold.
+fn count<C: SampledConstraints + ?Sized>(
+    sampler: &WeightSampler<'_>,
+    c: &C,
+    n_samples: usize,
+    seed: u64,
+) -> Result<Counts> {
+    let nd = c.n_dofs();
+    validate_sampler(sampler, nd)?;
+    let (t_n, k_b) = sampler.basis.shape();
+    let n_w = nd * k_b;
+    let psi_t = sampler.basis.transpose();
+    let l_t = sampler.w_factor.transpose();
+    let noise_sd: Vec<f64> = sampler.noise_var.iter().map(|v| v.sqrt()).collect();
+    let sizes: Vec<usize> = (0..t_n).map(|t| c.describe(t).labels.len()).collect();
+    let empty = || Counts {
+        holds: sizes.iter().map(|&n| vec![0; n]).collect(),
+        step_any: vec![[0; 4]; t_n],
+        union: [0; 4],
+    };
+    let n_chunks = n_samples.div_ceil(CHUNK);
+    let counts = (0..n_chunks)
+        .into_par_iter()
+        .map(|chunk| {
+            let b_n = CHUNK.min(n_samples - chunk * CHUNK);
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            rng.set_stream(chunk as u64);
+            let mut z = DMatrix::<f64>::zeros(b_n, n_w);
+            z.iter_mut().for_each(|v| *v = rng.sample(StandardNormal));
+            let mut w = DMatrix::<f64>::zeros(b_n, n_w);
+            w.gemm(1.0, &z, &l_t, 0.0);
+            for (j, mut col) in w.column_iter_mut().enumerate() {
+                col.add_scalar_mut(sampler.w_mean[j]);
+            }
+            // xs[k] = W_k Ψᵀ, `b_n × n_steps`: column t holds every sample's dof k at step t.
+            let xs: Vec<DMatrix<f64>> = (0..nd)
+                .map(|k| {
+                    let mut x = DMatrix::<f64>::zeros(b_n, t_n);
+                    x.gemm(1.0, &w.columns(k * k_b, k_b), &psi_t, 0.0);
+                    if noise_sd[k] > 0.0 {
+                        x.iter_mut()
+                            .for_each(|v| *v += noise_sd[k] * rng.sample::<f64, _>(StandardNormal));
+                    }
+                    x
+                })
+                .collect();
+            let mut out = empty();
+            let mut step_mask = vec![0u8; b_n];
+            let mut traj_mask = vec![0u8; b_n];
+            for t in 0..t_n {
+                let cols: Vec<&[f64]> = xs
+                    .iter()
+                    .map(|x| &x.as_slice()[t * b_n..(t + 1) * b_n])
+                    .collect();
+                step_mask.fill(0);
+                c.check(t, &cols, &mut out.holds[t], &mut step_mask);
+                for (kind, any) in out.step_any[t].iter_mut().enumerate() {
+                    let bit = 1u8 << kind;
+                    *any += step_mask.iter().filter(|m| **m & bit != 0).count() as u64;
+                }
+                for (tm, sm) in traj_mask.iter_mut().zip(&step_mask) {
+                    *tm |= *sm;
+                }
+            }
+            for (kind, u) in out.union.iter_mut().enumerate() {
+                let bit = 1u8 << kind;
+                *u = traj_mask.iter().filter(|m| **m & bit != 0).count() as u64;
+            }
+            out
+        })
+        .reduce(empty, |mut a, b| {
+            for (x, y) in a.holds.iter_mut().zip(&b.holds) {
+                x.iter_mut().zip(y).for_each(|(x, y)| *x += y);
+            }
+            for (x, y) in a.step_any.iter_mut().zip(&b.step_any) {
+                x.iter_mut().zip(y).for_each(|(x, y)| *x += y);
+            }
+            a.union.iter_mut().zip(&b.union).for_each(|(x, y)| *x += y);
+            a
+        });
+    Ok(counts)
+}
+
+/// Per-kind rates from the counts (only the kinds some step has).
+fn kind_rates<C: SampledConstraints + ?Sized>(c: &C, counts: &Counts, n: usize) -> Vec<KindRates> {
+    let f = |k: u64| k as f64 / n as f64;
+    ConstraintKind::ALL
+        .iter()
+        .filter(|kind| (0..counts.step_any.len()).any(|t| c.describe(t).kinds.contains(kind)))
+        .map(|&kind| {
+            let i = kind as usize;
+            let (worst_step, worst) = counts
+                .step_any
+                .iter()
+                .enumerate()
+                .map(|(t, a)| (t, a[i]))
+                .fold((0, 0), |best, x| if x.1 > best.1 { x } else { best });
+            KindRates {
+                kind,
+                union_violation_rate: f(counts.union[i]),
+                step_violation_max: f(worst),
+                step_violation_max_step: worst_step,
+                step_violation_sum: counts.step_any.iter().map(|a| f(a[i])).sum(),
+            }
+        })
+        .collect()
+}
+
+/// Samples trajectories from `sampler` and checks every constraint of `c` at every step.
+///
+/// # Errors
+/// [`Error::InvalidInput`] for fewer than [`MIN_SAMPLES`] samples or a `se_factor` that is not
+/// finite and ≥ 0; [`Error::DimensionMismatch`] / [`Error::NotFinite`] for an inconsistent
+/// sampler.
+pub fn verify<C: SampledConstraints + ?Sized>(
+    sampler: &WeightSampler<'_>,
+    c: &C,
+    opts: &VerifyOptions,
+) -> Result<Verification> {
+    let start = std::time::Instant::now();
+    if opts.n_samples < MIN_SAMPLES {
+        return Err(Error::invalid(
+            "verification samples",
+            format!(
+                "{} is below the {MIN_SAMPLES} per step a verdict needs",
+                opts.n_samples
+            ),
+        ));
+    }
+    if !(opts.se_factor >= 0.0 && opts.se_factor.is_finite()) {
+        return Err(Error::invalid(
+            "verification se_factor",
+            format!("{}: expected a finite k ≥ 0", opts.se_factor),
+        ));
+    }
+    let n = opts.n_samples;
+    let counts = count(sampler, c, n, opts.seed)?;
+    let mut steps = Vec::with_capacity(counts.holds.len());
+    let mut shortfalls = Vec::new();
+    let mut tightest: Option<(f64, Shortfall)> = None;
+    for (t, holds) in counts.holds.iter().enumerate() {
+        let d = c.describe(t);
+        let probability: Vec<f64> = holds.iter().map(|&h| h as f64 / n as f64).collect();
+        let standard_error: Vec<f64> = probability
+            .iter()
+            .map(|p| (p * (1.0 - p) / n as f64).sqrt())
+            .collect();
+        for j in 0..probability.len() {
+            let (p, se, a) = (probability[j], standard_error[j], d.alpha[j]);
+            let pair = || Shortfall {
+                step: t,
+                constraint: d.labels[j].clone(),
+                kind: d.kinds[j],
+                alpha: a,
+                probability: p,
+                standard_error: se,
+            };
+            if p < a - opts.se_factor * se {
+                shortfalls.push(pair());
+            }
+            if tightest.as_ref().is_none_or(|(m, _)| p - a < *m) {
+                tightest = Some((p - a, pair()));
+            }
+        }
+        steps.push(StepCheck {
+            step: t,
+            labels: d.labels.clone(),
+            alpha: d.alpha.clone(),
+            probability,
+            standard_error,
+        });
+    }
+    let kinds = kind_rates(c, &counts, n);
+    let obstacle_union_violation_rate = kinds
+        .iter()
+        .find(|k| k.kind == ConstraintKind::Repeller)
+        .map_or(0.0, |k| k.union_violation_rate);
+    Ok(Verification {
+        passed: shortfalls.is_empty(),
+        n_samples: n,
+        seed: opts.seed,
+        se_factor: opts.se_factor,
+        shortfalls,
+        tightest: tightest.map(|(_, s)| s),
+        obstacle_union_violation_rate,
+        kinds,
+        steps,
+        time_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Violation shares by kind without a verdict (any number of samples ≥ 1), for reports and
+/// tests that only need the rates.
+///
+/// # Errors
+/// [`Error::InvalidInput`] for 0 samples; as [`verify`] for an inconsistent sampler.
+pub fn rates<C: SampledConstraints + ?Sized>(
+    sampler: &WeightSampler<'_>,
+    c: &C,
+    n_samples: usize,
+    seed: u64,
+) -> Result<Vec<KindRates>> {
+    if n_samples == 0 {
+        return Err(Error::invalid("Monte-Carlo samples", "must be at least 1"));
+    }
+    let counts = count(sampler, c, n_samples, seed)?;
+    Ok(kind_rates(c, &counts, n_samples))
+}
+
+/// A factor F with F Fᵀ = Σ for sampling: the Cholesky factor, or, when rounding makes Σ
+/// numerically indefinite, V·diag(√max(λ, 0)) from its eigendecomposition (sampling only needs
+/// F Fᵀ = Σ, not a triangular F; nothing is added to Σ).
+///
+/// # Errors
+/// [`Error::NotPositiveDefinite`] when Σ has a clearly negative eigenvalue.
+pub fn sampling_factor(cov: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+    if let Some(c) = cov.clone().cholesky() {
+        return Ok(c.l());
+    }
+    let eig = cov.clone().symmetric_eigen();
+    let floor = -1e-9 * eig.eigenvalues.amax().max(1e-300);
+    if eig.eigenvalues.iter().any(|v| *v < floor || !v.is_finite()) {
+        return Err(Error::NotPositiveDefinite {
+            what: "optimised w_cov".into(),
+            reason: "has a clearly negative eigenvalue".into(),
+        });
+    }
+    let d = eig.eigenvalues.map(|v| v.max(0.0).sqrt());
+    Ok(&eig.eigenvectors * DMatrix::from_diagonal(&d))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Task-space constraints.
+
+/// One constraint of a task-space step, as checked on samples.
+#[derive(Debug, Clone)]
+enum TaskItem {
+    Range { dim: usize, lo: f64, hi: f64 },
+    Repeller { center: Vec<f64>, radius_sq: f64 },
+    Wall { normal: Vec<f64>, offset: f64 },
+    Waypoint { point: Vec<f64>, tolerance_sq: f64 },
+}
+
+/// The constraints of a [`TaskSpaceProblem`](super::task_space::TaskSpaceProblem) at every step,
+/// in the order and with the labels and α of its `step_sets` (ranges, repellers, walls,
+/// waypoints): a point holds a range when lo < x < hi, a repeller when ‖x − c‖ ≥ r, a wall when
+/// nᵀx ≤ b, a waypoint when ‖x − p‖ ≤ d.
+pub struct TaskSpaceConstraints {
+    n_dims: usize,
+    items: Vec<Vec<TaskItem>>,
+    descriptions: Vec<StepDescription>,
+}
+
+impl TaskSpaceConstraints {
+    /// The constraints of `problem` (its ranges from its prior).
+    pub fn new(problem: &super::task_space::TaskSpaceProblem) -> Self {
+        let f = &problem.file;
+        let ranges = problem.prior_ranges();
+        let alpha = super::ALPHA;
+        let mut items = Vec::with_capacity(problem.n_steps());
+        let mut descriptions = Vec::with_capacity(problem.n_steps());
+        for (t, range_t) in ranges.iter().enumerate() {
+            let mut it = Vec::new();
+            let mut d = StepDescription {
+                labels: Vec::new(),
+                kinds: Vec::new(),
+                alpha: Vec::new(),
+            };
+            let mut push = |item: TaskItem, label: String, kind, a: f64| {
+                it.push(item);
+                d.labels.push(label);
+                d.kinds.push(kind);
+                d.alpha.push(a);
+            };
+            if problem.range_constraints {
+                for (k, &(lo, hi)) in range_t.iter().enumerate() {
+                    push(
+                        TaskItem::Range { dim: k, lo, hi },
+                        format!("range x{k}"),
+                        ConstraintKind::Range,
+                        alpha,
+                    );
+                }
+            }
+            for (i, r) in f.repellers.iter().enumerate() {
+                push(
+                    TaskItem::Repeller {
+                        center: r.center.clone(),
+                        radius_sq: r.radius * r.radius,
+                    },
+                    format!("repeller {i}"),
+                    ConstraintKind::Repeller,
+                    problem.repeller_alpha(),
+                );
+            }
+            for (i, w) in f.walls.iter().enumerate() {
+                push(
+                    TaskItem::Wall {
+                        normal: w.normal.clone(),
+                        offset: w.offset,
+                    },
+                    format!("wall {i}"),
+                    ConstraintKind::Wall,
+                    alpha,
+                );
+            }
+            for (i, w) in f.waypoints.iter().enumerate() {
+                if w.step == t {
+                    push(
+                        TaskItem::Waypoint {
+                            point: w.point.clone(),
+                            tolerance_sq: w.tolerance * w.tolerance,
+                        },
+                        format!("waypoint {i}"),
+                        ConstraintKind::Waypoint,
+                        alpha,
+                    );
+                }
+            }
+            items.push(it);
+            descriptions.push(d);
+        }
+        Self {
+            n_dims: problem.n_dims(),
+            items,
+            descriptions,
+        }
+    }
+}
+
+/// buf = Σ_k (x_k − c_k)² (`squared`) or Σ_k c_k x_k.
+fn fill(buf: &mut [f64], x: &[&[f64]], coef: &[f64], squared: bool) {
+    buf.fill(0.0);
+    for (xk, &ck) in x.iter().zip(coef) {
+        if squared {
+            buf.iter_mut()
+                .zip(xk.iter())
+                .for_each(|(s, v)| *s += (v - ck) * (v - ck));
+        } else {
+            buf.iter_mut()
+                .zip(xk.iter())
+                .for_each(|(s, v)| *s += ck * v);
+        }
+    }
+}
+
+/// Adds the points where `ok` holds to `holds` and marks the others in `violated`.
+fn tally(ok: impl Iterator<Item = bool>, bit: u8, holds: &mut u64, violated: &mut [u8]) {
+    let mut n = 0u64;
+    for (v, ok) in violated.iter_mut().zip(ok) {
+        n += u64::from(ok);
+        *v |= bit * u8::from(!ok);
+    }
+    *holds += n;
+}
+
+impl SampledConstraints for TaskSpaceConstraints {
+    fn n_dofs(&self) -> usize {
+        self.n_dims
+    }
+
+    fn describe(&self, t: usize) -> &StepDescription {
+        &self.descriptions[t]
+    }
+
+    fn check(&self, t: usize, x: &[&[f64]], holds: &mut [u64], violated: &mut [u8]) {
+        let b_n = violated.len();
+        let mut buf = vec![0.0; b_n];
+        for ((item, h), kind) in self.items[t]
+            .iter()
+            .zip(holds.iter_mut())
+            .zip(&self.descriptions[t].kinds)
+        {
+            let bit = kind.bit();
+            match item {
+                TaskItem::Range { dim, lo, hi } => {
+                    let xs = x[*dim];
+                    tally(xs.iter().map(|v| *lo < *v && *v < *hi), bit, h, violated);
+                }
+                TaskItem::Repeller { center, radius_sq } => {
+                    fill(&mut buf, x, center, true);
+                    tally(buf.iter().map(|v| *v >= *radius_sq), bit, h, violated);
+                }
+                TaskItem::Wall { normal, offset } => {
+                    fill(&mut buf, x, normal, false);
+                    tally(buf.iter().map(|v| *v <= *offset), bit, h, violated);
+                }
+                TaskItem::Waypoint {
+                    point,
+                    tolerance_sq,
+                } => {
+                    fill(&mut buf, x, point, true);
+                    tally(buf.iter().map(|v| *v <= *tolerance_sq), bit, h, violated);
+                }
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Robot constraints.
+
+/// The robot constraints of a task at every step, as Algorithm 1 built them from the initial
+/// marginals (learned joint ranges from μ⁰ ± 2σ⁰), checked on sampled joint configurations with
+/// [`StepConstraints::holds_at`] (forward kinematics and link–obstacle clearances).
+pub struct RobotConstraints {
+    sets: Vec<StepConstraints>,
+    descriptions: Vec<StepDescription>,
+}
+
+impl RobotConstraints {
+    /// The constraints of `task` at every step of the initial marginals `initial`.
+    ///
+    /// # Errors
+    /// As [`TaskConstraints::for_steps`].
+    pub fn new(task: &TaskConstraints, initial: &Marginals) -> Result<Self> {
+        let sets = task.for_steps(&initial.mu, &initial.sigma)?;
+        let descriptions = sets
+            .iter()
+            .map(|s| {
+                let mut kinds = Vec::with_capacity(s.n_constraints());
+                kinds.extend(std::iter::repeat_n(
+                    ConstraintKind::Range,
+                    s.joint_ranges().len(),
+                ));
+                kinds.extend(std::iter::repeat_n(
+                    ConstraintKind::Waypoint,
+                    s.waypoints().len(),
+                ));
+                kinds.extend(std::iter::repeat_n(ConstraintKind::Wall, s.walls().len()));
+                kinds.resize(s.n_constraints(), ConstraintKind::Repeller);
+                StepDescription {
+                    labels: (0..s.n_constraints()).map(|j| s.label(j)).collect(),
+                    kinds,
+                    alpha: vec![task.alpha; s.n_constraints()],
+                }
+            })
+            .collect();
+        Ok(Self { sets, descriptions })
+    }
+
+    /// Number of steps.
+    pub fn n_steps(&self) -> usize {
+        self.sets.len()
+    }
+}
+
+impl SampledConstraints for RobotConstraints {
+    fn n_dofs(&self) -> usize {
+        self.sets.first().map_or(0, |s| s.n_dofs())
+    }
+
+    fn describe(&self, t: usize) -> &StepDescription {
+        &self.descriptions[t]
+    }
+
+    fn check(&self, t: usize, x: &[&[f64]], holds: &mut [u64], violated: &mut [u8]) {
+        let set = &self.sets[t];
+        let kinds = &self.descriptions[t].kinds;
+        let mut kin = Kinematics::new(set.chain());
+        let mut q = vec![0.0; x.len()];
+        let mut clearance = Vec::new();
+        let mut ok = vec![false; holds.len()];
+        for (b, v) in violated.iter_mut().enumerate() {
+            for (qk, xk) in q.iter_mut().zip(x) {
+                *qk = xk[b];
+            }
+            set.holds_at(&q, &mut kin, &mut clearance, &mut ok);
+            for ((h, o), kind) in holds.iter_mut().zip(&ok).zip(kinds) {
+                if *o {
+                    *h += 1;
+                } else {
+                    *v |= kind.bit();
+                }
+            }
+        }
+    }
+}
+
+/// Verifies a joint-space ProMP (μ_w, Σ_w = L Lᵀ, Ψ of its own steps, Σ_n) under a task's robot
+/// constraints built from the initial marginals `initial`.
+///
+/// # Errors
+/// As [`RobotConstraints::new`] and [`verify`].
+pub fn verify_robot(
+    promp: &crate::promp::ProMp,
+    task: &TaskConstraints,
+    initial: &Marginals,
+    opts: &VerifyOptions,
+) -> Result<Verification> {
+    if initial.n_steps() != promp.n_steps() || initial.n_dofs() != promp.n_dofs() {
+        return Err(Error::DimensionMismatch {
+            what: "verification: initial marginals (n_steps × n_dofs)".into(),
+            expected: promp.n_steps() * promp.n_dofs(),
+            found: initial.n_steps() * initial.n_dofs(),
+        });
+    }
+    let constraints = RobotConstraints::new(task, initial)?;
+    let basis = promp.basis().matrix(promp.n_steps());
+    verify(
+        &WeightSampler {
+            basis: &basis,
+            w_mean: promp.w_mean(),
+            w_factor: promp.w_cov_factor(),
+            noise_var: promp.noise_var(),
+        },
+        &constraints,
+        opts,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::constraints::cdf::normal_cdf;
+
+    /// x_t = w (one basis function equal to 1 at every step) with a one-sided limit x ≤ b
+    /// checked at every step: the holding share is Φ((b − μ)/σ) exactly.
+    struct Limit {
+        d: StepDescription,
+        b: f64,
+    }
+
+    impl SampledConstraints for Limit {
+        fn n_dofs(&self) -> usize {
+            1
+        }
+        fn describe(&self, _t: usize) -> &StepDescription {
+            &self.d
+        }
+        fn check(&self, _t: usize, x: &[&[f64]], holds: &mut [u64], violated: &mut [u8]) {
+            for (v, xb) in violated.iter_mut().zip(x[0]) {
+                if *xb <= self.b {
+                    holds[0] += 1;
+                } else {
+                    *v |= ConstraintKind::Wall.bit();
+                }
+            }
+        }
+    }
+
+    fn limit(alpha: f64, b: f64) -> Limit {
+        Limit {
+            d: StepDescription {
+                labels: vec!["limit".into()],
+                kinds: vec![ConstraintKind::Wall],
+                alpha: vec![alpha],
+            },
+            b,
+        }
+    }
+
+    #[test]
+    fn a_limit_on_a_gaussian_matches_phi_within_its_standard_error() {
+        let basis = DMatrix::from_element(3, 1, 1.0);
+        let (mu, sd) = (0.2, 0.5);
+        let mean = DVector::from_element(1, mu);
+        let factor = DMatrix::from_element(1, 1, sd);
+        let sampler = WeightSampler {
+            basis: &basis,
+            w_mean: &mean,
+            w_factor: &factor,
+            noise_var: &[0.0],
+        };
+        let b = 1.0;
+        let exact = normal_cdf((b - mu) / sd);
+        let opts = VerifyOptions {
+            n_samples: 40_000,
+            seed: 9,
+            se_factor: 3.0,
+        };
+        let v = verify(&sampler, &limit(0.9, b), &opts).unwrap();
+        for s in &v.steps {
+            let (p, se) = (s.probability[0], s.standard_error[0]);
+            assert!(
+                (p - exact).abs() <= 3.0 * se,
+                "{p} vs Φ = {exact} (SE {se})"
+            );
+        }
+        // Every step sees the same sampled w, so the union equals the per-step share.
+        let r = v.kind(ConstraintKind::Wall).unwrap();
+        assert!((r.union_violation_rate - (1.0 - v.steps[0].probability[0])).abs() < 1e-12);
+        assert!(v.passed, "{v:?}");
+        // α above Φ by 10 SE fails, and every step is listed.
+        let se = (exact * (1.0 - exact) / opts.n_samples as f64).sqrt();
+        let v = verify(&sampler, &limit(exact + 10.0 * se, b), &opts).unwrap();
+        assert!(!v.passed);
+        assert_eq!(v.shortfalls.len(), 3);
+        assert!(v.shortfall_summary(2).contains("1 more"));
+        // The same seed gives the same counts; too few samples give no verdict.
+        let again = verify(&sampler, &limit(exact + 10.0 * se, b), &opts).unwrap();
+        assert_eq!(again.steps, v.steps);
+        let few = VerifyOptions {
+            n_samples: MIN_SAMPLES - 1,
+            ..opts
+        };
+        assert!(verify(&sampler, &limit(0.9, b), &few).is_err());
+    }
+
+    #[test]
+    fn correlated_dofs_are_sampled_with_their_correlation() {
+        // Two dofs with correlation −0.9: P(x0 + x1 ≤ 0.3) is Φ(0.3 / sd(x0 + x1)).
+        struct Sum(StepDescription);
+        impl SampledConstraints for Sum {
+            fn n_dofs(&self) -> usize {
+                2
+            }
+            fn describe(&self, _t: usize) -> &StepDescription {
+                &self.0
+            }
+            fn check(&self, _t: usize, x: &[&[f64]], holds: &mut [u64], _v: &mut [u8]) {
+                holds[0] += x[0]
+                    .iter()
+                    .zip(x[1])
+                    .filter(|(a, b)| *a + *b <= 0.3)
+                    .count() as u64;
+            }
+        }
+        let basis = DMatrix::from_element(2, 1, 1.0);
+        let cov = DMatrix::from_row_slice(2, 2, &[1.0, -0.9, -0.9, 1.0]);
+        let factor = cov.clone().cholesky().unwrap().l();
+        let mean = DVector::zeros(2);
+        let c = Sum(StepDescription {
+            labels: vec!["sum".into()],
+            kinds: vec![ConstraintKind::Wall],
+            alpha: vec![0.5],
+        });
+        let n = 20_000;
+        let v = verify(
+            &WeightSampler {
+                basis: &basis,
+                w_mean: &mean,
+                w_factor: &factor,
+                noise_var: &[0.0, 0.0],
+            },
+            &c,
+            &VerifyOptions {
+                n_samples: n,
+                seed: 4,
+                se_factor: 3.0,
+            },
+        )
+        .unwrap();
+        let exact = normal_cdf(0.3 / (2.0f64 - 1.8).sqrt());
+        let (p, se) = (v.steps[0].probability[0], v.steps[0].standard_error[0]);
+        assert!((p - exact).abs() <= 3.0 * se.max(1e-4), "{p} vs {exact}");
+        // Independent dofs would give Φ(0.3/√2) ≈ 0.58, far below.
+        assert!(p > 0.7);
+    }
+}
