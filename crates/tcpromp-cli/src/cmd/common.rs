@@ -143,11 +143,17 @@ pub fn create_output_dir(option: &str, path: &Path) -> Result<()> {
 /// work, not after it.
 fn check_writable(option: &str, path: &Path, dir: &Path) -> Result<()> {
     let probe = dir.join(format!(".tcpromp-write-probe.{}", std::process::id()));
-    match std::fs::File::create(&probe) {
+    // create_new: never truncate a file of that name that someone else left there.
+    match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
         Ok(_) => {
             let _ = std::fs::remove_file(&probe);
             Ok(())
         }
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Ok(()),
         Err(e) => bail!(
             "{option} {}: cannot write in the folder {} ({e})",
             path.display(),
