@@ -147,9 +147,10 @@ fn within_standard_errors(a: f64, na: usize, b: f64, nb: usize) -> bool {
 
 #[test]
 fn the_reported_violation_rate_matches_an_independent_monte_carlo() {
-    // A case where the corner set lets Algorithm 1's result enter the obstacle often (about 12 %),
-    // so the comparison is not between two zeros.
-    let p = small_problem(31, 6, 0.1, [0.0, 0.25], 0.1);
+    // A case where the corner set (the paper's reading) lets Algorithm 1's result enter the
+    // obstacle often (about 12 %), so the comparison is not between two zeros.
+    let mut p = small_problem(31, 6, 0.1, [0.0, 0.25], 0.1);
+    p.use_paper_reading();
     let report = p
         .run_ours(&Algorithm1Options::default(), tol::N_REPORT, 3)
         .unwrap();
@@ -213,7 +214,10 @@ fn violating_steps(
                 &m.mu_at(t),
                 &m.sigma_at(t),
             );
-            f.iter().zip(&sets[t].1).any(|(f, a)| *f < a - tol)
+            // The re-detection's slack: tol or a tenth of the allowance 1 − α.
+            f.iter()
+                .zip(&sets[t].1)
+                .any(|(f, a)| *f < a - tol.max(0.1 * (1.0 - a)))
         })
         .collect()
 }
@@ -221,6 +225,7 @@ fn violating_steps(
 #[test]
 fn further_passes_terminate_and_reduce_the_violating_steps() {
     let mut p = small_problem(31, 6, 0.02, [0.0, 0.3], 0.2);
+    p.use_paper_reading();
     p.moment_set = MomentSet::SigmaPoints;
     let opts = Algorithm1Options::default();
     let tol = opts.step.feasibility_tol;

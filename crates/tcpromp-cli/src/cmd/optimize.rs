@@ -73,14 +73,22 @@ pub struct Args {
     /// Optimise the feature steps one after another (default: in parallel).
     #[arg(long)]
     pub sequential: bool,
-    /// Moment-matching point set of Algorithm 1: the paper's 2^D corners, or the 2D+1 sigma
-    /// points (which include the mean).
-    #[arg(long, value_enum, default_value = "corners")]
-    pub moment_set: MomentSetArg,
-    /// --problem with --method ours: rounds of feature-step re-detection on the refitted ProMP
-    /// (0: the paper's single pass).
+    /// --problem: constraint estimate of Algorithm 1: tangent half-spaces on a side chosen once
+    /// per obstacle (default), the paper's 2^D corners, or the 2D+1 sigma points.
+    #[arg(long, value_enum)]
+    pub moment_set: Option<MomentSetArg>,
+    /// --problem with --method ours: bound on the passes of feature-step re-detection on the
+    /// refitted ProMP (0: the paper's single pass; default 60, stopping when no step violates).
     #[arg(long)]
     pub redetect_rounds: Option<usize>,
+    /// --problem: the paper's Algorithm 1 read literally (corner set, one pass, the robot's
+    /// refit settings); --moment-set and --redetect-rounds still apply on top.
+    #[arg(long)]
+    pub paper: bool,
+    /// --problem: no joint-range constraint μ⁰ ± 2σ⁰ (for either method; for --method cpromp
+    /// this is the official ref. [22] setting).
+    #[arg(long)]
+    pub no_range: bool,
 }
 
 /// The moment-matching point set.
@@ -90,6 +98,9 @@ pub enum MomentSetArg {
     Corners,
     /// μ and μ ± 2σ_k e_k.
     SigmaPoints,
+    /// Exact moments of walls and waypoints, a tangent half-space per obstacle on a side chosen
+    /// once per obstacle (a lower bound of the probability).
+    Tangent,
 }
 
 /// Runs `tcpromp optimize`.
@@ -105,10 +116,19 @@ pub fn run(args: &Args) -> Result<Outcome> {
     }
     let text = tcpromp::io::read_text(path)?;
     let mut problem = TaskSpaceProblem::parse(&text, &path.display().to_string())?;
-    problem.moment_set = match args.moment_set {
-        MomentSetArg::Corners => MomentSet::Corners,
-        MomentSetArg::SigmaPoints => MomentSet::SigmaPoints,
-    };
+    if args.paper {
+        problem.use_paper_reading();
+    }
+    if args.no_range {
+        problem.range_constraints = false;
+    }
+    if let Some(m) = args.moment_set {
+        problem.moment_set = match m {
+            MomentSetArg::Corners => MomentSet::Corners,
+            MomentSetArg::SigmaPoints => MomentSet::SigmaPoints,
+            MomentSetArg::Tangent => MomentSet::Tangent,
+        };
+    }
     if let Some(r) = args.redetect_rounds {
         problem.redetect_rounds = r;
     }

@@ -86,6 +86,15 @@ pub struct RefitOptions {
     /// fitted block satisfies Σ_kk* ⪰ δ Σ_kk⁰ (its eigenvalues in the prior's coordinates are
     /// floored at δ); bounds the condition number of Σ_w*.
     pub max_shrink: f64,
+    /// γ of the mean fit. 0 (the default): the minimum-change least squares of the module
+    /// header. γ > 0: per dof, the residuals weighted by the targets' precisions 1/σ_t*² plus γ
+    /// times the prior's Mahalanobis term, min Σ_t (ψ_tᵀw − μ_t*)²/σ_t*² +
+    /// γ (w − w⁰)ᵀ(Σ_kk⁰)⁻¹(w − w⁰). With more steps than basis functions (the task-space
+    /// problems: 101 steps, 10 functions) the plain fit follows a kinked target with large,
+    /// oscillating weights far from the prior; the weighted fit keeps the weights near the prior
+    /// and the narrow (constrained) steps near their targets.
+    #[serde(default)]
+    pub mean_prior_weight: f64,
 }
 
 impl Default for RefitOptions {
@@ -100,6 +109,7 @@ impl Default for RefitOptions {
             kl_weight: 1e-4,
             noise_margin: 0.01,
             max_shrink: 1e-6,
+            mean_prior_weight: 0.0,
         }
     }
 }
@@ -382,6 +392,35 @@ pub fn refit(problem: &RefitProblem<'_>, opts: &RefitOptions) -> Result<RefitRes
         let w0 = problem.w_mean0.rows(k * n_basis, n_basis).into_owned();
         let target = problem.targets.mu.column(k).into_owned();
         let resid = target - basis * &w0;
+        if opts.mean_prior_weight > 0.0 {
+            let block = problem
+                .w_cov0
+                .view((k * n_basis, k * n_basis), (n_basis, n_basis))
+                .into_owned();
+            let prior_inv = block
+                .cholesky()
+                .ok_or_else(|| not_positive_definite(&format!("dof {k}'s block of")))?
+                .inverse();
+            let prec = DVector::from_fn(n_steps, |t, _| {
+                let s = problem.targets.sigma[(t, k)] * problem.targets.sigma[(t, k)]
+                    + problem.noise_var[k];
+                1.0 / s.max(1e-300)
+            });
+            let mut bw = basis.transpose();
+            for t in 0..n_steps {
+                bw.column_mut(t).scale_mut(prec[t]);
+            }
+            let lhs = &bw * basis + prior_inv * opts.mean_prior_weight;
+            let rhs = &bw * &resid;
+            let delta = lhs
+                .cholesky()
+                .ok_or_else(|| not_positive_definite(&format!("the mean fit of dof {k} of")))?
+                .solve(&rhs);
+            w_mean
+                .rows_mut(k * n_basis, n_basis)
+                .copy_from(&(w0 + delta));
+            continue;
+        }
         let delta = svd
             .solve(&resid, 1e-12 * svd.singular_values.max())
             .map_err(|e| Error::invalid("basis", format!("pseudo-inverse failed: {e}")))?;

@@ -14,6 +14,9 @@ use crate::constraints::cdf::regularized_lower_gamma;
 use crate::constraints::cdf::{normal_cdf, normal_pdf};
 use crate::constraints::{ConstraintSet, Evaluation};
 
+/// Largest number of dimensions of a set (the problem parser allows 1–10).
+pub const MAX_DIMS: usize = 10;
+
 /// Variances below this count as degenerate (all corners equal): probability 1 or 0 by sign.
 const DEGENERATE_VAR: f64 = 1e-300;
 
@@ -63,6 +66,15 @@ pub enum MomentSet {
     /// The 2D+1 points μ and μ ± 2σ_k e_k (configurable alternative): it contains the mean, so a
     /// mean inside an obstacle is seen even when every corner lies outside it.
     SigmaPoints,
+    /// No point set: the exact moments where they exist and a tangent half-space for each
+    /// obstacle (the default of task-space problems, see the module header of
+    /// [`super`]). Walls: the exact Gaussian of nᵀx − b. Waypoints: the exact mean and variance
+    /// of ‖x − p‖² (E = Σ σ_k² + δ_k², V = Σ 2σ_k⁴ + 4σ_k²δ_k², δ = μ − p) into the same Gamma.
+    /// Repellers: P(nᵀ(x − c) ≥ r) for a unit normal n fixed per step and pass
+    /// ([`TaskSpaceSet::with_tangents`]); the half-space lies outside the ball, so this is a
+    /// lower bound of the true probability for every n, it can only fall when σ grows (away from
+    /// the obstacle), and its gradient pushes the mean along n, to the side the normal names.
+    Tangent,
 }
 
 impl MomentSet {
@@ -76,6 +88,7 @@ impl MomentSet {
                         .collect()
                 })
                 .collect(),
+            MomentSet::Tangent => Vec::new(),
             MomentSet::SigmaPoints => {
                 let mut v = vec![vec![0.0; n]];
                 for k in 0..n {
@@ -98,6 +111,9 @@ pub struct TaskSpaceSet {
     constraints: Vec<TaskConstraint>,
     labels: Vec<String>,
     signs: Vec<Vec<f64>>,
+    mode: MomentSet,
+    /// Per constraint: the unit normal of a repeller's tangent half-space ([`MomentSet::Tangent`]).
+    tangents: Vec<Option<Vec<f64>>>,
 }
 
 impl TaskSpaceSet {
@@ -105,10 +121,11 @@ impl TaskSpaceSet {
     /// `constraints[j]`.
     ///
     /// # Panics
-    /// When `labels` and `constraints` differ in length or a vector is not `n_dims` long
-    /// (the problem parser validates both).
+    /// When `labels` and `constraints` differ in length, a vector is not `n_dims` long, or
+    /// `n_dims` exceeds [`MAX_DIMS`] (the problem parser validates all three).
     pub fn new(n_dims: usize, constraints: Vec<TaskConstraint>, labels: Vec<String>) -> Self {
         assert_eq!(constraints.len(), labels.len());
+        assert!(n_dims <= MAX_DIMS, "at most {MAX_DIMS} dimensions");
         for c in &constraints {
             let len = match c {
                 TaskConstraint::Repeller { center, .. } => center.len(),
@@ -121,18 +138,52 @@ impl TaskSpaceSet {
             };
             assert_eq!(len, n_dims);
         }
+        let m = constraints.len();
         Self {
             n_dims,
             constraints,
             labels,
             signs: MomentSet::Corners.signs(n_dims),
+            mode: MomentSet::Corners,
+            tangents: vec![None; m],
         }
     }
 
-    /// The same set with another moment-matching point set.
+    /// The same set with another moment-matching point set. With [`MomentSet::Tangent`] every
+    /// repeller needs a normal from [`TaskSpaceSet::with_tangents`]; until it has one its
+    /// normal is taken from the mean at each evaluation (gradient without ∂n/∂μ).
     pub fn with_moment_set(mut self, set: MomentSet) -> Self {
         self.signs = set.signs(self.n_dims);
+        self.mode = set;
         self
+    }
+
+    /// The tangent normals of [`MomentSet::Tangent`], one per constraint (`None` for
+    /// non-repellers); each is normalised here.
+    ///
+    /// # Panics
+    /// When the length differs from the number of constraints or a normal is not `n_dims` long.
+    pub fn with_tangents(mut self, tangents: Vec<Option<Vec<f64>>>) -> Self {
+        assert_eq!(tangents.len(), self.constraints.len());
+        self.tangents = tangents
+            .into_iter()
+            .map(|t| {
+                t.map(|mut n| {
+                    assert_eq!(n.len(), self.n_dims);
+                    let norm = n.iter().map(|v| v * v).sum::<f64>().sqrt();
+                    if norm > 0.0 {
+                        n.iter_mut().for_each(|v| *v /= norm);
+                    }
+                    n
+                })
+            })
+            .collect();
+        self
+    }
+
+    /// The point set in use.
+    pub fn moment_set(&self) -> MomentSet {
+        self.mode
     }
 
     /// The constraints, in order.
@@ -215,13 +266,28 @@ impl ConstraintSet for TaskSpaceSet {
         let m = self.constraints.len();
         out.reset(m, n, with_gradient);
         let n_corners = self.signs.len();
-        let inv = 1.0 / n_corners as f64;
-        let mut x = vec![0.0; n];
-        let mut dx = vec![0.0; n];
-        let mut values = vec![0.0; n_corners];
-        // ∂value_c/∂μ_k and ∂value_c/∂log σ_k per corner, n_corners × n each.
-        let mut d_mu = vec![0.0; n_corners * n];
-        let mut d_ls = vec![0.0; n_corners * n];
+        let inv = 1.0 / n_corners.max(1) as f64;
+        // Corner buffers only for the point sets (the tangent estimate needs none).
+        let (mut x, mut dx, mut values, mut d_mu, mut d_ls) = if n_corners > 0 {
+            (
+                vec![0.0; n],
+                vec![0.0; n],
+                vec![0.0; n_corners],
+                vec![0.0; n_corners * n],
+                vec![0.0; n_corners * n],
+            )
+        } else {
+            Default::default()
+        };
+        // ∂E and ∂V by μ_k and by log σ_k (n ≤ MAX_DIMS, checked in `new`).
+        let (mut de_mu, mut dv_mu) = ([0.0; MAX_DIMS], [0.0; MAX_DIMS]);
+        let (mut de_ls, mut dv_ls) = ([0.0; MAX_DIMS], [0.0; MAX_DIMS]);
+        let (de_mu, dv_mu, de_ls, dv_ls) = (
+            &mut de_mu[..n],
+            &mut dv_mu[..n],
+            &mut de_ls[..n],
+            &mut dv_ls[..n],
+        );
         for (j, c) in self.constraints.iter().enumerate() {
             if let TaskConstraint::Range { dim, lo, hi } = *c {
                 // Exact: P = Φ((hi − μ)/σ) − Φ((lo − μ)/σ).
@@ -235,82 +301,194 @@ impl ConstraintSet for TaskSpaceSet {
                 }
                 continue;
             }
-            for corner in 0..n_corners {
-                let signs = &self.signs[corner];
-                for k in 0..n {
-                    x[k] = mu[k] + 2.0 * signs[k] * sigma[k];
-                }
-                values[corner] = corner_value(c, &x, &mut dx);
-                for k in 0..n {
-                    let s = signs[k];
-                    d_mu[corner * n + k] = dx[k];
-                    d_ls[corner * n + k] = dx[k] * 2.0 * s * sigma[k];
-                }
-            }
-            let e = values.iter().sum::<f64>() * inv;
-            let v = values.iter().map(|a| (a - e) * (a - e)).sum::<f64>() * inv;
-            // (probability, ∂P/∂E, ∂P/∂V)
-            let (p, dp_de, dp_dv) = if v <= DEGENERATE_VAR {
-                let p = match c {
-                    TaskConstraint::Repeller { .. } => f64::from(u8::from(e >= 0.0)),
-                    TaskConstraint::Wall { .. } => f64::from(u8::from(e <= 0.0)),
-                    TaskConstraint::Waypoint { tolerance, .. } => {
-                        f64::from(u8::from(e <= tolerance * tolerance))
-                    }
-                    TaskConstraint::Range { .. } => unreachable!("handled above"),
-                };
-                (p, 0.0, 0.0)
+            let (e, v) = if self.mode == MomentSet::Tangent {
+                self.exact_moments(j, mu, sigma, (de_mu, dv_mu, de_ls, dv_ls))
             } else {
-                let sd = v.sqrt();
-                match c {
-                    TaskConstraint::Repeller { .. } => {
-                        let z = e / sd;
-                        let phi = normal_pdf(z);
-                        (normal_cdf(z), phi / sd, -phi * z / (2.0 * v))
+                for corner in 0..n_corners {
+                    let signs = &self.signs[corner];
+                    for k in 0..n {
+                        x[k] = mu[k] + 2.0 * signs[k] * sigma[k];
                     }
-                    TaskConstraint::Wall { .. } => {
-                        let z = -e / sd;
-                        let phi = normal_pdf(z);
-                        (normal_cdf(z), -phi / sd, -phi * z / (2.0 * v))
-                    }
-                    TaskConstraint::Range { .. } => unreachable!("handled above"),
-                    TaskConstraint::Waypoint { tolerance, .. } => {
-                        let e = e.max(1e-300);
-                        let shape = e * e / v;
-                        let rate = e / v;
-                        let d2 = tolerance * tolerance;
-                        let (p, dp_da, dp_dx) = gamma_p_with_derivatives(shape, rate * d2);
-                        // shape = E²/V, rate·d² = E d²/V
-                        let da_de = 2.0 * e / v;
-                        let da_dv = -e * e / (v * v);
-                        let dx_de = d2 / v;
-                        let dx_dv = -e * d2 / (v * v);
-                        (
-                            p,
-                            dp_da * da_de + dp_dx * dx_de,
-                            dp_da * da_dv + dp_dx * dx_dv,
-                        )
+                    values[corner] = corner_value(c, &x, &mut dx);
+                    for k in 0..n {
+                        let s = signs[k];
+                        d_mu[corner * n + k] = dx[k];
+                        d_ls[corner * n + k] = dx[k] * 2.0 * s * sigma[k];
                     }
                 }
+                let e = values.iter().sum::<f64>() * inv;
+                let v = values.iter().map(|a| (a - e) * (a - e)).sum::<f64>() * inv;
+                if with_gradient {
+                    for k in 0..n {
+                        let (mut a, mut b, mut cc, mut d) = (0.0, 0.0, 0.0, 0.0);
+                        for corner in 0..n_corners {
+                            let r = values[corner] - e;
+                            a += d_mu[corner * n + k];
+                            cc += d_ls[corner * n + k];
+                            b += r * d_mu[corner * n + k];
+                            d += r * d_ls[corner * n + k];
+                        }
+                        // V = mean (v_c − E)²: ∂V = 2 mean (v_c − E) ∂v_c (Σ (v_c − E) = 0).
+                        de_mu[k] = a * inv;
+                        de_ls[k] = cc * inv;
+                        dv_mu[k] = 2.0 * b * inv;
+                        dv_ls[k] = 2.0 * d * inv;
+                    }
+                }
+                (e, v)
             };
+            let (p, dp_de, dp_dv) = probability_from_moments(c, e, v);
             out.probabilities[j] = p.clamp(0.0, 1.0);
             if with_gradient {
                 for k in 0..n {
-                    let (mut de_mu, mut dv_mu, mut de_ls, mut dv_ls) = (0.0, 0.0, 0.0, 0.0);
-                    for corner in 0..n_corners {
-                        let r = values[corner] - e;
-                        de_mu += d_mu[corner * n + k];
-                        de_ls += d_ls[corner * n + k];
-                        dv_mu += r * d_mu[corner * n + k];
-                        dv_ls += r * d_ls[corner * n + k];
-                    }
-                    // V = mean (v_c − E)²: ∂V = 2 mean (v_c − E) ∂v_c (Σ (v_c − E) = 0).
-                    out.grad_mu[j * n + k] = dp_de * de_mu * inv + dp_dv * 2.0 * dv_mu * inv;
-                    out.grad_log_sigma[j * n + k] = dp_de * de_ls * inv + dp_dv * 2.0 * dv_ls * inv;
+                    out.grad_mu[j * n + k] = dp_de * de_mu[k] + dp_dv * dv_mu[k];
+                    out.grad_log_sigma[j * n + k] = dp_de * de_ls[k] + dp_dv * dv_ls[k];
                 }
             }
         }
     }
+}
+
+/// (P, ∂P/∂E, ∂P/∂V) of constraint `c` from the mean E and variance V of its value.
+fn probability_from_moments(c: &TaskConstraint, e: f64, v: f64) -> (f64, f64, f64) {
+    if v <= DEGENERATE_VAR {
+        let p = match c {
+            TaskConstraint::Repeller { .. } => f64::from(u8::from(e >= 0.0)),
+            TaskConstraint::Wall { .. } => f64::from(u8::from(e <= 0.0)),
+            TaskConstraint::Waypoint { tolerance, .. } => {
+                f64::from(u8::from(e <= tolerance * tolerance))
+            }
+            TaskConstraint::Range { .. } => unreachable!("evaluated exactly"),
+        };
+        return (p, 0.0, 0.0);
+    }
+    let sd = v.sqrt();
+    match c {
+        TaskConstraint::Repeller { .. } => {
+            let z = e / sd;
+            let phi = normal_pdf(z);
+            (normal_cdf(z), phi / sd, -phi * z / (2.0 * v))
+        }
+        TaskConstraint::Wall { .. } => {
+            let z = -e / sd;
+            let phi = normal_pdf(z);
+            (normal_cdf(z), -phi / sd, -phi * z / (2.0 * v))
+        }
+        TaskConstraint::Range { .. } => unreachable!("evaluated exactly"),
+        TaskConstraint::Waypoint { tolerance, .. } => {
+            let e = e.max(1e-300);
+            let shape = e * e / v;
+            let rate = e / v;
+            let d2 = tolerance * tolerance;
+            let (p, dp_da, dp_dx) = gamma_p_with_derivatives(shape, rate * d2);
+            // shape = E²/V, rate·d² = E d²/V
+            let da_de = 2.0 * e / v;
+            let da_dv = -e * e / (v * v);
+            let dx_de = d2 / v;
+            let dx_dv = -e * d2 / (v * v);
+            (
+                p,
+                dp_da * da_de + dp_dx * dx_de,
+                dp_da * da_dv + dp_dx * dx_dv,
+            )
+        }
+    }
+}
+
+impl TaskSpaceSet {
+    /// [`MomentSet::Tangent`]: E and V of constraint `j`'s value and their derivatives by μ_k and
+    /// log σ_k, written into `(de_mu, dv_mu, de_ls, dv_ls)`.
+    fn exact_moments(
+        &self,
+        j: usize,
+        mu: &[f64],
+        sigma: &[f64],
+        (de_mu, dv_mu, de_ls, dv_ls): (&mut [f64], &mut [f64], &mut [f64], &mut [f64]),
+    ) -> (f64, f64) {
+        let n = self.n_dims;
+        // A linear value a·x − b: E = a·μ − b, V = Σ a_k² σ_k².
+        let mut linear = |a: &[f64], b: f64| {
+            let mut e = -b;
+            let mut v = 0.0;
+            for k in 0..n {
+                e += a[k] * mu[k];
+                let s2 = sigma[k] * sigma[k];
+                v += a[k] * a[k] * s2;
+                de_mu[k] = a[k];
+                dv_mu[k] = 0.0;
+                de_ls[k] = 0.0;
+                dv_ls[k] = 2.0 * a[k] * a[k] * s2;
+            }
+            (e, v)
+        };
+        match &self.constraints[j] {
+            TaskConstraint::Repeller { center, radius } => {
+                let natural;
+                let normal = match &self.tangents[j] {
+                    Some(t) => t.as_slice(),
+                    None => {
+                        natural = natural_normal(mu, center);
+                        natural.as_slice()
+                    }
+                };
+                let b = normal.iter().zip(center).map(|(a, c)| a * c).sum::<f64>() + radius;
+                linear(normal, b)
+            }
+            TaskConstraint::Wall { normal, offset } => linear(normal, *offset),
+            TaskConstraint::Waypoint { point, .. } => {
+                let (mut e, mut v) = (0.0, 0.0);
+                for k in 0..n {
+                    let d = mu[k] - point[k];
+                    let s2 = sigma[k] * sigma[k];
+                    e += s2 + d * d;
+                    v += 2.0 * s2 * s2 + 4.0 * s2 * d * d;
+                    de_mu[k] = 2.0 * d;
+                    de_ls[k] = 2.0 * s2;
+                    dv_mu[k] = 8.0 * s2 * d;
+                    dv_ls[k] = 8.0 * s2 * s2 + 8.0 * s2 * d * d;
+                }
+                (e, v)
+            }
+            TaskConstraint::Range { .. } => unreachable!("evaluated exactly"),
+        }
+    }
+}
+
+/// The unit vector from `center` to `x` (the first axis when they coincide).
+pub fn natural_normal(x: &[f64], center: &[f64]) -> Vec<f64> {
+    let mut v: Vec<f64> = x.iter().zip(center).map(|(a, b)| a - b).collect();
+    let norm = v.iter().map(|a| a * a).sum::<f64>().sqrt();
+    if norm > 0.0 {
+        v.iter_mut().for_each(|a| *a /= norm);
+    } else {
+        v.iter_mut()
+            .enumerate()
+            .for_each(|(k, a)| *a = f64::from(u8::from(k == 0)));
+    }
+    v
+}
+
+/// The tangent normal of step mean `x` for an obstacle (`center`, `radius`) whose side is the
+/// unit vector `side` (chosen once per obstacle): when `x` lies inside the ball, or behind it as
+/// seen from the side (its component along `side` below the ball's surface), the normal of the
+/// surface point reached by moving `x` along `side`; elsewhere the direction from the centre to
+/// `x` (the tangent at the nearest surface point). Continuous in `x` where the two meet.
+pub fn side_normal(x: &[f64], center: &[f64], radius: f64, side: &[f64]) -> Vec<f64> {
+    let v: Vec<f64> = x.iter().zip(center).map(|(a, b)| a - b).collect();
+    let along: f64 = v.iter().zip(side).map(|(a, b)| a * b).sum();
+    let perp: Vec<f64> = v.iter().zip(side).map(|(a, s)| a - along * s).collect();
+    let perp2: f64 = perp.iter().map(|a| a * a).sum();
+    if perp2 < radius * radius {
+        let h = (radius * radius - perp2).sqrt();
+        if along < h {
+            return perp
+                .iter()
+                .zip(side)
+                .map(|(p, s)| (p + h * s) / radius)
+                .collect();
+        }
+    }
+    natural_normal(x, center)
 }
 
 #[cfg(test)]

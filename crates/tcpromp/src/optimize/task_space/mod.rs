@@ -28,6 +28,28 @@
 
 pub mod constraints;
 
+/// Default bound on re-detection passes ([`TaskSpaceProblem::redetect_rounds`]); the passes stop
+/// as soon as no step violates, which on `problems/` takes 6–40 passes.
+pub const DEFAULT_REDETECT_ROUNDS: usize = 60;
+
+/// Re-detection passes count a step as violating when some F_j < α_j − max(tol, this share of
+/// 1 − α_j): for the repellers (α = 0.999) 10⁻⁴, for ranges, walls and waypoints (α = 0.95)
+/// 5·10⁻³. The first pass uses the paper's F_j < α_j.
+const REDETECT_SHARE: f64 = 0.1;
+
+/// The refit settings of task-space problems: β = 1 (the block fit's KL to the prior weighs as
+/// much as the squared log-σ residuals) and the precision-weighted mean fit with γ = 10
+/// ([`RefitOptions::mean_prior_weight`]). With 101 steps over 10 basis functions per dimension
+/// the robot's settings (β = 10⁻⁴, minimum-change mean) follow every per-step target and pay for
+/// it with weight-space KLs of 20–200 on `problems/`; with these, 1.5–14 (see `problems/README.md`).
+pub fn task_space_refit() -> RefitOptions {
+    RefitOptions {
+        kl_weight: 1.0,
+        mean_prior_weight: 10.0,
+        ..RefitOptions::default()
+    }
+}
+
 pub use constraints::{MomentSet, TaskConstraint, TaskSpaceSet};
 
 use super::refit::{ParameterCount, RefitOptions, RefitProblem, RefitResult, refit};
@@ -124,6 +146,9 @@ pub struct TaskSpaceProblem {
     /// the refitted ProMP; each pass re-detects the feature steps there, optimises them and
     /// refits. Stops early when no step violates. See [`TaskSpaceProblem::solve_ours`].
     pub redetect_rounds: usize,
+    /// Settings of Algorithm 1's refit (Optimisation 2); see [`TaskSpaceProblem::new`] for the
+    /// task-space defaults.
+    pub refit: RefitOptions,
 }
 
 fn rows_to_matrix(what: &str, rows: &[Vec<f64>], ncols: Option<usize>) -> Result<DMatrix<f64>> {
@@ -266,10 +291,20 @@ impl TaskSpaceProblem {
             basis,
             w_mean,
             w_cov,
-            moment_set: MomentSet::Corners,
+            moment_set: MomentSet::Tangent,
             range_constraints: true,
-            redetect_rounds: 0,
+            redetect_rounds: DEFAULT_REDETECT_ROUNDS,
+            refit: task_space_refit(),
         })
+    }
+
+    /// The paper's reading of Algorithm 1, read literally: the corner set, one pass, the refit
+    /// with the robot's defaults (minimum-change mean fit, β = 10⁻⁴). On obstacle problems it
+    /// fails (module header); kept for comparison.
+    pub fn use_paper_reading(&mut self) {
+        self.moment_set = MomentSet::Corners;
+        self.redetect_rounds = 0;
+        self.refit = RefitOptions::default();
     }
 
     /// Number of task dimensions.
@@ -332,19 +367,89 @@ impl TaskSpaceProblem {
     }
 
     /// The constraint set of every step (ranges, repellers and walls everywhere, waypoints at
-    /// their step) and the α of each of its constraints.
+    /// their step) and the α of each of its constraints, at the prior's marginals (see
+    /// [`TaskSpaceProblem::step_sets_at`]).
     pub fn step_sets(&self) -> Vec<(TaskSpaceSet, Vec<f64>)> {
+        let m = self
+            .marginals_of(&self.w_mean, &self.w_cov)
+            .expect("the prior was validated positive definite");
+        self.step_sets_at(&m, &self.obstacle_sides())
+    }
+
+    /// The side of each obstacle, chosen once from the prior's mean path (a unit vector from the
+    /// centre): at the step t* whose prior mean is nearest the centre, the component of
+    /// μ⁰_t* − c perpendicular to the path's direction there; when the path runs through the
+    /// centre (that component below 10⁻⁹ of the radius), the direction rotated +90° in the plane
+    /// of the first two dimensions (in 1-D: the sign of μ⁰_t* − c). All steps near an obstacle
+    /// pass it on this side ([`MomentSet::Tangent`]), so the refit can follow them.
+    pub fn obstacle_sides(&self) -> Vec<Vec<f64>> {
+        let m = self
+            .marginals_of(&self.w_mean, &self.w_cov)
+            .expect("the prior was validated positive definite");
+        let (t_n, n) = (self.n_steps(), self.n_dims());
+        self.file
+            .repellers
+            .iter()
+            .map(|r| {
+                let dist2 = |t: usize| -> f64 {
+                    (0..n).map(|k| (m.mu[(t, k)] - r.center[k]).powi(2)).sum()
+                };
+                let t_star = (0..t_n)
+                    .min_by(|&a, &b| dist2(a).total_cmp(&dist2(b)))
+                    .unwrap_or(0);
+                let (ta, tb) = (t_star.saturating_sub(1), (t_star + 1).min(t_n - 1));
+                let mut u: Vec<f64> = (0..n).map(|k| m.mu[(tb, k)] - m.mu[(ta, k)]).collect();
+                let un = u.iter().map(|a| a * a).sum::<f64>().sqrt();
+                if un > 0.0 {
+                    u.iter_mut().for_each(|a| *a /= un);
+                }
+                let v: Vec<f64> = (0..n).map(|k| m.mu[(t_star, k)] - r.center[k]).collect();
+                let along: f64 = v.iter().zip(&u).map(|(a, b)| a * b).sum();
+                let mut side: Vec<f64> = v.iter().zip(&u).map(|(a, b)| a - along * b).collect();
+                let norm = side.iter().map(|a| a * a).sum::<f64>().sqrt();
+                if norm > 1e-9 * r.radius {
+                    side.iter_mut().for_each(|a| *a /= norm);
+                } else if n >= 2 && un > 0.0 {
+                    side = vec![0.0; n];
+                    side[0] = -u[1];
+                    side[1] = u[0];
+                    let norm = side.iter().map(|a| a * a).sum::<f64>().sqrt();
+                    if norm > 0.0 {
+                        side.iter_mut().for_each(|a| *a /= norm);
+                    } else {
+                        side = vec![0.0; n];
+                        side[1] = 1.0;
+                    }
+                } else {
+                    side = vec![0.0; n];
+                    side[0] = if v[0] < 0.0 { -1.0 } else { 1.0 };
+                }
+                side
+            })
+            .collect()
+    }
+
+    /// The constraint set of every step with the α of each constraint; with
+    /// [`MomentSet::Tangent`] each repeller's tangent normal is taken at the step's mean in
+    /// `at` ([`constraints::side_normal`] with the obstacle's `sides` entry).
+    pub fn step_sets_at(
+        &self,
+        at: &Marginals,
+        sides: &[Vec<f64>],
+    ) -> Vec<(TaskSpaceSet, Vec<f64>)> {
         let ranges = self.prior_ranges();
         (0..self.n_steps())
             .map(|t| {
                 let mut cs = Vec::new();
                 let mut labels = Vec::new();
                 let mut alpha = Vec::new();
+                let mut tangents = Vec::new();
                 if self.range_constraints {
                     for (k, &(lo, hi)) in ranges[t].iter().enumerate() {
                         cs.push(TaskConstraint::Range { dim: k, lo, hi });
                         labels.push(format!("range x{k}"));
                         alpha.push(ALPHA);
+                        tangents.push(None);
                     }
                 }
                 for (i, r) in self.file.repellers.iter().enumerate() {
@@ -354,6 +459,12 @@ impl TaskSpaceProblem {
                     });
                     labels.push(format!("repeller {i}"));
                     alpha.push(self.repeller_alpha());
+                    tangents.push(Some(constraints::side_normal(
+                        &at.mu_at(t),
+                        &r.center,
+                        r.radius,
+                        &sides[i],
+                    )));
                 }
                 for (i, w) in self.file.walls.iter().enumerate() {
                     cs.push(TaskConstraint::Wall {
@@ -362,6 +473,7 @@ impl TaskSpaceProblem {
                     });
                     labels.push(format!("wall {i}"));
                     alpha.push(ALPHA);
+                    tangents.push(None);
                 }
                 for (i, w) in self.file.waypoints.iter().enumerate() {
                     if w.step == t {
@@ -371,12 +483,15 @@ impl TaskSpaceProblem {
                         });
                         labels.push(format!("waypoint {i}"));
                         alpha.push(ALPHA);
+                        tangents.push(None);
                     }
                 }
-                (
-                    TaskSpaceSet::new(self.n_dims(), cs, labels).with_moment_set(self.moment_set),
-                    alpha,
-                )
+                let mut set =
+                    TaskSpaceSet::new(self.n_dims(), cs, labels).with_moment_set(self.moment_set);
+                if self.moment_set == MomentSet::Tangent {
+                    set = set.with_tangents(tangents);
+                }
+                (set, alpha)
             })
             .collect()
     }
@@ -482,7 +597,7 @@ impl TaskSpaceProblem {
         let m = self.marginals_of(w_mean, w_cov)?;
         let mut e = Evaluation::default();
         Ok(self
-            .step_sets()
+            .step_sets_at(&m, &self.obstacle_sides())
             .iter()
             .enumerate()
             .map(|(t, (set, _))| {
@@ -508,18 +623,24 @@ impl TaskSpaceProblem {
     /// Only for inconsistent input (already validated by [`TaskSpaceProblem::new`]).
     pub fn solve_ours(&self, opts: &Algorithm1Options) -> Result<OursSolution> {
         let start = std::time::Instant::now();
-        let sets = self.step_sets();
-        let violating = |m: &Marginals, t: usize, tol: f64| {
+        let sides = self.obstacle_sides();
+        let violating = |sets: &[(TaskSpaceSet, Vec<f64>)], m: &Marginals, t: usize, tol: f64| {
             let p = step::probabilities(&sets[t].0, &m.mu_at(t), &m.sigma_at(t));
-            p.iter()
-                .zip(&sets[t].1)
-                .any(|(p, a)| *p < *a - tol || !p.is_finite())
+            p.iter().zip(&sets[t].1).any(|(p, a)| {
+                let slack = if tol > 0.0 {
+                    tol.max(REDETECT_SHARE * (1.0 - *a))
+                } else {
+                    0.0
+                };
+                *p < *a - slack || !p.is_finite()
+            })
         };
         let noise = vec![0.0; self.n_dims()];
         let (mut w_mean, mut w_cov) = (self.w_mean.clone(), self.w_cov.clone());
         let mut initial = self.marginals_of(&w_mean, &w_cov)?;
         // The paper's detection (F < α) in the first pass; later passes allow the solver's
-        // tolerance, so a step the solver left just inside it is not optimised again and again.
+        // tolerance, or a tenth of the constraint's allowance 1 − α_j if that is larger, so a
+        // step the refit leaves a hair short is not optimised again and again.
         let mut tol = 0.0;
         let mut reports: Vec<StepReport> = Vec::new();
         let mut per_pass = Vec::new();
@@ -527,9 +648,11 @@ impl TaskSpaceProblem {
         let stop;
         let fit = loop {
             let t0 = std::time::Instant::now();
+            // Tangent normals are taken at this pass's initial means.
+            let sets = self.step_sets_at(&initial, &sides);
             let todo: Vec<usize> = (0..self.n_steps())
                 .into_par_iter()
-                .filter(|&t| violating(&initial, t, tol))
+                .filter(|&t| violating(&sets, &initial, t, tol))
                 .collect();
             per_pass.push(todo.len());
             let run = |&t: &usize| {
@@ -564,7 +687,7 @@ impl TaskSpaceProblem {
                     noise_var: &noise,
                     targets: &targets,
                 },
-                &RefitOptions::default(),
+                &self.refit,
             )?;
             if per_pass.len() > self.redetect_rounds {
                 stop = PassStop::Budget;
@@ -580,9 +703,10 @@ impl TaskSpaceProblem {
                 break fit;
             };
             tol = opts.step.feasibility_tol;
+            let next_sets = self.step_sets_at(&refitted, &sides);
             if !(0..self.n_steps())
                 .into_par_iter()
-                .any(|t| violating(&refitted, t, tol))
+                .any(|t| violating(&next_sets, &refitted, t, tol))
             {
                 stop = PassStop::NoViolation;
                 break fit;
