@@ -132,7 +132,7 @@ fn result_json(
                         "threshold": m.excluded.is_none().then_some(m.threshold),
                         "separable": m.separable, "grid_false_accepts": m.grid_false_accepts,
                         "training": m.training, "sweep_clear": m.sweep.iter().filter(|p| p.clear).count(),
-                        "sweep": m.sweep.len(), "all_feasible": m.optimization.all_feasible,
+                        "sweep": m.sweep.len(), "estimated_all_feasible": m.optimization.estimated_all_feasible, "sampling_verified": m.optimization.sampling_verified,
                         "range_kept": m.optimization.range_kept, "offline_s": m.offline_s})
                 })
                 .collect();

@@ -243,8 +243,16 @@ pub struct TrainingCounts {
 /// What Algorithm 1 did for a mode.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct OptimizationSummary {
-    /// No feature step ended infeasible or in a numerical failure.
-    pub all_feasible: bool,
+    /// An estimate: no feature step ended infeasible or in a numerical failure under the
+    /// moment-matched probabilities of Algorithm 1.
+    pub estimated_all_feasible: bool,
+    /// The sampling verdict on the refitted ProMP (`optimize::verify`): every chance constraint
+    /// at every step holds within 3 standard errors. Algorithm 2 does not need it (every
+    /// executed trajectory goes through the ground-truth check); it is recorded so that a plan
+    /// says what its ProMP is.
+    pub sampling_verified: bool,
+    /// Share of sampled trajectories of the refitted ProMP that enter some obstacle.
+    pub sampled_obstacle_violation_rate: f64,
     /// Feature steps that ended infeasible or failed.
     pub infeasible_steps: Vec<usize>,
     /// Share of the initial 2σ ranges kept.
@@ -1038,7 +1046,9 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
         training,
         feature_steps: opt.marginals.feature_steps.clone(),
         optimization: OptimizationSummary {
-            all_feasible: opt.marginals.all_feasible(),
+            estimated_all_feasible: opt.marginals.estimated_all_feasible(),
+            sampling_verified: opt.verification.passed,
+            sampled_obstacle_violation_rate: opt.verification.obstacle_union_violation_rate,
             infeasible_steps,
             range_kept: opt.range_kept,
             time_s: opt.time_s,
