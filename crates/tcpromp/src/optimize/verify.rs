@@ -92,8 +92,8 @@ impl ConstraintKind {
         ConstraintKind::Waypoint,
     ];
 
-    fn bit(self) -> u8 {
-        1 << (self as u8)
+    fn bit(self) -> u64 {
+        1 << (self as u64)
     }
 }
 
@@ -117,7 +117,7 @@ pub trait SampledConstraints: Sync {
     /// Checks the batch of points `x[k][b]` (dof k, sample b; every slice has the same length B)
     /// at step `t`: adds to `holds[j]` the number of points at which constraint j holds, and sets
     /// in `violated[b]` the bit of the kind of every constraint that point b violates.
-    fn check(&self, t: usize, x: &[&[f64]], holds: &mut [u64], violated: &mut [u8]);
+    fn check(&self, t: usize, x: &[&[f64]], holds: &mut [u64], violated: &mut [u64]);
 }
 
 /// The sampled distribution: a ProMP's weights (any factor L with L Lᵀ = Σ_w) and basis.
@@ -292,65 +292,91 @@ fn count<C: SampledConstraints + ?Sized>(
         union: [0; 4],
     };
     let n_chunks = n_samples.div_ceil(CHUNK);
+    /// Per-thread buffers, reused from chunk to chunk (gemm with β = 0 overwrites them).
+    struct Scratch {
+        z: DMatrix<f64>,
+        w: DMatrix<f64>,
+        xs: Vec<DMatrix<f64>>,
+        step_mask: Vec<u64>,
+        traj_mask: Vec<u64>,
+    }
+    let scratch = |b_n: usize| Scratch {
+        z: DMatrix::zeros(b_n, n_w),
+        w: DMatrix::zeros(b_n, n_w),
+        xs: (0..nd).map(|_| DMatrix::zeros(b_n, t_n)).collect(),
+        step_mask: vec![0; b_n],
+        traj_mask: vec![0; b_n],
+    };
+    let merge = |mut a: Counts, b: &Counts| {
+        for (x, y) in a.holds.iter_mut().zip(&b.holds) {
+            x.iter_mut().zip(y).for_each(|(x, y)| *x += y);
+        }
+        for (x, y) in a.step_any.iter_mut().zip(&b.step_any) {
+            x.iter_mut().zip(y).for_each(|(x, y)| *x += y);
+        }
+        a.union.iter_mut().zip(&b.union).for_each(|(x, y)| *x += y);
+        a
+    };
     let counts = (0..n_chunks)
         .into_par_iter()
-        .map(|chunk| {
-            let b_n = CHUNK.min(n_samples - chunk * CHUNK);
-            let mut rng = ChaCha8Rng::seed_from_u64(seed);
-            rng.set_stream(chunk as u64);
-            let mut z = DMatrix::<f64>::zeros(b_n, n_w);
-            z.iter_mut().for_each(|v| *v = rng.sample(StandardNormal));
-            let mut w = DMatrix::<f64>::zeros(b_n, n_w);
-            w.gemm(1.0, &z, &l_t, 0.0);
-            for (j, mut col) in w.column_iter_mut().enumerate() {
-                col.add_scalar_mut(sampler.w_mean[j]);
-            }
-            // xs[k] = W_k Ψᵀ, `b_n × n_steps`: column t holds every sample's dof k at step t.
-            let xs: Vec<DMatrix<f64>> = (0..nd)
-                .map(|k| {
-                    let mut x = DMatrix::<f64>::zeros(b_n, t_n);
-                    x.gemm(1.0, &w.columns(k * k_b, k_b), &psi_t, 0.0);
+        .fold(
+            || (None::<Scratch>, empty()),
+            |(sc, mut out), chunk| {
+                let b_n = CHUNK.min(n_samples - chunk * CHUNK);
+                let mut sc = match sc {
+                    Some(sc) if sc.z.nrows() == b_n => sc,
+                    _ => scratch(b_n),
+                };
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                rng.set_stream(chunk as u64);
+                sc.z.iter_mut()
+                    .for_each(|v| *v = rng.sample(StandardNormal));
+                sc.w.gemm(1.0, &sc.z, &l_t, 0.0);
+                for (j, mut col) in sc.w.column_iter_mut().enumerate() {
+                    col.add_scalar_mut(sampler.w_mean[j]);
+                }
+                // xs[k] = W_k Ψᵀ, `b_n × n_steps`: column t holds every sample's dof k at step t.
+                for (k, x) in sc.xs.iter_mut().enumerate() {
+                    x.gemm(1.0, &sc.w.columns(k * k_b, k_b), &psi_t, 0.0);
                     if noise_sd[k] > 0.0 {
                         x.iter_mut()
                             .for_each(|v| *v += noise_sd[k] * rng.sample::<f64, _>(StandardNormal));
                     }
-                    x
-                })
-                .collect();
-            let mut out = empty();
-            let mut step_mask = vec![0u8; b_n];
-            let mut traj_mask = vec![0u8; b_n];
-            for t in 0..t_n {
-                let cols: Vec<&[f64]> = xs
-                    .iter()
-                    .map(|x| &x.as_slice()[t * b_n..(t + 1) * b_n])
-                    .collect();
-                step_mask.fill(0);
-                c.check(t, &cols, &mut out.holds[t], &mut step_mask);
-                for (kind, any) in out.step_any[t].iter_mut().enumerate() {
-                    let bit = 1u8 << kind;
-                    *any += step_mask.iter().filter(|m| **m & bit != 0).count() as u64;
                 }
-                for (tm, sm) in traj_mask.iter_mut().zip(&step_mask) {
-                    *tm |= *sm;
+                let Scratch {
+                    xs,
+                    step_mask,
+                    traj_mask,
+                    ..
+                } = &mut sc;
+                traj_mask.fill(0);
+                for t in 0..t_n {
+                    let cols: Vec<&[f64]> = xs
+                        .iter()
+                        .map(|x| &x.as_slice()[t * b_n..(t + 1) * b_n])
+                        .collect();
+                    step_mask.fill(0);
+                    c.check(t, &cols, &mut out.holds[t], step_mask);
+                    // One pass: the four kinds' counts and the trajectory masks.
+                    let mut any = [0u64; 4];
+                    for (tm, &sm) in traj_mask.iter_mut().zip(step_mask.iter()) {
+                        *tm |= sm;
+                        for (kind, a) in any.iter_mut().enumerate() {
+                            *a += (sm >> kind) & 1;
+                        }
+                    }
+                    for (total, a) in out.step_any[t].iter_mut().zip(any) {
+                        *total += a;
+                    }
                 }
-            }
-            for (kind, u) in out.union.iter_mut().enumerate() {
-                let bit = 1u8 << kind;
-                *u = traj_mask.iter().filter(|m| **m & bit != 0).count() as u64;
-            }
-            out
-        })
-        .reduce(empty, |mut a, b| {
-            for (x, y) in a.holds.iter_mut().zip(&b.holds) {
-                x.iter_mut().zip(y).for_each(|(x, y)| *x += y);
-            }
-            for (x, y) in a.step_any.iter_mut().zip(&b.step_any) {
-                x.iter_mut().zip(y).for_each(|(x, y)| *x += y);
-            }
-            a.union.iter_mut().zip(&b.union).for_each(|(x, y)| *x += y);
-            a
-        });
+                for (kind, u) in out.union.iter_mut().enumerate() {
+                    *u += traj_mask.iter().map(|m| (m >> kind) & 1).sum::<u64>();
+                }
+                (Some(sc), out)
+            },
+        )
+        .map(|(_, out)| out)
+        .reduce(empty, |a, b| merge(a, &b));
     Ok(counts)
 }
 
@@ -601,28 +627,106 @@ impl TaskSpaceConstraints {
     }
 }
 
-/// buf = Σ_k (x_k − c_k)² (`squared`) or Σ_k c_k x_k.
+/// buf = Σ_k (x_k − c_k)² (`squared`) or Σ_k c_k x_k; plain slice loops, so they vectorise.
 fn fill(buf: &mut [f64], x: &[&[f64]], coef: &[f64], squared: bool) {
-    buf.fill(0.0);
-    for (xk, &ck) in x.iter().zip(coef) {
-        if squared {
-            buf.iter_mut()
-                .zip(xk.iter())
-                .for_each(|(s, v)| *s += (v - ck) * (v - ck));
-        } else {
-            buf.iter_mut()
-                .zip(xk.iter())
-                .for_each(|(s, v)| *s += ck * v);
+    for (k, (xk, &ck)) in x.iter().zip(coef).enumerate() {
+        let xk = &xk[..buf.len()];
+        match (squared, k == 0) {
+            (true, true) => buf
+                .iter_mut()
+                .zip(xk)
+                .for_each(|(s, v)| *s = (v - ck) * (v - ck)),
+            (true, false) => buf
+                .iter_mut()
+                .zip(xk)
+                .for_each(|(s, v)| *s += (v - ck) * (v - ck)),
+            (false, true) => buf.iter_mut().zip(xk).for_each(|(s, v)| *s = ck * v),
+            (false, false) => buf.iter_mut().zip(xk).for_each(|(s, v)| *s += ck * v),
         }
     }
 }
 
-/// Adds the points where `ok` holds to `holds` and marks the others in `violated`.
-fn tally(ok: impl Iterator<Item = bool>, bit: u8, holds: &mut u64, violated: &mut [u8]) {
+/// (min, max) of `v` with eight independent lanes, so the comparisons pipeline and vectorise.
+fn min_max(v: &[f64]) -> (f64, f64) {
+    let mut lo = [f64::INFINITY; 8];
+    let mut hi = [f64::NEG_INFINITY; 8];
+    let chunks = v.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for i in 0..8 {
+            lo[i] = if c[i] < lo[i] { c[i] } else { lo[i] };
+            hi[i] = if c[i] > hi[i] { c[i] } else { hi[i] };
+        }
+    }
+    for (i, &x) in rest.iter().enumerate() {
+        lo[i] = if x < lo[i] { x } else { lo[i] };
+        hi[i] = if x > hi[i] { x } else { hi[i] };
+    }
+    (
+        lo.iter().copied().fold(f64::INFINITY, f64::min),
+        hi.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    )
+}
+
+/// True when `item` holds at every point of the box [lo, hi].
+fn holds_on_box(item: &TaskItem, lo: &[f64], hi: &[f64]) -> bool {
+    let corners = || lo.iter().zip(hi);
+    match item {
+        TaskItem::Range { dim, lo: a, hi: b } => lo[*dim] > *a && hi[*dim] < *b,
+        TaskItem::Repeller { center, radius_sq } => {
+            // Squared distance from the centre to the box's nearest point.
+            let d2: f64 = corners()
+                .zip(center)
+                .map(|((l, h), c)| (l - c).max(0.0).max(c - h).powi(2))
+                .sum();
+            d2 >= *radius_sq
+        }
+        TaskItem::Wall { normal, offset } => {
+            let top: f64 = corners()
+                .zip(normal)
+                .map(|((l, h), n)| (n * l).max(n * h))
+                .sum();
+            top <= *offset
+        }
+        TaskItem::Waypoint {
+            point,
+            tolerance_sq,
+        } => {
+            let far: f64 = corners()
+                .zip(point)
+                .map(|((l, h), p)| (l - p).powi(2).max((h - p).powi(2)))
+                .sum();
+            far <= *tolerance_sq
+        }
+    }
+}
+
+/// Counts the points with `lo ≤ v ≤ hi` (strict bounds when `strict`) into `holds` and sets
+/// `bit` in `violated` for the others; branch-free, so it vectorises.
+fn tally(
+    values: &[f64],
+    lo: f64,
+    hi: f64,
+    strict: bool,
+    bit: u64,
+    holds: &mut u64,
+    violated: &mut [u64],
+) {
+    let values = &values[..violated.len()];
+    // 64-bit lanes throughout (the width of an f64 comparison), so nothing is repacked.
     let mut n = 0u64;
-    for (v, ok) in violated.iter_mut().zip(ok) {
-        n += u64::from(ok);
-        *v |= bit * u8::from(!ok);
+    if strict {
+        for (m, &v) in violated.iter_mut().zip(values) {
+            let ok = u64::from((lo < v) & (v < hi));
+            n += ok;
+            *m |= bit & (ok ^ 1).wrapping_neg();
+        }
+    } else {
+        for (m, &v) in violated.iter_mut().zip(values) {
+            let ok = u64::from((lo <= v) & (v <= hi));
+            n += ok;
+            *m |= bit & (ok ^ 1).wrapping_neg();
+        }
     }
     *holds += n;
 }
@@ -636,34 +740,50 @@ impl SampledConstraints for TaskSpaceConstraints {
         &self.descriptions[t]
     }
 
-    fn check(&self, t: usize, x: &[&[f64]], holds: &mut [u64], violated: &mut [u8]) {
+    fn check(&self, t: usize, x: &[&[f64]], holds: &mut [u64], violated: &mut [u64]) {
         let b_n = violated.len();
         let mut buf = vec![0.0; b_n];
+        // The batch's bounding box: a constraint that holds on the whole box holds at every
+        // point of the batch, which is then counted without a pass over the points (exact; most
+        // obstacles are far from most steps' samples).
+        let (lo, hi): (Vec<f64>, Vec<f64>) = x.iter().map(|xk| min_max(&xk[..b_n])).unzip();
+        let boxed = lo.iter().chain(&hi).all(|v| v.is_finite());
         for ((item, h), kind) in self.items[t]
             .iter()
             .zip(holds.iter_mut())
             .zip(&self.descriptions[t].kinds)
         {
             let bit = kind.bit();
+            if boxed && holds_on_box(item, &lo, &hi) {
+                *h += b_n as u64;
+                continue;
+            }
             match item {
                 TaskItem::Range { dim, lo, hi } => {
-                    let xs = x[*dim];
-                    tally(xs.iter().map(|v| *lo < *v && *v < *hi), bit, h, violated);
+                    tally(x[*dim], *lo, *hi, true, bit, h, violated);
                 }
                 TaskItem::Repeller { center, radius_sq } => {
                     fill(&mut buf, x, center, true);
-                    tally(buf.iter().map(|v| *v >= *radius_sq), bit, h, violated);
+                    tally(&buf, *radius_sq, f64::INFINITY, false, bit, h, violated);
                 }
                 TaskItem::Wall { normal, offset } => {
                     fill(&mut buf, x, normal, false);
-                    tally(buf.iter().map(|v| *v <= *offset), bit, h, violated);
+                    tally(&buf, f64::NEG_INFINITY, *offset, false, bit, h, violated);
                 }
                 TaskItem::Waypoint {
                     point,
                     tolerance_sq,
                 } => {
                     fill(&mut buf, x, point, true);
-                    tally(buf.iter().map(|v| *v <= *tolerance_sq), bit, h, violated);
+                    tally(
+                        &buf,
+                        f64::NEG_INFINITY,
+                        *tolerance_sq,
+                        false,
+                        bit,
+                        h,
+                        violated,
+                    );
                 }
             }
         }
@@ -727,7 +847,7 @@ impl SampledConstraints for RobotConstraints {
         &self.descriptions[t]
     }
 
-    fn check(&self, t: usize, x: &[&[f64]], holds: &mut [u64], violated: &mut [u8]) {
+    fn check(&self, t: usize, x: &[&[f64]], holds: &mut [u64], violated: &mut [u64]) {
         let set = &self.sets[t];
         let kinds = &self.descriptions[t].kinds;
         let mut kin = Kinematics::new(set.chain());
@@ -801,7 +921,7 @@ mod tests {
         fn describe(&self, _t: usize) -> &StepDescription {
             &self.d
         }
-        fn check(&self, _t: usize, x: &[&[f64]], holds: &mut [u64], violated: &mut [u8]) {
+        fn check(&self, _t: usize, x: &[&[f64]], holds: &mut [u64], violated: &mut [u64]) {
             for (v, xb) in violated.iter_mut().zip(x[0]) {
                 if *xb <= self.b {
                     holds[0] += 1;
@@ -881,7 +1001,7 @@ mod tests {
             fn describe(&self, _t: usize) -> &StepDescription {
                 &self.0
             }
-            fn check(&self, _t: usize, x: &[&[f64]], holds: &mut [u64], _v: &mut [u8]) {
+            fn check(&self, _t: usize, x: &[&[f64]], holds: &mut [u64], _v: &mut [u64]) {
                 holds[0] += x[0]
                     .iter()
                     .zip(x[1])
