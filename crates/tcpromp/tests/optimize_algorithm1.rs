@@ -411,7 +411,7 @@ fn only_feature_steps_change_and_they_are_reported() {
     let out = optimize_marginals(&marginals, &sets, &Algorithm1Options::default()).unwrap();
     assert_eq!(out.feature_steps, vec![2], "{:?}", out.feature_steps);
     assert_eq!(out.reports.len(), 1);
-    assert!(out.all_feasible(), "{:?}", out.reports);
+    assert!(out.estimated_all_feasible(), "{:?}", out.reports);
     for t in [0, 1, 3, 4] {
         for k in 0..2 {
             assert!((out.marginals.mu[(t, k)] - marginals.mu[(t, k)]).abs() < 1e-15);

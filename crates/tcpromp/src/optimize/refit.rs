@@ -438,7 +438,9 @@ pub fn refit(problem: &RefitProblem<'_>, opts: &RefitOptions) -> Result<RefitRes
     // Exact zeros above the diagonal already (products of lower-triangular factors); made
     // explicit so the factor's shape never depends on rounding.
     w_cov_factor.fill_upper_triangle(0.0, 1);
-    if let Some(i) = (0..n_w).find(|&i| !(w_cov_factor[(i, i)] > 0.0)) {
+    if let Some(i) =
+        (0..n_w).find(|&i| w_cov_factor[(i, i)].is_nan() || w_cov_factor[(i, i)] <= 0.0)
+    {
         return Err(Error::NotPositiveDefinite {
             what: "the refitted weight covariance Σ_w*".into(),
             reason: format!(

@@ -617,7 +617,7 @@ fn validate_factor(l: &DMatrix<f64>) -> Result<()> {
                 ));
             }
         }
-        if !(l[(j, j)] > 0.0) {
+        if l[(j, j)].is_nan() || l[(j, j)] <= 0.0 {
             return Err(Error::NotPositiveDefinite {
                 what: "w_cov factor".into(),
                 reason: format!("diagonal entry {j} is {} but must be > 0", l[(j, j)]),
