@@ -148,3 +148,26 @@ fn usage_error(e: &clap::Error) -> ExitCode {
     eprintln!("{first}{tip} (see --help)");
     ExitCode::from(2)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::is_no_solution;
+
+    #[test]
+    fn a_library_no_solution_is_exit_1_through_every_wrapper() {
+        let core = || tcpromp::Error::NoSolution("unreachable pose".into());
+        assert!(is_no_solution(&anyhow::Error::new(core())));
+        assert!(is_no_solution(
+            &anyhow::Error::new(core()).context("optimising")
+        ));
+        assert!(is_no_solution(&anyhow::Error::new(
+            tcpromp_baselines::Error::Core(core())
+        )));
+        assert!(is_no_solution(&anyhow::Error::new(
+            tcpromp_experiments::Error::Baseline(tcpromp_baselines::Error::Core(core()))
+        )));
+        assert!(!is_no_solution(&anyhow::Error::new(
+            tcpromp::Error::invalid("x", "bad")
+        )));
+    }
+}

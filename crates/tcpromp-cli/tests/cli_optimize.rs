@@ -1,4 +1,5 @@
-//! `tcpromp optimize --problem`: both methods on a small task-space problem, exit codes, output.
+//! `tcpromp optimize`: both methods on small task-space problems and on a ProMP in a scene; the
+//! exit code follows the sampling verification; bad outputs are refused before any work.
 
 use std::process::Command;
 
@@ -56,7 +57,7 @@ fn both_methods_write_the_documented_report() {
         let status = bin()
             .args(["optimize", "--problem"])
             .arg(&problem)
-            .args(["--method", method, "--samples", "2000", "--out"])
+            .args(["--method", method, "--samples", "10000", "--out"])
             .arg(&out)
             .status()
             .unwrap();
@@ -160,7 +161,9 @@ fn promp_in_a_scene_is_optimised_into_a_loadable_promp_with_a_report() {
     let features = r["feature_steps"].as_array().unwrap();
     assert!(features.is_empty(), "{features:?}");
     assert_eq!(r["steps"].as_array().unwrap().len(), features.len());
-    assert_eq!(r["all_feasible"], true);
+    assert_eq!(r["estimated_all_feasible"], true);
+    assert_eq!(r["verification"]["passed"], true);
+    assert_eq!(r["verification"]["n_samples"], 10_000);
     let initial = tcpromp::promp::ProMp::load(&promp).unwrap();
     let (m0, m1) = (initial.marginals(), optimised.marginals());
     for t in 0..m0.n_steps() {
@@ -180,7 +183,7 @@ fn redetect_rounds_and_the_per_step_violation_share_reach_the_report() {
     let status = bin()
         .args(["optimize", "--problem"])
         .arg(&problem)
-        .args(["--samples", "2000", "--redetect-rounds", "2", "--out"])
+        .args(["--samples", "10000", "--redetect-rounds", "2", "--out"])
         .arg(&out)
         .status()
         .unwrap();
@@ -199,4 +202,193 @@ fn redetect_rounds_and_the_per_step_violation_share_reach_the_report() {
     );
     assert!(step_max <= union + 1e-12, "{step_max} > {union}");
     assert!(r["step_violation_max_step"].as_u64().unwrap() < 21);
+}
+
+/// `small_problem` without its obstacle and with the wall y ≤ `offset` instead.
+fn wall_problem(offset: f64) -> serde_json::Value {
+    let mut p = small_problem();
+    p["repellers"] = serde_json::json!([]);
+    p["walls"] = serde_json::json!([{"normal": [0.0, 1.0], "offset": offset}]);
+    p
+}
+
+/// Exact P(y_t ≤ offset) at every step of the report's weight distribution (y = Ψ_t w_y).
+fn exact_wall_probabilities(report: &serde_json::Value, offset: f64) -> Vec<f64> {
+    let p = small_problem();
+    let basis: Vec<Vec<f64>> = serde_json::from_value(p["basis"].clone()).unwrap();
+    let mean: Vec<f64> = serde_json::from_value(report["w_mean"].clone()).unwrap();
+    let cov: Vec<Vec<f64>> = serde_json::from_value(report["w_cov"].clone()).unwrap();
+    let k_b = basis[0].len();
+    basis
+        .iter()
+        .map(|psi| {
+            let m: f64 = (0..k_b).map(|i| psi[i] * mean[k_b + i]).sum();
+            let v: f64 = (0..k_b)
+                .flat_map(|i| (0..k_b).map(move |j| (i, j)))
+                .map(|(i, j)| psi[i] * cov[k_b + i][k_b + j] * psi[j])
+                .sum();
+            tcpromp::constraints::cdf::normal_cdf((offset - m) / v.sqrt())
+        })
+        .collect()
+}
+
+#[test]
+fn the_exit_code_follows_the_sampling_verification() {
+    let dir = tempfile::tempdir().unwrap();
+    // Solvable: the wall cuts the prior's band by about one σ.
+    let problem = dir.path().join("wall.json");
+    std::fs::write(&problem, wall_problem(0.15).to_string()).unwrap();
+    let out = dir.path().join("wall_out.json");
+    let run = bin()
+        .args(["optimize", "--problem"])
+        .arg(&problem)
+        .args(["--samples", "20000", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(
+        run.status.code(),
+        Some(0),
+        "{}\n{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert_eq!(r["verification"]["passed"], true);
+    assert!(
+        r["verification"]["shortfalls"]
+            .as_array()
+            .unwrap()
+            .is_empty()
+    );
+    assert!(r.get("estimated_all_feasible").is_some());
+    // Its samples respect the bound: the exact per-step probabilities of the written
+    // distribution are ≥ α up to the verdict's 3 SE (plus one more for the exact-vs-sampled gap).
+    let se = (0.95f64 * 0.05 / 20_000.0).sqrt();
+    for (t, p) in exact_wall_probabilities(&r, 0.15).iter().enumerate() {
+        assert!(*p >= 0.95 - 4.0 * se, "step {t}: exact {p}");
+    }
+    // Infeasible: y ≤ −0.8 is ≈ 5σ below the prior's mean, against its 95 % range constraint.
+    std::fs::write(&problem, wall_problem(-0.8).to_string()).unwrap();
+    let run = bin()
+        .args(["optimize", "--problem"])
+        .arg(&problem)
+        .args(["--samples", "10000", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(err.contains("verification failed"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    assert_eq!(r["verification"]["passed"], false);
+    let shortfalls = r["verification"]["shortfalls"].as_array().unwrap();
+    assert!(!shortfalls.is_empty());
+    for f in shortfalls {
+        assert!(f["step"].as_u64().is_some() && f["constraint"].as_str().is_some());
+    }
+    // Fewer samples than a verdict needs is bad input.
+    let run = bin()
+        .args(["optimize", "--problem"])
+        .arg(&problem)
+        .args(["--samples", "2000", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("--samples"));
+}
+
+#[test]
+fn unwritable_outputs_are_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let problem = dir.path().join("p.json");
+    std::fs::write(&problem, small_problem().to_string()).unwrap();
+    for (out, what) in [
+        (dir.path().join("missing/out.json"), "does not exist"),
+        (dir.path().to_path_buf(), "is a folder"),
+    ] {
+        let run = bin()
+            .args(["optimize", "--problem"])
+            .arg(&problem)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert_eq!(run.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&run.stderr);
+        assert!(err.contains("--out") && err.contains(what), "{err}");
+        // Nothing was computed: the summary line of a finished run is absent.
+        assert!(
+            run.stdout.is_empty(),
+            "{}",
+            String::from_utf8_lossy(&run.stdout)
+        );
+    }
+    // A bad --report of --promp fails before --out is written (the ProMP file is not even
+    // read: it does not exist, and the error names --report, not the ProMP).
+    let out = dir.path().join("opt.json");
+    let run = bin()
+        .args(["optimize", "--promp"])
+        .arg(dir.path().join("no_such_promp.json"))
+        .args(["--scene", "no_such_scene.toml", "--out"])
+        .arg(&out)
+        .arg("--report")
+        .arg(dir.path().join("missing/report.json"))
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(err.contains("--report"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn cpromp_on_a_promp_runs_ref_22_on_the_robot_and_is_verified() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let (csv, scene) = (
+        root.join("scenes/single_obstacle_above_joints.csv"),
+        root.join("scenes/single_obstacle.toml"),
+    );
+    if !csv.exists() || !scene.exists() {
+        eprintln!("skipping: scenes/ not found");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (promp, out, report) = (
+        dir.path().join("p.json"),
+        dir.path().join("p_cp.json"),
+        dir.path().join("report.json"),
+    );
+    assert!(
+        bin()
+            .args(["encode", "--trajectories"])
+            .arg(&csv)
+            .arg("--out")
+            .arg(&promp)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let st = bin()
+        .args(["optimize", "--method", "cpromp", "--promp"])
+        .arg(&promp)
+        .arg("--scene")
+        .arg(&scene)
+        .arg("--out")
+        .arg(&out)
+        .arg("--report")
+        .arg(&report)
+        .status()
+        .unwrap();
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(r["method"], "cpromp");
+    let passed = r["verification"]["passed"].as_bool().unwrap();
+    assert_eq!(st.code(), Some(if passed { 0 } else { 1 }));
+    assert!(r["estimated_all_feasible"].is_boolean());
+    assert_eq!(tcpromp::promp::ProMp::load(&out).unwrap().n_dofs(), 7);
 }
