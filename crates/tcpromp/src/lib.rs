@@ -12,6 +12,7 @@ pub mod generalize;
 pub mod geometry;
 pub mod metrics;
 pub mod optimize;
+pub mod progress;
 pub mod promp;
 pub mod robot;
 pub mod ros;

@@ -174,3 +174,50 @@ fn feature_steps_are_the_steps_near_an_obstacle() {
     task.waypoints[0].step = 40;
     assert!(evaluate_steps(&task, &m).is_err());
 }
+
+#[test]
+fn monte_carlo_reports_equal_the_step_by_step_estimates_and_report_progress() {
+    let chain = Arc::new(xarm7_gripper());
+    let n_steps = 10;
+    let demos: Vec<DMatrix<f64>> = (0..4)
+        .map(|i| {
+            DMatrix::from_fn(n_steps, 7, |t, d| {
+                let s = t as f64 / (n_steps - 1) as f64;
+                MU[d] + 0.3 * s + 0.02 * (i as f64 - 1.5) * (3.0 * s).sin()
+            })
+        })
+        .collect();
+    let names = chain.dof_names().iter().map(|s| s.to_string()).collect();
+    let m = ProMp::fit(&demos, names, &FitOptions::default())
+        .unwrap()
+        .marginals();
+    let mut task = TaskConstraints::new(chain.clone());
+    let tool4 = chain.fk(&m.mu[4]).unwrap().tool().translation.vector;
+    task.waypoints.push(StepWaypoint {
+        step: 4,
+        waypoint: Waypoint {
+            frame: chain.tool_frame(),
+            target: tool4,
+            tolerance_m: 0.01,
+        },
+    });
+    let mut reports = evaluate_steps(&task, &m).unwrap();
+    reports.retain(|r| r.step >= 3 && r.step <= 5);
+    let mut seen = Vec::new();
+    let mut observer =
+        |p: &tcpromp::progress::Progress<'_>| seen.push((p.stage.to_string(), p.done, p.total));
+    tcpromp::constraints::monte_carlo_reports(&task, &m, &mut reports, 2_000, 9, &mut observer)
+        .unwrap();
+    let done: Vec<(usize, usize)> = seen.iter().map(|s| (s.1, s.2)).collect();
+    assert_eq!(done, [(0, 3), (1, 3), (2, 3), (3, 3)]);
+    assert!(seen[1].0.contains("step 4"), "{seen:?}");
+    for r in &reports {
+        let t = r.step;
+        let c = task.for_step(t, &m.mu[t], &m.sigma[t]).unwrap();
+        let direct = monte_carlo(&c, &m.mu[t], &m.sigma[t], 2_000, 9 + t as u64).unwrap();
+        assert_eq!(r.monte_carlo.as_ref().unwrap(), &direct);
+    }
+    // The waypoint step has a constraint to estimate; its estimate is a probability.
+    let p4 = &reports[1].monte_carlo.as_ref().unwrap();
+    assert!(!p4.is_empty() && p4.iter().all(|p| (0.0..=1.0).contains(p)));
+}

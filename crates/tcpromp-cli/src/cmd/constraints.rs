@@ -6,7 +6,7 @@ use anyhow::{Context, Result, bail};
 use std::path::PathBuf;
 use tcpromp::constraints::task::DEFAULT_MONTE_CARLO_SAMPLES;
 use tcpromp::constraints::{
-    JointRangeMode, MomentSet, TaskConstraints, evaluate_steps, monte_carlo,
+    JointRangeMode, MomentSet, TaskConstraints, evaluate_steps, monte_carlo_reports,
 };
 use tcpromp::promp::ProMp;
 use tcpromp::scene::Scene;
@@ -49,6 +49,9 @@ pub struct Args {
     /// Seed of the Monte-Carlo samples.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// No progress bar (it is drawn on stderr only when stderr is a terminal).
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// Runs `tcpromp constraints`.
@@ -103,17 +106,16 @@ pub fn run(args: &Args) -> Result<Outcome> {
         reports.retain(|r| !r.violated.is_empty());
     }
     if args.monte_carlo > 0 {
-        for r in reports.iter_mut() {
-            let t = r.step;
-            let c = task.for_step(t, &marginals.mu[t], &marginals.sigma[t])?;
-            r.monte_carlo = Some(monte_carlo(
-                &c,
-                &marginals.mu[t],
-                &marginals.sigma[t],
-                args.monte_carlo,
-                args.seed.wrapping_add(t as u64),
-            )?);
-        }
+        let bar = super::progress::Bar::new(args.quiet, reports.len(), "Monte-Carlo check");
+        monte_carlo_reports(
+            &task,
+            &marginals,
+            &mut reports,
+            args.monte_carlo,
+            args.seed,
+            &mut bar.observer(),
+        )?;
+        bar.finish();
     }
     let features: Vec<usize> = reports
         .iter()

@@ -7,7 +7,7 @@ use tcpromp::promp::{Basis, DEFAULT_N_BASIS, DEFAULT_N_STEPS, FitOptions, ProMp}
 use tcpromp::trajectory::{JointTrajectory, MAX_N_STEPS};
 
 /// The most weights D·K `encode` writes: Σ_w then has 4 million entries (32 MB in memory, about
-/// 80 MB of JSON) and the fit takes seconds. The paper's ProMPs have 7 × 35 = 245; far larger ones
+/// 110 MB of JSON) and encoding takes about 6 s. The paper's ProMPs have 7 × 35 = 245; far larger ones
 /// take minutes and gigabytes for no gain (see [`MAX_BASIS_PER_STEP`]).
 pub const MAX_WEIGHTS: usize = 2_000;
 
@@ -38,6 +38,9 @@ pub struct Args {
     /// ε (rad²) added to the diagonal of Σ_w so that it is positive definite.
     #[arg(long, allow_hyphen_values = true, default_value_t = tcpromp::promp::model::DEFAULT_COV_REGULARIZATION)]
     pub cov_regularization: f64,
+    /// No progress bar (it is drawn on stderr only when stderr is a terminal).
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// The CSV files named by the arguments, directories expanded.
@@ -84,7 +87,9 @@ pub fn run(args: &Args) -> Result<Outcome> {
     let files = collect_files(&args.trajectories)?;
     let mut resampled = Vec::with_capacity(files.len());
     let mut dof_names: Option<(Vec<String>, &Path)> = None;
-    for f in &files {
+    let bar = super::progress::Bar::new(args.quiet, files.len(), "reading trajectories");
+    for (k, f) in files.iter().enumerate() {
+        bar.set(k, "reading trajectories");
         let tr = JointTrajectory::load(f, None)?;
         let n_weights = tr.n_dofs().saturating_mul(args.n_basis);
         if n_weights > MAX_WEIGHTS {
@@ -114,6 +119,7 @@ pub fn run(args: &Args) -> Result<Outcome> {
                 .with_context(|| f.display().to_string())?,
         );
     }
+    bar.finish();
     let (names, _) = dof_names.context("no trajectories given")?;
     let options = FitOptions {
         basis: Basis::new(args.n_basis, tcpromp::promp::DEFAULT_OVERLAP)?,
@@ -121,8 +127,15 @@ pub fn run(args: &Args) -> Result<Outcome> {
         cov_regularization: args.cov_regularization,
         ..FitOptions::default()
     };
+    let n_weights = names.len() * args.n_basis;
+    let spinner = super::progress::Bar::spinner(
+        args.quiet,
+        &format!("fitting the ProMP ({n_weights} weights)"),
+    );
     let promp = ProMp::fit(&resampled, names, &options)?;
+    spinner.message(&format!("writing {}", args.out.display()));
     promp.save(&args.out)?;
+    spinner.finish();
     let m = promp.marginals();
     let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
     for s in m.sigma.iter().flatten() {

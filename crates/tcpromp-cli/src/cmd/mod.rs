@@ -11,5 +11,6 @@ pub mod generalize;
 pub mod ik;
 pub mod ik_path;
 pub mod optimize;
+pub mod progress;
 pub mod sample;
 pub mod scene;

@@ -27,6 +27,7 @@ pub use moment::{MomentPoints, MomentSet};
 pub use step::StepConstraints;
 pub use task::{
     JointRangeMode, StepReport, StepWaypoint, TaskConstraints, evaluate_steps, monte_carlo,
+    monte_carlo_reports,
 };
 
 /// Probabilities and gradients of every constraint of a [`ConstraintSet`] at one θ.

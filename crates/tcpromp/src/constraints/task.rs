@@ -306,6 +306,47 @@ pub fn monte_carlo(
         .collect())
 }
 
+/// The Monte-Carlo estimates of every step in `reports` (see [`monte_carlo`]), step after step,
+/// step t seeded with `seed + t`; each finished step is reported to `observer` (done = steps
+/// finished, total = `reports.len()`), so a caller can show progress of this, the slow part of a
+/// constraint report (10⁵ samples × every constraint per step).
+///
+/// # Errors
+/// Those of [`TaskConstraints::for_step`] and [`monte_carlo`].
+pub fn monte_carlo_reports(
+    task: &TaskConstraints,
+    marginals: &Marginals,
+    reports: &mut [StepReport],
+    n_samples: usize,
+    seed: u64,
+    observer: &mut dyn crate::progress::Observe,
+) -> Result<()> {
+    let total = reports.len();
+    for (done, r) in reports.iter_mut().enumerate() {
+        let t = r.step;
+        let stage = format!("Monte-Carlo check of step {t}");
+        observer.observe(&crate::progress::Progress {
+            stage: &stage,
+            done,
+            total,
+        });
+        let c = task.for_step(t, &marginals.mu[t], &marginals.sigma[t])?;
+        r.monte_carlo = Some(monte_carlo(
+            &c,
+            &marginals.mu[t],
+            &marginals.sigma[t],
+            n_samples,
+            seed.wrapping_add(t as u64),
+        )?);
+    }
+    observer.observe(&crate::progress::Progress {
+        stage: "Monte-Carlo check",
+        done: total,
+        total,
+    });
+    Ok(())
+}
+
 impl TaskConstraints {
     /// The constraints of a scene for a ProMP of `n_steps` steps: the scene's walls on the tool
     /// point, repellers of every moving link's capsules (links 1–7 and the gripper for the
