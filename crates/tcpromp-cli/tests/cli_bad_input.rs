@@ -838,6 +838,15 @@ fn positions_beyond_100_m_are_refused_before_the_work() {
         &["--pose", "z = 1e300 m is beyond"],
         None,
     );
+    let joints = path(dir.path(), "big_joints.csv");
+    std::fs::write(&joints, "t,q1,q2\n0,0.1,0\n0.1,1e308,0\n0.2,0.3,0\n").unwrap();
+    let promp = path(dir.path(), "p.json");
+    case(
+        &["encode", "--trajectories", &joints, "--out", &promp],
+        2,
+        &["big_joints.csv:3", "q1", "1e308 is beyond"],
+        Some(&promp),
+    );
     let scene = path(dir.path(), "far.toml");
     std::fs::write(&scene, "[start]\nposition = [0.3, 1e6, 0.1]\n").unwrap();
     case(

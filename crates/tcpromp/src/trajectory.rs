@@ -28,6 +28,12 @@ pub fn ensure_n_steps_bounded(what: &str, n_steps: usize) -> Result<()> {
     Ok(())
 }
 
+/// The largest absolute joint position a trajectory file may hold (rad, or m for prismatic
+/// joints): 1000 rad is 159 turns, beyond any joint; a larger value is a unit or typing mistake
+/// (degrees for radians, 1e308) and is refused where it is read, not carried into a fit as
+/// overflowing numbers.
+pub const MAX_JOINT_POSITION: f64 = 1000.0;
+
 /// The header of a tool-pose trajectory CSV (`generalize`'s output, `ik-path`'s input).
 const TOOL_POSE_HEADER: [&str; 8] = ["t", "x", "y", "z", "qw", "qx", "qy", "qz"];
 
@@ -176,6 +182,16 @@ impl JointTrajectory {
                     }
                     times.push(v);
                 } else {
+                    if v.abs() > MAX_JOINT_POSITION {
+                        return Err(Error::parse(
+                            source_name,
+                            i + 1,
+                            format!(
+                                "column {column} = {v:e} is beyond ±{MAX_JOINT_POSITION} (rad, or \
+                                 m for prismatic joints); joint positions are in radians"
+                            ),
+                        ));
+                    }
                     values.push(v);
                 }
             }
@@ -280,6 +296,11 @@ mod tests {
             ("t,q1,q2\n0,1,2\n1,abc,2\n", "x.csv:3"),
             ("t,q1,q2\n0,1,2\n1,NaN,2\n", "not finite"),
             ("t,q1,q2\n0,1,2\n0,1,2\n", "does not increase"),
+            (
+                "t,q1,q2\n0,1,2\n1,1e308,2\n",
+                "x.csv:3: column 2 (q1) = 1e308 is beyond",
+            ),
+            ("t,q1,q2\n0,1,-1500\n1,1,2\n", "x.csv:2: column 3 (q2)"),
             ("t,q1,q2\n0,1,2\n", "at least 2"),
         ];
         for (text, needle) in cases {
