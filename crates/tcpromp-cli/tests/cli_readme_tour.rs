@@ -8,7 +8,8 @@
 //! - `experiment` commands run with `--quick` here (the full runs take minutes to hours);
 //! - shipped files (`scenes/`, `data/`, `problems/`) are found as from the repository root (the
 //!   temporary folder links to them); a command naming `../shared/` runs only when that
-//!   reference folder exists beside the repository, and is skipped with a notice otherwise.
+//!   reference folder exists (beside the repository, or where `TCPROMP_SHARED` says), and is
+//!   skipped with a notice otherwise.
 //!
 //! So adding a line to the tour is enough to have it tested.
 
@@ -119,7 +120,9 @@ fn the_readme_tour_runs_as_written() {
         commands.len()
     );
     let dir = tour_folder();
-    let shared: PathBuf = Path::new(REPO).join("../shared");
+    // The reference folder, where the other tests look for it: TCPROMP_SHARED, else ../shared.
+    let shared: PathBuf = std::env::var_os("TCPROMP_SHARED")
+        .map_or_else(|| Path::new(REPO).join("../shared"), PathBuf::from);
     let mut ran = 0;
     for c in &commands {
         let mut text = c.text.clone();
