@@ -20,8 +20,8 @@ pub const MAX_SAMPLES: usize = 10_000;
     after_help = "Writes DIR/mean.csv (--mean) and DIR/sample_000.csv, ... (--n N): \
     joint trajectories t,q1,...,qN (s, rad) at uniform phase, t = phase × duration (the form \
     `encode` and `check` read), where the duration is --duration or the shortest that keeps the \
-    rest-to-rest timing within the limits. With --format ros-json each CSV gets NAME.ros.json beside it: \
-    the same points as a ROS trajectory_msgs/JointTrajectory, timed rest to rest within the \
+    rest-to-rest timing within the limits. With --format ros-json each CSV gets NAME.ros.json \
+    beside it: the same points as a ROS trajectory_msgs/JointTrajectory, timed rest to rest within the \
     robot's URDF velocity limits and --max-acceleration (velocities and accelerations \
     included). Samples are drawn from the weight distribution N(μ_w, Σ_w) with a seeded \
     generator; the same seed gives the same files.\n\n\
@@ -148,8 +148,8 @@ pub fn run(args: &Args) -> Result<Outcome> {
         TrajectoryFormat::Csv => "",
     };
     outln!(
-        "wrote {written} files into {}: {what}, {n_steps} steps, {} joints{ros}; timed rest to \
-         rest in {durations} within the URDF velocity limits and {} rad/s²",
+        "wrote {written} files into {}: {what}, {n_steps} steps, {} joints{ros}; duration \
+         {durations} (the rest-to-rest timing within the URDF velocity limits and {} rad/s²)",
         args.out.display(),
         promp.n_dofs(),
         args.output.max_acceleration
