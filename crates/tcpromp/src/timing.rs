@@ -395,6 +395,34 @@ mod tests {
         }
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig {
+            cases: 64,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
+            ..proptest::prelude::ProptestConfig::default()
+        })]
+        /// Any path, any limits: at T_min and above, the points and their difference quotients
+        /// are within the limits (the bounds of the module header hold, not only for smooth
+        /// paths).
+        #[test]
+        fn any_path_at_its_shortest_duration_is_within_the_limits(
+            values in proptest::collection::vec(-3.0f64..3.0, 2 * 3..2 * 40),
+            v in 0.1f64..5.0,
+            a in 0.1f64..20.0,
+            stretch in 1.0f64..3.0,
+        ) {
+            let n = values.len() / 2;
+            let q = DMatrix::from_row_slice(n, 2, &values[..2 * n]);
+            let l = limits(2, v, a);
+            let shortest = time_parametrize(&q, &l, None).unwrap();
+            proptest::prop_assert!(within(&shortest, &l, 1e-9));
+            let t = shortest.min_duration_s.max(MIN_DURATION_S) * stretch;
+            let longer = time_parametrize(&q, &l, Some(t)).unwrap();
+            proptest::prop_assert!(within(&longer, &l, 1e-9));
+            proptest::prop_assert!((longer.times[n - 1] - t).abs() <= 1e-12 * t);
+        }
+    }
+
     #[test]
     fn a_longer_duration_scales_velocities_down() {
         let l = limits(2, 1.0, 2.0);
