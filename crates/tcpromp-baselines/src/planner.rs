@@ -440,12 +440,12 @@ mod tests {
         assert_eq!(t.step(t.n_steps() - 1), path[3]);
         for i in 1..t.n_steps() {
             let dt = t.times[i] - t.times[i - 1];
-            for k in 0..2 {
+            for (k, vk) in v.iter().enumerate() {
                 let dq = (t.q[(i, k)] - t.q[(i - 1, k)]).abs();
                 assert!(dq <= 0.05 + 1e-12, "step {i} joint {k}: {dq}");
                 // Mean velocity over a sample interval stays within the limit.
                 assert!(
-                    dq / dt <= v[k] * (1.0 + 1e-9),
+                    dq / dt <= vk * (1.0 + 1e-9),
                     "step {i} joint {k}: {}",
                     dq / dt
                 );
