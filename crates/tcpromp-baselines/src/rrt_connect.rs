@@ -174,6 +174,10 @@ struct Search<'a> {
     scratch: Vec<f64>,
     /// Tested intervals per output step: n_sub · m.
     per_output_step: usize,
+    /// Motions tested valid at their own counts since smoothing began (endpoints, row-major).
+    trusted: Vec<Vec<f64>>,
+    /// Whether to record valid motions in `trusted`.
+    record: bool,
 }
 
 impl Search<'_> {
@@ -184,7 +188,17 @@ impl Search<'_> {
 
     fn valid_between(&mut self, a: &[f64], b: &[f64]) -> bool {
         let n = self.intervals(a, b);
-        self.checker.motion_violation_intervals(a, b, n).is_none()
+        let ok = self.checker.motion_violation_intervals(a, b, n).is_none();
+        if ok && self.record {
+            self.trusted.push([a, b].concat());
+        }
+        ok
+    }
+
+    /// Whether the motion a → b was tested valid as a whole (not as part of a longer one).
+    fn is_trusted(&self, a: &[f64], b: &[f64]) -> bool {
+        let n = a.len();
+        self.trusted.iter().any(|t| t[..n] == *a && t[n..] == *b)
     }
 
     /// EXTEND(T, q): one step of at most ε from the nearest node toward `target`.
@@ -336,6 +350,8 @@ impl MotionPlanner for RrtConnect {
             checker: problem.validity_checker()?,
             scratch: vec![0.0; problem.chain.n_dofs()],
             per_output_step: n_sub * (m as usize).max(1),
+            trusted: Vec::new(),
+            record: false,
         };
         let report = |status, trajectory, iterations, checks, message: String| PlanReport {
             planner: "rrt_connect".into(),
@@ -427,15 +443,23 @@ impl MotionPlanner for RrtConnect {
         path.pop();
         path.extend(rest);
         let raw_vertices = path.len();
+        // Tree edges were tested at their own counts.
+        search.record = true;
+        for w in path.windows(2) {
+            search
+                .trusted
+                .push([w[0].as_slice(), w[1].as_slice()].concat());
+        }
         let reduced = search.reduce_vertices(&path, &out_of_time);
         let smoothed = search.shortcut(reduced.clone(), &mut rng, &out_of_time);
         let smoothed = search.reduce_vertices(&smoothed, &out_of_time);
         // A partial shortcut splits tested segments, which the output samples afresh: test the
         // final segments at their own counts, and fall back to the vertex-reduced path (whose
         // segments were tested so) when one fails.
+        search.record = false;
         let path = if smoothed
             .windows(2)
-            .all(|w| search.valid_between(&w[0], &w[1]))
+            .all(|w| search.is_trusted(&w[0], &w[1]) || search.valid_between(&w[0], &w[1]))
         {
             smoothed
         } else {

@@ -12,6 +12,7 @@ pub mod scenarios;
 pub mod table2;
 pub mod table3;
 pub mod table4;
+pub mod table5;
 
 /// Errors of the experiment runners.
 #[derive(Debug, thiserror::Error)]
