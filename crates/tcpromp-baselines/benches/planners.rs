@@ -6,7 +6,8 @@
 //!
 //! Run: `cargo bench -p tcpromp-baselines --bench planners -- --warm-up-time 1 --measurement-time 3`.
 //! After criterion, a summary over 50 seeds per planner and scene is printed (outside
-//! criterion): ground-truth success rate, median and 90th-percentile planning time, tool path
+//! criterion): ground-truth success rate, median and 90th-percentile planning time, median
+//! count of configurations tested (a load-independent measure of the work), tool path
 //! length over the straight line, pose change and energy efficiency (method.md §8). Set
 //! `PLANNERS_SUMMARY=0` to skip it.
 
@@ -94,16 +95,18 @@ fn summary(problems: &[(&str, PlanningProblem)]) {
     let planners: Vec<Box<dyn MotionPlanner>> =
         vec![Box::new(RrtConnect::default()), Box::new(Stomp::default())];
     println!(
-        "\nplanner      scene             n  success  t_median_ms  t_p90_ms  L/L_min        ΔP_rad       η"
+        "\nplanner      scene             n  success  t_median_ms  t_p90_ms  checks_median  L/L_min        ΔP_rad       η"
     );
     for planner in &planners {
         for (name, p) in problems {
             let n = 50;
             let (mut times, mut ratio, mut dp, mut eta) = (vec![], vec![], vec![], vec![]);
+            let mut checks = vec![];
             let mut ok = 0;
             for seed in 0..n {
                 let j = plan_and_check(planner.as_ref(), p, seed).unwrap();
                 times.push(1e3 * j.report.planning_time_s);
+                checks.push(j.report.validity_checks as f64);
                 if j.success {
                     ok += 1;
                     let m = j.metrics.unwrap();
@@ -113,6 +116,7 @@ fn summary(problems: &[(&str, PlanningProblem)]) {
                 }
             }
             times.sort_by(f64::total_cmp);
+            checks.sort_by(f64::total_cmp);
             let range = |v: &mut Vec<f64>| {
                 v.sort_by(f64::total_cmp);
                 if v.is_empty() {
@@ -123,13 +127,14 @@ fn summary(problems: &[(&str, PlanningProblem)]) {
                 }
             };
             println!(
-                "{:<12} {:<16} {:>3} {:>8.2} {:>12.3} {:>9.3}  {:<14} {:<12} {}",
+                "{:<12} {:<16} {:>3} {:>8.2} {:>12.3} {:>9.3} {:>14}  {:<14} {:<12} {}",
                 planner.name(),
                 name,
                 n,
                 ok as f64 / n as f64,
                 quantile(&times, 0.5),
                 quantile(&times, 0.9),
+                quantile(&checks, 0.5),
                 range(&mut ratio),
                 range(&mut dp),
                 range(&mut eta),

@@ -37,7 +37,10 @@ use tcpromp::geometry::{ArmClearance, ClearanceModel, SelfClearance};
 use tcpromp::robot::Kinematics;
 use tcpromp::trajectory::JointTrajectory;
 
-/// STOMP settings.
+/// STOMP settings. The defaults (K = 40 rollouts, ≤ 200 iterations) are twice the reference
+/// implementation's test (20 rollouts, 40 iterations): with 20 rollouts 6 of 200 seeds ended
+/// without a valid trajectory on the single-obstacle scene with an unbounded bottle (the same with
+/// 1000 iterations), with 40 none did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StompConfig {
     /// Steps of the trajectory, start and goal included (≥ 4).
@@ -74,7 +77,7 @@ impl Default for StompConfig {
     fn default() -> Self {
         StompConfig {
             n_steps: 50,
-            n_rollouts: 20,
+            n_rollouts: 40,
             max_iterations: 200,
             time_budget_s: 5.0,
             noise_std_rad: 0.4,
