@@ -341,14 +341,18 @@ pub fn plan_and_check(
     })
 }
 
+/// Duration given to a path that does not move (s): a trajectory needs two distinct times.
+pub const STANDING_STILL_S: f64 = 1e-3;
+
 /// Rest-to-rest time parametrisation of a piecewise-linear joint path: each segment follows a
 /// trapezoidal (or triangular) speed profile within the joints' velocity and acceleration
 /// limits, and is sampled at equal joint-space intervals of at most `max_step_rad` in every
-/// joint. Consecutive duplicate waypoints are dropped.
+/// joint. Consecutive duplicate waypoints are dropped; a path that does not move becomes two
+/// equal steps [`STANDING_STILL_S`] apart.
 ///
 /// # Errors
-/// [`Error::InvalidInput`] for fewer than 2 distinct waypoints, limits that are not positive,
-/// or a step that is not positive.
+/// [`Error::InvalidInput`] for no waypoints, waypoints of different lengths, limits that are not
+/// positive, or a step that is not positive.
 pub fn time_parametrize(
     waypoints: &[Vec<f64>],
     max_velocity: &[f64],
@@ -363,6 +367,12 @@ pub fn time_parametrize(
         });
     }
     let n_dofs = max_velocity.len();
+    if waypoints.iter().any(|w| w.len() != n_dofs) {
+        return Err(Error::InvalidInput {
+            what: "joint path".into(),
+            reason: format!("every waypoint needs {n_dofs} joint values (one per velocity limit)"),
+        });
+    }
     let mut rows: Vec<f64> = waypoints.first().cloned().unwrap_or_default();
     let mut times = vec![0.0];
     let mut t0 = 0.0;
@@ -412,11 +422,16 @@ pub fn time_parametrize(
         }
         t0 += duration;
     }
-    if times.len() < 2 {
+    if waypoints.is_empty() {
         return Err(Error::InvalidInput {
             what: "joint path".into(),
-            reason: "needs at least 2 distinct waypoints".into(),
+            reason: "has no waypoints".into(),
         });
+    }
+    if times.len() < 2 {
+        // A path that does not move (start = goal): two equal steps, STANDING_STILL_S apart.
+        rows.extend_from_slice(&waypoints[0]);
+        times.push(STANDING_STILL_S);
     }
     let q = nalgebra::DMatrix::from_row_slice(times.len(), n_dofs, &rows);
     Ok(JointTrajectory::new(times, q)?)
@@ -460,7 +475,11 @@ mod tests {
             "{}",
             t.times[corner]
         );
-        assert!(time_parametrize(&path[..1], &v, &a, 0.05).is_err());
+        let still = time_parametrize(&path[..1], &v, &a, 0.05).unwrap();
+        assert_eq!(still.n_steps(), 2);
+        assert_eq!(still.step(0), still.step(1));
+        assert!(time_parametrize(&[], &v, &a, 0.05).is_err());
+        assert!(time_parametrize(&[vec![0.0]], &v, &a, 0.05).is_err());
         assert!(time_parametrize(&path, &v, &[0.0, 1.0], 0.05).is_err());
     }
 }

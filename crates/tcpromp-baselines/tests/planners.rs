@@ -230,3 +230,26 @@ fn an_unreachable_goal_with_valid_endpoints_ends_inside_the_budget() {
     assert_eq!(j.report.status, PlanStatus::Timeout, "{}", describe(&j));
     assert!(j.report.planning_time_s < 0.05 + 0.1, "{}", describe(&j));
 }
+
+#[test]
+fn start_equal_to_goal_is_solved_standing_still() {
+    let base = problem("single_obstacle");
+    let p = PlanningProblem::new(
+        "still",
+        base.chain.clone(),
+        base.geometry.clone(),
+        base.obstacles.clone(),
+        base.walls.clone(),
+        base.settings,
+        base.q_start.clone(),
+        base.q_start.clone(),
+    )
+    .unwrap();
+    for planner in planners() {
+        let j = plan_and_check(planner.as_ref(), &p, 0).unwrap();
+        assert_eq!(j.report.status, PlanStatus::Solved, "{}", describe(&j));
+        assert!(j.success, "{}", describe(&j));
+        let t = j.report.trajectory.unwrap();
+        assert!((0..t.n_steps()).all(|i| t.step(i) == p.q_start));
+    }
+}
