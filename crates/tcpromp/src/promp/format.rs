@@ -163,28 +163,17 @@ impl ProMp {
             });
         }
         let factor = DMatrix::from_fn(n_w, n_w, |i, j| if j <= i { rows[i][j] } else { 0.0 });
-        let p = ProMp::from_factor(
+        ProMp::with_factor(
             file.basis,
             file.dof_names,
             file.n_steps,
             DVector::from_vec(file.w_mean),
+            w_cov,
             factor,
             file.noise_var,
             file.n_demos,
         )
-        .map_err(in_file)?;
-        crate::error::ensure_finite("w_cov", w_cov.as_slice()).map_err(in_file)?;
-        let scale = p.w_cov().amax().max(f64::MIN_POSITIVE);
-        let diff = (p.w_cov() - &w_cov).amax();
-        if diff > 1e-9 * scale {
-            return Err(Error::invalid(
-                format!("w_cov in {source_name}"),
-                format!(
-                    "differs from w_cov_cholesky · w_cov_choleskyᵀ by {diff:e}; remove one of them"
-                ),
-            ));
-        }
-        Ok(p)
+        .map_err(in_file)
     }
 
     /// Writes the ProMP's JSON to `path` atomically.

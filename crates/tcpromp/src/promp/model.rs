@@ -197,6 +197,58 @@ impl ProMp {
         })
     }
 
+    /// A ProMP with both Σ_w and its factor L as stored in a file: L is validated as in
+    /// [`ProMp::from_factor`] and Σ_w kept as given (so save → load is exact), after checking
+    /// that it is symmetric and equals L Lᵀ to 10⁻⁹ of its largest entry.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn with_factor(
+        basis: Basis,
+        dof_names: Vec<String>,
+        n_steps: usize,
+        w_mean: DVector<f64>,
+        w_cov: DMatrix<f64>,
+        w_cov_factor: DMatrix<f64>,
+        noise_var: Vec<f64>,
+        n_demos: usize,
+    ) -> Result<Self> {
+        validate_parts(&basis, &dof_names, n_steps, &w_mean, &w_cov, &noise_var)?;
+        if w_cov_factor.shape() != w_cov.shape() {
+            return Err(Error::DimensionMismatch {
+                what: "w_cov factor (rows × columns)".into(),
+                expected: w_cov.len(),
+                found: w_cov_factor.len(),
+            });
+        }
+        crate::error::ensure_finite("w_cov factor", w_cov_factor.as_slice())?;
+        validate_factor(&w_cov_factor)?;
+        let scale = w_cov.amax().max(f64::MIN_POSITIVE);
+        let asym = (&w_cov - w_cov.transpose()).amax();
+        if asym > 1e-9 * scale {
+            return Err(Error::invalid(
+                "w_cov",
+                format!("not symmetric (largest |Σ_ij − Σ_ji| = {asym:e})"),
+            ));
+        }
+        let diff = (&w_cov_factor * w_cov_factor.transpose() - &w_cov).amax();
+        if diff > 1e-9 * scale {
+            return Err(Error::invalid(
+                "w_cov",
+                format!("differs from the factor's L Lᵀ by {diff:e}; remove one of them"),
+            ));
+        }
+        let w_cov = (&w_cov + w_cov.transpose()) * 0.5;
+        Ok(ProMp {
+            basis,
+            dof_names,
+            n_steps,
+            w_mean,
+            w_cov,
+            w_cov_factor,
+            noise_var,
+            n_demos,
+        })
+    }
+
     /// Learns a ProMP from N ≥ 1 joint trajectories (paper §2.1.2, method.md §4).
     ///
     /// Each trajectory is `n_steps × n_dofs` (rows are steps at phases zₜ = t/(T−1)); all must
