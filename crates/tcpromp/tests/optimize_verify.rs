@@ -359,7 +359,7 @@ fn the_refit_of_a_near_singular_prior_returns_a_valid_cholesky_factor() {
     for j in 0..n_w {
         assert!(f[(j, j)] > 0.0, "diagonal {j}: {}", f[(j, j)]);
         for i in 0..j {
-            assert_eq!(f[(i, j)], 0.0, "({i}, {j}) above the diagonal");
+            assert!(f[(i, j)] == 0.0, "({i}, {j}) above the diagonal");
         }
     }
     let prod = f * f.transpose();
