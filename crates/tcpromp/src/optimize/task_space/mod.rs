@@ -706,7 +706,7 @@ pub struct TaskSpaceReport {
 impl TaskSpaceProblem {
     /// Builds the common parts of a [`TaskSpaceReport`] for any method's result, the sampling
     /// verification ([`TaskSpaceProblem::verify`], `n_samples` trajectories, seed `seed`, k = 3)
-    /// included; `all_feasible` is the method's own estimate and becomes
+    /// included; `estimated_all_feasible` is the method's own estimate and becomes
     /// [`TaskSpaceReport::estimated_all_feasible`].
     ///
     /// # Errors
@@ -720,7 +720,7 @@ impl TaskSpaceProblem {
         w_cov: &DMatrix<f64>,
         time_s: f64,
         optimized_parameters: usize,
-        all_feasible: bool,
+        estimated_all_feasible: bool,
         steps: serde_json::Value,
         details: serde_json::Value,
         n_samples: usize,
@@ -764,7 +764,7 @@ impl TaskSpaceProblem {
             seed,
             time_s,
             optimized_parameters,
-            estimated_all_feasible: all_feasible,
+            estimated_all_feasible,
             verification,
             min_corner_margin,
             steps,
@@ -783,7 +783,7 @@ impl TaskSpaceProblem {
         seed: u64,
     ) -> Result<TaskSpaceReport> {
         let s = self.solve_ours(opts)?;
-        let all_feasible = s
+        let estimated_all_feasible = s
             .reports
             .iter()
             .all(|r| matches!(r.status, StepStatus::Converged | StepStatus::MaxIters));
@@ -814,7 +814,7 @@ impl TaskSpaceProblem {
             &s.refit.w_cov,
             s.time_s,
             s.parameters.paper_way,
-            all_feasible,
+            estimated_all_feasible,
             steps,
             details,
             n_samples,
