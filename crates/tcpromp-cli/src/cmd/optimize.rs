@@ -293,10 +293,10 @@ fn run_promp(args: &Args, promp_path: &Path, scene_path: &Path) -> Result<Outcom
         }
         outln!("  {}", verdict_line(&result.verification));
     }
-    let where_ = args
-        .report
-        .as_ref()
-        .map_or("the --report file".to_string(), |p| p.display().to_string());
+    let where_ = args.report.as_ref().map_or(
+        "the report; write it with --report FILE or --json".to_string(),
+        |p| p.display().to_string(),
+    );
     Ok(outcome("ours", &result.verification, &where_))
 }
 
@@ -359,9 +359,9 @@ fn run_promp_cpromp(
         );
         outln!("  {}", verdict_line(&run.verification));
     }
-    let where_ = args
-        .report
-        .as_ref()
-        .map_or("the --report file".to_string(), |p| p.display().to_string());
+    let where_ = args.report.as_ref().map_or(
+        "the report; write it with --report FILE or --json".to_string(),
+        |p| p.display().to_string(),
+    );
     Ok(outcome("cpromp", &run.verification, &where_))
 }
