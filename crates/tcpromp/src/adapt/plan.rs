@@ -23,15 +23,17 @@ use super::ik::{SegmentScene, ik_targets, joint_set, min_clearance_of};
 use super::segments::{BoundaryKind, segments, wall_z_limit};
 use super::{ABOVE_MARGIN_M, XARM7_DANGER_LINKS, XARM7_TOOL_LINKS};
 use crate::check::{CheckScene, CheckSettings, check_trajectory};
+use crate::constraints::ConstraintSet;
 use crate::constraints::{Repellers, TaskConstraints, VirtualWall};
 use crate::demo::{Mode, SyntheticDemonstrator, Trajectory};
 use crate::generalize::Template;
 use crate::geometry::{
     ArmClearance, Capsule, Cylinder, Obstacle, RobotGeometry, Wall, distance_capsule_obstacle,
 };
-use crate::optimize::Algorithm1Options;
+use crate::optimize::promp::initial_marginals;
 use crate::optimize::refit::RefitOptions;
-use crate::optimize::robot::optimize_promp;
+use crate::optimize::robot::{optimize_promp, range_kept};
+use crate::optimize::{Algorithm1Options, StepConstraints, optimize_marginals};
 use crate::promp::{Basis, FitOptions, ProMp};
 use crate::robot::{Chain, IkOptions, IkSolver, IkTarget};
 use crate::scene::{RobotSpec, Scene, TaskPose};
@@ -251,6 +253,35 @@ pub struct OptimizationSummary {
     pub range_kept: f64,
     /// Optimisations 1 and 2 (s).
     pub time_s: f64,
+    /// The refit's error when it failed (the bands then come from Optimisation 1's marginals).
+    pub refit_error: Option<String>,
+}
+
+fn summarize(
+    r: &crate::optimize::MarginalsResult,
+    range_kept: f64,
+    time_s: f64,
+    refit_error: Option<String>,
+) -> OptimizationSummary {
+    let infeasible_steps = r
+        .feature_steps
+        .iter()
+        .zip(&r.reports)
+        .filter(|(_, s)| {
+            !matches!(
+                s.status,
+                crate::optimize::StepStatus::Converged | crate::optimize::StepStatus::MaxIters
+            )
+        })
+        .map(|(t, _)| *t)
+        .collect();
+    OptimizationSummary {
+        all_feasible: r.all_feasible(),
+        infeasible_steps,
+        range_kept,
+        time_s,
+        refit_error,
+    }
 }
 
 /// One swept grid via-point: its success number and the ground truth.
@@ -987,16 +1018,50 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
     let model = ArmClearance::new(scene.geometry.clone(), scene.obstacles.clone())?;
     task.repellers = Some(Repellers::with_witnesses(Arc::new(model), 0.0));
     let task = task.with_start_end(job.start, job.end, n_steps);
-    let opt = optimize_promp(&promp, &task, &job.opts.algorithm1, &job.opts.refit)
-        .map_err(|e| Error::NoSolution(format!("Algorithm 1 and the refit: {e}")))?;
-    let marginals = opt.promp.marginals_at(n_steps);
+    // The bands come from the refitted ProMP (μ*_t, σ*_t of (μ_w*, Σ_w*)); when the refit fails
+    // (a Σ_w* without a Cholesky factor), from Optimisation 1's per-step μ*_t, σ*_t directly (the
+    // same Optimisation 1, repeated), with q_t⁰ = μ*_t, and the refit's error is recorded.
+    let (mu, sigma, optimization, feature_steps) =
+        match optimize_promp(&promp, &task, &job.opts.algorithm1, &job.opts.refit) {
+            Ok(opt) => {
+                let m = opt.promp.marginals_at(n_steps);
+                let mu = DMatrix::from_fn(n_steps, scene.chain.n_dofs(), |t, k| m.mu[t][k]);
+                let sigma = DMatrix::from_fn(n_steps, scene.chain.n_dofs(), |t, k| m.sigma[t][k]);
+                let summary = summarize(&opt.marginals, opt.range_kept, opt.time_s, None);
+                (mu, sigma, summary, opt.marginals.feature_steps)
+            }
+            Err(refit_error) => {
+                let clock1 = Instant::now();
+                let initial = initial_marginals(&promp)?;
+                let sets = task.for_steps(&initial.mu, &initial.sigma)?;
+                let constraints: Vec<StepConstraints<'_>> = sets
+                    .iter()
+                    .map(|s| StepConstraints::uniform(s as &dyn ConstraintSet, task.alpha))
+                    .collect();
+                let r = optimize_marginals(&initial, &constraints, &job.opts.algorithm1)
+                    .map_err(|e| Error::NoSolution(format!("Algorithm 1: {e}")))?;
+                let kept = range_kept(&initial, &r.marginals)?;
+                let summary = summarize(
+                    &r,
+                    kept,
+                    clock1.elapsed().as_secs_f64(),
+                    Some(refit_error.to_string()),
+                );
+                (
+                    r.marginals.mu.clone(),
+                    r.marginals.sigma.clone(),
+                    summary,
+                    r.feature_steps,
+                )
+            }
+        };
     let hardware = scene.chain.limits();
     let n_dofs = scene.chain.n_dofs();
     let mut bands = vec![vec![[0.0; 2]; n_dofs]; n_steps];
     let mut initial = vec![vec![0.0; n_dofs]; n_steps];
     for t in 0..n_steps {
         for k in 0..n_dofs {
-            let (mu, s) = (marginals.mu[t][k], marginals.sigma[t][k]);
+            let (mu, s) = (mu[(t, k)], sigma[(t, k)]);
             let (hw_lo, hw_hi) = hardware[k];
             let (mut lo, mut hi) = ((mu - 2.0 * s).max(hw_lo), (mu + 2.0 * s).min(hw_hi));
             if lo > hi {
@@ -1007,19 +1072,6 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
             initial[t][k] = mu.clamp(lo, hi);
         }
     }
-    let infeasible_steps = opt
-        .marginals
-        .feature_steps
-        .iter()
-        .zip(&opt.marginals.reports)
-        .filter(|(_, r)| {
-            !matches!(
-                r.status,
-                crate::optimize::StepStatus::Converged | crate::optimize::StepStatus::MaxIters
-            )
-        })
-        .map(|(t, _)| *t)
-        .collect();
     let (mean, std) = grid_gaussian(&grid);
     let mut m = ModePlan {
         mode,
@@ -1036,13 +1088,8 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
         via_mean: xyz(&mean),
         via_std: xyz(&std),
         training,
-        feature_steps: opt.marginals.feature_steps.clone(),
-        optimization: OptimizationSummary {
-            all_feasible: opt.marginals.all_feasible(),
-            infeasible_steps,
-            range_kept: opt.range_kept,
-            time_s: opt.time_s,
-        },
+        feature_steps,
+        optimization,
         bounds: bands,
         initial_q: initial,
         sweep: Vec::new(),
