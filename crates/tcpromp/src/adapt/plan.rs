@@ -297,6 +297,8 @@ pub struct SweepPoint {
     pub clear: bool,
     /// Smallest obstacle clearance on the dense check (m; null when not executable).
     pub min_clearance_m: Option<f64>,
+    /// The check's first violation (or why there is no joint solution), when not clear.
+    pub violation: Option<String>,
 }
 
 /// The offline result of one mode of one segment.
@@ -1110,13 +1112,17 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
             job.q_start,
             job.q_end,
         )?;
-        let (clear, min_clearance_m) = match &q {
+        let (clear, min_clearance_m, violation) = match &q {
             Some(q) => {
                 let c = seg_scene.check(&tool.times_s, q)?;
                 let min = min_clearance_of(&c, &scene_links(&scene.geometry));
-                (c.clear, Some(min))
+                (c.clear, Some(min), c.violations.first().cloned())
             }
-            None => (false, None),
+            None => (
+                false,
+                None,
+                Some("no joint solution at some step, even within the hardware limits".into()),
+            ),
         };
         m.sweep.push(SweepPoint {
             via: xyz(via),
@@ -1124,6 +1130,7 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
             executable: q.is_some(),
             clear,
             min_clearance_m,
+            violation,
         });
     }
     match choose_threshold(&m.sweep, m.feature_steps.len()) {
@@ -1139,10 +1146,15 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
                 .iter()
                 .filter_map(|p| p.min_clearance_m)
                 .fold(f64::INFINITY, f64::min);
+            let first = m
+                .sweep
+                .iter()
+                .find_map(|p| p.violation.clone())
+                .unwrap_or_default();
             let mut e = ModePlan::excluded(
                 mode,
                 format!(
-                    "{name}: none of the {} grid via-points gave a trajectory that passes the ground-truth check ({executable} had a joint solution at every step; smallest clearance {:.1} mm)",
+                    "{name}: none of the {} grid via-points gave a trajectory that passes the ground-truth check ({executable} had a joint solution at every step; smallest obstacle clearance {:.1} mm; e.g. {first})",
                     m.sweep.len(),
                     worst * 1e3
                 ),
@@ -1200,6 +1212,7 @@ mod tests {
             executable: true,
             clear,
             min_clearance_m: Some(0.0),
+            violation: None,
         }
     }
 
