@@ -88,8 +88,8 @@ fn demonstrations(dir: Option<&Path>) -> Result<Demonstrations> {
     let one = |m: Mode| -> Result<_> {
         let path = dir.join(format!("{}.csv", m.name()));
         let raw = tcpromp::demo::load_csv(&path)?;
-        Ok(tcpromp::demo::prepare(&raw, DEFAULT_N_STEPS)
-            .with_context(|| format!("--demos {}", path.display()))?)
+        tcpromp::demo::prepare(&raw, DEFAULT_N_STEPS)
+            .with_context(|| format!("--demos {}", path.display()))
     };
     Ok(Demonstrations {
         above: one(Mode::Above)?,

@@ -120,9 +120,9 @@ pub(crate) fn bounded_ik(
         }
     }
     let mut prev = q_start.to_vec();
-    for t in 1..n - 1 {
+    for (t, target) in targets.iter().enumerate().take(n - 1).skip(1) {
         solver.set_bounds(&mode.bands[t])?;
-        let r = solver.solve(&targets[t], &mode.initial[t])?;
+        let r = solver.solve(target, &mode.initial[t])?;
         let r = if r.converged() {
             if mode.feature[t] {
                 success += 1;
@@ -130,7 +130,7 @@ pub(crate) fn bounded_ik(
             r
         } else {
             solver.set_bounds(hardware)?;
-            let r = solver.solve(&targets[t], &prev)?;
+            let r = solver.solve(target, &prev)?;
             if !r.converged() {
                 return Ok((success, None));
             }
@@ -482,8 +482,8 @@ fn join(pieces: &[(Vec<f64>, DMatrix<f64>)]) -> Result<JointTrajectory> {
     for (k, (t, q)) in pieces.iter().enumerate() {
         let skip = usize::from(k > 0);
         let t0 = t[0];
-        for r in skip..q.nrows() {
-            times.push(offset + t[r] - t0);
+        for (r, tr) in t.iter().enumerate().skip(skip) {
+            times.push(offset + tr - t0);
             rows.push(q.row(r).iter().copied().collect());
         }
         offset = *times.last().unwrap_or(&0.0);

@@ -686,7 +686,7 @@ fn boundary_configuration(
         }
         first_violation = c.violations.first().cloned();
     }
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x00ad_a97);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x000a_da97);
     let limits = scene.chain.limits().to_vec();
     let mut best: Option<(f64, Vec<f64>)> = None;
     let mut any_converged = first.converged();
