@@ -161,8 +161,8 @@ mod tests {
     #[test]
     fn boundaries_follow_the_three_rules() {
         let (s, e) = (Vector3::new(0.2, 0.0, 0.1), Vector3::new(0.7, 0.0, 0.1));
-        // Wide gap: between.
-        let w = segments(&[can(0.5, 0.0, 0.2), can(0.3, 0.0, 0.2)], &s, &e, &[]).unwrap();
+        // Wide gap (0.234 m ≥ 2 × (0.10 + 0.005)): between.
+        let w = segments(&[can(0.55, 0.0, 0.2), can(0.25, 0.0, 0.2)], &s, &e, &[]).unwrap();
         assert_eq!(w.len(), 2);
         assert_eq!(w[0].obstacle, 1);
         assert_eq!(w[0].end_kind, BoundaryKind::Between);
