@@ -148,3 +148,50 @@ fn a_malformed_plan_exits_2_naming_the_file() {
         assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
     }
 }
+
+#[test]
+fn the_readme_tour_generalize_ik_path_check_example_is_clear() {
+    // The README's tour, as written there (paths relative to the repository root).
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let dir = tempfile::tempdir().unwrap();
+    let (tool, joints) = (dir.path().join("tool.csv"), dir.path().join("joints.csv"));
+    let ok = |args: &[&std::ffi::OsStr]| {
+        let o = bin().current_dir(&root).args(args).output().unwrap();
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    };
+    let s = |v: &str| std::ffi::OsString::from(v);
+    ok(&[
+        &s("generalize"),
+        &s("--demo"),
+        &s("data/demos/right.csv"),
+        &s("--start"),
+        &s("0.25,0,0.10"),
+        &s("--end"),
+        &s("0.55,0,0.10"),
+        &s("--via"),
+        &s("15,0.40,-0.16,0.10"),
+        &s("--variant"),
+        &s("exact"),
+        &s("--out"),
+        tool.as_os_str(),
+    ]);
+    ok(&[
+        &s("ik-path"),
+        &s("--poses"),
+        tool.as_os_str(),
+        &s("--out"),
+        joints.as_os_str(),
+    ]);
+    ok(&[
+        &s("check"),
+        &s("--scene"),
+        &s("scenes/single_obstacle.toml"),
+        &s("--trajectory"),
+        joints.as_os_str(),
+    ]);
+}
