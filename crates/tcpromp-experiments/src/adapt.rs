@@ -70,7 +70,7 @@ fn plan_summary(p: &Plan) -> Value {
             "threshold": m.excluded.is_none().then_some(m.threshold), "separable": m.separable,
             "grid_false_accepts": m.grid_false_accepts, "training": m.training,
             "sweep_clear": m.sweep.iter().filter(|p| p.clear).count(), "sweep": m.sweep.len(),
-            "offline_s": m.offline_s,
+            "offline_s": m.offline_s, "grid_scale": m.grid_scale,
         })).collect::<Vec<_>>(),
     })).collect::<Vec<_>>())
 }

@@ -63,10 +63,15 @@ impl AdaptObserver for Progress {
             AdaptEvent::ModeDone { segment, mode } => match &mode.excluded {
                 Some(reason) => eprintln!("  segment {segment} excluded {reason}"),
                 None => eprintln!(
-                    "  segment {segment} {:<5}: {} of {} training trajectories, {} feature steps, threshold {}{} ({:.2} s)",
+                    "  segment {segment} {:<5}: {} of {} training trajectories{}, {} feature steps, threshold {}{} ({:.2} s)",
                     mode.mode.name(),
                     mode.training.kept,
                     mode.training.grid,
+                    if mode.grid_scale > 1.0 {
+                        format!(" (grid ranges ×{})", mode.grid_scale)
+                    } else {
+                        String::new()
+                    },
                     mode.feature_steps.len(),
                     mode.threshold,
                     if mode.separable {

@@ -63,7 +63,18 @@ pub fn via_grid(
     template_point: &Vector3<f64>,
     n: usize,
 ) -> Vec<Vector3<f64>> {
-    let around = |c: f64, half: f64| linspace(c - half, c + half, n);
+    via_grid_scaled(mode, obstacle, template_point, n, 1.0)
+}
+
+/// [`via_grid`] with every half range multiplied by `scale` (1: the paper's grid).
+pub fn via_grid_scaled(
+    mode: Mode,
+    obstacle: &Cylinder,
+    template_point: &Vector3<f64>,
+    n: usize,
+    scale: f64,
+) -> Vec<Vector3<f64>> {
+    let around = |c: f64, half: f64| linspace(c - half * scale, c + half * scale, n);
     let mut grid = Vec::new();
     match mode {
         Mode::Above => {

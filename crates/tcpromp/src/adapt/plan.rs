@@ -18,7 +18,7 @@
 
 use super::execute::{ModeRuntime, bounded_ik};
 use super::fine_tune::{footprint, tool_trajectory};
-use super::grid::{feature_step, grid_gaussian, template_from, via_grid};
+use super::grid::{feature_step, grid_gaussian, template_from, via_grid_scaled};
 use super::ik::{SegmentScene, ik_targets, joint_set, min_clearance_of};
 use super::segments::{BoundaryKind, segments, wall_z_limit};
 use super::{ABOVE_MARGIN_M, XARM7_DANGER_LINKS, XARM7_TOOL_LINKS};
@@ -342,6 +342,13 @@ pub struct ModePlan {
     pub grid_false_accepts: usize,
     /// Offline time of this mode (s).
     pub offline_s: f64,
+    /// Scale of the grid's ranges (1: the paper's grid; [`WIDER_GRID_SCALE`] after a retry).
+    #[serde(default = "one")]
+    pub grid_scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl ModePlan {
@@ -366,6 +373,7 @@ impl ModePlan {
             separable: false,
             grid_false_accepts: 0,
             offline_s: 0.0,
+            grid_scale: 1.0,
         }
     }
 
@@ -814,13 +822,29 @@ pub fn plan(
             };
             // A numerical failure of one mode (a fit without a Cholesky factor, an Algorithm 1
             // error) excludes that mode with the error as its reason; it is not the task's end.
-            let m = prepare_mode(&ctx, mode, demos.get(mode)).unwrap_or_else(|e| {
-                let why = match e {
-                    Error::NoSolution(m) => m,
-                    other => format!("the ProMP fit failed: {other}"),
-                };
-                ModePlan::excluded(mode, format!("{}: {why}", mode.name()))
-            });
+            let attempt = |scale: f64| {
+                prepare_mode(&ctx, mode, demos.get(mode), scale).unwrap_or_else(|e| {
+                    let why = match e {
+                        Error::NoSolution(m) => m,
+                        other => format!("the ProMP fit failed: {other}"),
+                    };
+                    ModePlan::excluded(mode, format!("{}: {why}", mode.name()))
+                })
+            };
+            let mut m = attempt(1.0);
+            // The paper's remedy when its grid holds no safe trajectory ("increasing the
+            // via-point number"): one retry with the grid's ranges doubled. Modes that cannot
+            // pass for geometric reasons (above out of reach) are not retried.
+            if m.excluded.is_some() && m.training.grid > 0 && WIDER_GRID_SCALE > 1.0 {
+                let wider = attempt(WIDER_GRID_SCALE);
+                if wider.excluded.is_none() {
+                    m = wider;
+                } else if let Some(r) = &mut m.excluded {
+                    r.push_str(&format!(
+                        "; also with the grid's ranges ×{WIDER_GRID_SCALE}"
+                    ));
+                }
+            }
             observer.event(&AdaptEvent::ModeDone {
                 segment: s,
                 mode: &m,
@@ -876,7 +900,15 @@ struct ModeJob<'a> {
     opts: &'a AdaptOptions,
 }
 
-fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<ModePlan> {
+/// Scale of the via-point grid's ranges in the one retry of a mode the paper's grid excludes.
+pub const WIDER_GRID_SCALE: f64 = 2.0;
+
+fn prepare_mode(
+    job: &ModeJob<'_>,
+    mode: Mode,
+    demo: &Trajectory,
+    grid_scale: f64,
+) -> Result<ModePlan> {
     let clock = Instant::now();
     let scene = job.scene;
     let name = mode.name();
@@ -910,11 +942,12 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
         job.orientations.1,
     )?;
     let via_step = feature_step(&template)?;
-    let grid = via_grid(
+    let grid = via_grid_scaled(
         mode,
         &fp,
         &template.positions[via_step],
         job.opts.grid_per_axis,
+        grid_scale,
     );
     let learned = Template::from_trajectory(&template)?;
     let tools = grid
@@ -1099,6 +1132,7 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
         separable: false,
         grid_false_accepts: 0,
         offline_s: 0.0,
+        grid_scale,
     };
     // The sweep: every grid via-point executed as online, against the ground truth.
     let runtime = ModeRuntime::new(&m, n_dofs)?;
