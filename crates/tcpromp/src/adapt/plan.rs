@@ -15,7 +15,7 @@
 //! rejects the rest, and the result counts them). A mode is excluded, with its reason, when it
 //! cannot pass the obstacle (above an obstacle too high for the walls), when fewer than two
 //! training trajectories survive, or when no swept via-point passes the check — the last two
-//! after one retry with the grid's ranges ×[`WIDER_GRID_SCALE`] (the paper's remedy, §5).
+//! after one retry with the grid's ranges ×[`WIDER_GRID_SCALE`] (the remedy the paper's discussion suggests).
 
 use super::execute::{ModeRuntime, bounded_ik};
 use super::fine_tune::{footprint, tool_trajectory};
