@@ -14,24 +14,27 @@
 //! the one that accepts the most successes minus failures (the online ground-truth check then
 //! rejects the rest, and the result counts them). A mode is excluded, with its reason, when it
 //! cannot pass the obstacle (above an obstacle too high for the walls), when fewer than two
-//! training trajectories survive, or when no swept via-point passes the check.
+//! training trajectories survive, or when no swept via-point passes the check — the last two
+//! after one retry with the grid's ranges ×[`WIDER_GRID_SCALE`] (the remedy the paper's discussion suggests).
 
 use super::execute::{ModeRuntime, bounded_ik};
 use super::fine_tune::{footprint, tool_trajectory};
-use super::grid::{feature_step, grid_gaussian, template_from, via_grid};
+use super::grid::{feature_step, grid_gaussian, template_from, via_grid_scaled};
 use super::ik::{SegmentScene, ik_targets, joint_set, min_clearance_of};
 use super::segments::{BoundaryKind, segments, wall_z_limit};
 use super::{ABOVE_MARGIN_M, XARM7_DANGER_LINKS, XARM7_TOOL_LINKS};
 use crate::check::{CheckScene, CheckSettings, check_trajectory};
+use crate::constraints::ConstraintSet;
 use crate::constraints::{Repellers, TaskConstraints, VirtualWall};
 use crate::demo::{Mode, SyntheticDemonstrator, Trajectory};
 use crate::generalize::Template;
 use crate::geometry::{
     ArmClearance, Capsule, Cylinder, Obstacle, RobotGeometry, Wall, distance_capsule_obstacle,
 };
-use crate::optimize::Algorithm1Options;
+use crate::optimize::promp::initial_marginals;
 use crate::optimize::refit::RefitOptions;
-use crate::optimize::robot::optimize_promp;
+use crate::optimize::robot::{optimize_promp, range_kept};
+use crate::optimize::{Algorithm1Options, StepConstraints, optimize_marginals};
 use crate::promp::{Basis, FitOptions, ProMp};
 use crate::robot::{Chain, IkOptions, IkSolver, IkTarget};
 use crate::scene::{RobotSpec, Scene, TaskPose};
@@ -251,14 +254,47 @@ pub struct OptimizationSummary {
     /// executed trajectory goes through the ground-truth check); it is recorded so that a plan
     /// says what its ProMP is.
     pub sampling_verified: bool,
-    /// Share of sampled trajectories of the refitted ProMP that enter some obstacle.
-    pub sampled_obstacle_violation_rate: f64,
+    /// Share of sampled trajectories of the refitted ProMP that enter some obstacle (`None`
+    /// when the refit failed and there is no ProMP to sample).
+    pub sampled_obstacle_violation_rate: Option<f64>,
     /// Feature steps that ended infeasible or failed.
     pub infeasible_steps: Vec<usize>,
     /// Share of the initial 2σ ranges kept.
     pub range_kept: f64,
     /// Optimisations 1 and 2 (s).
     pub time_s: f64,
+    /// The refit's error when it failed (the bands then come from Optimisation 1's marginals).
+    pub refit_error: Option<String>,
+}
+
+fn summarize(
+    r: &crate::optimize::MarginalsResult,
+    range_kept: f64,
+    time_s: f64,
+    refit_error: Option<String>,
+    verification: Option<&crate::optimize::verify::Verification>,
+) -> OptimizationSummary {
+    let infeasible_steps = r
+        .feature_steps
+        .iter()
+        .zip(&r.reports)
+        .filter(|(_, s)| {
+            !matches!(
+                s.status,
+                crate::optimize::StepStatus::Converged | crate::optimize::StepStatus::MaxIters
+            )
+        })
+        .map(|(t, _)| *t)
+        .collect();
+    OptimizationSummary {
+        estimated_all_feasible: r.estimated_all_feasible(),
+        sampling_verified: verification.is_some_and(|v| v.passed),
+        sampled_obstacle_violation_rate: verification.map(|v| v.obstacle_union_violation_rate),
+        infeasible_steps,
+        range_kept,
+        time_s,
+        refit_error,
+    }
 }
 
 /// One swept grid via-point: its success number and the ground truth.
@@ -274,6 +310,8 @@ pub struct SweepPoint {
     pub clear: bool,
     /// Smallest obstacle clearance on the dense check (m; null when not executable).
     pub min_clearance_m: Option<f64>,
+    /// The check's first violation (or why there is no joint solution), when not clear.
+    pub violation: Option<String>,
 }
 
 /// The offline result of one mode of one segment.
@@ -317,6 +355,13 @@ pub struct ModePlan {
     pub grid_false_accepts: usize,
     /// Offline time of this mode (s).
     pub offline_s: f64,
+    /// Scale of the grid's ranges (1: the paper's grid; [`WIDER_GRID_SCALE`] after a retry).
+    #[serde(default = "one")]
+    pub grid_scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl ModePlan {
@@ -341,6 +386,7 @@ impl ModePlan {
             separable: false,
             grid_false_accepts: 0,
             offline_s: 0.0,
+            grid_scale: 1.0,
         }
     }
 
@@ -661,7 +707,7 @@ fn boundary_configuration(
         }
         first_violation = c.violations.first().cloned();
     }
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x00ad_a97);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x000a_da97);
     let limits = scene.chain.limits().to_vec();
     let mut best: Option<(f64, Vec<f64>)> = None;
     let mut any_converged = first.converged();
@@ -789,13 +835,29 @@ pub fn plan(
             };
             // A numerical failure of one mode (a fit without a Cholesky factor, an Algorithm 1
             // error) excludes that mode with the error as its reason; it is not the task's end.
-            let m = prepare_mode(&ctx, mode, demos.get(mode)).unwrap_or_else(|e| {
-                let why = match e {
-                    Error::NoSolution(m) => m,
-                    other => format!("the ProMP fit failed: {other}"),
-                };
-                ModePlan::excluded(mode, format!("{}: {why}", mode.name()))
-            });
+            let attempt = |scale: f64| {
+                prepare_mode(&ctx, mode, demos.get(mode), scale).unwrap_or_else(|e| {
+                    let why = match e {
+                        Error::NoSolution(m) => m,
+                        other => format!("the ProMP fit failed: {other}"),
+                    };
+                    ModePlan::excluded(mode, format!("{}: {why}", mode.name()))
+                })
+            };
+            let mut m = attempt(1.0);
+            // The paper's remedy when its grid holds no safe trajectory ("increasing the
+            // via-point number"): one retry with the grid's ranges doubled. Modes that cannot
+            // pass for geometric reasons (above out of reach) are not retried.
+            if m.excluded.is_some() && m.training.grid > 0 && WIDER_GRID_SCALE > 1.0 {
+                let wider = attempt(WIDER_GRID_SCALE);
+                if wider.excluded.is_none() {
+                    m = wider;
+                } else if let Some(r) = &mut m.excluded {
+                    r.push_str(&format!(
+                        "; also with the grid's ranges ×{WIDER_GRID_SCALE}"
+                    ));
+                }
+            }
             observer.event(&AdaptEvent::ModeDone {
                 segment: s,
                 mode: &m,
@@ -851,7 +913,15 @@ struct ModeJob<'a> {
     opts: &'a AdaptOptions,
 }
 
-fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<ModePlan> {
+/// Scale of the via-point grid's ranges in the one retry of a mode the paper's grid excludes.
+pub const WIDER_GRID_SCALE: f64 = 2.0;
+
+fn prepare_mode(
+    job: &ModeJob<'_>,
+    mode: Mode,
+    demo: &Trajectory,
+    grid_scale: f64,
+) -> Result<ModePlan> {
     let clock = Instant::now();
     let scene = job.scene;
     let name = mode.name();
@@ -885,11 +955,12 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
         job.orientations.1,
     )?;
     let via_step = feature_step(&template)?;
-    let grid = via_grid(
+    let grid = via_grid_scaled(
         mode,
         &fp,
         &template.positions[via_step],
         job.opts.grid_per_axis,
+        grid_scale,
     );
     let learned = Template::from_trajectory(&template)?;
     let tools = grid
@@ -995,16 +1066,57 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
     let model = ArmClearance::new(scene.geometry.clone(), scene.obstacles.clone())?;
     task.repellers = Some(Repellers::with_witnesses(Arc::new(model), 0.0));
     let task = task.with_start_end(job.start, job.end, n_steps);
-    let opt = optimize_promp(&promp, &task, &job.opts.algorithm1, &job.opts.refit)
-        .map_err(|e| Error::NoSolution(format!("Algorithm 1 and the refit: {e}")))?;
-    let marginals = opt.promp.marginals_at(n_steps);
+    // The bands come from the refitted ProMP (μ*_t, σ*_t of (μ_w*, Σ_w*)); when the refit fails
+    // (a Σ_w* without a Cholesky factor), from Optimisation 1's per-step μ*_t, σ*_t directly (the
+    // same Optimisation 1, repeated), with q_t⁰ = μ*_t, and the refit's error is recorded.
+    let (mu, sigma, optimization, feature_steps) =
+        match optimize_promp(&promp, &task, &job.opts.algorithm1, &job.opts.refit) {
+            Ok(opt) => {
+                let m = opt.promp.marginals_at(n_steps);
+                let mu = DMatrix::from_fn(n_steps, scene.chain.n_dofs(), |t, k| m.mu[t][k]);
+                let sigma = DMatrix::from_fn(n_steps, scene.chain.n_dofs(), |t, k| m.sigma[t][k]);
+                let summary = summarize(
+                    &opt.marginals,
+                    opt.range_kept,
+                    opt.time_s,
+                    None,
+                    Some(&opt.verification),
+                );
+                (mu, sigma, summary, opt.marginals.feature_steps)
+            }
+            Err(refit_error) => {
+                let clock1 = Instant::now();
+                let initial = initial_marginals(&promp)?;
+                let sets = task.for_steps(&initial.mu, &initial.sigma)?;
+                let constraints: Vec<StepConstraints<'_>> = sets
+                    .iter()
+                    .map(|s| StepConstraints::uniform(s as &dyn ConstraintSet, task.alpha))
+                    .collect();
+                let r = optimize_marginals(&initial, &constraints, &job.opts.algorithm1)
+                    .map_err(|e| Error::NoSolution(format!("Algorithm 1: {e}")))?;
+                let kept = range_kept(&initial, &r.marginals)?;
+                let summary = summarize(
+                    &r,
+                    kept,
+                    clock1.elapsed().as_secs_f64(),
+                    Some(refit_error.to_string()),
+                    None,
+                );
+                (
+                    r.marginals.mu.clone(),
+                    r.marginals.sigma.clone(),
+                    summary,
+                    r.feature_steps,
+                )
+            }
+        };
     let hardware = scene.chain.limits();
     let n_dofs = scene.chain.n_dofs();
     let mut bands = vec![vec![[0.0; 2]; n_dofs]; n_steps];
     let mut initial = vec![vec![0.0; n_dofs]; n_steps];
     for t in 0..n_steps {
         for k in 0..n_dofs {
-            let (mu, s) = (marginals.mu[t][k], marginals.sigma[t][k]);
+            let (mu, s) = (mu[(t, k)], sigma[(t, k)]);
             let (hw_lo, hw_hi) = hardware[k];
             let (mut lo, mut hi) = ((mu - 2.0 * s).max(hw_lo), (mu + 2.0 * s).min(hw_hi));
             if lo > hi {
@@ -1015,19 +1127,6 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
             initial[t][k] = mu.clamp(lo, hi);
         }
     }
-    let infeasible_steps = opt
-        .marginals
-        .feature_steps
-        .iter()
-        .zip(&opt.marginals.reports)
-        .filter(|(_, r)| {
-            !matches!(
-                r.status,
-                crate::optimize::StepStatus::Converged | crate::optimize::StepStatus::MaxIters
-            )
-        })
-        .map(|(t, _)| *t)
-        .collect();
     let (mean, std) = grid_gaussian(&grid);
     let mut m = ModePlan {
         mode,
@@ -1044,15 +1143,8 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
         via_mean: xyz(&mean),
         via_std: xyz(&std),
         training,
-        feature_steps: opt.marginals.feature_steps.clone(),
-        optimization: OptimizationSummary {
-            estimated_all_feasible: opt.marginals.estimated_all_feasible(),
-            sampling_verified: opt.verification.passed,
-            sampled_obstacle_violation_rate: opt.verification.obstacle_union_violation_rate,
-            infeasible_steps,
-            range_kept: opt.range_kept,
-            time_s: opt.time_s,
-        },
+        feature_steps,
+        optimization,
         bounds: bands,
         initial_q: initial,
         sweep: Vec::new(),
@@ -1060,6 +1152,7 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
         separable: false,
         grid_false_accepts: 0,
         offline_s: 0.0,
+        grid_scale,
     };
     // The sweep: every grid via-point executed as online, against the ground truth.
     let runtime = ModeRuntime::new(&m, n_dofs)?;
@@ -1073,13 +1166,17 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
             job.q_start,
             job.q_end,
         )?;
-        let (clear, min_clearance_m) = match &q {
+        let (clear, min_clearance_m, violation) = match &q {
             Some(q) => {
                 let c = seg_scene.check(&tool.times_s, q)?;
                 let min = min_clearance_of(&c, &scene_links(&scene.geometry));
-                (c.clear, Some(min))
+                (c.clear, Some(min), c.violations.first().cloned())
             }
-            None => (false, None),
+            None => (
+                false,
+                None,
+                Some("no joint solution at some step, even within the hardware limits".into()),
+            ),
         };
         m.sweep.push(SweepPoint {
             via: xyz(via),
@@ -1087,6 +1184,7 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
             executable: q.is_some(),
             clear,
             min_clearance_m,
+            violation,
         });
     }
     match choose_threshold(&m.sweep, m.feature_steps.len()) {
@@ -1102,10 +1200,15 @@ fn prepare_mode(job: &ModeJob<'_>, mode: Mode, demo: &Trajectory) -> Result<Mode
                 .iter()
                 .filter_map(|p| p.min_clearance_m)
                 .fold(f64::INFINITY, f64::min);
+            let first = m
+                .sweep
+                .iter()
+                .find_map(|p| p.violation.clone())
+                .unwrap_or_default();
             let mut e = ModePlan::excluded(
                 mode,
                 format!(
-                    "{name}: none of the {} grid via-points gave a trajectory that passes the ground-truth check ({executable} had a joint solution at every step; smallest clearance {:.1} mm)",
+                    "{name}: none of the {} grid via-points gave a trajectory that passes the ground-truth check ({executable} had a joint solution at every step; smallest obstacle clearance {:.1} mm; e.g. {first})",
                     m.sweep.len(),
                     worst * 1e3
                 ),
@@ -1163,6 +1266,7 @@ mod tests {
             executable: true,
             clear,
             min_clearance_m: Some(0.0),
+            violation: None,
         }
     }
 
