@@ -45,7 +45,7 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 /// Names accepted by [`run`].
-pub const EXPERIMENTS: &[&str] = &["paper", "table2", "table3", "table4", "adapt"];
+pub const EXPERIMENTS: &[&str] = &["paper", "table2", "table3", "table4", "table5", "adapt"];
 
 /// Options shared by every experiment.
 #[derive(Debug, Clone)]
@@ -119,6 +119,7 @@ pub fn run(name: &str, opts: &ExperimentOptions) -> Result<ExperimentSummary> {
         "table2" => table2::run(opts),
         "table3" => table3::run(opts),
         "table4" => table4::run(opts),
+        "table5" => table5::run(opts),
         "adapt" => adapt::run(opts),
         other => Err(Error::UnknownExperiment {
             name: other.to_string(),

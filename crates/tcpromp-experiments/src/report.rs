@@ -4,7 +4,7 @@
 use crate::{ExperimentOptions, ExperimentSummary, Result};
 use std::fmt::Write as _;
 
-/// The paper's published values, for the side-by-side tables (Tables 2–4 of the paper).
+/// The paper's published values, for the side-by-side tables (Tables 2–5 of the paper).
 struct PaperTable {
     experiment: &'static str,
     title: &'static str,
@@ -148,6 +148,112 @@ const PAPER: &[PaperTable] = &[
             ],
         ],
     },
+    PaperTable {
+        experiment: "table5",
+        title: "Table 5 — multi-obstacle scenarios, 30 configurations per scenario (pose errors ΔP, path length L, energy efficiency η)",
+        columns: &[
+            "scenario",
+            "method",
+            "pose errors",
+            "path length",
+            "energy efficiency",
+            "success rate",
+            "offline time",
+            "online time",
+        ],
+        rows: &[
+            &[
+                "hazardous",
+                "stomp",
+                "0.81 ± 0.19",
+                "10.37 ± 1.52 m",
+                "63.25 ± 5.76 %",
+                "96.67 %",
+                "0",
+                "0.063 ± 0.023 s",
+            ],
+            &[
+                "hazardous",
+                "rrt_connect",
+                "0.87 ± 0.13",
+                "11.36 ± 2.34 m",
+                "59.25 ± 6.38 %",
+                "100 %",
+                "0",
+                "0.054 ± 0.068 s",
+            ],
+            &[
+                "hazardous",
+                "ours",
+                "0.15 ± 0.05",
+                "0.82 ± 0.03 m",
+                "84.62 ± 2.34 %",
+                "96.67 %",
+                "304.2 ± 42.4 s",
+                "0.015 ± 0.004 s",
+            ],
+            &[
+                "infinitely_high",
+                "stomp",
+                "0.75 ± 0.14",
+                "6.72 ± 0.96 m",
+                "68.64 ± 3.28 %",
+                "83.33 %",
+                "0",
+                "0.123 ± 0.032 s",
+            ],
+            &[
+                "infinitely_high",
+                "rrt_connect",
+                "0.82 ± 0.25",
+                "7.48 ± 2.31 m",
+                "67.24 ± 2.48 %",
+                "80.00 %",
+                "0",
+                "0.086 ± 0.029 s",
+            ],
+            &[
+                "infinitely_high",
+                "ours",
+                "0.22 ± 0.12",
+                "0.52 ± 0.04 m",
+                "86.26 ± 1.34 %",
+                "93.33 %",
+                "2.83 ± 0.65 s",
+                "0.017 ± 0.006 s",
+            ],
+            &[
+                "varying",
+                "stomp",
+                "0.76 ± 0.13",
+                "9.52 ± 1.46 m",
+                "56.72 ± 4.38 %",
+                "100 %",
+                "0",
+                "0.076 ± 0.024 s",
+            ],
+            &[
+                "varying",
+                "rrt_connect",
+                "0.68 ± 0.25",
+                "10.28 ± 2.74 m",
+                "53.47 ± 2.42 %",
+                "100 %",
+                "0",
+                "0.046 ± 0.013 s",
+            ],
+            &[
+                "varying",
+                "ours",
+                "0.09 ± 0.02",
+                "0.42 ± 0.02 m",
+                "93.25 ± 1.59 %",
+                "100 %",
+                "4.96 ± 0.35 s",
+                "0.012 ± 0.003 s",
+            ],
+        ],
+    },
 ];
 
 fn escape(s: &str) -> String {
@@ -215,8 +321,71 @@ fn paper_table(t: &PaperTable) -> String {
     h
 }
 
+/// Table 5 with the paper's values and the measured ones in the same row, per (scenario,
+/// method): paper | measured for ΔP, L, η, success rate, offline and online time.
+fn table5_side_by_side(measured: &[serde_json::Value]) -> Option<String> {
+    let paper = PAPER.iter().find(|p| p.experiment == "table5")?;
+    let pm = |r: &serde_json::Value, k: &str, unit: &str, scale: f64| -> String {
+        match (
+            r[format!("{k}_mean")].as_f64(),
+            r[format!("{k}_std")].as_f64(),
+        ) {
+            (Some(m), Some(s)) => format!("{:.3} ± {:.3}{unit}", m * scale, s * scale),
+            _ => "— (no success)".into(),
+        }
+    };
+    let mut h = String::from(
+        "<p>Table 5, the paper's values (grey) beside the measured ones (this run), same row:</p>\
+         <table><tr><th>scenario</th><th>method</th><th>n</th>",
+    );
+    for c in [
+        "pose errors ΔP (rad)",
+        "path length L",
+        "energy efficiency η",
+        "success rate",
+        "offline time",
+        "online time (mean)",
+    ] {
+        let _ = write!(
+            h,
+            "<th class=\"paper\">{0} — paper</th><th>{0} — measured</th>",
+            escape(c)
+        );
+    }
+    h.push_str("</tr>");
+    for r in measured {
+        let (Some(sc), Some(me)) = (r["scenario"].as_str(), r["method"].as_str()) else {
+            continue;
+        };
+        let p = paper.rows.iter().find(|p| p[0] == sc && p[1] == me);
+        let pc = |i: usize| p.map_or("—".to_string(), |p| escape(p[i]));
+        let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+        let cells = [
+            (pc(2), pm(r, "pose_change", "", 1.0)),
+            (pc(3), pm(r, "path_length_m", " m", 1.0)),
+            (pc(4), pm(r, "energy_efficiency", " %", 100.0)),
+            (pc(5), format!("{:.2} %", 100.0 * f("success_rate"))),
+            (pc(6), format!("{:.3} s", f("offline_time_s_mean"))),
+            (pc(7), format!("{:.4} s", f("online_time_s_mean"))),
+        ];
+        let _ = write!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{}</td>",
+            escape(sc),
+            escape(me),
+            r["n"]
+        );
+        for (a, b) in cells {
+            let _ = write!(h, "<td class=\"paper\">{a}</td><td>{b}</td>");
+        }
+        h.push_str("</tr>");
+    }
+    h.push_str("</table>");
+    Some(h)
+}
+
 /// Experiments the report runs, in order.
-pub const REPORT_EXPERIMENTS: &[&str] = &["table2", "table3", "table4"];
+pub const REPORT_EXPERIMENTS: &[&str] = &["table2", "table3", "table4", "table5"];
 
 /// Runs every experiment of [`REPORT_EXPERIMENTS`] into `opts.out_dir` and writes `report.html`.
 /// An experiment that fails is shown in the report with its error, and makes the whole run fail
@@ -240,7 +409,11 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
                 text.push_str(&summary.text);
                 text.push('\n');
                 let _ = write!(body, "<p class=\"meta\">ran in {secs:.2} s</p>");
-                if let Some(p) = PAPER.iter().find(|p| p.experiment == name) {
+                // Table 5 has the paper's values in the measured rows (table5_side_by_side).
+                if let Some(p) = PAPER
+                    .iter()
+                    .find(|p| p.experiment == name && name != "table5")
+                {
                     body.push_str(&paper_table(p));
                 }
                 let json_path = opts.out_dir.join(format!("{name}.json"));
@@ -248,6 +421,11 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
                     if let Ok(serde_json::Value::Array(rows)) =
                         serde_json::from_str::<serde_json::Value>(&s)
                     {
+                        if name == "table5" {
+                            if let Some(t) = table5_side_by_side(&rows) {
+                                body.push_str(&t);
+                            }
+                        }
                         let _ = write!(body, "<p>Measured ({name}.json):</p>{}", json_table(&rows));
                     }
                 }
@@ -290,7 +468,7 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
         "<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>tcpromp report</title><style>\
          body{{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}}\
          table{{border-collapse:collapse;margin:.5em 0}}td,th{{border:1px solid #bbb;padding:3px 8px;text-align:right}}\
-         th{{background:#eee}}table.paper td,table.paper th{{color:#555}}p.paper{{margin-bottom:0;color:#555}}\
+         th{{background:#eee}}table.paper td,table.paper th,td.paper,th.paper{{color:#555}}p.paper{{margin-bottom:0;color:#555}}\
          figure{{display:inline-block;margin:.5em}}img{{max-width:520px}}pre{{background:#f6f6f6;padding:.5em;overflow-x:auto}}\
          .error{{color:#b00;font-weight:bold}}.meta{{color:#777}}</style></head><body>\
          <h1>tcpromp — the paper's experiments, reproduced</h1>\

@@ -8,7 +8,8 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 pub struct Args {
     /// Which experiment: table2 (similarity vs DMP), table3 (smoothness vs VMP), table4
-    /// (Algorithm 1 vs constrained ProMPs of ref. [22]), adapt (Algorithm 2 on the paper's scenes
+    /// (Algorithm 1 vs constrained ProMPs of ref. [22]), table5 (Algorithm 2 vs STOMP and
+    /// RRT-Connect, Figure 7), adapt (Algorithm 2 on the paper's scenes
     /// and the varied configurations, §4.1–4.2, Figure 5), or paper (all of them and
     /// OUT/report.html).
     pub name: String,
@@ -22,7 +23,8 @@ pub struct Args {
     /// Seed of every random choice.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
-    /// Table 4 only: configurations per scenario (default: the paper's 30; 1 with --quick).
+    /// Tables 4, 5 and adapt: configurations per scenario (default: the paper's 30; fewer with
+    /// --quick).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
     pub configurations: Option<u64>,
     /// Table 4 only: on how many of the configurations ref. [22] also runs (default: all, as
