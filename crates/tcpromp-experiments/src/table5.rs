@@ -684,7 +684,7 @@ pub fn cases(n: usize, seed: u64, opts: &AdaptOptions) -> Result<Vec<Table5Case>
     Ok(out)
 }
 
-/// Runs Table 5 and Figure 7 (see the module documentation): writes the files of [`write`] and
+/// Runs Table 5 and Figure 7 (see the module documentation): writes the files of [`write()`] and
 /// `fig7b.svg` (configuration 0 of the first scenario).
 ///
 /// # Errors
