@@ -489,3 +489,29 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
         None => Ok(ExperimentSummary { files, text }),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table5_puts_the_papers_values_in_the_measured_row() {
+        let rows = vec![
+            serde_json::json!({"scenario": "hazardous", "method": "ours", "pose_change_mean": 1.5,
+                "pose_change_std": 0.25, "path_length_m_mean": 0.5, "path_length_m_std": 0.125,
+                "energy_efficiency_mean": 0.5, "energy_efficiency_std": 0.0625,
+                "success_rate": 0.5, "offline_time_s_mean": 2.0, "online_time_s_mean": 0.01, "n": 2}),
+            serde_json::json!({"scenario": "varying", "method": "stomp", "pose_change_mean": null,
+                "pose_change_std": null, "path_length_m_mean": null, "path_length_m_std": null,
+                "energy_efficiency_mean": null, "energy_efficiency_std": null,
+                "success_rate": 0.0, "offline_time_s_mean": 0.0, "online_time_s_mean": 0.2, "n": 2}),
+        ];
+        let h = table5_side_by_side(&rows).unwrap();
+        let trs: Vec<&str> = h.split("<tr>").skip(2).collect();
+        assert_eq!(trs.len(), 2);
+        // Paper and measured values of ours/hazardous in one row.
+        assert!(trs[0].contains("0.15 ± 0.05") && trs[0].contains("1.500 ± 0.250"));
+        assert!(trs[0].contains("304.2 ± 42.4 s") && trs[0].contains("50.00 %"));
+        assert!(trs[1].contains("0.76 ± 0.13") && trs[1].contains("— (no success)"));
+    }
+}
