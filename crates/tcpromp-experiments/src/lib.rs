@@ -12,6 +12,7 @@ pub mod scenarios;
 pub mod table2;
 pub mod table3;
 pub mod table4;
+pub mod taskspace;
 
 /// Errors of the experiment runners.
 #[derive(Debug, thiserror::Error)]
@@ -43,7 +44,7 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 /// Names accepted by [`run`].
-pub const EXPERIMENTS: &[&str] = &["paper", "table2", "table3", "table4"];
+pub const EXPERIMENTS: &[&str] = &["paper", "table2", "table3", "table4", "taskspace"];
 
 /// Options shared by every experiment.
 #[derive(Debug, Clone)]
@@ -117,6 +118,7 @@ pub fn run(name: &str, opts: &ExperimentOptions) -> Result<ExperimentSummary> {
         "table2" => table2::run(opts),
         "table3" => table3::run(opts),
         "table4" => table4::run(opts),
+        "taskspace" => taskspace::run(opts),
         other => Err(Error::UnknownExperiment {
             name: other.to_string(),
         }),

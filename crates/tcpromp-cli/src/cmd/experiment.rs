@@ -8,7 +8,8 @@ use std::path::PathBuf;
 #[derive(clap::Args)]
 pub struct Args {
     /// Which experiment: table2 (similarity vs DMP), table3 (smoothness vs VMP), table4
-    /// (Algorithm 1 vs constrained ProMPs of ref. [22]).
+    /// (Algorithm 1 vs constrained ProMPs of ref. [22]), taskspace (generated 2-D instances of
+    /// ref. [22]'s obstacle environment, Algorithm 1 vs ref. [22] default and official).
     pub name: String,
     /// Output folder for JSON, CSV and SVG files (created when missing).
     #[arg(long, default_value = "out")]
@@ -19,7 +20,8 @@ pub struct Args {
     /// Seed of every random choice.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
-    /// Table 4 only: configurations per scenario (default: the paper's 30; 1 with --quick).
+    /// Table 4: configurations per scenario (default: the paper's 30; 1 with --quick);
+    /// taskspace: instances (default 30; 3 with --quick).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
     pub configurations: Option<u64>,
     /// Table 4 only: on how many of the configurations ref. [22] also runs (default: all, as

@@ -267,6 +267,72 @@ pub fn gamma_cdf_with_derivatives(x: f64, shape: f64, rate: f64) -> GammaCdf {
     }
 }
 
+/// ln Φ(x) and its derivative d ln Φ/dx = φ(x)/Φ(x), finite for every finite x (no underflow:
+/// for x < −5 the Mills ratio Φ(x)/φ(x) comes from its continued fraction
+/// 1/(−x + 1/(−x + 2/(−x + …))), so ln Φ = ln φ(x) + ln R and d ln Φ/dx = 1/R).
+pub fn log_normal_cdf(x: f64) -> (f64, f64) {
+    if x >= -8.0 {
+        let p = normal_cdf(x);
+        return (p.ln(), normal_pdf(x) / p);
+    }
+    // Lentz evaluation of R(x) = 1/(t + 1/(t + 2/(t + 3/(t + …)))), t = −x > 8.
+    let t = -x;
+    let mut f = t;
+    let mut c = t;
+    let mut d = 0.0;
+    for n in 1..200 {
+        let a = n as f64;
+        d = t + a * d;
+        d = if d.abs() < LENTZ_TINY { LENTZ_TINY } else { d };
+        c = t + a / c;
+        c = if c.abs() < LENTZ_TINY { LENTZ_TINY } else { c };
+        d = 1.0 / d;
+        let delta = c * d;
+        f *= delta;
+        if (delta - 1.0).abs() < 1e-16 {
+            break;
+        }
+    }
+    let r = 1.0 / f;
+    let ln_phi = -0.5 * x * x - 0.5 * (2.0 * std::f64::consts::PI).ln();
+    (ln_phi + r.ln(), 1.0 / r)
+}
+
+/// ln P(k, y) with ∂ln P/∂k and ∂ln P/∂y, finite where P underflows (y far below k): there the
+/// power series P = yᵏ e^(−y)/Γ(k+1) · S, S = Σₙ yⁿ/((k+1)…(k+n)), is summed with its
+/// derivatives and its prefactor kept as a logarithm. Above y = k + 1 (where P ≥ ½ roughly and
+/// cannot underflow) it is ln of [`regularized_lower_gamma`]. Returned as
+/// (ln P, ∂ln P/∂k, ∂ln P/∂y); `y ≤ 0` gives (−∞, 0, 0).
+pub fn log_regularized_lower_gamma(shape: f64, y: f64) -> (f64, f64, f64) {
+    let k = shape;
+    if y <= 0.0 || k.is_nan() || k <= 0.0 {
+        return (f64::NEG_INFINITY, 0.0, 0.0);
+    }
+    if y >= k + 1.0 {
+        let p = regularized_lower_gamma(k, y);
+        return (p.value.ln(), p.d_shape / p.value, p.d_y / p.value);
+    }
+    // Terms t_n = yⁿ/((k+1)…(k+n)): ∂t_n/∂k = −t_n Σ_{j≤n} 1/(k+j), ∂t_n/∂y = n t_n / y.
+    let (mut term, mut harmonic) = (1.0, 0.0);
+    let (mut sum, mut sum_k, mut sum_y) = (1.0, 0.0, 0.0);
+    for n in 1..GAMMA_MAX_ITERATIONS {
+        let a = k + n as f64;
+        term *= y / a;
+        harmonic += 1.0 / a;
+        let d_term_k = -term * harmonic;
+        sum += term;
+        sum_k += d_term_k;
+        sum_y += n as f64 * term / y;
+        if term < GAMMA_SERIES_EPS * sum && d_term_k.abs() <= GAMMA_SERIES_EPS * sum_k.abs() {
+            break;
+        }
+    }
+    let ln_p = k * y.ln() - y - ln_gamma(k + 1.0) + sum.ln();
+    let d_k = y.ln() - digamma(k + 1.0) + sum_k / sum;
+    let d_y = k / y - 1.0 + sum_y / sum;
+    (ln_p, d_k, d_y)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -40,6 +40,14 @@ pub struct Evaluation {
     pub grad_mu: Vec<f64>,
     /// ∂F_j/∂log σ_k, row-major `n_constraints × n_dofs`; empty when gradients were not asked for.
     pub grad_log_sigma: Vec<f64>,
+    /// Log form, optional: ln F_j of every constraint, for sets that can evaluate it where F_j
+    /// underflows (empty when the set does not provide it; then ln F_j = ln(`probabilities[j]`)).
+    pub log_probabilities: Vec<f64>,
+    /// Log form, optional: ∂ln F_j/∂μ_k, row-major like `grad_mu`; finite and useful where
+    /// F_j and ∂F_j underflow. Empty when not provided (then ∂F_j/F_j is used).
+    pub log_grad_mu: Vec<f64>,
+    /// Log form, optional: ∂ln F_j/∂log σ_k, as `log_grad_mu`.
+    pub log_grad_log_sigma: Vec<f64>,
 }
 
 impl Evaluation {
@@ -57,6 +65,22 @@ impl Evaluation {
         self.grad_mu.resize(g, 0.0);
         self.grad_log_sigma.clear();
         self.grad_log_sigma.resize(g, 0.0);
+        self.log_probabilities.clear();
+        self.log_grad_mu.clear();
+        self.log_grad_log_sigma.clear();
+    }
+
+    /// Sizes the optional log-form buffers (ln F_j = `probabilities`' logarithm, log-form
+    /// gradients zero) for a set that fills them.
+    pub fn enable_log_form(&mut self) {
+        let m = self.probabilities.len();
+        self.log_probabilities.clear();
+        self.log_probabilities.resize(m, 0.0);
+        let g = self.grad_mu.len();
+        self.log_grad_mu.clear();
+        self.log_grad_mu.resize(g, 0.0);
+        self.log_grad_log_sigma.clear();
+        self.log_grad_log_sigma.resize(g, 0.0);
     }
 }
 

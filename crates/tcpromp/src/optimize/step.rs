@@ -373,22 +373,66 @@ impl Objective for Lagrangian<'_> {
             grad[k] = gm;
             grad[n + k] = gs;
         }
-        for (j, (&l, (&a, &p))) in self
-            .lambda
-            .iter()
-            .zip(self.alpha.iter().zip(&eval.probabilities))
-            .enumerate()
-        {
-            value += l * (a - p);
-            let row_mu = &eval.grad_mu[j * n..(j + 1) * n];
-            let row_ls = &eval.grad_log_sigma[j * n..(j + 1) * n];
-            for k in 0..n {
-                grad[k] -= l * row_mu[k];
-                grad[n + k] -= l * row_ls[k];
+        let mut row = vec![0.0; 2 * n];
+        for (j, (&l, &a)) in self.lambda.iter().zip(self.alpha).enumerate() {
+            let (shortfall, _) = term_row(eval, j, n, a, &mut row);
+            value += l * shortfall;
+            for (g, r) in grad.iter_mut().zip(&row) {
+                *g -= l * r;
             }
         }
         value
     }
+}
+
+/// Below this F_j the constraint term of the Lagrangian switches to its log form (module
+/// header, "Log form").
+pub const LOG_FORM_BELOW: f64 = 0.01;
+
+/// The constraint term h_j with λ_j·h_j in L, and its θ-gradient −∇h_j written into `row`
+/// (length 2n: μ then log σ). Returns (h_j, the value whose shortfall the dual step closes:
+/// F_j, or F₀·ln F_j in the log form).
+///
+/// Above F₀ = [`LOG_FORM_BELOW`] h_j = α_j − F_j, the paper's term. Below it
+/// h_j = α_j − F₀ − F₀·(ln F_j − ln F₀): C¹ at F₀, the same minimisers wherever an optimum meets
+/// its constraint (F_j ≥ α_j > F₀), and a gradient F₀·∇ln F_j that stays finite and useful
+/// where F_j and ∇F_j underflow (ln F_j and its gradient from the set's log form, else ∇F_j/F_j;
+/// a set without log form whose F_j is exactly 0 keeps the paper's term).
+fn term_row(eval: &Evaluation, j: usize, n: usize, alpha: f64, row: &mut [f64]) -> (f64, bool) {
+    let p = eval.probabilities[j];
+    let has_log = !eval.log_probabilities.is_empty();
+    let has_log_grad = !eval.log_grad_mu.is_empty();
+    let lp = if has_log {
+        eval.log_probabilities[j]
+    } else {
+        p.ln()
+    };
+    if p >= LOG_FORM_BELOW || !lp.is_finite() || !(has_log_grad || p > 0.0) {
+        if !eval.grad_mu.is_empty() {
+            row[..n].copy_from_slice(&eval.grad_mu[j * n..(j + 1) * n]);
+            row[n..].copy_from_slice(&eval.grad_log_sigma[j * n..(j + 1) * n]);
+        }
+        return (alpha - p, false);
+    }
+    let f0 = LOG_FORM_BELOW;
+    if !eval.grad_mu.is_empty() {
+        for k in 0..n {
+            let (gm, gs) = if has_log_grad {
+                (
+                    eval.log_grad_mu[j * n + k],
+                    eval.log_grad_log_sigma[j * n + k],
+                )
+            } else {
+                (
+                    eval.grad_mu[j * n + k] / p,
+                    eval.grad_log_sigma[j * n + k] / p,
+                )
+            };
+            row[k] = f0 * gm;
+            row[n + k] = f0 * gs;
+        }
+    }
+    (alpha - f0 - f0 * (lp - f0.ln()), true)
 }
 
 /// Probabilities F_j at (μ, σ), without gradients.
@@ -515,10 +559,22 @@ pub fn optimize_step(
     // The rows g_j (θ-gradients), their D^½-norms, and S = G H⁻¹ Gᵀ at the cached evaluation.
     let sensitivity = |eval: &Evaluation, memory: Option<&LbfgsMemory>| {
         let mut g = vec![0.0; m * 2 * n];
+        // The shortfall each dual step should close: on the probit scale, or F₀·(ln α − ln F)
+        // for a term in its log form (the row is then F₀·∇ln F).
+        let mut targets = vec![0.0; m];
         for j in 0..m {
-            g[j * 2 * n..j * 2 * n + n].copy_from_slice(&eval.grad_mu[j * n..(j + 1) * n]);
-            g[j * 2 * n + n..(j + 1) * 2 * n]
-                .copy_from_slice(&eval.grad_log_sigma[j * n..(j + 1) * n]);
+            let (_, log) = term_row(eval, j, n, alpha[j], &mut g[j * 2 * n..(j + 1) * 2 * n]);
+            let p = eval.probabilities[j];
+            targets[j] = if log {
+                let lp = if eval.log_probabilities.is_empty() {
+                    p.ln()
+                } else {
+                    eval.log_probabilities[j]
+                };
+                LOG_FORM_BELOW * (alpha[j].ln() - lp)
+            } else {
+                probit_residual(alpha[j], p)
+            };
         }
         let norms: Vec<f64> = (0..m)
             .map(|j| {
@@ -560,40 +616,36 @@ pub fn optimize_step(
                 s[j * m + i] = v;
             }
         }
-        (norms, s)
+        (norms, s, targets)
     };
     // The next multipliers of the DualNewton schedule, and the violated constraints that have no
     // gradient.
-    let newton_update = |lambda: &[f64], probs: &[f64], norms: &[f64], s: &[f64], limit: bool| {
-        let residual: Vec<f64> = alpha.iter().zip(probs).map(|(a, p)| a - p).collect();
-        let free: Vec<bool> = norms.iter().map(|g| *g > NO_GRADIENT).collect();
-        let target: Vec<f64> = alpha
-            .iter()
-            .zip(probs)
-            .map(|(a, p)| probit_residual(*a, *p))
-            .collect();
-        let mut next = dual_newton_target(s, &target, lambda, &free, opts.lambda_floor);
-        let mut stuck = false;
-        for j in 0..m {
-            if free[j] {
-                // A decrease that moves ∇_θ L by more than `settle_tol` (it changes θ) is
-                // limited; one that does not (a constraint that no longer acts) is not.
-                let moves = (lambda[j] - next[j]) * norms[j] > opts.settle_tol;
-                if limit && moves {
-                    next[j] = next[j].max(lambda[j] / opts.max_ratio);
+    let newton_update =
+        |lambda: &[f64], probs: &[f64], norms: &[f64], s: &[f64], target: &[f64], limit: bool| {
+            let residual: Vec<f64> = alpha.iter().zip(probs).map(|(a, p)| a - p).collect();
+            let free: Vec<bool> = norms.iter().map(|g| *g > NO_GRADIENT).collect();
+            let mut next = dual_newton_target(s, target, lambda, &free, opts.lambda_floor);
+            let mut stuck = false;
+            for j in 0..m {
+                if free[j] {
+                    // A decrease that moves ∇_θ L by more than `settle_tol` (it changes θ) is
+                    // limited; one that does not (a constraint that no longer acts) is not.
+                    let moves = (lambda[j] - next[j]) * norms[j] > opts.settle_tol;
+                    if limit && moves {
+                        next[j] = next[j].max(lambda[j] / opts.max_ratio);
+                    }
+                    if limit {
+                        next[j] = next[j].min((lambda[j] * opts.max_ratio).max(opts.lambda0));
+                    }
+                } else if residual[j] > opts.feasibility_tol {
+                    stuck = true;
+                    next[j] = lambda[j] * (eta[j] * residual[j]).exp();
+                } else {
+                    next[j] = opts.lambda_floor;
                 }
-                if limit {
-                    next[j] = next[j].min((lambda[j] * opts.max_ratio).max(opts.lambda0));
-                }
-            } else if residual[j] > opts.feasibility_tol {
-                stuck = true;
-                next[j] = lambda[j] * (eta[j] * residual[j]).exp();
-            } else {
-                next[j] = opts.lambda_floor;
             }
-        }
-        (next, stuck)
-    };
+            (next, stuck)
+        };
 
     let (initial, initial_start) = lag.with_evaluation(&theta, |e| {
         let p = e.probabilities.clone();
@@ -602,14 +654,15 @@ pub fn optimize_step(
     });
     let mut probs = initial.clone();
     let prior_estimate = initial_start.is_some();
-    let prior_has_gradient: Vec<bool> =
-        initial_start.as_ref().map_or(vec![true; m], |(norms, _)| {
+    let prior_has_gradient: Vec<bool> = initial_start
+        .as_ref()
+        .map_or(vec![true; m], |(norms, _, _)| {
             norms.iter().map(|g| *g > NO_GRADIENT).collect()
         });
     let mut rounds_taken_back = 0;
-    if let Some((norms, s)) = initial_start {
+    if let Some((norms, s, targets)) = initial_start {
         let zero = vec![opts.lambda_floor; m];
-        let (l0, _) = newton_update(&zero, &probs, &norms, &s, false);
+        let (l0, _) = newton_update(&zero, &probs, &norms, &s, &targets, false);
         lag.set_lambda(&l0);
     }
     // The last round that met every constraint (θ, its probabilities, its L-BFGS memory, and
@@ -654,9 +707,9 @@ pub fn optimize_step(
         let lambda = lag.lambda().to_vec();
         let next = if newton {
             let mem = (opts.inner_solver == InnerSolver::Own).then_some(&memory);
-            let (norms, s, p) = lag.with_evaluation(&theta, |e| {
-                let (norms, s) = sensitivity(e, mem);
-                (norms, s, e.probabilities.clone())
+            let (norms, s, targets, p) = lag.with_evaluation(&theta, |e| {
+                let (norms, s, targets) = sensitivity(e, mem);
+                (norms, s, targets, e.probabilities.clone())
             });
             probs = p;
             let violation = alpha
@@ -713,7 +766,7 @@ pub fn optimize_step(
                     lambda: lambda.clone(),
                 });
             }
-            let (next, stuck) = newton_update(&lambda, &probs, &norms, &s, true);
+            let (next, stuck) = newton_update(&lambda, &probs, &norms, &s, &targets, true);
             let settle: f64 = (0..m).map(|j| (next[j] - lambda[j]).abs() * norms[j]).sum();
             let inner_done = res.status != LbfgsStatus::MaxIters;
             if feasible(&probs) && inner_done && settle <= opts.settle_tol {

@@ -11,7 +11,9 @@
 //! | E, V | `e`, `v` | mean and (population) variance over S |
 
 use crate::constraints::cdf::regularized_lower_gamma;
-use crate::constraints::cdf::{normal_cdf, normal_pdf};
+use crate::constraints::cdf::{
+    log_normal_cdf, log_regularized_lower_gamma, normal_cdf, normal_pdf,
+};
 use crate::constraints::{ConstraintSet, Evaluation};
 
 /// Largest number of dimensions of a set (the problem parser allows 1–10).
@@ -265,6 +267,7 @@ impl ConstraintSet for TaskSpaceSet {
         let n = self.n_dims;
         let m = self.constraints.len();
         out.reset(m, n, with_gradient);
+        out.enable_log_form();
         let n_corners = self.signs.len();
         let inv = 1.0 / n_corners.max(1) as f64;
         // Corner buffers only for the point sets (the tangent estimate needs none).
@@ -293,11 +296,17 @@ impl ConstraintSet for TaskSpaceSet {
                 // Exact: P = Φ((hi − μ)/σ) − Φ((lo − μ)/σ).
                 let (m, sd) = (mu[dim], sigma[dim]);
                 let (zh, zl) = ((hi - m) / sd, (lo - m) / sd);
-                out.probabilities[j] = (normal_cdf(zh) - normal_cdf(zl)).clamp(0.0, 1.0);
+                let p = (normal_cdf(zh) - normal_cdf(zl)).clamp(0.0, 1.0);
+                out.probabilities[j] = p;
+                out.log_probabilities[j] = p.ln();
                 if with_gradient {
                     let (ph, pl) = (normal_pdf(zh), normal_pdf(zl));
                     out.grad_mu[j * n + dim] = -(ph - pl) / sd;
                     out.grad_log_sigma[j * n + dim] = -(ph * zh - pl * zl);
+                    if p > 0.0 {
+                        out.log_grad_mu[j * n + dim] = out.grad_mu[j * n + dim] / p;
+                        out.log_grad_log_sigma[j * n + dim] = out.grad_log_sigma[j * n + dim] / p;
+                    }
                 }
                 continue;
             }
@@ -339,10 +348,14 @@ impl ConstraintSet for TaskSpaceSet {
             };
             let (p, dp_de, dp_dv) = probability_from_moments(c, e, v);
             out.probabilities[j] = p.clamp(0.0, 1.0);
+            let (lp, dlp_de, dlp_dv) = log_probability_from_moments(c, e, v);
+            out.log_probabilities[j] = lp.min(0.0);
             if with_gradient {
                 for k in 0..n {
                     out.grad_mu[j * n + k] = dp_de * de_mu[k] + dp_dv * dv_mu[k];
                     out.grad_log_sigma[j * n + k] = dp_de * de_ls[k] + dp_dv * dv_ls[k];
+                    out.log_grad_mu[j * n + k] = dlp_de * de_mu[k] + dlp_dv * dv_mu[k];
+                    out.log_grad_log_sigma[j * n + k] = dlp_de * de_ls[k] + dlp_dv * dv_ls[k];
                 }
             }
         }
@@ -390,6 +403,41 @@ fn probability_from_moments(c: &TaskConstraint, e: f64, v: f64) -> (f64, f64, f6
                 p,
                 dp_da * da_de + dp_dx * dx_de,
                 dp_da * da_dv + dp_dx * dx_dv,
+            )
+        }
+    }
+}
+
+/// The log form of [`probability_from_moments`]: (ln P, ∂ln P/∂E, ∂ln P/∂V), finite where P
+/// underflows (Gaussian: [`log_normal_cdf`]; Gamma: [`log_regularized_lower_gamma`]).
+fn log_probability_from_moments(c: &TaskConstraint, e: f64, v: f64) -> (f64, f64, f64) {
+    if v <= DEGENERATE_VAR {
+        let (p, _, _) = probability_from_moments(c, e, v);
+        return (p.ln(), 0.0, 0.0);
+    }
+    let sd = v.sqrt();
+    match c {
+        TaskConstraint::Repeller { .. } => {
+            let z = e / sd;
+            let (lp, m) = log_normal_cdf(z);
+            (lp, m / sd, -m * z / (2.0 * v))
+        }
+        TaskConstraint::Wall { .. } => {
+            let z = -e / sd;
+            let (lp, m) = log_normal_cdf(z);
+            (lp, -m / sd, -m * z / (2.0 * v))
+        }
+        TaskConstraint::Range { .. } => unreachable!("evaluated exactly"),
+        TaskConstraint::Waypoint { tolerance, .. } => {
+            let e = e.max(1e-300);
+            let (shape, d2) = (e * e / v, tolerance * tolerance);
+            let (lp, dlp_da, dlp_dx) = log_regularized_lower_gamma(shape, e * d2 / v);
+            let (da_de, da_dv) = (2.0 * e / v, -e * e / (v * v));
+            let (dx_de, dx_dv) = (d2 / v, -e * d2 / (v * v));
+            (
+                lp,
+                dlp_da * da_de + dlp_dx * dx_de,
+                dlp_da * da_dv + dlp_dx * dx_dv,
             )
         }
     }
@@ -686,5 +734,203 @@ mod tests {
         s.evaluate(&[0.0, 0.0], &[1.0, 1.0], true, &mut e);
         assert!((e.probabilities[0] - 1.0).abs() < 1e-15);
         assert!(e.grad_mu.iter().all(|g| g.is_finite()));
+    }
+
+    /// ln Φ and its derivative against ln(Φ) where Φ is representable, and against central
+    /// differences of ln Φ itself down to x = −200 (Φ ≈ 10⁻⁸⁶⁸⁹, far below f64).
+    #[test]
+    fn log_normal_cdf_matches_ln_phi_and_its_central_differences() {
+        use crate::constraints::cdf::log_normal_cdf;
+        for x in [-8.0, -5.5, -1.0, 0.0, 2.0] {
+            let (lp, d) = log_normal_cdf(x);
+            let reference = normal_cdf(x).ln();
+            assert!(
+                (lp - reference).abs() <= 1e-14 * reference.abs().max(1.0),
+                "{x}: {lp} vs {reference}"
+            );
+            let reference_d = normal_pdf(x) / normal_cdf(x);
+            assert!(
+                (d - reference_d).abs() <= 1e-14 * reference_d.max(1.0),
+                "{x}: {d} vs {reference_d}"
+            );
+        }
+        // Beyond −8, the continued fraction against ln(erfc(−x/√2)/2) of Python's math.erfc
+        // (statrs' erfc is 1e-12 off there: −39.1973964281651 at −8.5).
+        for (x, reference) in [
+            (-8.5, -39.197396428217665),
+            (-11.4, -68.34010387363433),
+            (-20.0, -203.91715537109724),
+            (-37.0, -689.0305855768905),
+        ] {
+            let (lp, _) = log_normal_cdf(x);
+            assert!(
+                (lp - reference).abs() <= 1e-14 * reference.abs(),
+                "{x}: {lp} vs {reference}"
+            );
+        }
+        for x in [-200.0, -60.0, -39.0, -11.4, -6.0] {
+            let (lp, d) = log_normal_cdf(x);
+            assert!(lp.is_finite() && d.is_finite() && d > 0.0);
+            let h = 1e-5;
+            let fd = (log_normal_cdf(x + h).0 - log_normal_cdf(x - h).0) / (2.0 * h);
+            assert!((fd - d).abs() <= 1e-6 * d, "{x}: {d} vs {fd}");
+        }
+    }
+
+    /// ln P(k, y) against ln of statrs' P where representable, and its derivatives against
+    /// central differences, also where P ≈ 10⁻³⁰ and where P underflows (k = 2000, y = 100).
+    #[test]
+    fn log_lower_gamma_matches_statrs_and_central_differences() {
+        use crate::constraints::cdf::log_regularized_lower_gamma as lg;
+        use statrs::function::gamma::gamma_lr;
+        for (k, y) in [
+            (2.0, 1.5),
+            (50.0, 20.0),
+            (613.7, 400.0),
+            (300.0, 280.0),
+            (10.0, 14.0),
+        ] {
+            let (lp, _, _) = lg(k, y);
+            let reference = gamma_lr(k, y).ln();
+            assert!(
+                (lp - reference).abs() <= 1e-10 * reference.abs().max(1.0),
+                "{k} {y}: {lp} vs {reference}"
+            );
+        }
+        // P(70, 12) ≈ 1e-30; P(2000, 100) ≈ 1e-3600.
+        let (lp30, _, _) = lg(70.0, 12.0);
+        assert!(
+            (lp30 / std::f64::consts::LN_10 + 30.0).abs() < 5.0,
+            "{lp30}"
+        );
+        for (k, y) in [(70.0, 12.0), (2000.0, 100.0), (5.0, 3.0)] {
+            let (lp, dk, dy) = lg(k, y);
+            assert!(lp.is_finite());
+            let (hk, hy) = (1e-6 * k, 1e-6 * y);
+            let fdk = (lg(k + hk, y).0 - lg(k - hk, y).0) / (2.0 * hk);
+            let fdy = (lg(k, y + hy).0 - lg(k, y - hy).0) / (2.0 * hy);
+            assert!(
+                (fdk - dk).abs() <= 1e-5 * dk.abs().max(1.0),
+                "{k} {y}: d/dk {dk} vs {fdk}"
+            );
+            assert!(
+                (fdy - dy).abs() <= 1e-5 * dy.abs().max(1.0),
+                "{k} {y}: d/dy {dy} vs {fdy}"
+            );
+        }
+    }
+
+    /// The set's log-form gradient rows against central differences of its ln F, at a wall with
+    /// F ≈ 10⁻³⁰, a repeller (tangent) with F ≈ 10⁻³⁰ and a waypoint with F ≈ 10⁻³⁰, for
+    /// both point sets.
+    #[test]
+    fn log_form_gradients_match_central_differences_at_f_1e_minus_30() {
+        let wall = TaskConstraint::Wall {
+            normal: vec![0.6, 0.8],
+            offset: 0.5,
+        };
+        let rep = TaskConstraint::Repeller {
+            center: vec![0.0, 0.0],
+            radius: 1.0,
+        };
+        let way = TaskConstraint::Waypoint {
+            point: vec![0.0, 0.0],
+            tolerance: 0.3,
+        };
+        let cases: Vec<(TaskConstraint, [f64; 2], [f64; 2], MomentSet)> = vec![
+            // nᵀμ − b = 1.14·… chosen so that z ≈ −11.4 (exact moments: sd = 0.1).
+            (
+                wall.clone(),
+                [0.6 * 1.64, 0.8 * 1.64],
+                [0.1, 0.1],
+                MomentSet::Tangent,
+            ),
+            (
+                wall,
+                [0.6 * 2.78, 0.8 * 2.78],
+                [0.1, 0.1],
+                MomentSet::Corners,
+            ),
+            (rep, [0.1, 0.43], [0.06, 0.05], MomentSet::Tangent),
+            (way, [1.2, 0.0], [0.1, 0.1], MomentSet::Tangent),
+        ];
+        for (c, mu, sigma, mode) in cases {
+            let mut s = TaskSpaceSet::new(2, vec![c], vec!["c".into()]).with_moment_set(mode);
+            if mode == MomentSet::Tangent
+                && matches!(s.constraints[0], TaskConstraint::Repeller { .. })
+            {
+                s = s.with_tangents(vec![Some(vec![0.0, 1.0])]);
+            }
+            let mut e = Evaluation::default();
+            s.evaluate(&mu, &sigma, true, &mut e);
+            let lp = e.log_probabilities[0];
+            assert!(
+                lp < -55.0 && lp > -85.0,
+                "{mode:?}: ln F {lp} is not about ln 1e-30"
+            );
+            let ls = [sigma[0].ln(), sigma[1].ln()];
+            let lnf = |m: [f64; 2], l: [f64; 2]| {
+                let mut ev = Evaluation::default();
+                s.evaluate(&m, &[l[0].exp(), l[1].exp()], false, &mut ev);
+                ev.log_probabilities[0]
+            };
+            let h = 1e-6;
+            for k in 0..2 {
+                let (mut mp, mut mm) = (mu, mu);
+                mp[k] += h;
+                mm[k] -= h;
+                let fd = (lnf(mp, ls) - lnf(mm, ls)) / (2.0 * h);
+                let g = e.log_grad_mu[k];
+                let norm = e.log_grad_mu[0].hypot(e.log_grad_mu[1]);
+                assert!(norm > 1.0, "{mode:?}: a useful gradient, not {norm}");
+                assert!(
+                    (fd - g).abs() <= 1e-5 * g.abs().max(1.0),
+                    "{mode:?} mu{k}: {g} vs {fd}"
+                );
+                let (mut lp_, mut lm) = (ls, ls);
+                lp_[k] += h;
+                lm[k] -= h;
+                let fd = (lnf(mu, lp_) - lnf(mu, lm)) / (2.0 * h);
+                let g = e.log_grad_log_sigma[k];
+                assert!(
+                    (fd - g).abs() <= 1e-5 * g.abs().max(1.0),
+                    "{mode:?} ls{k}: {g} vs {fd}"
+                );
+            }
+        }
+    }
+
+    /// A step that starts at F ≈ 10⁻³⁰, and one whose F underflows to 0, are driven to α by
+    /// Algorithm 1's step optimisation (the log form of the Lagrangian's term).
+    #[test]
+    fn a_step_starting_at_underflowing_f_reaches_alpha() {
+        use crate::optimize::{StepOptions, StepStatus, optimize_step};
+        let s = TaskSpaceSet::new(
+            2,
+            vec![TaskConstraint::Wall {
+                normal: vec![0.0, 1.0],
+                offset: 0.0,
+            }],
+            vec!["wall".into()],
+        )
+        .with_moment_set(MomentSet::Tangent);
+        for (y, what) in [(1.14, "F ≈ 1e-30"), (5.0, "F = 0 in f64")] {
+            let (mu0, sigma0) = ([0.0, y], [0.1, 0.1]);
+            let mut e = Evaluation::default();
+            s.evaluate(&mu0, &sigma0, false, &mut e);
+            assert!(e.probabilities[0] < 1e-29, "{what}: {}", e.probabilities[0]);
+            let r = optimize_step(0, &s, &mu0, &sigma0, &[0.95], &StepOptions::default());
+            assert!(
+                matches!(r.status, StepStatus::Converged | StepStatus::MaxIters),
+                "{what}: {:?} F {:?}",
+                r.status,
+                r.probabilities
+            );
+            assert!(
+                r.probabilities[0] >= 0.95 - 1e-4,
+                "{what}: {:?}",
+                r.probabilities
+            );
+        }
     }
 }

@@ -437,6 +437,17 @@ impl TaskSpaceProblem {
         at: &Marginals,
         sides: &[Vec<f64>],
     ) -> Vec<(TaskSpaceSet, Vec<f64>)> {
+        self.step_sets_without_ranges(at, sides, &vec![false; self.n_steps()])
+    }
+
+    /// As [`TaskSpaceProblem::step_sets_at`], without the range constraints at the steps where
+    /// `no_range[t]`.
+    pub fn step_sets_without_ranges(
+        &self,
+        at: &Marginals,
+        sides: &[Vec<f64>],
+        no_range: &[bool],
+    ) -> Vec<(TaskSpaceSet, Vec<f64>)> {
         let ranges = self.prior_ranges();
         (0..self.n_steps())
             .map(|t| {
@@ -444,7 +455,7 @@ impl TaskSpaceProblem {
                 let mut labels = Vec::new();
                 let mut alpha = Vec::new();
                 let mut tangents = Vec::new();
-                if self.range_constraints {
+                if self.range_constraints && !no_range[t] {
                     for (k, &(lo, hi)) in ranges[t].iter().enumerate() {
                         cs.push(TaskConstraint::Range { dim: k, lo, hi });
                         labels.push(format!("range x{k}"));
@@ -636,6 +647,7 @@ impl TaskSpaceProblem {
             })
         };
         let noise = vec![0.0; self.n_dims()];
+        let mut no_range = vec![false; self.n_steps()];
         let (mut w_mean, mut w_cov) = (self.w_mean.clone(), self.w_cov.clone());
         let mut initial = self.marginals_of(&w_mean, &w_cov)?;
         // The paper's detection (F < α) in the first pass; later passes allow the solver's
@@ -649,7 +661,7 @@ impl TaskSpaceProblem {
         let fit = loop {
             let t0 = std::time::Instant::now();
             // Tangent normals are taken at this pass's initial means.
-            let sets = self.step_sets_at(&initial, &sides);
+            let sets = self.step_sets_without_ranges(&initial, &sides, &no_range);
             let todo: Vec<usize> = (0..self.n_steps())
                 .into_par_iter()
                 .filter(|&t| violating(&sets, &initial, t, tol))
@@ -665,11 +677,44 @@ impl TaskSpaceProblem {
                     &opts.step,
                 )
             };
-            let new: Vec<StepReport> = if opts.sequential {
+            let mut new: Vec<StepReport> = if opts.sequential {
                 todo.iter().map(run).collect()
             } else {
                 todo.par_iter().map(run).collect()
             };
+            // Safety first: a step that cannot meet its range constraints together with the
+            // obstacles (the range μ⁰ ± 2σ⁰ of a prior conditioned on a nearby via-point can be
+            // narrower than the way around an obstacle) is optimised again without them, and
+            // keeps that result when it meets the rest; from then on the step has no range
+            // constraint, and the result says so (`range_dropped_steps`, not all feasible).
+            if self.range_constraints {
+                let retry: Vec<usize> = new
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, r)| r.status == StepStatus::Infeasible && !no_range[r.step])
+                    .map(|(i, _)| i)
+                    .collect();
+                if !retry.is_empty() {
+                    let mut flags = no_range.clone();
+                    retry.iter().for_each(|&i| flags[new[i].step] = true);
+                    let loose = self.step_sets_without_ranges(&initial, &sides, &flags);
+                    for i in retry {
+                        let t = new[i].step;
+                        let r = optimize_step(
+                            t,
+                            &loose[t].0,
+                            &initial.mu_at(t),
+                            &initial.sigma_at(t),
+                            &loose[t].1,
+                            &opts.step,
+                        );
+                        if matches!(r.status, StepStatus::Converged | StepStatus::MaxIters) {
+                            no_range[t] = true;
+                            new[i] = r;
+                        }
+                    }
+                }
+            }
             let mut targets = initial.clone();
             for r in &new {
                 for k in 0..self.n_dims() {
@@ -703,7 +748,7 @@ impl TaskSpaceProblem {
                 break fit;
             };
             tol = opts.step.feasibility_tol;
-            let next_sets = self.step_sets_at(&refitted, &sides);
+            let next_sets = self.step_sets_without_ranges(&refitted, &sides, &no_range);
             if !(0..self.n_steps())
                 .into_par_iter()
                 .any(|t| violating(&next_sets, &refitted, t, tol))
@@ -718,6 +763,7 @@ impl TaskSpaceProblem {
         feature_steps.sort_unstable();
         feature_steps.dedup();
         Ok(OursSolution {
+            range_dropped_steps: (0..self.n_steps()).filter(|&t| no_range[t]).collect(),
             parameters: ParameterCount::new(self.n_dims(), self.n_basis(), reports.len()),
             feature_steps,
             reports,
@@ -793,6 +839,9 @@ pub struct OursSolution {
     pub steps_per_pass: Vec<usize>,
     /// Why the passes ended.
     pub stop: PassStop,
+    /// Steps optimised without their range constraints, which could not be met together with
+    /// the obstacles there (see [`TaskSpaceProblem::solve_ours`]).
+    pub range_dropped_steps: Vec<usize>,
     /// The last refit: μ_w*, Σ_w* and its residuals.
     pub refit: RefitResult,
     /// Parameter counts.
@@ -914,14 +963,15 @@ impl TaskSpaceProblem {
         seed: u64,
     ) -> Result<TaskSpaceReport> {
         let s = self.solve_ours(opts)?;
-        let all_feasible = s
-            .reports
-            .iter()
-            .all(|r| matches!(r.status, StepStatus::Converged | StepStatus::MaxIters));
+        let all_feasible = s.range_dropped_steps.is_empty()
+            && s.reports
+                .iter()
+                .all(|r| matches!(r.status, StepStatus::Converged | StepStatus::MaxIters));
         let steps = serde_json::to_value(&s.reports).unwrap_or(serde_json::Value::Null);
         let details = serde_json::json!({
             "feature_steps": s.feature_steps,
             "steps_per_pass": s.steps_per_pass,
+            "range_dropped_steps": s.range_dropped_steps,
             "passes_stop": s.stop,
             "redetect_rounds": self.redetect_rounds,
             "kl_steps_sum": s.reports.iter().map(|r| r.kl).sum::<f64>(),
