@@ -146,9 +146,16 @@ pub struct TaskSpaceProblem {
     /// the refitted ProMP; each pass re-detects the feature steps there, optimises them and
     /// refits. Stops early when no step violates. See [`TaskSpaceProblem::solve_ours`].
     pub redetect_rounds: usize,
-    /// Settings of Algorithm 1's refit (Optimisation 2); see [`TaskSpaceProblem::new`] for the
+    /// Settings of Algorithm 1's refit (Optimisation 2); see [`task_space_refit`] for the
     /// task-space defaults.
     pub refit: RefitOptions,
+    /// ω of the re-detection passes (after the first): a re-optimised step's refit target is
+    /// its pass-initial marginal moved ω times the way to its optimum (μ linearly, σ in log
+    /// scale). The refit reaches only about half of a single step's change (its neighbours keep
+    /// their marginals and the fit is tied to the prior), so with ω = 1 the passes close the
+    /// remaining shortfall geometrically (6–60 passes on `problems/`); ω = 2 (the default)
+    /// needs 2–11, at 3–11 % more KL and a lower union violation. 1 in the paper's reading.
+    pub redetect_overrelaxation: f64,
 }
 
 fn rows_to_matrix(what: &str, rows: &[Vec<f64>], ncols: Option<usize>) -> Result<DMatrix<f64>> {
@@ -295,6 +302,7 @@ impl TaskSpaceProblem {
             range_constraints: true,
             redetect_rounds: DEFAULT_REDETECT_ROUNDS,
             refit: task_space_refit(),
+            redetect_overrelaxation: 2.0,
         })
     }
 
@@ -305,6 +313,7 @@ impl TaskSpaceProblem {
         self.moment_set = MomentSet::Corners;
         self.redetect_rounds = 0;
         self.refit = RefitOptions::default();
+        self.redetect_overrelaxation = 1.0;
     }
 
     /// Number of task dimensions.
@@ -716,10 +725,17 @@ impl TaskSpaceProblem {
                 }
             }
             let mut targets = initial.clone();
+            // Over-relaxation of the later passes' targets (module header of `solve_ours`).
+            let w = if per_pass.len() > 1 {
+                self.redetect_overrelaxation
+            } else {
+                1.0
+            };
             for r in &new {
                 for k in 0..self.n_dims() {
-                    targets.mu[(r.step, k)] = r.mu[k];
-                    targets.sigma[(r.step, k)] = r.sigma[k];
+                    let (m0, s0) = (initial.mu[(r.step, k)], initial.sigma[(r.step, k)]);
+                    targets.mu[(r.step, k)] = m0 + w * (r.mu[k] - m0);
+                    targets.sigma[(r.step, k)] = s0 * (w * (r.sigma[k] / s0).ln()).exp();
                 }
             }
             reports.extend(new);
@@ -974,6 +990,7 @@ impl TaskSpaceProblem {
             "range_dropped_steps": s.range_dropped_steps,
             "passes_stop": s.stop,
             "redetect_rounds": self.redetect_rounds,
+            "redetect_overrelaxation": self.redetect_overrelaxation,
             "kl_steps_sum": s.reports.iter().map(|r| r.kl).sum::<f64>(),
             "parameters": s.parameters,
             "refit": {

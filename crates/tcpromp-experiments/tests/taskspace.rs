@@ -1,0 +1,81 @@
+//! Generated 2-D instances of ref. [22]'s obstacle environment at quick size: Algorithm 1 meets
+//! issue 10 item 2's union-violation and KL targets against ref. [22] (default setting) on the
+//! first three instances of seed 1 (the `--quick` set), measured by Monte-Carlo sampling. The
+//! time target is measured by `tcpromp experiment taskspace`, not asserted here (no timed
+//! assertions in tests).
+
+use tcpromp::optimize::task_space::TaskSpaceProblem;
+use tcpromp_experiments::taskspace::{N_BASIS, N_STEPS, Targets, compare, generate};
+
+#[test]
+fn the_generator_is_seeded_and_builds_the_environment() {
+    let a = generate(1, 0);
+    let b = generate(1, 0);
+    assert_eq!(
+        serde_json::to_string(&a).unwrap(),
+        serde_json::to_string(&b).unwrap()
+    );
+    assert_ne!(
+        serde_json::to_string(&a).unwrap(),
+        serde_json::to_string(&generate(1, 1)).unwrap()
+    );
+    for i in 0..10 {
+        let f = generate(3, i);
+        assert_eq!(f.basis.len(), N_STEPS);
+        assert_eq!(f.basis[0].len(), N_BASIS);
+        assert!(
+            (1..=3).contains(&f.repellers.len()),
+            "{}",
+            f.repellers.len()
+        );
+        assert!(f.repellers.iter().all(|r| (0.3..0.6).contains(&r.radius)));
+        assert!((f.violation_probability_max - 1e-3).abs() < 1e-15);
+        // A valid problem: the conditioned covariance is positive definite.
+        let p = TaskSpaceProblem::new(f).unwrap();
+        // Each obstacle lies near the prior's mean path: within r + 0.5 of some step's mean.
+        let m = p.marginals_of(&p.w_mean, &p.w_cov).unwrap();
+        for r in &p.file.repellers {
+            let near = (0..N_STEPS).any(|t| {
+                let d = (m.mu[(t, 0)] - r.center[0]).hypot(m.mu[(t, 1)] - r.center[1]);
+                d <= r.radius + 0.5 + 1e-9
+            });
+            assert!(
+                near,
+                "instance {i}: obstacle {:?} far from the path",
+                r.center
+            );
+        }
+    }
+}
+
+#[test]
+fn ours_meets_the_union_and_kl_targets_on_the_quick_instances() {
+    for i in 0..3 {
+        let file = generate(1, i);
+        let name = file.name.clone().unwrap();
+        let p = TaskSpaceProblem::new(file).unwrap();
+        let rows = compare(&p, &name, 20_000, 1).unwrap();
+        let t = Targets::of(&rows[0], &rows[1]);
+        eprintln!("{name}: {rows:?}");
+        assert!(rows[0].claims_feasible, "{name}: ours claims no solution");
+        assert!(
+            t.union,
+            "{name}: union {} vs ref. [22] {}",
+            rows[0].union_violation, rows[1].union_violation
+        );
+        assert!(
+            t.kl,
+            "{name}: KL {} vs ref. [22] {}",
+            rows[0].kl, rows[1].kl
+        );
+        // The per-step bound, by sampling: each obstacle's 1e-3, with 3 standard errors.
+        let n_obstacles = p.file.repellers.len() as f64;
+        let bound = 1e-3 * n_obstacles;
+        let se = (bound / 20_000.0).sqrt();
+        assert!(
+            rows[0].step_violation_max <= bound + 3.0 * se,
+            "{name}: {}",
+            rows[0].step_violation_max
+        );
+    }
+}
