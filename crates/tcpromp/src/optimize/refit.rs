@@ -393,32 +393,44 @@ pub fn refit(problem: &RefitProblem<'_>, opts: &RefitOptions) -> Result<RefitRes
         let target = problem.targets.mu.column(k).into_owned();
         let resid = target - basis * &w0;
         if opts.mean_prior_weight > 0.0 {
+            // Whitened by the prior block's factor L (w = w⁰ + L z), the normal equations
+            // (BᵀWB + γ I) z = BᵀW r with B = Ψ L are positive definite by the γ I term,
+            // however small the targets' σ (large W) or ill-conditioned the block.
             let block = problem
                 .w_cov0
                 .view((k * n_basis, k * n_basis), (n_basis, n_basis))
                 .into_owned();
-            let prior_inv = block
+            let l = block
                 .cholesky()
                 .ok_or_else(|| not_positive_definite(&format!("dof {k}'s block of")))?
-                .inverse();
+                .unpack();
+            let b = basis * &l;
             let prec = DVector::from_fn(n_steps, |t, _| {
                 let s = problem.targets.sigma[(t, k)] * problem.targets.sigma[(t, k)]
                     + problem.noise_var[k];
-                1.0 / s.max(1e-300)
+                // Relative to the prior step's variance, bounded so W stays finite.
+                let s0 = b.row(t).norm_squared() + problem.noise_var[k];
+                (s0 / s.max(1e-300)).min(1e12) / s0.max(1e-300)
             });
-            let mut bw = basis.transpose();
+            let mut bw = b.transpose();
             for t in 0..n_steps {
                 bw.column_mut(t).scale_mut(prec[t]);
             }
-            let lhs = &bw * basis + prior_inv * opts.mean_prior_weight;
+            let lhs =
+                &bw * &b + DMatrix::<f64>::identity(n_basis, n_basis) * opts.mean_prior_weight;
             let rhs = &bw * &resid;
-            let delta = lhs
+            let z = lhs
                 .cholesky()
-                .ok_or_else(|| not_positive_definite(&format!("the mean fit of dof {k} of")))?
+                .ok_or_else(|| {
+                    Error::invalid(
+                        format!("refit mean of dof {k}"),
+                        "the precision-weighted normal equations are not finite",
+                    )
+                })?
                 .solve(&rhs);
             w_mean
                 .rows_mut(k * n_basis, n_basis)
-                .copy_from(&(w0 + delta));
+                .copy_from(&(w0 + l * z));
             continue;
         }
         let delta = svd

@@ -62,6 +62,15 @@
 //!    evaluation budget `max_evaluations` run out with a violation; MaxIters when they run out
 //!    with every constraint met.
 //!
+//! # Log form
+//! Where a constraint's F_j underflows its term α_j − F_j has no useful gradient (F ≈ 10⁻³⁰
+//! has ∇F ≈ 10⁻²⁹, and below ≈ 10⁻³⁰⁸ both are 0): a dead end. For sets that evaluate ln F_j
+//! and its gradient ([`Evaluation::log_probabilities`]; the task-space sets do), the term below
+//! F₀ = [`LOG_FORM_BELOW`] is α_j − F₀ − F₀·(ln F_j − ln F₀) instead: C¹ at F₀, unchanged above
+//! it (so every optimum that meets its constraint is the paper's), and with the finite gradient
+//! F₀·∇ln F_j below. The dual step then uses the row F₀·∇ln F_j and the shortfall
+//! F₀·(ln α_j − ln F_j). The robot's sets provide no log form yet and keep the paper's term.
+//!
 //! Where DualNewton departs from the paper's literal loop: λ⁰ (an estimate instead of 100, with
 //! the paper's 100 as the fallback), η_j (adaptive instead of 1), the inner budget (a gradient
 //! tolerance instead of 5 iterations), the preconditioner, the trust limits and take-backs, an
@@ -396,8 +405,8 @@ pub const LOG_FORM_BELOW: f64 = 0.01;
 /// Above F₀ = [`LOG_FORM_BELOW`] h_j = α_j − F_j, the paper's term. Below it
 /// h_j = α_j − F₀ − F₀·(ln F_j − ln F₀): C¹ at F₀, the same minimisers wherever an optimum meets
 /// its constraint (F_j ≥ α_j > F₀), and a gradient F₀·∇ln F_j that stays finite and useful
-/// where F_j and ∇F_j underflow (ln F_j and its gradient from the set's log form, else ∇F_j/F_j;
-/// a set without log form whose F_j is exactly 0 keeps the paper's term).
+/// where F_j and ∇F_j underflow (ln F_j and its gradient from the set's log form). A set
+/// without log form (the robot's, so far) keeps the paper's term everywhere.
 fn term_row(eval: &Evaluation, j: usize, n: usize, alpha: f64, row: &mut [f64]) -> (f64, bool) {
     let p = eval.probabilities[j];
     let has_log = !eval.log_probabilities.is_empty();
@@ -407,7 +416,10 @@ fn term_row(eval: &Evaluation, j: usize, n: usize, alpha: f64, row: &mut [f64]) 
     } else {
         p.ln()
     };
-    if p >= LOG_FORM_BELOW || !lp.is_finite() || !(has_log_grad || p > 0.0) {
+    // Only sets that provide the log form use it (the task-space sets); the robot's sets keep
+    // the paper's term: ∇F/F alone did not rescue their underflowed steps (their ∇F underflows
+    // with F) and changed their other low-F paths.
+    if p >= LOG_FORM_BELOW || !lp.is_finite() || !has_log_grad {
         if !eval.grad_mu.is_empty() {
             row[..n].copy_from_slice(&eval.grad_mu[j * n..(j + 1) * n]);
             row[n..].copy_from_slice(&eval.grad_log_sigma[j * n..(j + 1) * n]);
@@ -417,19 +429,8 @@ fn term_row(eval: &Evaluation, j: usize, n: usize, alpha: f64, row: &mut [f64]) 
     let f0 = LOG_FORM_BELOW;
     if !eval.grad_mu.is_empty() {
         for k in 0..n {
-            let (gm, gs) = if has_log_grad {
-                (
-                    eval.log_grad_mu[j * n + k],
-                    eval.log_grad_log_sigma[j * n + k],
-                )
-            } else {
-                (
-                    eval.grad_mu[j * n + k] / p,
-                    eval.grad_log_sigma[j * n + k] / p,
-                )
-            };
-            row[k] = f0 * gm;
-            row[n + k] = f0 * gs;
+            row[k] = f0 * eval.log_grad_mu[j * n + k];
+            row[n + k] = f0 * eval.log_grad_log_sigma[j * n + k];
         }
     }
     (alpha - f0 - f0 * (lp - f0.ln()), true)
