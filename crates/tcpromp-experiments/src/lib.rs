@@ -14,6 +14,7 @@ pub mod table2;
 pub mod table3;
 pub mod table4;
 pub mod table5;
+pub mod taskspace;
 
 /// Errors of the experiment runners.
 #[derive(Debug, thiserror::Error)]
@@ -45,7 +46,15 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 /// Names accepted by [`run`].
-pub const EXPERIMENTS: &[&str] = &["paper", "table2", "table3", "table4", "table5", "adapt"];
+pub const EXPERIMENTS: &[&str] = &[
+    "paper",
+    "table2",
+    "table3",
+    "table4",
+    "table5",
+    "adapt",
+    "taskspace",
+];
 
 /// Options shared by every experiment.
 #[derive(Debug, Clone)]
@@ -121,6 +130,7 @@ pub fn run(name: &str, opts: &ExperimentOptions) -> Result<ExperimentSummary> {
         "table4" => table4::run(opts),
         "table5" => table5::run(opts),
         "adapt" => adapt::run(opts),
+        "taskspace" => taskspace::run(opts),
         other => Err(Error::UnknownExperiment {
             name: other.to_string(),
         }),

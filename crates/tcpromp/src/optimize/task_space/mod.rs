@@ -144,9 +144,16 @@ pub struct TaskSpaceProblem {
     /// the refitted ProMP; each pass re-detects the feature steps there, optimises them and
     /// refits. Stops early when no step violates. See [`TaskSpaceProblem::solve_ours`].
     pub redetect_rounds: usize,
-    /// Settings of Algorithm 1's refit (Optimisation 2); see [`TaskSpaceProblem::new`] for the
+    /// Settings of Algorithm 1's refit (Optimisation 2); see [`task_space_refit`] for the
     /// task-space defaults.
     pub refit: RefitOptions,
+    /// ω of the re-detection passes (after the first): a re-optimised step's refit target is
+    /// its pass-initial marginal moved ω times the way to its optimum (μ linearly, σ in log
+    /// scale). The refit reaches only about half of a single step's change (its neighbours keep
+    /// their marginals and the fit is tied to the prior), so with ω = 1 the passes close the
+    /// remaining shortfall geometrically (6–60 passes on `problems/`); ω = 2 (the default)
+    /// needs 2–11, at 3–11 % more KL and a lower union violation. 1 in the paper's reading.
+    pub redetect_overrelaxation: f64,
 }
 
 fn rows_to_matrix(what: &str, rows: &[Vec<f64>], ncols: Option<usize>) -> Result<DMatrix<f64>> {
@@ -293,6 +300,7 @@ impl TaskSpaceProblem {
             range_constraints: true,
             redetect_rounds: DEFAULT_REDETECT_ROUNDS,
             refit: task_space_refit(),
+            redetect_overrelaxation: 2.0,
         })
     }
 
@@ -303,6 +311,7 @@ impl TaskSpaceProblem {
         self.moment_set = MomentSet::Corners;
         self.redetect_rounds = 0;
         self.refit = RefitOptions::default();
+        self.redetect_overrelaxation = 1.0;
     }
 
     /// Number of task dimensions.
@@ -435,6 +444,17 @@ impl TaskSpaceProblem {
         at: &Marginals,
         sides: &[Vec<f64>],
     ) -> Vec<(TaskSpaceSet, Vec<f64>)> {
+        self.step_sets_without_ranges(at, sides, &vec![false; self.n_steps()])
+    }
+
+    /// As [`TaskSpaceProblem::step_sets_at`], without the range constraints at the steps where
+    /// `no_range[t]`.
+    pub fn step_sets_without_ranges(
+        &self,
+        at: &Marginals,
+        sides: &[Vec<f64>],
+        no_range: &[bool],
+    ) -> Vec<(TaskSpaceSet, Vec<f64>)> {
         let ranges = self.prior_ranges();
         (0..self.n_steps())
             .map(|t| {
@@ -442,7 +462,7 @@ impl TaskSpaceProblem {
                 let mut labels = Vec::new();
                 let mut alpha = Vec::new();
                 let mut tangents = Vec::new();
-                if self.range_constraints {
+                if self.range_constraints && !no_range[t] {
                     for (k, &(lo, hi)) in ranges[t].iter().enumerate() {
                         cs.push(TaskConstraint::Range { dim: k, lo, hi });
                         labels.push(format!("range x{k}"));
@@ -603,6 +623,7 @@ impl TaskSpaceProblem {
             })
         };
         let noise = vec![0.0; self.n_dims()];
+        let mut no_range = vec![false; self.n_steps()];
         let (mut w_mean, mut w_cov) = (self.w_mean.clone(), self.w_cov.clone());
         let mut initial = self.marginals_of(&w_mean, &w_cov)?;
         // The paper's detection (F < α) in the first pass; later passes allow the solver's
@@ -616,7 +637,7 @@ impl TaskSpaceProblem {
         let fit = loop {
             let t0 = std::time::Instant::now();
             // Tangent normals are taken at this pass's initial means.
-            let sets = self.step_sets_at(&initial, &sides);
+            let sets = self.step_sets_without_ranges(&initial, &sides, &no_range);
             let todo: Vec<usize> = (0..self.n_steps())
                 .into_par_iter()
                 .filter(|&t| violating(&sets, &initial, t, tol))
@@ -632,16 +653,56 @@ impl TaskSpaceProblem {
                     &opts.step,
                 )
             };
-            let new: Vec<StepReport> = if opts.sequential {
+            let mut new: Vec<StepReport> = if opts.sequential {
                 todo.iter().map(run).collect()
             } else {
                 todo.par_iter().map(run).collect()
             };
+            // Safety first: a step that cannot meet its range constraints together with the
+            // obstacles (the range μ⁰ ± 2σ⁰ of a prior conditioned on a nearby via-point can be
+            // narrower than the way around an obstacle) is optimised again without them, and
+            // keeps that result when it meets the rest; from then on the step has no range
+            // constraint, and the result says so (`range_dropped_steps`, not all feasible).
+            if self.range_constraints {
+                let retry: Vec<usize> = new
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, r)| r.status == StepStatus::Infeasible && !no_range[r.step])
+                    .map(|(i, _)| i)
+                    .collect();
+                if !retry.is_empty() {
+                    let mut flags = no_range.clone();
+                    retry.iter().for_each(|&i| flags[new[i].step] = true);
+                    let loose = self.step_sets_without_ranges(&initial, &sides, &flags);
+                    for i in retry {
+                        let t = new[i].step;
+                        let r = optimize_step(
+                            t,
+                            &loose[t].0,
+                            &initial.mu_at(t),
+                            &initial.sigma_at(t),
+                            &loose[t].1,
+                            &opts.step,
+                        );
+                        if matches!(r.status, StepStatus::Converged | StepStatus::MaxIters) {
+                            no_range[t] = true;
+                            new[i] = r;
+                        }
+                    }
+                }
+            }
             let mut targets = initial.clone();
+            // Over-relaxation of the later passes' targets (module header of `solve_ours`).
+            let w = if per_pass.len() > 1 {
+                self.redetect_overrelaxation
+            } else {
+                1.0
+            };
             for r in &new {
                 for k in 0..self.n_dims() {
-                    targets.mu[(r.step, k)] = r.mu[k];
-                    targets.sigma[(r.step, k)] = r.sigma[k];
+                    let (m0, s0) = (initial.mu[(r.step, k)], initial.sigma[(r.step, k)]);
+                    targets.mu[(r.step, k)] = m0 + w * (r.mu[k] - m0);
+                    targets.sigma[(r.step, k)] = s0 * (w * (r.sigma[k] / s0).ln()).exp();
                 }
             }
             reports.extend(new);
@@ -670,7 +731,7 @@ impl TaskSpaceProblem {
                 break fit;
             };
             tol = opts.step.feasibility_tol;
-            let next_sets = self.step_sets_at(&refitted, &sides);
+            let next_sets = self.step_sets_without_ranges(&refitted, &sides, &no_range);
             if !(0..self.n_steps())
                 .into_par_iter()
                 .any(|t| violating(&next_sets, &refitted, t, tol))
@@ -685,6 +746,7 @@ impl TaskSpaceProblem {
         feature_steps.sort_unstable();
         feature_steps.dedup();
         Ok(OursSolution {
+            range_dropped_steps: (0..self.n_steps()).filter(|&t| no_range[t]).collect(),
             parameters: ParameterCount::new(self.n_dims(), self.n_basis(), reports.len()),
             feature_steps,
             reports,
@@ -762,6 +824,9 @@ pub struct OursSolution {
     pub steps_per_pass: Vec<usize>,
     /// Why the passes ended.
     pub stop: PassStop,
+    /// Steps optimised without their range constraints, which could not be met together with
+    /// the obstacles there (see [`TaskSpaceProblem::solve_ours`]).
+    pub range_dropped_steps: Vec<usize>,
     /// The last refit: μ_w*, Σ_w* and its residuals.
     pub refit: RefitResult,
     /// Parameter counts.
@@ -907,16 +972,18 @@ impl TaskSpaceProblem {
         seed: u64,
     ) -> Result<TaskSpaceReport> {
         let s = self.solve_ours(opts)?;
-        let estimated_all_feasible = s
-            .reports
-            .iter()
-            .all(|r| matches!(r.status, StepStatus::Converged | StepStatus::MaxIters));
+        let estimated_all_feasible = s.range_dropped_steps.is_empty()
+            && s.reports
+                .iter()
+                .all(|r| matches!(r.status, StepStatus::Converged | StepStatus::MaxIters));
         let steps = serde_json::to_value(&s.reports).unwrap_or(serde_json::Value::Null);
         let details = serde_json::json!({
             "feature_steps": s.feature_steps,
             "steps_per_pass": s.steps_per_pass,
+            "range_dropped_steps": s.range_dropped_steps,
             "passes_stop": s.stop,
             "redetect_rounds": self.redetect_rounds,
+            "redetect_overrelaxation": self.redetect_overrelaxation,
             "kl_steps_sum": s.reports.iter().map(|r| r.kl).sum::<f64>(),
             "parameters": s.parameters,
             "refit": {
