@@ -184,6 +184,9 @@ pub struct Row {
     pub kl: f64,
     /// The method's own claim that every constraint is met (an estimate, not the check).
     pub claims_feasible: bool,
+    /// The sampling verdict (`optimize::verify`): every constraint at every step holds within
+    /// 3 SE on the same samples. `tcpromp optimize` exits 0 only when it is true.
+    pub verified: bool,
 }
 
 impl Row {
@@ -196,6 +199,7 @@ impl Row {
             step_violation_max: r.step_violation_max,
             kl: r.kl,
             claims_feasible: r.estimated_all_feasible,
+            verified: r.verification.passed,
         }
     }
 }
@@ -296,19 +300,20 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
 /// each.
 pub fn table(rows: &[Row], targets: &[(String, Targets)], n_samples: usize) -> String {
     let mut s = String::from(
-        "| instance | method | time (ms) | union violation | worst per-step violation | KL | claims feasible |\n\
-         |---|---|---:|---:|---:|---:|---|\n",
+        "| instance | method | time (ms) | union violation | worst per-step violation | KL | claims feasible (estimate) | verified (sampling) |\n\
+         |---|---|---:|---:|---:|---:|---|---|\n",
     );
     for r in rows {
         s += &format!(
-            "| {} | {} | {:.1} | {:.4} | {:.5} | {:.3} | {} |\n",
+            "| {} | {} | {:.1} | {:.4} | {:.5} | {:.3} | {} | {} |\n",
             r.instance,
             r.method,
             r.time_s * 1e3,
             r.union_violation,
             r.step_violation_max,
             r.kl,
-            r.claims_feasible
+            r.claims_feasible,
+            r.verified
         );
     }
     let n = targets.len();

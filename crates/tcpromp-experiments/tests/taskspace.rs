@@ -59,6 +59,10 @@ fn ours_meets_the_union_and_kl_targets_on_the_quick_instances() {
         eprintln!("{name}: {rows:?}");
         assert!(rows[0].claims_feasible, "{name}: ours claims no solution");
         assert!(
+            rows[0].verified,
+            "{name}: ours fails the sampling verification"
+        );
+        assert!(
             t.union,
             "{name}: union {} vs ref. [22] {}",
             rows[0].union_violation, rows[1].union_violation

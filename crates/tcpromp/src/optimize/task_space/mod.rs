@@ -33,9 +33,11 @@ pub mod constraints;
 pub const DEFAULT_REDETECT_ROUNDS: usize = 60;
 
 /// Re-detection passes count a step as violating when some F_j < α_j − max(tol, this share of
-/// 1 − α_j): for the repellers (α = 0.999) 10⁻⁴, for ranges, walls and waypoints (α = 0.95)
-/// 5·10⁻³. The first pass uses the paper's F_j < α_j.
-const REDETECT_SHARE: f64 = 0.1;
+/// 1 − α_j): for the repellers (α = 0.999) 10⁻⁵, for ranges, walls and waypoints (α = 0.95)
+/// 5·10⁻⁴. The first pass uses the paper's F_j < α_j. The slack must stay well inside the
+/// sampling verification's 3 SE (≈ 2·10⁻³ at α = 0.95 with 10⁵ samples): at 1/10 the passes
+/// stopped at F ≈ 0.945 and the verification rightly failed the result.
+const REDETECT_SHARE: f64 = 0.01;
 
 /// The refit settings of task-space problems: β = 1 (the block fit's KL to the prior weighs as
 /// much as the squared log-σ residuals) and the precision-weighted mean fit with γ = 10
@@ -627,7 +629,7 @@ impl TaskSpaceProblem {
         let (mut w_mean, mut w_cov) = (self.w_mean.clone(), self.w_cov.clone());
         let mut initial = self.marginals_of(&w_mean, &w_cov)?;
         // The paper's detection (F < α) in the first pass; later passes allow the solver's
-        // tolerance, or a tenth of the constraint's allowance 1 − α_j if that is larger, so a
+        // tolerance, or a hundredth of the constraint's allowance 1 − α_j if that is larger, so a
         // step the refit leaves a hair short is not optimised again and again.
         let mut tol = 0.0;
         let mut reports: Vec<StepReport> = Vec::new();
