@@ -185,9 +185,12 @@ fn an_unreachable_goal_with_valid_endpoints_ends_inside_the_budget() {
         checker.first_violation(&p.q_goal)
     );
     let budget_s = 0.3;
+    // Only the time budget can end this search (an iteration budget that a fast, idle machine
+    // exhausts within 0.3 s would make the status depend on the machine's speed).
     let rrt = RrtConnect {
         config: RrtConnectConfig {
             time_budget_s: budget_s,
+            max_iterations: usize::MAX,
             ..RrtConnectConfig::default()
         },
     };
