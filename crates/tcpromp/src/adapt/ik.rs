@@ -9,10 +9,9 @@
 use crate::Result;
 use crate::check::{CheckReport, CheckScene, CheckSettings, check_trajectory};
 use crate::demo::Trajectory;
-use crate::geometry::{Obstacle, RobotGeometry, Wall};
-use crate::robot::{Chain, IkReport, IkSolver, IkTarget};
+use crate::robot::{IkReport, IkSolver, IkTarget};
 use crate::trajectory::JointTrajectory;
-use nalgebra::{DMatrix, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, UnitQuaternion};
 
 /// IK targets (tool poses) of a tool trajectory; steps without an orientation get `fallback`.
 ///
@@ -87,22 +86,9 @@ pub fn two_sided_ik(
     Ok(Some((q, p, r)))
 }
 
-/// What a trajectory is checked against: the robot, obstacles, walls, start and end (m).
-#[derive(Debug, Clone, Copy)]
-pub struct SegmentScene<'a> {
-    /// The robot.
-    pub chain: &'a Chain,
-    /// Its capsules.
-    pub geometry: &'a RobotGeometry,
-    /// Every obstacle of the scene.
-    pub obstacles: &'a [Obstacle],
-    /// The walls.
-    pub walls: &'a [Wall],
-    /// Local start (m).
-    pub start: Vector3<f64>,
-    /// Local end (m).
-    pub end: Vector3<f64>,
-}
+/// What a segment's trajectory is checked against: the ground-truth check's scene, with the
+/// segment's local start and end (m).
+pub type SegmentScene<'a> = CheckScene<'a>;
 
 impl SegmentScene<'_> {
     /// The ground-truth check (method.md §7, default settings) of a T × n_dofs joint trajectory
@@ -111,16 +97,8 @@ impl SegmentScene<'_> {
     /// # Errors
     /// Those of [`check_trajectory`] and [`JointTrajectory::new`] (shapes, NaN).
     pub fn check(&self, times_s: &[f64], q: &DMatrix<f64>) -> Result<CheckReport> {
-        let scene = CheckScene {
-            chain: self.chain,
-            geometry: self.geometry,
-            obstacles: self.obstacles,
-            walls: self.walls,
-            start: self.start,
-            end: self.end,
-        };
         let trajectory = JointTrajectory::new(times_s.to_vec(), q.clone())?;
-        check_trajectory(&scene, &trajectory, &CheckSettings::default())
+        check_trajectory(self, &trajectory, &CheckSettings::default())
     }
 }
 

@@ -242,11 +242,17 @@ fn validate(
     }
     crate::error::ensure_finite("start position", scene.start.as_slice())?;
     crate::error::ensure_finite("end position", scene.end.as_slice())?;
-    for (i, o) in scene.obstacles.iter().enumerate() {
+    validate_obstacles_and_walls(scene.obstacles, scene.walls)
+}
+
+/// Every obstacle valid and every wall a finite unit normal with a finite offset; the check and
+/// the planners' validity test share it.
+pub(crate) fn validate_obstacles_and_walls(obstacles: &[Obstacle], walls: &[Wall]) -> Result<()> {
+    for (i, o) in obstacles.iter().enumerate() {
         o.validate()
             .map_err(|e| Error::invalid(format!("obstacle {i}"), e.to_string()))?;
     }
-    for (i, w) in scene.walls.iter().enumerate() {
+    for (i, w) in walls.iter().enumerate() {
         let ok = w.offset.is_finite()
             && w.normal.iter().all(|v| v.is_finite())
             && (w.normal.norm() - 1.0).abs() < 1e-9;

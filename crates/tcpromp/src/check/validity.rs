@@ -214,21 +214,7 @@ impl ValidityChecker {
                 "the clearance margin must be finite and ≥ 0 (m)",
             ));
         }
-        for (i, o) in scene.obstacles.iter().enumerate() {
-            o.validate()
-                .map_err(|e| Error::invalid(format!("obstacle {i}"), e.to_string()))?;
-        }
-        for (i, w) in scene.walls.iter().enumerate() {
-            let ok = w.offset.is_finite()
-                && w.normal.iter().all(|v| v.is_finite())
-                && (w.normal.norm() - 1.0).abs() < 1e-9;
-            if !ok {
-                return Err(Error::invalid(
-                    format!("wall {i}"),
-                    "needs a finite unit normal and a finite offset (build it with Wall::new)",
-                ));
-            }
-        }
+        super::validate_obstacles_and_walls(scene.obstacles, scene.walls)?;
         let mut links = Vec::with_capacity(geometry.links.len());
         for l in &geometry.links {
             if l.frame >= chain.n_frames() || l.capsules.len() > MAX_CAPSULES_PER_LINK {
