@@ -121,10 +121,10 @@ fn promp_in_a_scene_is_optimised_into_a_loadable_promp_with_a_report() {
         root.join("scenes/single_obstacle_above_joints.csv"),
         root.join("scenes/single_obstacle.toml"),
     );
-    if !csv.exists() || !scene.exists() {
-        eprintln!("skipping: scenes/ not found");
-        return;
-    }
+    assert!(
+        csv.exists() && scene.exists(),
+        "the shipped scenes/ files are missing"
+    );
     let dir = tempfile::tempdir().unwrap();
     let (promp, out, report) = (
         dir.path().join("p.json"),
@@ -353,10 +353,10 @@ fn cpromp_on_a_promp_runs_ref_22_on_the_robot_and_is_verified() {
         root.join("scenes/single_obstacle_above_joints.csv"),
         root.join("scenes/single_obstacle.toml"),
     );
-    if !csv.exists() || !scene.exists() {
-        eprintln!("skipping: scenes/ not found");
-        return;
-    }
+    assert!(
+        csv.exists() && scene.exists(),
+        "the shipped scenes/ files are missing"
+    );
     let dir = tempfile::tempdir().unwrap();
     let (promp, out, report) = (
         dir.path().join("p.json"),

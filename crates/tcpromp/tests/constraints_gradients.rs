@@ -159,7 +159,11 @@ fn arm_config() -> impl Strategy<Value = (Vec<f64>, Vec<f64>, [f64; 3])> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 8, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig {
+        cases: 8,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn corner_set_gradients_match_central_differences((mu, sigma, n) in arm_config()) {

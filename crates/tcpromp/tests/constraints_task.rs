@@ -14,6 +14,11 @@ use tcpromp::robot::xarm7_gripper;
 
 const MU: [f64; 7] = [0.1, -0.3, 0.2, 1.0, -0.2, 0.6, 0.1];
 const N_MC: usize = 100_000;
+/// Standard errors a Monte-Carlo estimate may differ by (one-sided normal tail 2.9e-7).
+const Z_MC: f64 = 5.0;
+/// Constraint indices of the repeller test's set: the waypoint, then the repeller.
+const WAYPOINT: usize = 0;
+const REPELLER: usize = 1;
 
 /// Standard error of a Monte-Carlo probability estimate.
 fn standard_error(p: f64, n: usize) -> f64 {
@@ -38,7 +43,7 @@ fn monte_carlo_agrees_with_the_exact_joint_range_and_is_seeded() {
     let mc = monte_carlo(&c, &MU, &sigma, N_MC, 42).unwrap();
     for (f, m) in e.probabilities.iter().zip(&mc) {
         assert!(
-            (f - m).abs() <= 5.0 * standard_error(*f, N_MC),
+            (f - m).abs() <= Z_MC * standard_error(*f, N_MC),
             "exact {f}, Monte-Carlo {m}"
         );
     }
@@ -71,8 +76,11 @@ fn moment_matching_beside_monte_carlo_for_a_repeller_and_a_waypoint() {
         target: tool + Vector3::new(0.0015, 0.0, 0.0),
         tolerance_m: 0.005,
     };
+    // (set, σ scale, moment-matched F per constraint, Monte-Carlo estimate per constraint)
+    let scales = [0.25, 1.0, 2.0, 4.0];
+    let mut rows = Vec::new();
     for set in [MomentSet::Corners, MomentSet::SigmaPoints { kappa: 1.0 }] {
-        for sig_scale in [0.25, 1.0, 2.0, 4.0] {
+        for sig_scale in scales {
             let s: Vec<f64> = sigma.iter().map(|x| x * sig_scale).collect();
             let c = StepConstraints::new(
                 chain.clone(),
@@ -86,6 +94,12 @@ fn moment_matching_beside_monte_carlo_for_a_repeller_and_a_waypoint() {
             let mut e = Evaluation::default();
             c.evaluate(&MU, &s, false, &mut e);
             let mc = monte_carlo(&c, &MU, &s, N_MC, 7).unwrap();
+            assert_eq!(c.label(WAYPOINT), "waypoint 0 (link_tcp)");
+            assert!(
+                c.label(REPELLER).starts_with("repeller"),
+                "{}",
+                c.label(REPELLER)
+            );
             for (j, (f, m)) in e.probabilities.iter().zip(&mc).enumerate() {
                 println!(
                     "{set:?} σ = {:.3}: {:<40} moment-matched {f:.4}  Monte-Carlo {m:.4} (±{:.4})",
@@ -93,13 +107,63 @@ fn moment_matching_beside_monte_carlo_for_a_repeller_and_a_waypoint() {
                     c.label(j),
                     standard_error(*m, N_MC)
                 );
-                assert!((0.0..=1.0).contains(f));
             }
-            // With the mean on the safe side, the corner set's 4× variance makes the repeller
-            // estimate conservative: never above the Monte-Carlo truth (beyond sampling error).
-            if set == MomentSet::Corners {
-                let j = 1;
-                assert!(e.probabilities[j] <= mc[j] + 5.0 * standard_error(mc[j], N_MC));
+            rows.push((set, sig_scale, e.probabilities.clone(), mc));
+        }
+    }
+    // Every comparison allows Z_MC standard errors of the Monte-Carlo estimate (its only noise;
+    // the moment-matched F is deterministic): a one-sided normal tail of 3e-7 per comparison.
+    let se = |m: f64| Z_MC * standard_error(m, N_MC);
+    let row = |set: MomentSet, scale: f64| {
+        rows.iter()
+            .find(|r| r.0 == set && r.1 == scale)
+            .map(|r| (&r.2, &r.3))
+            .unwrap()
+    };
+    let sigma_points = MomentSet::SigmaPoints { kappa: 1.0 };
+    for &(set, scale, ref f, ref mc) in &rows {
+        // With the mean on the safe side of both constraints (inside the waypoint's tolerance,
+        // 2 cm off the obstacle, far from a rim), the corner set's 4× variance makes both
+        // estimates conservative: never above the Monte-Carlo truth.
+        if set == MomentSet::Corners {
+            for j in [WAYPOINT, REPELLER] {
+                assert!(
+                    f[j] <= mc[j] + se(mc[j]),
+                    "corners σ×{scale}, {j}: {f:?} vs {mc:?}"
+                );
+            }
+            // The sigma-point set matches mean and variance of c = |FK(q) − X̄|² to second order
+            // (c is quadratic in the near-linear FK), the corner set overstates its variance 4×:
+            // the sigma points are at least as close to the Monte-Carlo truth at every σ.
+            let (f_sp, _) = row(sigma_points, scale);
+            let j = WAYPOINT;
+            assert!(
+                (f_sp[j] - mc[j]).abs() <= (f[j] - mc[j]).abs() + se(mc[j]),
+                "σ×{scale}: sigma points {} corners {} Monte-Carlo {}",
+                f_sp[j],
+                f[j],
+                mc[j]
+            );
+        }
+    }
+    // More spread around a mean inside both safe sets moves mass out of them: every estimate,
+    // moment-matched or sampled, is non-increasing in σ.
+    for set in [MomentSet::Corners, sigma_points] {
+        for w in scales.windows(2) {
+            let ((f0, m0), (f1, m1)) = (row(set, w[0]), row(set, w[1]));
+            for j in [WAYPOINT, REPELLER] {
+                assert!(
+                    f1[j] <= f0[j] + 1e-12,
+                    "{set:?} {j}: σ×{w:?}: {} then {}",
+                    f0[j],
+                    f1[j]
+                );
+                assert!(
+                    m1[j] <= m0[j] + se(m0[j]),
+                    "Monte-Carlo {j}: σ×{w:?}: {} then {}",
+                    m0[j],
+                    m1[j]
+                );
             }
         }
     }

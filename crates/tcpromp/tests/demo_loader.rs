@@ -204,7 +204,11 @@ fn arbitrary_trajectory() -> impl Strategy<Value = Trajectory> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(48))]
+    #![proptest_config(ProptestConfig {
+        cases: 48,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn preprocessing_keeps_ends_unit_norm_and_uniform_time(tr in arbitrary_trajectory(), n_steps in 3usize..50) {
@@ -229,7 +233,11 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(200))]
+    #![proptest_config(ProptestConfig {
+        cases: 200,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
+        ..ProptestConfig::default()
+    })]
 
     /// Bad input never panics: arbitrary text, and valid files with one field replaced.
     #[test]

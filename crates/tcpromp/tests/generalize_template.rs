@@ -163,7 +163,11 @@ fn error_cases_are_reported_not_panics() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    #![proptest_config(ProptestConfig {
+        cases: 64,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn the_exact_variant_passes_through_every_via_point(

@@ -64,6 +64,11 @@ fn closed_form(mu0: f64, sigma0: f64, b: f64, z: f64) -> (f64, f64) {
     (b - z * sigma, sigma)
 }
 
+/// KL(N(μ, σ²) ‖ N(μ⁰, σ⁰²)) in one dimension.
+fn kl_1d(mu: f64, sigma: f64, mu0: f64, sigma0: f64) -> f64 {
+    (sigma0 / sigma).ln() + (sigma * sigma + (mu - mu0).powi(2)) / (2.0 * sigma0 * sigma0) - 0.5
+}
+
 #[test]
 fn one_dimensional_wall_reaches_the_closed_form_optimum() {
     let set = HalfSpaces {
@@ -121,7 +126,19 @@ fn paper_settings_meet_the_wall_constraint() {
         "{r:?}"
     );
     assert!(r.probabilities[0] >= ALPHA - 1e-4, "{r:?}");
-    assert!(r.outer_iterations <= StepOptions::paper().max_outer);
+    // The reported KL is the KL of the reported marginal, and a feasible marginal cannot beat the
+    // closed-form optimum (by more than the 1e-4 slack the probability was allowed).
+    assert!(
+        (r.kl - kl_1d(r.mu[0], r.sigma[0], 0.4, 0.3)).abs() < 1e-12,
+        "{r:?}"
+    );
+    let (mu_star, sigma_star) = closed_form(0.4, 0.3, 0.5, Z95);
+    let kl_star = kl_1d(mu_star, sigma_star, 0.4, 0.3);
+    assert!(
+        r.kl >= kl_star * (1.0 - 1e-3),
+        "{} vs closed form {kl_star}",
+        r.kl
+    );
 }
 
 #[test]
@@ -369,7 +386,13 @@ fn feasible_problem_converges_and_meets_every_constraint() {
     for (p, a) in d.probabilities.iter().zip(alpha) {
         assert!(*p >= a - opts.feasibility_tol, "{d:?}");
     }
-    assert!(d.evaluations <= opts.max_evaluations + opts.lbfgs.max_iters * 80);
+    // Measured: 244 evaluations (deterministic); a 25% margin for other platforms' rounding.
+    const MEASURED_EVALUATIONS: usize = 244;
+    assert!(
+        d.evaluations <= MEASURED_EVALUATIONS * 5 / 4,
+        "{} evaluations, measured {MEASURED_EVALUATIONS}",
+        d.evaluations
+    );
     assert!(d.kl <= r.kl, "{} vs paper {}", d.kl, r.kl);
 }
 
@@ -383,7 +406,23 @@ fn impossible_problem_reports_infeasible_within_its_budget() {
     let opts = StepOptions::default();
     let r = optimize_step(0, &set, &[0.5], &[0.2], &[ALPHA, ALPHA], &opts);
     assert_eq!(r.status, StepStatus::Infeasible, "{r:?}");
-    assert!(r.outer_iterations <= opts.max_outer);
+    // The verdict matches the reported numbers: they are the half-spaces' probabilities at the
+    // reported marginal, P(q ≤ 0) + P(q ≥ 1) ≤ 1 as for any distribution, and so at least one
+    // of them is below α.
+    let z0 = (0.0 - r.mu[0]) / r.sigma[0];
+    let z1 = (r.mu[0] - 1.0) / r.sigma[0];
+    assert!((r.probabilities[0] - normal_cdf(z0)).abs() < 1e-12, "{r:?}");
+    assert!((r.probabilities[1] - normal_cdf(z1)).abs() < 1e-12, "{r:?}");
+    assert!(
+        r.probabilities[0] + r.probabilities[1] <= 1.0 + 1e-12,
+        "{r:?}"
+    );
+    assert!(
+        r.probabilities
+            .iter()
+            .any(|p| *p < ALPHA - opts.feasibility_tol),
+        "{r:?}"
+    );
     assert!(r.mu[0].is_finite() && r.sigma[0].is_finite());
 }
 

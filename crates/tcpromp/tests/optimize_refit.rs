@@ -252,10 +252,11 @@ fn refit_is_positive_definite_for_targets_below_the_noise_and_with_no_noise() {
 
 #[test]
 fn refit_keeps_the_range_optimisation_1_kept_on_a_robot_segment() {
-    if !segment::scene_path().exists() {
-        eprintln!("skipping: scenes/three_obstacles.toml not found");
-        return;
-    }
+    // Shipped with the repository: a missing file is a failure, not a skip.
+    assert!(
+        segment::scene_path().exists(),
+        "scenes/three_obstacles.toml is missing"
+    );
     let (promp, task) = segment::segment(0.0);
     let initial = initial_marginals(&promp).unwrap();
     let sets = task.for_steps(&initial.mu, &initial.sigma).unwrap();

@@ -16,10 +16,11 @@ const MONTE_CARLO_SLACK: f64 = 0.01;
 
 #[test]
 fn repeller_steps_of_a_segment_are_optimised_and_pass_a_monte_carlo_check() {
-    if !segment::scene_path().exists() {
-        eprintln!("skipping: scenes/three_obstacles.toml not found");
-        return;
-    }
+    // Shipped with the repository: a missing file is a failure, not a skip.
+    assert!(
+        segment::scene_path().exists(),
+        "scenes/three_obstacles.toml is missing"
+    );
     let (promp, task) = segment::segment(-0.03);
     let initial = tcpromp::optimize::promp::initial_marginals(&promp).unwrap();
     let sets = task.for_steps(&initial.mu, &initial.sigma).unwrap();

@@ -372,10 +372,11 @@ fn the_refit_of_a_near_singular_prior_returns_a_valid_cholesky_factor() {
 
 #[test]
 fn robot_joint_ranges_are_verified_against_their_exact_probability() {
-    if !segment::scene_path().exists() {
-        eprintln!("skipping: scenes/three_obstacles.toml not found");
-        return;
-    }
+    // Shipped with the repository: a missing file is a failure, not a skip.
+    assert!(
+        segment::scene_path().exists(),
+        "scenes/three_obstacles.toml is missing"
+    );
     let (promp, task) = segment::segment(-0.03);
     let initial = initial_marginals(&promp).unwrap();
     let v = verify_robot(

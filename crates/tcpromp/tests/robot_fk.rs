@@ -271,3 +271,16 @@ fn builtin_matches_the_modified_dh_oracle_on_random_configurations() {
     }
     eprintln!("built-in vs modified-DH oracle, 500 random configurations: max {worst:.2e}");
 }
+
+/// The shared-folder rule: skip only where the folder is absent; under CI with the folder
+/// present a missing reference fails.
+#[test]
+fn shared_reference_rule_fails_in_ci_and_skips_elsewhere() {
+    use common::{SharedFile, shared_file_rule};
+    assert_eq!(shared_file_rule(true, true, true), SharedFile::Present);
+    assert_eq!(shared_file_rule(false, true, true), SharedFile::Present);
+    assert_eq!(shared_file_rule(true, true, false), SharedFile::Fail);
+    assert_eq!(shared_file_rule(true, false, false), SharedFile::Skip);
+    assert_eq!(shared_file_rule(false, true, false), SharedFile::Skip);
+    assert_eq!(shared_file_rule(false, false, false), SharedFile::Skip);
+}

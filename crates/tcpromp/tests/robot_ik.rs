@@ -453,7 +453,11 @@ fn extreme_targets_and_short_chains_do_not_panic() {
 }
 
 proptest::proptest! {
-    #![proptest_config(proptest::prelude::ProptestConfig { cases: 32, ..Default::default() })]
+    #![proptest_config(proptest::prelude::ProptestConfig {
+        cases: 32,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
+        ..Default::default()
+    })]
 
     /// Round trip as a property: FK(q) solved from q + δ (|δ_i| ≤ 0.2 rad) converges, stays in the
     /// limits and reports the residuals of its own q.

@@ -74,7 +74,11 @@ fn check_all_frames(chain: &Chain, q: &[f64], local: Vector3<f64>) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig {
+        cases: 24,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn xarm7_jacobians_match_central_differences(

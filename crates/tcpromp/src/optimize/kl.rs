@@ -94,7 +94,11 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(64))]
+        #![proptest_config(ProptestConfig {
+            cases: 64,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
+            ..ProptestConfig::default()
+        })]
         #[test]
         fn kl_is_nonnegative_and_zero_at_the_prior(
             mu in -3.0f64..3.0, s in 0.05f64..2.0, mu0 in -3.0f64..3.0, s0 in 0.05f64..2.0

@@ -16,21 +16,59 @@ pub fn shared_root() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared"))
 }
 
+/// What a test does about a file it needs from the shared folder.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SharedFile {
+    /// The file is there: the test runs.
+    Present,
+    /// The shared folder is absent (a user's clone, or a CI clone without it): skip with a notice.
+    Skip,
+    /// CI (`CI=true`) with the shared folder present but the file missing: the test fails, so CI
+    /// cannot pass by skipping what it was meant to check.
+    Fail,
+}
+
+/// The rule of [`shared_path`], as a pure function of what exists.
+pub fn shared_file_rule(ci: bool, root_exists: bool, file_exists: bool) -> SharedFile {
+    match (file_exists, ci && root_exists) {
+        (true, _) => SharedFile::Present,
+        (false, true) => SharedFile::Fail,
+        (false, false) => SharedFile::Skip,
+    }
+}
+
+/// `CI=true` in the environment (what CI services set).
+pub fn in_ci() -> bool {
+    std::env::var("CI").is_ok_and(|v| v.eq_ignore_ascii_case("true"))
+}
+
 /// `relative` inside the shared folder when it exists; otherwise prints the skip notice every
 /// caller relies on and returns `None`, so the test returns without asserting.
+///
+/// # Panics
+/// When `CI=true`, the shared folder exists and `relative` is missing from it
+/// ([`SharedFile::Fail`]).
 pub fn shared_path(relative: &str) -> Option<PathBuf> {
-    let path = shared_root().join(relative);
-    if path.exists() {
-        Some(path)
-    } else {
-        // Written to the stderr handle directly, not with `eprintln!`: the test harness captures
-        // the macros' output of passing tests, and a skip must be visible in every CI log.
-        use std::io::Write as _;
-        let _ = writeln!(
-            std::io::stderr(),
-            "skipping: ../shared not found ({} is missing; set {SHARED_ENV} to the shared folder)",
+    let root = shared_root();
+    let path = root.join(relative);
+    match shared_file_rule(in_ci(), root.is_dir(), path.exists()) {
+        SharedFile::Present => Some(path),
+        SharedFile::Fail => panic!(
+            "CI=true and the shared folder {} exists, but {} is missing: the test cannot run",
+            root.display(),
             path.display()
-        );
-        None
+        ),
+        SharedFile::Skip => {
+            // Written to the stderr handle directly, not with `eprintln!`: the test harness
+            // captures the macros' output of passing tests, and a skip must be visible in every
+            // CI log.
+            use std::io::Write as _;
+            let _ = writeln!(
+                std::io::stderr(),
+                "skipping: ../shared not found ({} is missing; set {SHARED_ENV} to the shared folder)",
+                path.display()
+            );
+            None
+        }
     }
 }
