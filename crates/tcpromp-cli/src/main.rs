@@ -81,6 +81,29 @@ enum Command {
     Experiment(cmd::experiment::Args),
 }
 
+/// Bad input gets exactly one line: messages of parsers (XML, TOML) may span several, with
+/// indented context; their lines are joined with single spaces. Other control characters
+/// (a `\r`, `\x0b` or `\x0c` quoted from the input, which a terminal shows as a line break)
+/// are written escaped.
+fn joined_lines(message: &str) -> String {
+    message
+        .split('\n')
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join(" ")
+        .chars()
+        .flat_map(|c| {
+            let escaped: Vec<char> = if c.is_control() {
+                c.escape_debug().collect()
+            } else {
+                vec![c]
+            };
+            escaped
+        })
+        .collect()
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
@@ -109,7 +132,7 @@ fn main() -> ExitCode {
             ExitCode::from(1)
         }
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", joined_lines(&format!("{e:#}")));
             ExitCode::from(2)
         }
     }

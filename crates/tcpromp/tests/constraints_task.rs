@@ -116,7 +116,7 @@ fn moment_matching_beside_monte_carlo_for_a_repeller_and_a_waypoint() {
     let se = |m: f64| Z_MC * standard_error(m, N_MC);
     let row = |set: MomentSet, scale: f64| {
         rows.iter()
-            .find(|r| r.0 == set && r.1 == scale)
+            .find(|r| r.0 == set && r.1.to_bits() == scale.to_bits())
             .map(|r| (&r.2, &r.3))
             .unwrap()
     };

@@ -158,6 +158,25 @@ pub struct TaskSpaceProblem {
     pub redetect_overrelaxation: f64,
 }
 
+/// Largest magnitude a problem number or a prior marginal may have: its square (distances,
+/// variances, KL terms) must stay finite, with room for sums of many such terms.
+pub const MAX_MAGNITUDE: f64 = 1e150;
+
+/// [`crate::error::ensure_finite`], and every value within ±[`MAX_MAGNITUDE`].
+fn ensure_carried(what: &str, values: &[f64]) -> Result<()> {
+    crate::error::ensure_finite(what, values)?;
+    match values.iter().position(|v| v.abs() > MAX_MAGNITUDE) {
+        None => Ok(()),
+        Some(i) => Err(Error::invalid(
+            format!("{what} index {i}"),
+            format!(
+                "{:e} is beyond ±{MAX_MAGNITUDE:e} (its square overflows); rescale the problem",
+                values[i]
+            ),
+        )),
+    }
+}
+
 fn rows_to_matrix(what: &str, rows: &[Vec<f64>], ncols: Option<usize>) -> Result<DMatrix<f64>> {
     let nrows = rows.len();
     if nrows == 0 {
@@ -172,7 +191,7 @@ fn rows_to_matrix(what: &str, rows: &[Vec<f64>], ncols: Option<usize>) -> Result
                 found: r.len(),
             });
         }
-        crate::error::ensure_finite(&format!("{what} row {i}"), r)?;
+        ensure_carried(&format!("{what} row {i}"), r)?;
     }
     Ok(DMatrix::from_fn(nrows, ncols, |i, j| rows[i][j]))
 }
@@ -215,7 +234,7 @@ impl TaskSpaceProblem {
                 found: file.w_mean.len(),
             });
         }
-        crate::error::ensure_finite("w_mean", &file.w_mean)?;
+        ensure_carried("w_mean", &file.w_mean)?;
         if file.w_cov.len() != n_w {
             return Err(Error::DimensionMismatch {
                 what: "w_cov rows".into(),
@@ -248,8 +267,8 @@ impl TaskSpaceProblem {
                     found: r.center.len(),
                 });
             }
-            crate::error::ensure_finite(&format!("repellers[{i}].center"), &r.center)?;
-            if !(r.radius > 0.0 && r.radius.is_finite()) {
+            ensure_carried(&format!("repellers[{i}].center"), &r.center)?;
+            if !(r.radius > 0.0 && r.radius <= MAX_MAGNITUDE) {
                 return Err(Error::invalid(
                     format!("repellers[{i}].radius"),
                     format!("{}: expected a positive radius", r.radius),
@@ -264,8 +283,8 @@ impl TaskSpaceProblem {
                     found: w.normal.len(),
                 });
             }
-            crate::error::ensure_finite(&format!("walls[{i}].normal"), &w.normal)?;
-            crate::error::ensure_finite(&format!("walls[{i}].offset"), &[w.offset])?;
+            ensure_carried(&format!("walls[{i}].normal"), &w.normal)?;
+            ensure_carried(&format!("walls[{i}].offset"), &[w.offset])?;
             if w.normal.iter().all(|v| v.abs() < 1e-12) {
                 return Err(Error::invalid(format!("walls[{i}].normal"), "is zero"));
             }
@@ -284,8 +303,8 @@ impl TaskSpaceProblem {
                     found: w.point.len(),
                 });
             }
-            crate::error::ensure_finite(&format!("waypoints[{i}].point"), &w.point)?;
-            if !(w.tolerance > 0.0 && w.tolerance.is_finite()) {
+            ensure_carried(&format!("waypoints[{i}].point"), &w.point)?;
+            if !(w.tolerance > 0.0 && w.tolerance <= MAX_MAGNITUDE) {
                 return Err(Error::invalid(
                     format!("waypoints[{i}].tolerance"),
                     format!("{}: expected a positive distance", w.tolerance),
@@ -293,6 +312,28 @@ impl TaskSpaceProblem {
             }
         }
         let w_mean = DVector::from_vec(file.w_mean.clone());
+        // The prior's marginals are what every later stage starts from (ranges, feature steps,
+        // obstacle sides): finite entries can still overflow in Ψ Σ_w Ψᵀ.
+        let prior = Self::marginals_from(&basis, n, &w_mean, &w_cov).map_err(|e| {
+            Error::invalid(
+                "basis and w_cov",
+                format!("the prior's per-step marginals cannot be computed ({e})"),
+            )
+        })?;
+        for (what, m) in [("mean", &prior.mu), ("standard deviation", &prior.sigma)] {
+            if let Some(i) = m.iter().position(|v| v.abs() > MAX_MAGNITUDE) {
+                return Err(Error::invalid(
+                    "basis, w_mean and w_cov",
+                    format!(
+                        "the prior's marginal {what} at step {}, dimension {} is {:e}, beyond \
+                         ±{MAX_MAGNITUDE:e} (its square overflows); rescale the problem",
+                        i % m.nrows(),
+                        i / m.nrows(),
+                        m[i]
+                    ),
+                ));
+            }
+        }
         Ok(Self {
             file,
             basis,
@@ -336,17 +377,25 @@ impl TaskSpaceProblem {
     /// # Errors
     /// [`Error::InvalidInput`] when some marginal variance is not positive.
     pub fn marginals_of(&self, w_mean: &DVector<f64>, w_cov: &DMatrix<f64>) -> Result<Marginals> {
-        let (t_n, k_b) = self.basis.shape();
-        let n = self.n_dims();
+        Self::marginals_from(&self.basis, self.n_dims(), w_mean, w_cov)
+    }
+
+    fn marginals_from(
+        basis: &DMatrix<f64>,
+        n: usize,
+        w_mean: &DVector<f64>,
+        w_cov: &DMatrix<f64>,
+    ) -> Result<Marginals> {
+        let (t_n, k_b) = basis.shape();
         let mut mu = DMatrix::zeros(t_n, n);
         let mut sigma = DMatrix::zeros(t_n, n);
         for k in 0..n {
             let block = w_cov.view((k * k_b, k * k_b), (k_b, k_b));
-            let m = &self.basis * w_mean.rows(k * k_b, k_b);
-            let bs = &self.basis * block;
+            let m = basis * w_mean.rows(k * k_b, k_b);
+            let bs = basis * block;
             for t in 0..t_n {
                 mu[(t, k)] = m[t];
-                sigma[(t, k)] = bs.row(t).dot(&self.basis.row(t)).max(0.0).sqrt();
+                sigma[(t, k)] = bs.row(t).dot(&basis.row(t)).max(0.0).sqrt();
             }
         }
         Marginals::new(mu, sigma)
