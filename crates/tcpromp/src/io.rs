@@ -1,5 +1,6 @@
 //! File helpers shared by every stage: atomic writes, so that no reader ever sees a partial result
-//! file that looks complete; reading; the number and quaternion fields every input format parses.
+//! file that looks complete; reading; the one CSV record reader ([`csv_records`]); the number and
+//! quaternion fields every input format parses.
 //!
 //! | symbol | code | meaning |
 //! |---|---|---|
@@ -62,6 +63,37 @@ pub fn read_text(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|source| Error::Io {
         path: path.to_path_buf(),
         source,
+    })
+}
+
+/// One record of a CSV file: its 1-based line number, the trimmed line and its fields.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CsvRecord<'a> {
+    /// 1-based line number in the file (for errors).
+    pub line: usize,
+    /// The line, trimmed.
+    pub text: &'a str,
+    /// The comma-separated fields, each trimmed.
+    pub fields: Vec<&'a str>,
+}
+
+/// The records of a CSV text: the one CSV reader of every format (joint trajectories,
+/// demonstration and tool-pose CSVs, the camera → base matrix). Blank lines and lines starting
+/// with `#` are skipped; fields are split at `,` and trimmed. There is no quoting: every CSV the
+/// project reads holds numbers and a fixed header (ARCHITECTURE.md says why this is not the
+/// `csv` crate).
+pub fn csv_records(text: &str) -> impl Iterator<Item = CsvRecord<'_>> {
+    text.lines().enumerate().filter_map(|(index, raw)| {
+        let line = raw.trim();
+        if line.is_empty() || line.starts_with('#') {
+            None
+        } else {
+            Some(CsvRecord {
+                line: index + 1,
+                text: line,
+                fields: line.split(',').map(str::trim).collect(),
+            })
+        }
     })
 }
 
@@ -164,6 +196,16 @@ pub fn unit_quaternion_wxyz(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn csv_records_skip_blanks_and_comments_and_keep_line_numbers() {
+        let text = "# comment\n\nt, q1 ,q2\r\n  \n0,1,2\n#x\n1,,3\n";
+        let r: Vec<CsvRecord<'_>> = csv_records(text).collect();
+        assert_eq!(r.len(), 3);
+        assert_eq!((r[0].line, r[0].fields.clone()), (3, vec!["t", "q1", "q2"]));
+        assert_eq!((r[1].line, r[1].text), (5, "0,1,2"));
+        assert_eq!((r[2].line, r[2].fields.clone()), (7, vec!["1", "", "3"]));
+    }
 
     #[test]
     fn atomic_write_replaces_content_and_leaves_no_temporary() {

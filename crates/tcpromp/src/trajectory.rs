@@ -109,15 +109,12 @@ impl JointTrajectory {
     /// is not a finite number, or times that do not strictly increase; when `n_dofs` is given, a
     /// header with another joint count is an error too.
     pub fn from_csv_str(text: &str, source_name: &str, n_dofs: Option<usize>) -> Result<Self> {
-        let mut lines = text.lines().enumerate().filter(|(_, l)| {
-            let l = l.trim();
-            !l.is_empty() && !l.starts_with('#')
-        });
-        let (header_index, header) = lines.next().ok_or_else(|| {
+        let mut records = crate::io::csv_records(text);
+        let header = records.next().ok_or_else(|| {
             Error::parse(source_name, 1, "empty file: expected a header t,q1,...,qN")
         })?;
-        let header_line = header_index + 1;
-        let names: Vec<&str> = header.split(',').map(str::trim).collect();
+        let header_line = header.line;
+        let names: Vec<&str> = header.fields.clone();
         if names == TOOL_POSE_HEADER {
             return Err(Error::parse(
                 source_name,
@@ -139,7 +136,7 @@ impl JointTrajectory {
                 header_line,
                 format!(
                     "expected the header t,q1,...,qN (time in s, joints in rad); found {:?}",
-                    header.trim()
+                    header.text
                 ),
             ));
         }
@@ -154,8 +151,8 @@ impl JointTrajectory {
         }
         let mut times = Vec::new();
         let mut values = Vec::new();
-        for (i, line) in lines {
-            let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        for record in records {
+            let (i, fields) = (record.line - 1, record.fields);
             if fields.len() != n + 1 {
                 return Err(Error::parse(
                     source_name,

@@ -33,13 +33,8 @@ pub fn parse_csv(text: &str, source_name: &str) -> Result<Trajectory> {
     let mut orientations = Vec::new();
     let mut header_seen = false;
     let mut previous_time: Option<(f64, usize)> = None;
-    for (index, raw) in text.lines().enumerate() {
-        let line_no = index + 1;
-        let line = raw.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+    for record in crate::io::csv_records(text) {
+        let (line_no, line, fields) = (record.line, record.text, record.fields);
         if !header_seen {
             if fields != HEADER {
                 return Err(Error::parse(
@@ -200,12 +195,8 @@ pub fn parse_camera_to_base(text: &str, source_name: &str) -> Result<Isometry3<f
         }
     } else {
         let mut r = 0;
-        for (index, raw) in text.lines().enumerate() {
-            let line = raw.trim();
-            if line.is_empty() || line.starts_with('#') {
-                continue;
-            }
-            let line_no = index + 1;
+        for record in crate::io::csv_records(text) {
+            let line_no = record.line;
             if r == 4 {
                 return Err(Error::parse(
                     source_name,
@@ -213,9 +204,10 @@ pub fn parse_camera_to_base(text: &str, source_name: &str) -> Result<Isometry3<f
                     "more than 4 rows; a 4×4 matrix is expected",
                 ));
             }
-            let values: Vec<f64> = line
-                .split(',')
-                .map(|s| s.trim().parse::<f64>())
+            let values: Vec<f64> = record
+                .fields
+                .iter()
+                .map(|s| s.parse::<f64>())
                 .collect::<std::result::Result<_, _>>()
                 .map_err(|_| {
                     Error::parse(source_name, line_no, "expected 4 comma-separated numbers")
