@@ -199,31 +199,89 @@ fn data_range(panel: &Panel) -> ((f64, f64), (f64, f64)) {
     (pad(finite(&xs)), pad(finite(&ys)))
 }
 
-impl Figure {
-    /// The figure as an SVG document.
-    pub fn to_svg(&self) -> String {
-        let legend: Vec<(String, String, Option<Stroke>, Option<MarkerShape>)> = {
-            let mut items = Vec::new();
-            for p in &self.panels {
-                for s in &p.series {
-                    if !s.label.is_empty()
-                        && !items.iter().any(|i: &(String, _, _, _)| i.0 == s.label)
-                    {
-                        items.push((s.label.clone(), s.color.clone(), Some(s.stroke), None));
-                    }
-                }
-                for m in &p.markers {
-                    if !m.label.is_empty()
-                        && !items.iter().any(|i: &(String, _, _, _)| i.0 == m.label)
-                    {
-                        items.push((m.label.clone(), m.color.clone(), None, Some(m.shape)));
-                    }
-                }
+type LegendItem = (String, String, Option<Stroke>, Option<MarkerShape>);
+
+/// The labelled series and markers of `panels`, each label once, in drawing order.
+fn legend_items<'a>(panels: impl IntoIterator<Item = &'a Panel>) -> Vec<LegendItem> {
+    let mut items: Vec<LegendItem> = Vec::new();
+    for p in panels {
+        for s in &p.series {
+            if !s.label.is_empty() && !items.iter().any(|i| i.0 == s.label) {
+                items.push((s.label.clone(), s.color.clone(), Some(s.stroke), None));
             }
-            items
+        }
+        for m in &p.markers {
+            if !m.label.is_empty() && !items.iter().any(|i| i.0 == m.label) {
+                items.push((m.label.clone(), m.color.clone(), None, Some(m.shape)));
+            }
+        }
+    }
+    items
+}
+
+/// Rough width of `text` in a sans-serif font of `size` px (average glyph 0.6 em): enough to
+/// keep a title inside the figure.
+fn text_width(text: &str, size: f64) -> f64 {
+    0.6 * size * text.chars().count() as f64
+}
+
+fn draw_legend(
+    svg: &mut String,
+    items: &[LegendItem],
+    left: f64,
+    top: f64,
+    col_w: f64,
+    per_row: usize,
+) {
+    for (i, (label, color, stroke, shape)) in items.iter().enumerate() {
+        let x = left + col_w * (i % per_row) as f64;
+        let y = top + LEGEND_ROW * (i / per_row) as f64;
+        if let Some(s) = stroke {
+            let dash = dash_attribute(*s);
+            let _ = writeln!(
+                svg,
+                r#"<line x1="{x}" y1="{y}" x2="{}" y2="{y}" stroke="{color}" stroke-width="2.5"{dash}/>"#,
+                x + 26.0
+            );
+        }
+        if let Some(m) = shape {
+            marker(svg, *m, x + 13.0, y, color);
+        }
+        let _ = writeln!(
+            svg,
+            r#"<text x="{}" y="{}" font-size="12">{}</text>"#,
+            x + 32.0,
+            y + 4.0,
+            escape(label)
+        );
+    }
+}
+
+impl Figure {
+    /// The figure as an SVG document. When every panel with labels shows the same labelled
+    /// series, one legend spans the figure; otherwise each panel has its own legend beneath it, listing only
+    /// what that panel draws. A title wider than the figure is set in a smaller font.
+    pub fn to_svg(&self) -> String {
+        let shared = legend_items(&self.panels);
+        let per_panel: Vec<Vec<LegendItem>> =
+            self.panels.iter().map(|p| legend_items([p])).collect();
+        let same = |a: &[LegendItem], b: &[LegendItem]| {
+            a.len() == b.len() && a.iter().all(|i| b.iter().any(|j| j.0 == i.0))
         };
-        let per_row = 4usize;
-        let legend_rows = legend.len().div_ceil(per_row);
+        // A panel without labelled items (it repeats another's series unlabelled) does not count.
+        let one_legend = per_panel
+            .iter()
+            .all(|items| items.is_empty() || same(items, &shared));
+        let (per_row, legend_rows) = if one_legend {
+            (4usize, shared.len().div_ceil(4))
+        } else {
+            let rows = per_panel
+                .iter()
+                .map(|i| i.len().div_ceil(2))
+                .max()
+                .unwrap_or(0);
+            (2usize, rows)
+        };
         let width = PANEL_W * self.panels.len().max(1) as f64;
         let height = PANEL_H + 28.0 + LEGEND_ROW * legend_rows as f64 + 10.0;
         let mut svg = String::new();
@@ -232,9 +290,16 @@ impl Figure {
             r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif">"#
         );
         let _ = writeln!(svg, r#"<rect width="100%" height="100%" fill="white"/>"#);
+        let available = width - 24.0;
+        let title_size = (16.0 * available / text_width(&self.title, 16.0)).clamp(9.0, 16.0);
+        let fit = if text_width(&self.title, title_size) > available {
+            format!(r#" textLength="{available}" lengthAdjust="spacingAndGlyphs""#)
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             svg,
-            r#"<text x="{}" y="22" font-size="16" text-anchor="middle" font-weight="bold">{}</text>"#,
+            r#"<text x="{}" y="22" font-size="{title_size:.1}" text-anchor="middle" font-weight="bold"{fit}>{}</text>"#,
             width / 2.0,
             escape(&self.title)
         );
@@ -242,28 +307,27 @@ impl Figure {
             draw_panel(&mut svg, panel, k as f64 * PANEL_W);
         }
         let legend_top = PANEL_H + 20.0;
-        let col_w = width / per_row as f64;
-        for (i, (label, color, stroke, shape)) in legend.iter().enumerate() {
-            let x = 20.0 + col_w * (i % per_row) as f64;
-            let y = legend_top + LEGEND_ROW * (i / per_row) as f64;
-            if let Some(s) = stroke {
-                let dash = dash_attribute(*s);
-                let _ = writeln!(
-                    svg,
-                    r#"<line x1="{x}" y1="{y}" x2="{}" y2="{y}" stroke="{color}" stroke-width="2.5"{dash}/>"#,
-                    x + 26.0
+        if one_legend {
+            draw_legend(
+                &mut svg,
+                &shared,
+                20.0,
+                legend_top,
+                width / per_row as f64,
+                per_row,
+            );
+        } else {
+            for (k, items) in per_panel.iter().enumerate() {
+                let left = k as f64 * PANEL_W + 20.0;
+                draw_legend(
+                    &mut svg,
+                    items,
+                    left,
+                    legend_top,
+                    (PANEL_W - 20.0) / 2.0,
+                    per_row,
                 );
             }
-            if let Some(m) = shape {
-                marker(&mut svg, *m, x + 13.0, y, color);
-            }
-            let _ = writeln!(
-                svg,
-                r#"<text x="{}" y="{}" font-size="12">{}</text>"#,
-                x + 32.0,
-                y + 4.0,
-                escape(label)
-            );
         }
         svg.push_str("</svg>\n");
         svg
@@ -452,5 +516,77 @@ mod tests {
             assert!(svg.contains(needle), "missing {needle}");
         }
         assert!((tick_step(1.0) - 0.2).abs() < 1e-12);
+    }
+
+    fn panel_with(labels: &[&str]) -> Panel {
+        Panel {
+            title: "p".into(),
+            series: labels
+                .iter()
+                .map(|l| Series {
+                    label: (*l).into(),
+                    points: vec![(0.0, 0.0), (1.0, 1.0)],
+                    color: "red".into(),
+                    width: 1.0,
+                    stroke: Stroke::Solid,
+                })
+                .collect(),
+            ..Panel::default()
+        }
+    }
+
+    /// The x coordinate of the legend text `label`.
+    fn legend_x(svg: &str, label: &str) -> f64 {
+        let end = svg.find(&format!(">{label}</text>")).unwrap();
+        let start = svg[..end].rfind("<text x=\"").unwrap() + 9;
+        svg[start..start + svg[start..].find('"').unwrap()]
+            .parse()
+            .unwrap()
+    }
+
+    #[test]
+    fn panels_with_different_series_get_their_own_legends() {
+        let fig = Figure {
+            title: "t".into(),
+            panels: vec![panel_with(&["a", "b"]), panel_with(&["c"])],
+        };
+        let svg = fig.to_svg();
+        assert!(legend_x(&svg, "a") < PANEL_W && legend_x(&svg, "b") < PANEL_W);
+        assert!(legend_x(&svg, "c") > PANEL_W && legend_x(&svg, "c") < 2.0 * PANEL_W);
+        // The same series in every panel: one legend across the figure.
+        let fig = Figure {
+            title: "t".into(),
+            panels: vec![panel_with(&["a", "b"]), panel_with(&["b", "a"])],
+        };
+        let svg = fig.to_svg();
+        assert_eq!(svg.matches(">a</text>").count(), 1);
+        // A panel without labels does not split the legend.
+        let fig = Figure {
+            title: "t".into(),
+            panels: vec![panel_with(&["a", "b", "c", "d"]), panel_with(&[""])],
+        };
+        let svg = fig.to_svg();
+        assert!(
+            legend_x(&svg, "d") > PANEL_W,
+            "one legend, 4 per row across both panels"
+        );
+    }
+
+    #[test]
+    fn a_long_title_is_fitted_into_the_figure() {
+        let title = "x".repeat(200);
+        let svg = Figure {
+            title: title.clone(),
+            panels: vec![panel_with(&["a"])],
+        }
+        .to_svg();
+        let line = svg.lines().find(|l| l.contains(&title)).unwrap();
+        assert!(line.contains("textLength=\"396\""), "{line}");
+        let short = Figure {
+            title: "short".into(),
+            panels: vec![panel_with(&["a"])],
+        }
+        .to_svg();
+        assert!(short.contains("font-size=\"16.0\"") && !short.contains("textLength"));
     }
 }

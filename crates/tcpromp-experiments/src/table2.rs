@@ -3,7 +3,9 @@
 //!
 //! For each mode and bucket, [`CONFIGS_PER_BUCKET`] configurations (fewer with `--quick`) draw
 //! r ~ U[bucket) and move the demonstration's start and end by r·D each, in independent uniformly
-//! random 3-D directions (D = the demonstration's start–end distance). Each method generates the
+//! random 3-D directions (D = the demonstration's start–end distance), redrawn until the moved
+//! point is at least [`MIN_HEIGHT_ABOVE_TABLE_M`] above the table top (z = 0 in the base frame of
+//! every shipped scene): a tool point under the table is no task. Each method generates the
 //! T-step trajectory; its similarity to the demonstration is pooled over the three modes.
 //!
 //! Writes `table2.json` (rows `{bucket, method, similarity_mean, similarity_std, n}`), `table2.csv`,
@@ -34,6 +36,12 @@ use tcpromp_baselines::dmp::{DmpConfig, DmpGenerator};
 pub const CONFIGS_PER_BUCKET: usize = 20;
 /// Configurations per mode and bucket with `--quick`.
 pub const QUICK_CONFIGS_PER_BUCKET: usize = 4;
+/// Lowest height above the table top (z = 0) of a moved start or end point, m.
+pub const MIN_HEIGHT_ABOVE_TABLE_M: f64 = 0.02;
+/// Direction draws per point before the offset goes straight up instead (never reached when the
+/// demonstration's own start and end are above the table: then at least half of all directions
+/// keep the point above it).
+const MAX_DIRECTION_DRAWS: usize = 1000;
 /// The offset buckets [lo, hi) of r (the last one closed).
 pub const BUCKETS: [(f64, f64); 5] = [(0.0, 0.2), (0.2, 0.4), (0.4, 0.6), (0.6, 0.8), (0.8, 1.0)];
 
@@ -90,6 +98,18 @@ fn random_unit(rng: &mut ChaCha8Rng) -> Vector3<f64> {
     }
 }
 
+/// `point` moved by `offset_m` in a uniformly random direction among those that keep it at least
+/// [`MIN_HEIGHT_ABOVE_TABLE_M`] above the table top (rejection sampling).
+fn moved_above_table(point: &Vector3<f64>, offset_m: f64, rng: &mut ChaCha8Rng) -> Vector3<f64> {
+    for _ in 0..MAX_DIRECTION_DRAWS {
+        let moved = point + random_unit(rng) * offset_m;
+        if moved.z >= MIN_HEIGHT_ABOVE_TABLE_M {
+            return moved;
+        }
+    }
+    point + Vector3::z() * offset_m
+}
+
 fn configurations(demos: &[(Mode, Trajectory)], per_bucket: usize, seed: u64) -> Vec<Config> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut out = Vec::new();
@@ -99,8 +119,8 @@ fn configurations(demos: &[(Mode, Trajectory)], per_bucket: usize, seed: u64) ->
         for (b, (lo, hi)) in BUCKETS.iter().enumerate() {
             for _ in 0..per_bucket {
                 let r = rng.random_range(*lo..*hi);
-                let new_start = start + random_unit(&mut rng) * (r * distance);
-                let new_end = end + random_unit(&mut rng) * (r * distance);
+                let new_start = moved_above_table(&start, r * distance, &mut rng);
+                let new_end = moved_above_table(&end, r * distance, &mut rng);
                 out.push(Config {
                     mode: *mode,
                     bucket: b,
@@ -423,5 +443,28 @@ fn figure_6a(
     Figure {
         title: "Figure 6a: DMP vs ours for new start/end points (offset r in 0.4-0.6)".into(),
         panels: vec![top, side],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn moved_starts_and_ends_stay_above_the_table_at_their_offset() {
+        let demos: Vec<(Mode, Trajectory)> = Mode::ALL
+            .iter()
+            .map(|m| (*m, scenarios::demonstration(*m).unwrap()))
+            .collect();
+        let configs = configurations(&demos, CONFIGS_PER_BUCKET, 1);
+        assert_eq!(configs.len(), 3 * BUCKETS.len() * CONFIGS_PER_BUCKET);
+        for c in &configs {
+            let demo = &demos.iter().find(|(m, _)| *m == c.mode).unwrap().1;
+            let d = (demo.end() - demo.start()).norm();
+            for (new, old) in [(c.task.start, demo.start()), (c.task.end, demo.end())] {
+                assert!(new.z >= MIN_HEIGHT_ABOVE_TABLE_M, "{c:?}");
+                assert!(((new - old).norm() - c.r * d).abs() < 1e-12, "{c:?}");
+            }
+        }
     }
 }
