@@ -11,12 +11,11 @@
 
 use crate::Outcome;
 use anyhow::{Context, Result, bail};
-use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
 use tcpromp::adapt::execute::tool_poses;
+use tcpromp::adapt::result::{no_solution_json, result_json};
 use tcpromp::adapt::{
-    AdaptEvent, AdaptObserver, AdaptOptions, AdaptScene, Demonstrations, Execution, Executor, Plan,
-    plan,
+    AdaptEvent, AdaptObserver, AdaptOptions, AdaptScene, Demonstrations, Executor, Plan, plan,
 };
 use tcpromp::demo::{DEFAULT_N_STEPS, Mode};
 use tcpromp::scene::Scene;
@@ -103,99 +102,8 @@ fn demonstrations(dir: Option<&Path>) -> Result<Demonstrations> {
     })
 }
 
-fn median(mut v: Vec<f64>) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    Some(v[v.len() / 2])
-}
-
 fn write(path: &Path, text: &str) -> Result<()> {
     Ok(tcpromp::io::write_atomic(path, text.as_bytes())?)
-}
-
-/// The result.json of one run.
-fn result_json(
-    args: &Args,
-    plan: &Plan,
-    plan_reused: bool,
-    first: &Execution,
-    all: &[Execution],
-) -> Value {
-    let segments: Vec<Value> = plan
-        .segments
-        .iter()
-        .enumerate()
-        .map(|(i, s)| {
-            let e = first.segments.get(i);
-            let modes: Vec<Value> = s
-                .modes
-                .iter()
-                .map(|m| {
-                    json!({"mode": m.mode, "excluded": m.excluded, "feature_steps": m.feature_steps.len(),
-                        "threshold": m.excluded.is_none().then_some(m.threshold),
-                        "separable": m.separable, "grid_false_accepts": m.grid_false_accepts,
-                        "training": m.training, "sweep_clear": m.sweep.iter().filter(|p| p.clear).count(),
-                        "sweep": m.sweep.len(), "estimated_all_feasible": m.optimization.estimated_all_feasible, "sampling_verified": m.optimization.sampling_verified,
-                        "range_kept": m.optimization.range_kept, "offline_s": m.offline_s})
-                })
-                .collect();
-            let excluded: Vec<Value> = s
-                .modes
-                .iter()
-                .filter_map(|m| m.excluded.as_ref().map(|r| json!({"mode": m.mode, "reason": r})))
-                .collect();
-            json!({
-                "index": i, "start": s.start, "end": s.end, "end_kind": s.end_kind,
-                "mode": e.and_then(|e| e.mode),
-                "via_point": e.and_then(|e| e.via_point),
-                "feature_steps": e.map(|e| e.feature_steps),
-                "threshold": e.and_then(|e| e.threshold),
-                "success_number": e.and_then(|e| e.success_number),
-                "resamples": e.map(|e| e.resamples),
-                "below_threshold": e.map(|e| e.below_threshold),
-                "ik_failures": e.map(|e| e.ik_failures),
-                "threshold_accepts": e.map(|e| e.threshold_accepts),
-                "threshold_false_accepts": e.map(|e| e.threshold_false_accepts),
-                "excluded_modes": excluded,
-                "modes": modes,
-                "offline_s": s.offline_s,
-            })
-        })
-        .collect();
-    let successes = all.iter().filter(|e| e.success).count();
-    let accepts: usize = all.iter().map(|e| e.threshold_accepts).sum();
-    let false_accepts: usize = all.iter().map(|e| e.threshold_false_accepts).sum();
-    json!({
-        "success": first.success,
-        "reason": first.reason,
-        "scene": args.scene.display().to_string(),
-        "seed": args.seed,
-        "plan_reused": plan_reused,
-        "segments": segments,
-        "min_clearance_m": first.min_clearance_m,
-        "timing": {
-            "offline_s": if plan_reused { 0.0 } else { plan.offline_s },
-            "plan_offline_s": plan.offline_s,
-            "online_s": first.online_s,
-            "check_s": first.check_s,
-        },
-        "threshold_accepts": first.threshold_accepts,
-        "threshold_false_accepts": first.threshold_false_accepts,
-        "executions": {
-            "n": all.len(),
-            "successes": successes,
-            "success_rate": successes as f64 / all.len().max(1) as f64,
-            "online_s_median": median(all.iter().map(|e| e.online_s).collect()),
-            "check_s_median": median(all.iter().map(|e| e.check_s).collect()),
-            "threshold_accepts": accepts,
-            "threshold_false_accepts": false_accepts,
-            "threshold_false_accept_rate": if accepts > 0 { Some(false_accepts as f64 / accepts as f64) } else { None },
-            "failures": all.iter().enumerate().filter(|(_, e)| !e.success)
-                .map(|(i, e)| json!({"seed": args.seed + i as u64, "reason": e.reason})).collect::<Vec<_>>(),
-        },
-    })
 }
 
 /// Runs `tcpromp adapt`.
@@ -241,10 +149,7 @@ pub fn run(args: &Args) -> Result<Outcome> {
             match plan(&scene, &demos, &opts, &Progress) {
                 Ok(p) => (p, false),
                 Err(tcpromp::Error::NoSolution(reason)) => {
-                    let result = json!({"success": false, "reason": reason, "scene": args.scene.display().to_string(),
-                        "segments": [], "min_clearance_m": null,
-                        "timing": {"offline_s": null, "online_s": null, "check_s": null},
-                        "threshold_false_accepts": 0});
+                    let result = no_solution_json(&args.scene.display().to_string(), &reason);
                     write(&result_path, &serde_json::to_string_pretty(&result)?)?;
                     eprintln!("no safe movement: {reason}");
                     eprintln!("report: {}", result_path.display());
@@ -265,7 +170,14 @@ pub fn run(args: &Args) -> Result<Outcome> {
         .map(|i| executor.execute(args.seed + i as u64))
         .collect::<tcpromp::Result<Vec<_>>>()?;
     let first = &all[0];
-    let result = result_json(args, &the_plan, reused, first, &all);
+    let result = result_json(
+        &args.scene.display().to_string(),
+        args.seed,
+        &the_plan,
+        reused,
+        first,
+        &all,
+    );
     if first.success {
         let trajectory = first
             .trajectory

@@ -32,12 +32,14 @@
 //! | `segments` | segment boundaries for several obstacles |
 //! | `plan` | the offline stage and the plan file |
 //! | `execute` | the online stage |
+//! | `result` | the result record of a run (`result.json`, the Python result dict) |
 
 pub mod execute;
 pub mod fine_tune;
 pub mod grid;
 pub mod ik;
 pub mod plan;
+pub mod result;
 pub mod segments;
 
 pub use execute::{Execution, ExecutionSegment, Executor};
