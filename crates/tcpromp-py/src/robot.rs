@@ -204,6 +204,72 @@ impl Robot {
         value.setattr("report", crate::convert::record_to_py(py, &report)?)?;
         Err(err)
     }
+    fn ik_path_impl<'py>(
+        &self,
+        py: Python<'py>,
+        poses: &Bound<'py, PyAny>,
+        initial: Option<&Bound<'py, PyAny>>,
+        position_only: bool,
+        restarts: usize,
+        seed: u64,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let chain = self.chain.clone();
+        let poses = crate::demo::demo_from(poses)?;
+        let initial = match initial {
+            Some(i) => {
+                let v = vector(i, "initial")?;
+                joints(&chain, &v, "initial")?;
+                v
+            }
+            None => chain.home().to_vec(),
+        };
+        let options = IkOptions {
+            restarts,
+            seed,
+            ..IkOptions::default()
+        };
+        let (report, times) = run(py, || {
+            let targets = poses
+                .positions
+                .iter()
+                .enumerate()
+                .map(|(i, p)| match (&poses.orientations, position_only) {
+                    (Some(o), false) => {
+                        IkTarget::pose_wxyz([p.x, p.y, p.z], [o[i].w, o[i].i, o[i].j, o[i].k])
+                    }
+                    _ => IkTarget::position([p.x, p.y, p.z]),
+                })
+                .collect::<tcpromp::Result<Vec<_>>>()?;
+            Ok((
+                chain.ik_trajectory(&targets, &initial, options)?,
+                poses.times_s.clone(),
+            ))
+        })?;
+        let failed = report.failed_steps();
+        if let Some(&first) = failed.first() {
+            let s = &report.steps[first];
+            let list: Vec<String> = failed.iter().map(|i| i.to_string()).collect();
+            return Err(NoSolution::new_err(format!(
+                "{} of {} steps did not converge (steps {}; step {first}: {:?}, position error \
+                 {:.6} m, rotation error {:.6} rad)",
+                failed.len(),
+                report.steps.len(),
+                list.join(", "),
+                s.status,
+                s.position_error_m,
+                s.rotation_error_rad
+            )));
+        }
+        let n = chain.n_dofs();
+        let values: Vec<f64> = report
+            .steps
+            .iter()
+            .flat_map(|s| s.q.iter().copied())
+            .collect();
+        let q = nalgebra::DMatrix::from_row_slice(report.steps.len(), n, &values);
+        let inner = lib(tcpromp::trajectory::JointTrajectory::new(times, q))?;
+        Ok(Bound::new(py, crate::scene::PyJointTrajectory { inner })?.into_any())
+    }
 }
 
 #[pymethods]
@@ -323,6 +389,23 @@ impl Robot {
         self.ik_impl(py, pose, initial, position_only, restarts, seed)
     }
 
+    /// Trajectory IK (`tcpromp ik-path`): a JointTrajectory (the poses' times) reaching every
+    /// pose of a tool trajectory (ToolTrajectory, CSV path or array t,x,y,z,qw,qx,qy,qz), each
+    /// step warm-started from the previous one. Raises NoSolution naming the steps that did not
+    /// converge.
+    #[pyo3(signature = (poses, initial = None, *, position_only = false, restarts = 20, seed = 0))]
+    fn ik_path<'py>(
+        &self,
+        py: Python<'py>,
+        poses: &Bound<'py, PyAny>,
+        initial: Option<&Bound<'py, PyAny>>,
+        position_only: bool,
+        restarts: usize,
+        seed: u64,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        self.ik_path_impl(py, poses, initial, position_only, restarts, seed)
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Robot({:?}, n_dofs={}, tool={:?})",
@@ -353,9 +436,24 @@ fn ik<'py>(
     Robot::xarm7().ik_impl(py, pose, initial, position_only, restarts, seed)
 }
 
+/// Trajectory IK of the built-in xArm7 (with gripper): see `Robot.ik_path`.
+#[pyfunction]
+#[pyo3(signature = (poses, initial = None, *, position_only = false, restarts = 20, seed = 0))]
+fn ik_path<'py>(
+    py: Python<'py>,
+    poses: &Bound<'py, PyAny>,
+    initial: Option<&Bound<'py, PyAny>>,
+    position_only: bool,
+    restarts: usize,
+    seed: u64,
+) -> PyResult<Bound<'py, PyAny>> {
+    Robot::xarm7().ik_path_impl(py, poses, initial, position_only, restarts, seed)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Robot>()?;
     m.add_function(wrap_pyfunction!(fk, m)?)?;
     m.add_function(wrap_pyfunction!(ik, m)?)?;
+    m.add_function(wrap_pyfunction!(ik_path, m)?)?;
     Ok(())
 }

@@ -20,6 +20,7 @@ from ._tcpromp import (
     fk,
     generalize,
     ik,
+    ik_path,
     load_demo,
     optimize,
 )
@@ -39,6 +40,7 @@ __all__ = [
     "fk",
     "generalize",
     "ik",
+    "ik_path",
     "load_demo",
     "optimize",
 ]
