@@ -102,3 +102,27 @@ def test_adapt_no_solution_and_bad_input(scene_path, root, tmp_path):
         tcpromp.adapt(far)
     assert e.value.result["success"] is False and "out of reach" in e.value.result["reason"]
     assert not isinstance(e.value, ValueError)
+
+
+def test_long_calls_release_the_gil(tour_promp, scene_path):
+    """A Python thread keeps running while optimize works (the GIL is released)."""
+    import threading
+    import time
+
+    s = tcpromp.Scene.load(str(scene_path))
+    ticks, stop = [0], threading.Event()
+
+    def count():
+        while not stop.is_set():
+            ticks[0] += 1
+            time.sleep(0.001)
+
+    t = threading.Thread(target=count)
+    t.start()
+    t0 = time.perf_counter()
+    tcpromp.optimize(tour_promp, s)
+    elapsed = time.perf_counter() - t0
+    stop.set()
+    t.join()
+    # With the GIL held the thread could not tick during the call (~1 s; up to ~1000 ticks).
+    assert elapsed > 0.1 and ticks[0] >= 20, (ticks[0], elapsed)
