@@ -89,8 +89,8 @@ pub struct Args {
     /// per obstacle (default), the paper's 2^D corners, or the 2D+1 sigma points.
     #[arg(long, value_enum)]
     pub moment_set: Option<MomentSetArg>,
-    /// --problem with --method ours: bound on the passes of feature-step re-detection on the
-    /// refitted ProMP (0: the paper's single pass; default 60, stopping when no step violates).
+    /// --method ours (--problem or --promp): bound on the passes of feature-step re-detection on
+    /// the refitted ProMP (0: the paper's single pass; default 60, stopping when no step violates).
     #[arg(long)]
     pub redetect_rounds: Option<usize>,
     /// --problem: the paper's Algorithm 1 read literally (corner set, one pass, the robot's
@@ -258,10 +258,13 @@ fn run_promp(args: &Args, promp_path: &Path, scene_path: &Path) -> Result<Outcom
     if args.method == Method::Cpromp {
         return run_promp_cpromp(args, &promp, &task, &verify);
     }
-    let opts = Algorithm1Options {
+    let mut opts = Algorithm1Options {
         sequential: args.sequential,
         ..Algorithm1Options::default()
     };
+    if let Some(r) = args.redetect_rounds {
+        opts.redetect.rounds = r;
+    }
     let result = optimize_promp_with(&promp, &task, &opts, &RefitOptions::default(), &verify)?;
     result.promp.save(&args.out)?;
     let report =
@@ -273,13 +276,18 @@ fn run_promp(args: &Args, promp_path: &Path, scene_path: &Path) -> Result<Outcom
         outln!("{report}");
     } else {
         outln!(
-            "{} feature steps of {}; time {:.4} s (optimisation 1: {:.4} s); range kept {:.1} %; \
+            "{} feature steps of {} in {} pass(es) ({:?}, {:?}); time {:.4} s (optimisation 1: {:.4} s, \
+             refits: {:.4} s); range kept {:.1} %; \
              refit residuals: mean {:.2e} rad, sigma {:.2e} rad; {} parameters (paper's count); \
              estimate (moment matching): {} -> {}",
             result.marginals.feature_steps.len(),
             promp.n_steps(),
+            result.steps_per_pass.len(),
+            result.steps_per_pass,
+            result.redetect_stop,
             result.time_s,
             result.time_optimization1_s,
+            result.time_refit_s,
             100.0 * result.range_kept,
             result.refit.mean_residual_max,
             result.refit.sigma_residual_max,

@@ -21,8 +21,9 @@
 //! (callgrind) attributes the instructions per pass.
 
 use super::kinds::{
-    JointRange, MomentProbability, Repellers, VirtualWall, Waypoint, Witness, WitnessClearance,
-    gamma_at_most, joint_range_probability, normal_at_least, normal_at_most,
+    JointRange, LOG_FORM_BELOW, MomentProbability, Repellers, VirtualWall, Waypoint, Witness,
+    WitnessClearance, gamma_at_most, joint_range_log_probability, joint_range_probability,
+    normal_at_least, normal_at_most,
 };
 use super::moment::{MomentPoints, MomentSet};
 use super::{ConstraintSet, Evaluation};
@@ -72,7 +73,11 @@ struct Scratch {
     values: Vec<f64>,
     clearance: Vec<f64>,
     clearance_grad: Vec<f64>,
+    /// The partials each Cartesian constraint's gradient is assembled from: (∂F/∂E, ∂F/∂V), or
+    /// (∂ln F/∂E, ∂ln F/∂V) where `log_rows` says so (`with_gradient_partials`).
     partials: Vec<MomentProbability>,
+    /// Whether each Cartesian constraint's gradient is assembled in log form.
+    log_rows: Vec<bool>,
     moments: Vec<(f64, f64)>,
     /// Witness of every (point, pair), row-major `n_points × n_pairs`.
     witnesses: Vec<Witness>,
@@ -99,6 +104,37 @@ struct Scratch {
 /// partials exactly 0, and then the whole gradient is exactly 0.
 fn active(p: &MomentProbability) -> bool {
     p.d_mean != 0.0 || p.d_var != 0.0
+}
+
+/// `p` with the partials its gradient is assembled from in `d_mean`, `d_var`
+/// ([`MomentProbability::gradient_partials`]), and whether they are the log form's.
+fn with_gradient_partials(p: MomentProbability) -> (MomentProbability, bool) {
+    let (d_mean, d_var) = p.gradient_partials();
+    (MomentProbability { d_mean, d_var, ..p }, p.uses_log_form())
+}
+
+/// Completes the Cartesian rows (after the `nr` joint ranges, `n_dofs` = `nd`) of an
+/// evaluation whose gradient passes wrote ∂ln F for the rows in `log_rows` and ∂F for the
+/// others: ∂F = F·∂ln F for the former, ∂ln F = ∂F/F for the latter (0 where F = 0 without a
+/// log form: a certain violation, no gradient either way).
+fn finish_log_form(out: &mut Evaluation, log_rows: &[bool], nr: usize, nd: usize) {
+    for (c, &log) in log_rows.iter().enumerate() {
+        let j = nr + c;
+        let f = out.probabilities[j];
+        let rows = (j * nd)..((j + 1) * nd);
+        for i in rows {
+            let (g, l) = (out.grad_mu[i], out.grad_log_sigma[i]);
+            if log {
+                out.log_grad_mu[i] = g;
+                out.log_grad_log_sigma[i] = l;
+                out.grad_mu[i] = f * g;
+                out.grad_log_sigma[i] = f * l;
+            } else if f > 0.0 {
+                out.log_grad_mu[i] = g / f;
+                out.log_grad_log_sigma[i] = l / f;
+            }
+        }
+    }
 }
 
 mod lanes;
@@ -298,19 +334,8 @@ impl StepConstraints {
         sc: &mut Scratch,
     ) {
         let nd = self.chain.n_dofs();
-        out.reset(self.n_constraints(), nd, with_gradient);
-        if mu.iter().chain(sigma).any(|v| !v.is_finite()) {
-            // Probabilities stay 0 with zero gradients: never NaN.
+        if !self.reset_and_joint_ranges(mu, sigma, with_gradient, out) {
             return;
-        }
-        for (j, r) in self.joint_ranges.iter().enumerate() {
-            let (f, d_mu, d_ls) =
-                joint_range_probability(mu[r.dof], sigma[r.dof], r.lower, r.upper);
-            out.probabilities[j] = f;
-            if with_gradient {
-                out.grad_mu[j * nd + r.dof] = d_mu;
-                out.grad_log_sigma[j * nd + r.dof] = d_ls;
-            }
         }
         let nc = self.n_cartesian();
         if nc == 0 {
@@ -318,7 +343,6 @@ impl StepConstraints {
         }
         let np = self.points.n_points();
         let n_pairs = self.n_pairs();
-        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
         // Buffers: rebuild the FK buffers when they were made for another chain.
         let stale = sc.kins.len() < np
             || sc.kins.first().is_some_and(|k| {
@@ -353,6 +377,17 @@ impl StepConstraints {
         if !with_gradient {
             return;
         }
+        self.gradient_passes(sigma, out, sc);
+        finish_log_form(out, &sc.log_rows, self.joint_ranges.len(), nd);
+    }
+
+    /// Pass 2 of [`StepConstraints::evaluate_with`]: the gradients of the active Cartesian
+    /// constraints (in log form where `sc.log_rows` says so; [`finish_log_form`] completes them).
+    fn gradient_passes(&self, sigma: &[f64], out: &mut Evaluation, sc: &mut Scratch) {
+        let nd = self.chain.n_dofs();
+        let nc = self.n_cartesian();
+        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
+        let witness_model = self.repellers.as_ref().and_then(|r| r.witness_model());
         let any_point_active = sc.partials[..nw + nwall].iter().any(active);
         let any_pair_active = sc.partials[nw + nwall..nc].iter().any(active);
         // Pass 2: gradients, one constraint at a time, its sums over the points in local
@@ -370,6 +405,44 @@ impl StepConstraints {
                 None => self.plain_pair_gradients(sigma, out, sc),
             }
         }
+    }
+
+    /// Resizes `out` (with the log-form buffers) and writes the joint ranges, directly and in
+    /// log form ([`joint_range_log_probability`]). Returns false when μ or σ is not finite (then
+    /// every probability stays 0 with zero gradients: never NaN). Shared by the fast path and
+    /// the reference.
+    fn reset_and_joint_ranges(
+        &self,
+        mu: &[f64],
+        sigma: &[f64],
+        with_gradient: bool,
+        out: &mut Evaluation,
+    ) -> bool {
+        let nd = self.chain.n_dofs();
+        out.reset(self.n_constraints(), nd, with_gradient);
+        out.enable_log_form();
+        if mu.iter().chain(sigma).any(|v| !v.is_finite()) {
+            out.log_probabilities.fill(f64::NEG_INFINITY);
+            return false;
+        }
+        for (j, r) in self.joint_ranges.iter().enumerate() {
+            let (m, s) = (mu[r.dof], sigma[r.dof]);
+            let (f, d_mu, d_ls) = joint_range_probability(m, s, r.lower, r.upper);
+            out.probabilities[j] = f;
+            let (lf, dl_mu, dl_ls) = if f < LOG_FORM_BELOW {
+                joint_range_log_probability(m, s, r.lower, r.upper)
+            } else {
+                (f.ln(), d_mu / f, d_ls / f)
+            };
+            out.log_probabilities[j] = lf;
+            if with_gradient {
+                out.grad_mu[j * nd + r.dof] = d_mu;
+                out.grad_log_sigma[j * nd + r.dof] = d_ls;
+                out.log_grad_mu[j * nd + r.dof] = dl_mu;
+                out.log_grad_log_sigma[j * nd + r.dof] = dl_ls;
+            }
+        }
+        true
     }
 
     /// c_j of every Cartesian constraint at every point (`sc.values`), with the repellers'
@@ -450,6 +523,7 @@ impl StepConstraints {
         let nr = self.joint_ranges.len();
         let (nw, nwall) = (self.waypoints.len(), self.walls.len());
         sc.partials.clear();
+        sc.log_rows.clear();
         sc.moments.clear();
         for c in 0..self.n_cartesian() {
             let vals = &sc.values[c * np..(c + 1) * np];
@@ -463,7 +537,10 @@ impl StepConstraints {
                 normal_at_least(e, v, self.repellers.as_ref().map_or(0.0, |r| r.margin))
             };
             out.probabilities[nr + c] = p.value;
-            sc.partials.push(p);
+            out.log_probabilities[nr + c] = p.log_value;
+            let (q, log) = with_gradient_partials(p);
+            sc.partials.push(q);
+            sc.log_rows.push(log);
             sc.moments.push((e, v));
         }
     }
@@ -945,6 +1022,8 @@ mod tests {
             (tf, Vector3::y(), tool.y + 0.05),
             (tf, -Vector3::z(), -(tool.z - 0.1)),
             (6, Vector3::x(), kin.frames[6].translation.vector.x + 0.03),
+            // The mean tool point 3 cm on the wrong side: F far below the log form's F₀.
+            (tf, -Vector3::y(), -(tool.y + 0.03)),
         ]
         .into_iter()
         .map(|(frame, normal, offset)| VirtualWall {
@@ -1002,6 +1081,7 @@ mod tests {
         let base = [0.1, -0.3, 0.2, 1.0, -0.2, 0.6, 0.1];
         let mut n_nonzero = 0;
         let mut n_rounded = 0;
+        let mut n_log_rows = 0;
         for case in 0..24 {
             let mu: Vec<f64> = base
                 .iter()
@@ -1036,6 +1116,34 @@ mod tests {
             );
             n_rounded += assert_rows_close(&label, &fast.grad_mu, &slow.grad_mu, 7);
             n_rounded += assert_rows_close(&label, &fast.grad_log_sigma, &slow.grad_log_sigma, 7);
+            // The log form the same way: ln F bit for bit, its gradient rows as the direct ones.
+            assert_bits_equal(&label, &fast.log_probabilities, &slow.log_probabilities);
+            assert_bits_equal(
+                &label,
+                &fast.log_grad_mu[..point_rows],
+                &slow.log_grad_mu[..point_rows],
+            );
+            assert_bits_equal(
+                &label,
+                &fast.log_grad_log_sigma[..point_rows],
+                &slow.log_grad_log_sigma[..point_rows],
+            );
+            assert_rows_close(&label, &fast.log_grad_mu, &slow.log_grad_mu, 7);
+            assert_rows_close(
+                &label,
+                &fast.log_grad_log_sigma,
+                &slow.log_grad_log_sigma,
+                7,
+            );
+            let nr = c.joint_ranges().len();
+            n_log_rows += (nr..c.n_constraints())
+                .filter(|&j| {
+                    fast.probabilities[j] < LOG_FORM_BELOW
+                        && fast.log_grad_mu[j * 7..(j + 1) * 7]
+                            .iter()
+                            .any(|g| *g != 0.0)
+                })
+                .count();
             n_nonzero += fast.grad_mu.iter().filter(|g| **g != 0.0).count();
             // Values only: the fast path computes the clearances as the gradient path does (the
             // witness model, every pair's value reused where its frame's pose repeats), so its
@@ -1063,6 +1171,8 @@ mod tests {
         // The comparison covers real gradients, not only skipped (zero) ones, and the periodic
         // sums really ran (their rounding differs from the reference's somewhere).
         assert!(n_nonzero > 1000, "{n_nonzero}");
+        // Cartesian rows in log form were compared, not only direct ones.
+        assert!(n_log_rows >= 24, "{n_log_rows}");
         assert!(
             n_rounded > 0,
             "no periodic repeller gradient differed from the reference"

@@ -25,6 +25,7 @@
 
 pub mod kl;
 pub mod lbfgs;
+pub mod passes;
 pub mod promp;
 pub mod refit;
 pub mod robot;
@@ -127,6 +128,11 @@ pub struct Algorithm1Options {
     pub step: StepOptions,
     /// Run the steps one after another instead of with rayon (for timing one core).
     pub sequential: bool,
+    /// Re-detection passes of the robot path ([`robot::optimize_promp`], [`passes`]); the
+    /// task-space problems carry their own (`TaskSpaceProblem::redetect_rounds`) and
+    /// [`optimize_marginals`] is always the single pass.
+    #[serde(default)]
+    pub redetect: passes::PassOptions,
 }
 
 /// The outcome of Optimisation 1 over all steps.
@@ -136,7 +142,9 @@ pub struct MarginalsResult {
     pub marginals: Marginals,
     /// Steps where some F_j < α_j at the initial marginals, ascending.
     pub feature_steps: Vec<usize>,
-    /// One report per feature step, in the order of `feature_steps`.
+    /// One report per feature step, in the order of `feature_steps` ([`optimize_marginals`]);
+    /// with re-detection passes ([`robot::optimize_promp`]) the reports of every pass, pass by
+    /// pass, so a step optimised in two passes has two.
     pub reports: Vec<StepReport>,
 }
 
@@ -145,15 +153,21 @@ impl MarginalsResult {
     /// `NumericalFailure`, judged by the moment-matched probabilities of Optimisation 1 at the
     /// optimised marginals (before the refit). A success needs the sampling verification of the
     /// final ProMP ([`verify`]).
+    ///
+    /// With re-detection passes a step can have several reports; only its last one counts.
     pub fn estimated_all_feasible(&self) -> bool {
-        self.reports
-            .iter()
-            .all(|r| matches!(r.status, StepStatus::Converged | StepStatus::MaxIters))
+        self.reports.iter().enumerate().all(|(i, r)| {
+            self.reports[i + 1..]
+                .iter()
+                .any(|later| later.step == r.step)
+                || matches!(r.status, StepStatus::Converged | StepStatus::MaxIters)
+        })
     }
 
-    /// Optimised parameters the paper's way: 2·`n_dofs` (μ and σ) per feature step.
+    /// Optimised parameters the paper's way: 2·`n_dofs` (μ and σ) per step optimisation (per
+    /// feature step in a single pass; a step re-optimised in a later pass counts again).
     pub fn optimized_parameters(&self) -> usize {
-        2 * self.marginals.n_dofs() * self.feature_steps.len()
+        2 * self.marginals.n_dofs() * self.reports.len()
     }
 }
 

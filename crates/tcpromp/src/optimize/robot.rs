@@ -10,16 +10,23 @@
 //! | (μ_w*, Σ_w*) | [`PrompOptimization::promp`] | optimised ProMP |
 //! | range kept | [`range_kept`] | share of the original 2σ ranges kept (Table 4's "loss") |
 //!
+//! After the refit, Algorithm 1 is applied again to its own result ([`super::passes`], settings in
+//! [`Algorithm1Options::redetect`]): a step the refit moved out of its constraints (one that was
+//! not a feature step, or one left at α) is re-detected at the refitted marginals, optimised from
+//! there, and the ProMP refitted, until no step violates. The constraints (ranges learned from the
+//! initial ProMP) stay those of the first pass.
+//!
 //! Every result ends with the sampling verification of the optimised ProMP
 //! ([`super::verify::verify_robot`]): whole joint trajectories sampled from (μ_w*, Σ_w*), every
 //! constraint at every step. [`PrompOptimization::verification`] is the verdict;
 //! [`MarginalsResult::estimated_all_feasible`] only the moment-matched estimate of Optimisation 1.
 
+use super::passes::{PassProblem, PassStop, run_passes};
 use super::promp::{initial_marginals, refit_promp};
 use super::refit::{ParameterCount, RefitOptions, RefitResult};
 use super::verify::{Verification, VerifyOptions, verify_robot};
-use super::{Algorithm1Options, Marginals, MarginalsResult, StepConstraints, optimize_marginals};
-use crate::constraints::{ConstraintSet, TaskConstraints};
+use super::{Algorithm1Options, Marginals, MarginalsResult};
+use crate::constraints::{self, ConstraintSet, TaskConstraints};
 use crate::promp::ProMp;
 use crate::{Error, Result};
 use serde::Serialize;
@@ -29,18 +36,30 @@ use serde::Serialize;
 pub struct PrompOptimization {
     /// The optimised ProMP (μ_w*, Σ_w*).
     pub promp: ProMp,
-    /// Optimisation 1: feature steps, per-step reports, optimised marginals.
+    /// Optimisation 1: the steps optimised in some pass (ascending), the per-step reports of
+    /// every pass (pass by pass), and the first pass's optimised marginals.
     pub marginals: MarginalsResult,
-    /// Optimisation 2: the refit and its residuals.
+    /// Optimisation 2: the last refit and its residuals.
     pub refit: RefitResult,
+    /// Number of steps optimised in each pass (length 1 without re-detection).
+    pub steps_per_pass: Vec<usize>,
+    /// Why the re-detection passes ended.
+    pub redetect_stop: PassStop,
+    /// Wall-clock time of the refits, summed over the passes (s).
+    pub time_refit_s: f64,
+    /// Wall-clock time of the re-detection tests, summed over the passes (s).
+    pub time_detection_s: f64,
     /// Parameter counts (the paper's way and in full).
     pub parameters: ParameterCount,
     /// Share of the initial 2σ ranges kept by the optimised ProMP.
     pub range_kept: f64,
-    /// Wall-clock time of Optimisation 1 (s).
+    /// Wall-clock time of Optimisation 1 (s), summed over the passes.
     pub time_optimization1_s: f64,
-    /// Wall-clock time of Optimisations 1 and 2 (s), the verification excluded.
+    /// Wall-clock time of Optimisations 1 and 2 and the re-detection passes (s), the
+    /// verification excluded.
     pub time_s: f64,
+    /// Wall-clock time of the sampling verification (s).
+    pub time_verification_s: f64,
     /// The sampling verification of the optimised ProMP: the verdict a success rests on.
     pub verification: Verification,
 }
@@ -57,16 +76,24 @@ pub struct PrompOptimizationReport<'a> {
     pub estimated_all_feasible: bool,
     /// The sampling verification of the optimised ProMP (`passed` is the verdict).
     pub verification: &'a Verification,
-    /// Refit residuals.
+    /// Refit residuals (the last refit).
     pub refit: &'a RefitResult,
+    /// Steps optimised in each re-detection pass.
+    pub steps_per_pass: &'a [usize],
+    /// Why the passes ended.
+    pub redetect_stop: PassStop,
     /// Parameter counts.
     pub parameters: ParameterCount,
     /// Share of the initial 2σ ranges kept.
     pub range_kept: f64,
-    /// Time of Optimisation 1 (s).
+    /// Time of Optimisation 1 (s), summed over the passes.
     pub time_optimization1_s: f64,
-    /// Time of Optimisations 1 and 2 (s).
+    /// Time of the refits (s), summed over the passes.
+    pub time_refit_s: f64,
+    /// Time of Optimisations 1 and 2 with the passes (s), the verification excluded.
     pub time_s: f64,
+    /// Time of the sampling verification (s).
+    pub time_verification_s: f64,
 }
 
 impl PrompOptimization {
@@ -78,10 +105,14 @@ impl PrompOptimization {
             estimated_all_feasible: self.marginals.estimated_all_feasible(),
             verification: &self.verification,
             refit: &self.refit,
+            steps_per_pass: &self.steps_per_pass,
+            redetect_stop: self.redetect_stop,
             parameters: self.parameters,
             range_kept: self.range_kept,
             time_optimization1_s: self.time_optimization1_s,
+            time_refit_s: self.time_refit_s,
             time_s: self.time_s,
+            time_verification_s: self.time_verification_s,
         }
     }
 }
@@ -164,33 +195,88 @@ pub fn optimize_promp_with(
             ),
         ));
     }
+    if !(task.alpha > 0.0 && task.alpha < 1.0) {
+        return Err(Error::invalid(
+            "alpha",
+            format!("{} is not a probability in (0, 1)", task.alpha),
+        ));
+    }
     let start = std::time::Instant::now();
     let initial = initial_marginals(promp)?;
     let sets = task.for_steps(&initial.mu, &initial.sigma)?;
-    let step_constraints: Vec<StepConstraints<'_>> = sets
-        .iter()
-        .map(|s| StepConstraints::uniform(s as &dyn ConstraintSet, task.alpha))
-        .collect();
-    let marginals = optimize_marginals(&initial, &step_constraints, opts)?;
-    let time_optimization1_s = start.elapsed().as_secs_f64();
-    let (optimized, refit) = refit_promp(promp, &marginals.marginals, refit_opts)?;
+    let mut problem = RobotPasses {
+        alpha: sets
+            .iter()
+            .map(|s| vec![task.alpha; s.n_constraints()])
+            .collect(),
+        sets: &sets,
+        refit_opts,
+    };
+    let out = run_passes(
+        &mut problem,
+        promp.clone(),
+        initial.clone(),
+        opts,
+        &opts.redetect,
+    )?;
     let time_s = start.elapsed().as_secs_f64();
+    let optimized = out.model;
     let range_kept = range_kept(&initial, &initial_marginals(&optimized)?)?;
+    let t0 = std::time::Instant::now();
     let verification = verify_robot(&optimized, task, &initial, verify_opts)?;
+    let time_verification_s = t0.elapsed().as_secs_f64();
+    let mut feature_steps: Vec<usize> = out.reports.iter().map(|r| r.step).collect();
+    feature_steps.sort_unstable();
+    feature_steps.dedup();
     Ok(PrompOptimization {
         verification,
-        parameters: ParameterCount::new(
-            promp.n_dofs(),
-            promp.n_basis(),
-            marginals.feature_steps.len(),
-        ),
+        parameters: ParameterCount::new(promp.n_dofs(), promp.n_basis(), out.reports.len()),
         promp: optimized,
-        marginals,
-        refit,
+        marginals: MarginalsResult {
+            marginals: out.first_pass_marginals,
+            feature_steps,
+            reports: out.reports,
+        },
+        refit: out.refit,
+        steps_per_pass: out.steps_per_pass,
+        redetect_stop: out.stop,
         range_kept,
-        time_optimization1_s,
+        time_optimization1_s: out.time_optimization1_s,
+        time_refit_s: out.time_refit_s,
+        time_detection_s: out.time_detection_s,
         time_s,
+        time_verification_s,
     })
+}
+
+/// The robot's problem as seen by the re-detection passes: the constraint sets of the initial
+/// ProMP in every pass, the refit of [`refit_promp`].
+struct RobotPasses<'a> {
+    sets: &'a [constraints::StepConstraints],
+    alpha: Vec<Vec<f64>>,
+    refit_opts: &'a RefitOptions,
+}
+
+impl PassProblem for RobotPasses<'_> {
+    type Model = ProMp;
+
+    fn n_steps(&self) -> usize {
+        self.sets.len()
+    }
+
+    fn begin_pass(&mut self, _initial: &Marginals) {}
+
+    fn set(&self, t: usize) -> (&dyn ConstraintSet, &[f64]) {
+        (&self.sets[t], &self.alpha[t])
+    }
+
+    fn refit(&self, model: &ProMp, targets: &Marginals) -> Result<(ProMp, RefitResult)> {
+        refit_promp(model, targets, self.refit_opts)
+    }
+
+    fn marginals(&self, model: &ProMp) -> Option<Marginals> {
+        initial_marginals(model).ok()
+    }
 }
 
 #[cfg(test)]

@@ -69,7 +69,9 @@
 //! F₀ = [`LOG_FORM_BELOW`] is α_j − F₀ − F₀·(ln F_j − ln F₀) instead: C¹ at F₀, unchanged above
 //! it (so every optimum that meets its constraint is the paper's), and with the finite gradient
 //! F₀·∇ln F_j below. The dual step then uses the row F₀·∇ln F_j and the shortfall
-//! F₀·(ln α_j − ln F_j). The robot's sets provide no log form yet and keep the paper's term.
+//! F₀·(ln α_j − ln F_j). The robot's sets ([`crate::constraints::StepConstraints`]) provide it
+//! too: ln Φ by continued fraction, ln P(k, y) in log space, the joint range as
+//! Φ(a)(1 − Φ(b)/Φ(a)).
 //!
 //! Where DualNewton departs from the paper's literal loop: λ⁰ (an estimate instead of 100, with
 //! the paper's 100 as the fallback), η_j (adaptive instead of 1), the inner budget (a gradient
@@ -395,8 +397,9 @@ impl Objective for Lagrangian<'_> {
 }
 
 /// Below this F_j the constraint term of the Lagrangian switches to its log form (module
-/// header, "Log form").
-pub const LOG_FORM_BELOW: f64 = 0.01;
+/// header, "Log form"); the robot's constraint sets assemble their gradients in log form below
+/// the same F₀ ([`crate::constraints::kinds::LOG_FORM_BELOW`]).
+pub const LOG_FORM_BELOW: f64 = crate::constraints::kinds::LOG_FORM_BELOW;
 
 /// The constraint term h_j with λ_j·h_j in L, and its θ-gradient −∇h_j written into `row`
 /// (length 2n: μ then log σ). Returns (h_j, the value whose shortfall the dual step closes:
@@ -406,7 +409,7 @@ pub const LOG_FORM_BELOW: f64 = 0.01;
 /// h_j = α_j − F₀ − F₀·(ln F_j − ln F₀): C¹ at F₀, the same minimisers wherever an optimum meets
 /// its constraint (F_j ≥ α_j > F₀), and a gradient F₀·∇ln F_j that stays finite and useful
 /// where F_j and ∇F_j underflow (ln F_j and its gradient from the set's log form). A set
-/// without log form (the robot's, so far) keeps the paper's term everywhere.
+/// without log form keeps the paper's term everywhere.
 fn term_row(eval: &Evaluation, j: usize, n: usize, alpha: f64, row: &mut [f64]) -> (f64, bool) {
     let p = eval.probabilities[j];
     let has_log = !eval.log_probabilities.is_empty();
@@ -416,9 +419,8 @@ fn term_row(eval: &Evaluation, j: usize, n: usize, alpha: f64, row: &mut [f64]) 
     } else {
         p.ln()
     };
-    // Only sets that provide the log form use it (the task-space sets); the robot's sets keep
-    // the paper's term: ∇F/F alone did not rescue their underflowed steps (their ∇F underflows
-    // with F) and changed their other low-F paths.
+    // Only sets that provide the log form with its own gradient use it (the task-space and the
+    // robot's sets): ∇F/F alone cannot rescue an underflowed step (∇F underflows with F).
     if p >= LOG_FORM_BELOW || !lp.is_finite() || !has_log_grad {
         if !eval.grad_mu.is_empty() {
             row[..n].copy_from_slice(&eval.grad_mu[j * n..(j + 1) * n]);

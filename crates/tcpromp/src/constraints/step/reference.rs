@@ -1,11 +1,12 @@
 //! The evaluation as first written: the oracle the fast [`StepConstraints`] evaluation is
-//! compared against bit for bit (tests only).
+//! compared against bit for bit (tests only). The log form was added to both the same way: the
+//! joint ranges, the choice of each constraint's gradient partials and the completion of its
+//! rows (`reset_and_joint_ranges`, `with_gradient_partials`, `finish_log_form`) are shared
+//! scalar code; the passes over the points, which the fast path restructures, are not.
 
-use super::super::kinds::{
-    gamma_at_most, joint_range_probability, normal_at_least, normal_at_most,
-};
+use super::super::kinds::{gamma_at_most, normal_at_least, normal_at_most};
 use super::super::{ConstraintSet, Evaluation};
-use super::{Scratch, StepConstraints, Witness};
+use super::{Scratch, StepConstraints, Witness, finish_log_form, with_gradient_partials};
 use nalgebra::Vector3;
 
 impl StepConstraints {
@@ -23,19 +24,8 @@ impl StepConstraints {
         let sc = &mut Scratch::default();
         let nd = self.chain.n_dofs();
         let nr = self.joint_ranges.len();
-        out.reset(self.n_constraints(), nd, with_gradient);
-        if mu.iter().chain(sigma).any(|v| !v.is_finite()) {
-            // Probabilities stay 0 with zero gradients: never NaN.
+        if !self.reset_and_joint_ranges(mu, sigma, with_gradient, out) {
             return;
-        }
-        for (j, r) in self.joint_ranges.iter().enumerate() {
-            let (f, d_mu, d_ls) =
-                joint_range_probability(mu[r.dof], sigma[r.dof], r.lower, r.upper);
-            out.probabilities[j] = f;
-            if with_gradient {
-                out.grad_mu[j * nd + r.dof] = d_mu;
-                out.grad_log_sigma[j * nd + r.dof] = d_ls;
-            }
         }
         let nc = self.n_cartesian();
         if nc == 0 {
@@ -110,7 +100,10 @@ impl StepConstraints {
                 normal_at_least(e, v, self.repellers.as_ref().map_or(0.0, |r| r.margin))
             };
             out.probabilities[nr + c] = p.value;
-            sc.partials.push(p);
+            out.log_probabilities[nr + c] = p.log_value;
+            let (q, log) = with_gradient_partials(p);
+            sc.partials.push(q);
+            sc.log_rows.push(log);
             sc.moments.push((e, v));
         }
         if !with_gradient {
@@ -123,6 +116,7 @@ impl StepConstraints {
         let any_point_active = (0..nw + nwall).any(|c| active(c, sc));
         let any_pair_active = (nw + nwall..nc).any(|c| active(c, sc));
         if !any_point_active && !any_pair_active {
+            finish_log_form(out, &sc.log_rows, nr, nd);
             return;
         }
         let mut jac = vec![Vector3::zeros(); nd];
@@ -217,5 +211,6 @@ impl StepConstraints {
                 }
             }
         }
+        finish_log_form(out, &sc.log_rows, nr, nd);
     }
 }

@@ -29,15 +29,9 @@
 pub mod constraints;
 
 /// Default bound on re-detection passes ([`TaskSpaceProblem::redetect_rounds`]); the passes stop
-/// as soon as no step violates, which on `problems/` takes 6–40 passes.
-pub const DEFAULT_REDETECT_ROUNDS: usize = 60;
-
-/// Re-detection passes count a step as violating when some F_j < α_j − max(tol, this share of
-/// 1 − α_j): for the repellers (α = 0.999) 10⁻⁵, for ranges, walls and waypoints (α = 0.95)
-/// 5·10⁻⁴. The first pass uses the paper's F_j < α_j. The slack must stay well inside the
-/// sampling verification's 3 SE (≈ 2·10⁻³ at α = 0.95 with 10⁵ samples): at 1/10 the passes
-/// stopped at F ≈ 0.945 and the verification rightly failed the result.
-const REDETECT_SHARE: f64 = 0.01;
+/// as soon as no step violates, which on `problems/` takes 6–40 passes ([`super::passes`]).
+pub use super::passes::DEFAULT_REDETECT_ROUNDS;
+pub use super::passes::PassStop;
 
 /// The refit settings of task-space problems: β = 1 (the block fit's KL to the prior weighs as
 /// much as the squared log-σ residuals) and the precision-weighted mean fit with γ = 10
@@ -54,13 +48,13 @@ pub fn task_space_refit() -> RefitOptions {
 
 pub use constraints::{MomentSet, TaskConstraint, TaskSpaceSet};
 
+use super::passes::{PassOptions, PassProblem, run_passes};
 use super::refit::{ParameterCount, RefitOptions, RefitProblem, RefitResult, refit};
 use super::verify::{self, ConstraintKind, KindRates, Verification, VerifyOptions};
-use super::{ALPHA, Algorithm1Options, Marginals, StepReport, StepStatus, optimize_step, step};
+use super::{ALPHA, Algorithm1Options, Marginals, StepReport, StepStatus, optimize_step};
 use crate::constraints::{ConstraintSet, Evaluation};
 use crate::{Error, Result};
 use nalgebra::{DMatrix, DVector};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// A circular obstacle as written in the file.
@@ -612,137 +606,27 @@ impl TaskSpaceProblem {
     /// Only for inconsistent input (already validated by [`TaskSpaceProblem::new`]).
     pub fn solve_ours(&self, opts: &Algorithm1Options) -> Result<OursSolution> {
         let start = std::time::Instant::now();
-        let sides = self.obstacle_sides();
-        let violating = |sets: &[(TaskSpaceSet, Vec<f64>)], m: &Marginals, t: usize, tol: f64| {
-            let p = step::probabilities(&sets[t].0, &m.mu_at(t), &m.sigma_at(t));
-            p.iter().zip(&sets[t].1).any(|(p, a)| {
-                let slack = if tol > 0.0 {
-                    tol.max(REDETECT_SHARE * (1.0 - *a))
-                } else {
-                    0.0
-                };
-                *p < *a - slack || !p.is_finite()
-            })
+        let initial = self.marginals_of(&self.w_mean, &self.w_cov)?;
+        let mut passes = TaskPasses {
+            problem: self,
+            sides: self.obstacle_sides(),
+            no_range: vec![false; self.n_steps()],
+            sets: Vec::new(),
+            noise: vec![0.0; self.n_dims()],
         };
-        let noise = vec![0.0; self.n_dims()];
-        let mut no_range = vec![false; self.n_steps()];
-        let (mut w_mean, mut w_cov) = (self.w_mean.clone(), self.w_cov.clone());
-        let mut initial = self.marginals_of(&w_mean, &w_cov)?;
-        // The paper's detection (F < α) in the first pass; later passes allow the solver's
-        // tolerance, or a hundredth of the constraint's allowance 1 − α_j if that is larger, so a
-        // step the refit leaves a hair short is not optimised again and again.
-        let mut tol = 0.0;
-        let mut reports: Vec<StepReport> = Vec::new();
-        let mut per_pass = Vec::new();
-        let mut time_optimization1_s = 0.0;
-        let stop;
-        let fit = loop {
-            let t0 = std::time::Instant::now();
-            // Tangent normals are taken at this pass's initial means.
-            let sets = self.step_sets_without_ranges(&initial, &sides, &no_range);
-            let todo: Vec<usize> = (0..self.n_steps())
-                .into_par_iter()
-                .filter(|&t| violating(&sets, &initial, t, tol))
-                .collect();
-            per_pass.push(todo.len());
-            let run = |&t: &usize| {
-                optimize_step(
-                    t,
-                    &sets[t].0,
-                    &initial.mu_at(t),
-                    &initial.sigma_at(t),
-                    &sets[t].1,
-                    &opts.step,
-                )
-            };
-            let mut new: Vec<StepReport> = if opts.sequential {
-                todo.iter().map(run).collect()
-            } else {
-                todo.par_iter().map(run).collect()
-            };
-            // Safety first: a step that cannot meet its range constraints together with the
-            // obstacles (the range μ⁰ ± 2σ⁰ of a prior conditioned on a nearby via-point can be
-            // narrower than the way around an obstacle) is optimised again without them, and
-            // keeps that result when it meets the rest; from then on the step has no range
-            // constraint, and the result says so (`range_dropped_steps`, not all feasible).
-            if self.range_constraints {
-                let retry: Vec<usize> = new
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, r)| r.status == StepStatus::Infeasible && !no_range[r.step])
-                    .map(|(i, _)| i)
-                    .collect();
-                if !retry.is_empty() {
-                    let mut flags = no_range.clone();
-                    retry.iter().for_each(|&i| flags[new[i].step] = true);
-                    let loose = self.step_sets_without_ranges(&initial, &sides, &flags);
-                    for i in retry {
-                        let t = new[i].step;
-                        let r = optimize_step(
-                            t,
-                            &loose[t].0,
-                            &initial.mu_at(t),
-                            &initial.sigma_at(t),
-                            &loose[t].1,
-                            &opts.step,
-                        );
-                        if matches!(r.status, StepStatus::Converged | StepStatus::MaxIters) {
-                            no_range[t] = true;
-                            new[i] = r;
-                        }
-                    }
-                }
-            }
-            let mut targets = initial.clone();
-            // Over-relaxation of the later passes' targets (module header of `solve_ours`).
-            let w = if per_pass.len() > 1 {
-                self.redetect_overrelaxation
-            } else {
-                1.0
-            };
-            for r in &new {
-                for k in 0..self.n_dims() {
-                    let (m0, s0) = (initial.mu[(r.step, k)], initial.sigma[(r.step, k)]);
-                    targets.mu[(r.step, k)] = m0 + w * (r.mu[k] - m0);
-                    targets.sigma[(r.step, k)] = s0 * (w * (r.sigma[k] / s0).ln()).exp();
-                }
-            }
-            reports.extend(new);
-            time_optimization1_s += t0.elapsed().as_secs_f64();
-            let fit = refit(
-                &RefitProblem {
-                    basis: &self.basis,
-                    w_mean0: &w_mean,
-                    w_cov0: &w_cov,
-                    noise_var: &noise,
-                    targets: &targets,
-                },
-                &self.refit,
-            )?;
-            if per_pass.len() > self.redetect_rounds {
-                stop = PassStop::Budget;
-                break fit;
-            }
-            // A refitted covariance without a Cholesky factor cannot start another pass.
-            let refitted = match fit.w_cov.clone().cholesky() {
-                Some(_) => self.marginals_of(&fit.w_mean, &fit.w_cov).ok(),
-                None => None,
-            };
-            let Some(refitted) = refitted else {
-                stop = PassStop::NotPositiveDefinite;
-                break fit;
-            };
-            tol = opts.step.feasibility_tol;
-            let next_sets = self.step_sets_without_ranges(&refitted, &sides, &no_range);
-            if !(0..self.n_steps())
-                .into_par_iter()
-                .any(|t| violating(&next_sets, &refitted, t, tol))
-            {
-                stop = PassStop::NoViolation;
-                break fit;
-            }
-            (w_mean, w_cov, initial) = (fit.w_mean, fit.w_cov, refitted);
-        };
+        let out = run_passes(
+            &mut passes,
+            (self.w_mean.clone(), self.w_cov.clone()),
+            initial,
+            opts,
+            &PassOptions {
+                rounds: self.redetect_rounds,
+                overrelaxation: self.redetect_overrelaxation,
+            },
+        )?;
+        let no_range = passes.no_range;
+        let (reports, per_pass, stop, fit) = (out.reports, out.steps_per_pass, out.stop, out.refit);
+        let time_optimization1_s = out.time_optimization1_s;
         let time_s = start.elapsed().as_secs_f64();
         let mut feature_steps: Vec<usize> = reports.iter().map(|r| r.step).collect();
         feature_steps.sort_unstable();
@@ -758,6 +642,99 @@ impl TaskSpaceProblem {
             time_optimization1_s,
             time_s,
         })
+    }
+}
+
+/// The task-space problem as seen by the re-detection passes: Tangent normals taken at each
+/// pass's initial means, and the range retry of [`TaskSpaceProblem::solve_ours`].
+struct TaskPasses<'a> {
+    problem: &'a TaskSpaceProblem,
+    sides: Vec<Vec<f64>>,
+    /// Steps whose range constraints were dropped (kept from then on).
+    no_range: Vec<bool>,
+    sets: Vec<(TaskSpaceSet, Vec<f64>)>,
+    noise: Vec<f64>,
+}
+
+impl PassProblem for TaskPasses<'_> {
+    type Model = (DVector<f64>, DMatrix<f64>);
+
+    fn n_steps(&self) -> usize {
+        self.problem.n_steps()
+    }
+
+    fn begin_pass(&mut self, initial: &Marginals) {
+        self.sets = self
+            .problem
+            .step_sets_without_ranges(initial, &self.sides, &self.no_range);
+    }
+
+    fn set(&self, t: usize) -> (&dyn ConstraintSet, &[f64]) {
+        (&self.sets[t].0, &self.sets[t].1)
+    }
+
+    /// Safety first: a step that cannot meet its range constraints together with the obstacles
+    /// (the range μ⁰ ± 2σ⁰ of a prior conditioned on a nearby via-point can be narrower than the
+    /// way around an obstacle) is optimised again without them, and keeps that result when it
+    /// meets the rest; from then on the step has no range constraint, and the result says so
+    /// (`range_dropped_steps`, not all feasible).
+    fn revise(&mut self, initial: &Marginals, new: &mut [StepReport], opts: &Algorithm1Options) {
+        if !self.problem.range_constraints {
+            return;
+        }
+        let retry: Vec<usize> = new
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.status == StepStatus::Infeasible && !self.no_range[r.step])
+            .map(|(i, _)| i)
+            .collect();
+        if retry.is_empty() {
+            return;
+        }
+        let mut flags = self.no_range.clone();
+        retry.iter().for_each(|&i| flags[new[i].step] = true);
+        let loose = self
+            .problem
+            .step_sets_without_ranges(initial, &self.sides, &flags);
+        for i in retry {
+            let t = new[i].step;
+            let r = optimize_step(
+                t,
+                &loose[t].0,
+                &initial.mu_at(t),
+                &initial.sigma_at(t),
+                &loose[t].1,
+                &opts.step,
+            );
+            if matches!(r.status, StepStatus::Converged | StepStatus::MaxIters) {
+                self.no_range[t] = true;
+                new[i] = r;
+            }
+        }
+    }
+
+    fn refit(
+        &self,
+        model: &Self::Model,
+        targets: &Marginals,
+    ) -> Result<(Self::Model, RefitResult)> {
+        let fit = refit(
+            &RefitProblem {
+                basis: &self.problem.basis,
+                w_mean0: &model.0,
+                w_cov0: &model.1,
+                noise_var: &self.noise,
+                targets,
+            },
+            &self.problem.refit,
+        )?;
+        Ok(((fit.w_mean.clone(), fit.w_cov.clone()), fit))
+    }
+
+    fn marginals(&self, model: &Self::Model) -> Option<Marginals> {
+        // A refitted covariance without a Cholesky factor cannot start another pass.
+        model.1.clone().cholesky()?;
+        self.problem.marginals_of(&model.0, &model.1).ok()
     }
 }
 
@@ -801,18 +778,6 @@ impl MonteCarlo {
                 .map_or(0.0, |r| r.union_violation_rate),
         }
     }
-}
-
-/// Why [`TaskSpaceProblem::solve_ours`] ended its passes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PassStop {
-    /// `redetect_rounds` further passes were done (always the case for 0).
-    Budget,
-    /// No step violates its constraints at the refitted marginals.
-    NoViolation,
-    /// The refitted covariance has no Cholesky factor, so it cannot be the next pass's prior.
-    NotPositiveDefinite,
 }
 
 /// What Algorithm 1 produced on a task-space problem.
