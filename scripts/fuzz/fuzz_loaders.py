@@ -312,10 +312,17 @@ class Stats:
 
 
 def signature(stderr):
+    """The panic location, or the last stderr line with numbers and paths folded (one entry per
+    kind of message, not per value)."""
     m = re.search(r"panicked at ([^\n]+)", stderr)
     if m:
         return "panic at " + m.group(1).strip().rstrip(":")
-    return stderr.strip().splitlines()[-1][:160] if stderr.strip() else "(no stderr)"
+    if not stderr.strip():
+        return "(no stderr)"
+    last = stderr.strip().splitlines()[-1]
+    last = re.sub(r"/\S*/input\.\w+", "INPUT", last)
+    last = re.sub(r"-?\d+(\.\d+)?([eE][-+]?\d+)?", "N", last)
+    return last[:160]
 
 
 def run_one(binary, target, data, n, findings_dir, timeout, stats, work):

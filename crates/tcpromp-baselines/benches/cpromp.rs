@@ -16,8 +16,8 @@ use std::hint::black_box;
 use tcpromp::optimize::Algorithm1Options;
 use tcpromp::optimize::task_space::TaskSpaceProblem;
 use tcpromp_baselines::cpromp::{self, CpLoss, CpOptions, CpProblem, UtConstraints};
+use tcpromp_baselines::cpromp_robot::RobotUt;
 use tcpromp_experiments::problems::{self, BuildOptions};
-use tcpromp_experiments::table4::RobotUt;
 
 /// The Table 4 problem of the benchmarks: segment 1 (or the scenario in the environment
 /// variable `CPROMP_SCENARIO`: single, segment_1, segment_2, segment_3), nominal configuration,

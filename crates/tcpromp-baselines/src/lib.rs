@@ -5,6 +5,7 @@
 #![warn(missing_docs)]
 
 pub mod cpromp;
+pub mod cpromp_robot;
 pub mod dmp;
 pub mod planner;
 pub mod rrt_connect;

@@ -25,7 +25,7 @@
 //! | (μ_w*, Σ_w*) | `PrompOptimization::promp`, `CpRun::promp` | optimised ProMPs |
 //! | F_{k,t} | `StepReport::probabilities` | moment-matched constraint probabilities |
 
-pub mod cpromp_robot;
+pub use tcpromp_baselines::cpromp_robot;
 
 pub use cpromp_robot::{CpRun, REPELLER_OFFSET_M, RobotUt};
 

@@ -29,7 +29,7 @@ use tcpromp::optimize::verify::{MIN_SAMPLES, Verification, VerifyOptions};
 use tcpromp::promp::ProMp;
 use tcpromp::scene::Scene;
 use tcpromp_baselines::cpromp::{self, CpOptions};
-use tcpromp_experiments::table4::cpromp_robot;
+use tcpromp_baselines::cpromp_robot;
 
 use super::common::check_output;
 

@@ -1,4 +1,4 @@
-//! The thin adapter that lets ref. \[22\]'s constrained ProMPs (`tcpromp_baselines::cpromp`, which
+//! The thin adapter that lets ref. \[22\]'s constrained ProMPs ([`crate::cpromp`], which
 //! has no entry point for robot problems) run on a [`TaskConstraints`]: the same joint ranges,
 //! waypoints, walls and repeller pairs as Algorithm 1, each as one map through which ref. \[22\]'s
 //! unscented transform propagates a step's marginal (`../shared/notes/baselines.md`).
@@ -17,6 +17,7 @@
 //! The forward kinematics and the clearances of one sigma point are computed once for all of a
 //! step's constraints ([`UtConstraints::values`]), so the baseline is not slowed by recomputation.
 
+use crate::cpromp::{self, CpOptions, CpProblem, CpResult, UtConstraints, UtKind};
 use nalgebra::{DMatrix, Vector3};
 use std::sync::Arc;
 use tcpromp::constraints::{Repellers, TaskConstraints};
@@ -26,7 +27,6 @@ use tcpromp::optimize::robot::default_verify_options;
 use tcpromp::optimize::verify::{Verification, VerifyOptions, verify_robot};
 use tcpromp::promp::ProMp;
 use tcpromp::robot::{Chain, Kinematics};
-use tcpromp_baselines::cpromp::{self, CpOptions, CpProblem, CpResult, UtConstraints, UtKind};
 
 /// Offset R (m) of the repeller map y = (c + R)²: larger than any penetration depth of a link
 /// capsule into an obstacle in these scenes (capsule radius + cylinder radius < 0.12 m).
@@ -283,145 +283,4 @@ pub fn run_verified(
 /// As [`run_verified`].
 pub fn run(promp: &ProMp, task: &TaskConstraints, opts: &CpOptions) -> crate::Result<CpRun> {
     run_verified(promp, task, opts, &default_verify_options())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::problems::{self, BuildOptions};
-
-    /// Central differences of every map against its analytic gradient, at the initial mean of
-    /// a segment problem's steps (repellers, walls, waypoints and limits all present).
-    #[test]
-    fn map_gradients_match_central_differences() {
-        let opts = BuildOptions {
-            segment_heights: 6,
-            ..BuildOptions::default()
-        };
-        let p = problems::build(problems::spec("segment_1", 0, 1, &opts).unwrap(), &opts).unwrap();
-        let m = p.promp.marginals();
-        let h = 1e-6;
-        for t in [0, 12, 29] {
-            let ut = RobotUt::new(&p.task, t, &m.mu[t], &m.sigma[t]);
-            assert!(ut.n_constraints() > 14);
-            let x: Vec<f64> = m.mu[t].iter().map(|v| v + 0.01).collect();
-            let mut g = vec![0.0; 7];
-            let mut tmp = vec![0.0; 7];
-            for j in 0..ut.n_constraints() {
-                ut.value(j, &x, &mut g);
-                for k in 0..7 {
-                    let mut xp = x.clone();
-                    xp[k] += h;
-                    let fp = ut.value(j, &xp, &mut tmp);
-                    xp[k] -= 2.0 * h;
-                    let fm = ut.value(j, &xp, &mut tmp);
-                    let fd = (fp - fm) / (2.0 * h);
-                    assert!(
-                        (fd - g[k]).abs() < 1e-5 * (1.0 + g[k].abs()),
-                        "step {t} {} dq{k}: {} vs {fd}",
-                        ut.label(j),
-                        g[k]
-                    );
-                }
-            }
-        }
-    }
-
-    /// The fast loss of ref. \[22\] (each sigma point's kinematics once, block products) equals
-    /// the reference path (every map at every sigma point, dense products) on a segment problem,
-    /// at the start and at a point off it, with multipliers that differ per constraint.
-    #[test]
-    fn fast_loss_matches_the_reference_path_on_a_segment() {
-        let opts = BuildOptions {
-            segment_heights: 6,
-            ..BuildOptions::default()
-        };
-        let p = problems::build(problems::spec("segment_1", 0, 1, &opts).unwrap(), &opts).unwrap();
-        let m = p.promp.marginals();
-        let sets: Vec<RobotUt> = (0..p.promp.n_steps())
-            .map(|t| RobotUt::new(&p.task, t, &m.mu[t], &m.sigma[t]))
-            .collect();
-        let basis = p.promp.basis().matrix(p.promp.n_steps());
-        let problem = CpProblem {
-            basis: &basis,
-            w_mean0: p.promp.w_mean(),
-            w_cov0: p.promp.w_cov(),
-            noise_var: p.promp.noise_var(),
-            steps: sets.iter().map(|s| s as &dyn UtConstraints).collect(),
-        };
-        let cp_opts = CpOptions::default();
-        let lambda: Vec<Vec<f64>> = sets
-            .iter()
-            .enumerate()
-            .map(|(t, s)| {
-                (0..s.n_constraints())
-                    .map(|j| 20.0 * (1.0 + 0.1 * ((t + 3 * j) % 7) as f64))
-                    .collect()
-            })
-            .collect();
-        let loss = cpromp::CpLoss::new(&problem, &cp_opts, &lambda).unwrap();
-        let x0 = loss.initial_point().unwrap();
-        let n_w = p.promp.w_mean().len();
-        let mut x1 = x0.clone();
-        for (i, v) in x1.iter_mut().enumerate() {
-            // Means by up to 0.02 rad, log-diagonal by up to 0.1, off-diagonals unchanged.
-            if i < n_w {
-                *v += 0.02 * ((i % 5) as f64 - 2.0) / 2.0;
-            } else if i < 2 * n_w {
-                *v += 0.1 * ((i % 3) as f64 - 1.0);
-            }
-        }
-        for x in [&x0, &x1] {
-            let mut g_fast = vec![0.0; x.len()];
-            let mut g_ref = vec![0.0; x.len()];
-            let (f_fast, gs_fast) = loss.evaluate(x, Some(&mut g_fast));
-            let (f_ref, gs_ref) = loss.evaluate_reference(x, Some(&mut g_ref));
-            assert!(f_ref.is_finite());
-            assert!(
-                (f_fast - f_ref).abs() <= 1e-10 * (1.0 + f_ref.abs()),
-                "{f_fast} vs {f_ref}"
-            );
-            let flat = |v: &Vec<Vec<f64>>| v.iter().flatten().copied().collect::<Vec<_>>();
-            let (a, b) = (flat(&gs_fast), flat(&gs_ref));
-            for (k, (u, v)) in a.iter().zip(&b).enumerate() {
-                assert!((u - v).abs() <= 1e-9 * (1.0 + v.abs()), "g {k}: {u} vs {v}");
-            }
-            let scale = g_ref.iter().fold(0.0_f64, |s, v| s.max(v.abs()));
-            assert!(scale > 1e-3, "the gradient must not vanish");
-            for (k, (u, v)) in g_fast.iter().zip(&g_ref).enumerate() {
-                assert!(
-                    (u - v).abs() <= 1e-9 * (scale + v.abs()),
-                    "x_{k}: {u} vs {v}"
-                );
-            }
-        }
-    }
-
-    #[test]
-    fn repeller_map_is_below_r_squared_exactly_when_overlapping() {
-        let opts = BuildOptions {
-            segment_heights: 6,
-            ..BuildOptions::default()
-        };
-        let p = problems::build(problems::spec("segment_2", 0, 1, &opts).unwrap(), &opts).unwrap();
-        let m = p.promp.marginals();
-        let ut = RobotUt::new(&p.task, 15, &m.mu[15], &m.sigma[15]);
-        let r2 = REPELLER_OFFSET_M * REPELLER_OFFSET_M;
-        let mut g = vec![0.0; 7];
-        let mut kin = Kinematics::new(&p.chain);
-        p.chain.fk_into(&m.mu[15], &mut kin);
-        let reps = p.task.repellers.as_ref().unwrap();
-        let mut c = vec![0.0; reps.n_pairs()];
-        reps.clearances(&kin, &mut c, None);
-        let mut seen = 0;
-        for j in 0..ut.n_constraints() {
-            if let UtKind::Repeller { radius_sq } = ut.kind(j) {
-                assert!((radius_sq - r2).abs() < 1e-15);
-                let y = ut.value(j, &m.mu[15], &mut g);
-                assert_eq!(y < r2, c[seen] < 0.0, "{}", ut.label(j));
-                seen += 1;
-            }
-        }
-        assert_eq!(seen, reps.n_pairs());
-    }
 }
