@@ -2,6 +2,8 @@
 //! (`tests/data/cdf_reference_values.csv`, copied from `../shared/reference/`), an independent
 //! Gauss–Legendre quadrature of ∂P/∂k, and Richardson-extrapolated central differences.
 
+mod common;
+
 use proptest::prelude::*;
 use statrs::function::gamma::{digamma, gamma_lr, ln_gamma};
 use tcpromp::constraints::cdf::{
@@ -250,11 +252,7 @@ fn shape_derivative_of_large_shapes_matches_differences() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: 64,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(common::proptest_config(64))]
 
     /// All three partial derivatives of F(x; k, β) against central differences.
     #[test]

@@ -1,6 +1,8 @@
 //! Every constraint probability's gradient against central finite differences, for random
 //! (μ, σ) and configurations, with both moment-matching sets; degenerate inputs never give NaN.
 
+mod common;
+
 use nalgebra::Vector3;
 use proptest::prelude::*;
 use std::sync::Arc;
@@ -159,11 +161,7 @@ fn arm_config() -> impl Strategy<Value = (Vec<f64>, Vec<f64>, [f64; 3])> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: 8,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(common::proptest_config(8))]
 
     #[test]
     fn corner_set_gradients_match_central_differences((mu, sigma, n) in arm_config()) {

@@ -1,6 +1,8 @@
 //! Every loader error case of issue 3, each naming the line; sign continuity; the preprocessing
 //! invariants.
 
+mod common;
+
 use nalgebra::{UnitQuaternion, Vector3};
 use proptest::prelude::*;
 use tcpromp::demo::{
@@ -204,11 +206,7 @@ fn arbitrary_trajectory() -> impl Strategy<Value = Trajectory> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: 48,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(common::proptest_config(48))]
 
     #[test]
     fn preprocessing_keeps_ends_unit_norm_and_uniform_time(tr in arbitrary_trajectory(), n_steps in 3usize..50) {
@@ -233,11 +231,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: 200,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(common::proptest_config(200))]
 
     /// Bad input never panics: arbitrary text, and valid files with one field replaced.
     #[test]

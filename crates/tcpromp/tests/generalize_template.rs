@@ -1,6 +1,8 @@
 //! Via-point generalisation (paper §2.1.1): reproduction of the demonstration, translation
 //! invariance, via-points of both variants, orientation invariants, and the error cases.
 
+mod common;
+
 use nalgebra::{UnitQuaternion, Vector3};
 use proptest::prelude::*;
 use tcpromp::demo::{self, Mode, SyntheticDemonstrator, Trajectory};
@@ -163,11 +165,7 @@ fn error_cases_are_reported_not_panics() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: 64,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(common::proptest_config(64))]
 
     #[test]
     fn the_exact_variant_passes_through_every_via_point(

@@ -1,6 +1,8 @@
 //! Inverse kinematics: round trips on random reachable poses, position-only targets, tighter
 //! bands, unreachable targets, trajectories, and every bad input.
 
+mod common;
+
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -453,11 +455,7 @@ fn extreme_targets_and_short_chains_do_not_panic() {
 }
 
 proptest::proptest! {
-    #![proptest_config(proptest::prelude::ProptestConfig {
-        cases: 32,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
-        ..Default::default()
-    })]
+    #![proptest_config(common::proptest_config(32))]
 
     /// Round trip as a property: FK(q) solved from q + δ (|δ_i| ≤ 0.2 rad) converges, stays in the
     /// limits and reports the residuals of its own q.

@@ -1,6 +1,8 @@
 //! Tool, frame and point Jacobians against central finite differences of FK (proptest, a fixed
 //! small number of cases), on the built-in xArm7 and on a URDF chain with a prismatic joint.
 
+mod common;
+
 use nalgebra::{Matrix6xX, Point3, Vector3};
 use proptest::prelude::*;
 use tcpromp::robot::{Chain, xarm7_gripper};
@@ -74,11 +76,7 @@ fn check_all_frames(chain: &Chain, q: &[f64], local: Vector3<f64>) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: 24,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(common::proptest_config(24))]
 
     #[test]
     fn xarm7_jacobians_match_central_differences(

@@ -3,6 +3,8 @@
 //! The one way a test finds the project's shared folder (`/work/shared`: the paper, the reference
 //! URDFs and meshes): `../shared` beside the workspace root, or wherever the environment
 //! variable `TCPROMP_SHARED` points (for a git worktree that does not sit beside `shared`).
+// Every test crate compiles this module and uses a part of it.
+#![allow(dead_code)]
 
 use std::path::PathBuf;
 
@@ -70,5 +72,15 @@ pub fn shared_path(relative: &str) -> Option<PathBuf> {
             );
             None
         }
+    }
+}
+
+/// The proptest settings of every property test: `cases` cases from one fixed seed, so a run
+/// is the same on every machine and a failure reproduces (no new seed per run).
+pub fn proptest_config(cases: u32) -> proptest::test_runner::Config {
+    proptest::test_runner::Config {
+        cases,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
+        ..proptest::test_runner::Config::default()
     }
 }
