@@ -24,10 +24,12 @@
 //!
 //! # Quick start
 //!
-//! From the shipped demonstration of the mode "above" and the single-obstacle scene to an
-//! optimised ProMP, verified by sampling, and its mean trajectory through the ground-truth check
-//! (the `optimize` example is the same with printed results: `cargo run --release --example
-//! optimize`):
+//! From the shipped demonstration of the mode "above" and the single-obstacle scene: the
+//! demonstration generalised through a 4 × 4 grid of via-points above the bottle, trajectory IK
+//! of each, a joint-space ProMP of them, Algorithm 1 under the scene's chance constraints (its
+//! verdict is the sampling verification, not the optimiser's own estimate), and the optimised
+//! ProMP's mean through the ground-truth check. The `optimize` example is the same with printed
+//! results (`cargo run --release -p tcpromp --example optimize`).
 //!
 //! ```
 //! use tcpromp::prelude::*;
@@ -36,30 +38,34 @@
 //! let scene = Scene::load(&root.join("scenes/single_obstacle.toml"))?;
 //! let (chain, n_steps) = (scene.chain()?, 30);
 //! let geometry = RobotGeometry::xarm7(&chain)?;
-//! let check_scene = CheckScene::from_scene(&scene, &chain, &geometry)?;
+//! let cs = CheckScene::from_scene(&scene, &chain, &geometry)?;
 //! let demo = demo::prepare(&demo::load_csv(&root.join("data/demos/above.csv"))?, n_steps)?;
-//! // The demonstration through a 4 × 4 grid of via-points above the bottle, IK, a ProMP.
 //! let template = Template::from_trajectory(&demo)?;
 //! let mut tools = Vec::new();
 //! for i in 0..16 {
+//!     // Via-points at step 15, x = 0.40 m: y from −0.02 to 0.02 m, z from 0.26 to 0.34 m.
 //!     let (y, z) = (-0.02 + 0.04 * (i / 4) as f64 / 3.0, 0.26 + 0.08 * (i % 4) as f64 / 3.0);
-//!     let task = Task::new(check_scene.start, check_scene.end).with_via(15, [0.40, y, z].into());
+//!     let task = Task::new(cs.start, cs.end).with_via(15, [0.40, y, z].into());
 //!     tools.push(template.generate(&task, Variant::Exact)?);
 //! }
 //! let mut ik = IkSolver::new(&chain, IkOptions::default())?;
-//! let set = joint_set(&mut ik, &check_scene, &tools, &demo::synthetic::gripper_down(), chain.home(), None, &[], &[])?;
-//! let fit = FitOptions { cov_regularization: 1e-9, noise_floor: 1e-9, ..FitOptions::default() };
-//! let promp = ProMp::fit(&set.joint_trajectories, chain.dof_names().iter().map(|s| s.to_string()).collect(), &fit)?;
-//! // Algorithm 1 (its verdict: the sampling verification); the mean through the ground-truth check.
+//! let set = joint_set(&mut ik, &cs, &tools, &gripper_down(), chain.home(), None, &[], &[])?;
+//! let fit = FitOptions { cov_regularization: 1e-9, noise_floor: 1e-9, ..Default::default() };
+//! let names = chain.dof_names().iter().map(|s| s.to_string()).collect();
+//! let promp = ProMp::fit(&set.joint_trajectories, names, &fit)?;
 //! let task = TaskConstraints::from_scene(&scene, n_steps, 0.0)?;
-//! let result = optimize_promp(&promp, &task, &Algorithm1Options::default(), &RefitOptions::default())?;
-//! assert!(result.verification.passed, "{:?}", result.verification.shortfalls);
-//! let mean = JointTrajectory::new(demo.times_s, result.promp.trajectory(result.promp.w_mean(), n_steps))?;
-//! let report = check_trajectory(&check_scene, &mean, &CheckSettings::default())?;
+//! let r = optimize_promp(&promp, &task, &Algorithm1Options::default(), &RefitOptions::default())?;
+//! assert!(r.verification.passed, "{:?}", r.verification.shortfalls);
+//! let mean = JointTrajectory::new(demo.times_s, r.promp.trajectory(r.promp.w_mean(), n_steps))?;
+//! let report = check_trajectory(&cs, &mean, &CheckSettings::default())?;
 //! assert!(report.clear, "{:?}", report.violations);
 //! # Ok(())
 //! # }
 //! ```
+//!
+//! `joint_set` solves every tool trajectory on one IK branch, pulled to a shared end
+//! configuration (a 7-dof arm drifts in its null space otherwise), and drops those whose IK
+//! fails; `gripper_down()` is the orientation of steps without one (the demonstration has them).
 #![warn(missing_docs)]
 
 pub mod error;
@@ -105,6 +111,7 @@ pub mod prelude {
     };
     pub use crate::check::{CheckReport, CheckScene, CheckSettings, check_trajectory};
     pub use crate::constraints::TaskConstraints;
+    pub use crate::demo::synthetic::gripper_down;
     pub use crate::demo::{self, Mode, Trajectory};
     pub use crate::error::{Error, Result};
     pub use crate::generalize::{Task, Template, Variant};
