@@ -11,6 +11,10 @@ use std::path::PathBuf;
 use tcpromp::promp::{Basis, DEFAULT_OVERLAP, FitOptions, ProMp};
 use tcpromp::trajectory::JointTrajectory;
 
+/// The most values (n × steps × joints) one `sample_trajectories` call returns: 800 MB of float64,
+/// so that a mistyped `n` is an error, not an allocation failure (which would abort).
+const MAX_SAMPLE_VALUES: usize = 100_000_000;
+
 /// Per-step means and standard deviations, each (n_steps, D).
 type MeanStd<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
 
@@ -117,6 +121,12 @@ impl PyProMp {
         self.inner.n_dofs()
     }
 
+    /// Number of joints D (movement_primitives' name).
+    #[getter]
+    fn n_dims(&self) -> usize {
+        self.inner.n_dofs()
+    }
+
     /// Basis functions per joint K.
     #[getter]
     fn n_weights_per_dim(&self) -> usize {
@@ -192,6 +202,28 @@ impl PyProMp {
         ))
     }
 
+    /// Per-step variances σ², shape (n_steps, D) (movement_primitives' `var_trajectory`; ours
+    /// includes the observation noise).
+    #[pyo3(signature = (n_steps = None))]
+    fn var_trajectory<'py>(
+        &self,
+        py: Python<'py>,
+        n_steps: Option<usize>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let n = self.steps(n_steps)?;
+        let m = run(py, || Ok(self.inner.marginals_at(n)))?;
+        let var: Vec<Vec<f64>> = m
+            .sigma
+            .iter()
+            .map(|row| row.iter().map(|s| s * s).collect())
+            .collect();
+        Ok(crate::convert::rows_to_array2(
+            py,
+            &var,
+            self.inner.n_dofs(),
+        ))
+    }
+
     /// `n` trajectories from weights sampled with a seeded ChaCha8 generator (`tcpromp sample
     /// --seed`), shape (n, n_steps, D).
     #[pyo3(signature = (n, seed = 0, n_steps = None))]
@@ -203,6 +235,14 @@ impl PyProMp {
         n_steps: Option<usize>,
     ) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let t = self.steps(n_steps)?;
+        let values = n.saturating_mul(t).saturating_mul(self.inner.n_dofs());
+        if values > MAX_SAMPLE_VALUES {
+            return Err(PyValueError::new_err(format!(
+                "n {n}: {n} × {t} steps × {} joints = {values} values, above the {MAX_SAMPLE_VALUES} \
+                 one call returns; sample in batches",
+                self.inner.n_dofs()
+            )));
+        }
         let samples = run(py, || {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
             Ok(self.inner.sample_trajectories(n, t, &mut rng))

@@ -57,6 +57,8 @@ def test_marginals_sampling_json(cli, tmp_path, demos):
     mu, sd = p.marginals()
     assert mu.shape == sd.shape == (30, 7) and np.all(sd > 0)
     np.testing.assert_allclose(mu, p.mean_trajectory(), atol=1e-12)
+    np.testing.assert_allclose(p.var_trajectory(), sd ** 2, rtol=1e-12)
+    assert p.n_dims == 7 and p.mean_trajectory(50).shape == (50, 7)
     # The ProMP reproduces the data's per-step mean and spread (ridge fit, K > T); at step 0,
     # where every demonstration starts at 0, σ is the floor sqrt(Σ_n + ε ΨᵀΨ) ≈ 1.3e-4 rad.
     np.testing.assert_allclose(mu, demos.mean(axis=0), atol=1e-6)
@@ -104,6 +106,13 @@ def test_promp_bad_input(demos, tmp_path):
         tcpromp.ProMP.from_trajectories([np.zeros(5)])
     with pytest.raises(FileNotFoundError):
         tcpromp.ProMP.load(str(tmp_path / "none.json"))
+    p = tcpromp.ProMP.from_trajectories(demos)
+    with pytest.raises(ValueError, match="sample in batches"):
+        p.sample_trajectories(10 ** 9)
+    with pytest.raises(ValueError, match="n_steps 1"):
+        p.mean_trajectory(1)
+    with pytest.raises(ValueError, match="phase"):
+        p.condition(1.5, np.zeros(7), np.zeros(7))
 
 
 def test_marginals_agree_with_movement_primitives(demos):

@@ -85,11 +85,11 @@ def test_check_not_clear_equals_cli(cli, tmp_path, root, scene_path):
 
 def test_check_bad_input(scene_path):
     s = tcpromp.Scene.load(str(scene_path))
-    with pytest.raises(ValueError, match="expected 7|7"):
+    with pytest.raises(ValueError, match="has 6 values, expected 7"):
         tcpromp.check(s, np.zeros((10, 6)))
     with pytest.raises(ValueError, match="not finite"):
         tcpromp.check(s, np.full((10, 7), np.nan))
-    with pytest.raises(ValueError, match="sub-steps|sub_steps"):
+    with pytest.raises(ValueError, match="at least 10 per step"):
         tcpromp.check(s, np.zeros((10, 7)), sub_steps=2)
     with pytest.raises(ValueError, match="increase"):
         tcpromp.check(s, np.zeros((3, 7)), times=[0.0, 0.0, 1.0])
