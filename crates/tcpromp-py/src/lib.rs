@@ -32,11 +32,21 @@ pyo3::create_exception!(
     "The task has no solution: IK did not converge, no safe movement, a verification failed."
 );
 
+/// A deliberate panic inside the call wrapper, for the test that a panic becomes a
+/// `RuntimeError` and never aborts the interpreter (not part of the API).
+#[pyfunction]
+fn _panic_for_tests(py: Python<'_>) -> PyResult<()> {
+    convert::run(py, || -> tcpromp::Result<()> {
+        panic!("deliberate panic (test of the boundary)")
+    })
+}
+
 /// The native module `tcpromp._tcpromp` (re-exported by the `tcpromp` package).
 #[pymodule]
 fn _tcpromp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("NoSolution", m.py().get_type::<NoSolution>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     robot::register(m)?;
     demo::register(m)?;
     promp::register(m)?;

@@ -35,3 +35,12 @@ def test_stub_class_members_exist():
             members = {i.name for i in node.body if isinstance(i, ast.FunctionDef)}
             public = {m for m in vars(cls) if not m.startswith("_")}
             assert public <= members, f"{node.name}: not in the stub: {public - members}"
+
+
+def test_a_panic_is_a_runtime_error_not_an_abort():
+    import pytest
+
+    with pytest.raises(RuntimeError, match="internal error in tcpromp.*deliberate panic"):
+        _tcpromp._panic_for_tests()
+    # The interpreter and the module still work afterwards.
+    assert tcpromp.Robot.xarm7().n_dofs == 7
