@@ -136,3 +136,23 @@ pub fn run(name: &str, opts: &ExperimentOptions) -> Result<ExperimentSummary> {
         }),
     }
 }
+
+/// As [`run`], reporting progress to `observer` where the experiment does (Table 4: one report
+/// per finished problem); the others run as [`run`].
+///
+/// # Errors
+/// As [`run`].
+pub fn run_observed(
+    name: &str,
+    opts: &ExperimentOptions,
+    observer: &mut dyn tcpromp::progress::Observe,
+) -> Result<ExperimentSummary> {
+    if name == "table4" {
+        std::fs::create_dir_all(&opts.out_dir).map_err(|source| tcpromp::Error::Io {
+            path: opts.out_dir.clone(),
+            source,
+        })?;
+        return table4::run_observed(opts, observer);
+    }
+    run(name, opts)
+}

@@ -43,6 +43,7 @@ use tcpromp::optimize::Algorithm1Options;
 use tcpromp::optimize::promp::initial_marginals;
 use tcpromp::optimize::refit::RefitOptions;
 use tcpromp::optimize::robot::{PrompOptimization, optimize_promp, range_kept};
+use tcpromp::progress::{NoProgress, Observe, Progress};
 use tcpromp::promp::ProMp;
 use tcpromp_baselines::cpromp::{CpOptions, CpStatus};
 
@@ -230,7 +231,12 @@ pub struct ProblemRecord {
     pub methods: Vec<MethodOutcome>,
 }
 
-fn success(problem: &Problem, promp: &ProMp, samples: usize, seed: u64) -> Result<usize> {
+/// How many of `samples` joint trajectories sampled (seeded) from `promp` pass the ground-truth
+/// check of `problem`'s scene (method.md §7).
+///
+/// # Errors
+/// The check's errors.
+pub fn success(problem: &Problem, promp: &ProMp, samples: usize, seed: u64) -> Result<usize> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut ok = 0;
     for q in promp.sample_trajectories(samples, N_STEPS, &mut rng) {
@@ -293,6 +299,12 @@ fn ours_outcome(
         steps_below_alpha_after: below,
         details: serde_json::json!({
             "time_optimization1_s": r.time_optimization1_s,
+            "time_refit_s": r.time_refit_s,
+            "time_detection_s": r.time_detection_s,
+            "time_verification_s": r.time_verification_s,
+            "steps_per_pass": r.steps_per_pass,
+            "redetect_stop": r.redetect_stop,
+            "infeasible_at_zero": infeasible_at_zero(r),
             "verification_passed": r.verification.passed,
             "verification_shortfalls": r.verification.shortfalls.len(),
             "obstacle_union_violation_rate": r.verification.obstacle_union_violation_rate,
@@ -314,6 +326,31 @@ fn ours_outcome(
             })).collect::<Vec<_>>(),
         }),
     })
+}
+
+/// Below this moment-matched F a step counts as "at F ≈ 0" (the prior's probability underflowed).
+pub const F_ZERO: f64 = 1e-20;
+
+/// Steps of ours whose last report ended `Infeasible` with some F_j < [`F_ZERO`], and how many of
+/// those the sampling verification of the final ProMP shows to hold (no shortfall at the step):
+/// the underflow dead ends of issue 10 item 3.
+pub fn infeasible_at_zero(r: &PrompOptimization) -> (usize, usize) {
+    let reports = &r.marginals.reports;
+    let stuck: Vec<usize> = reports
+        .iter()
+        .enumerate()
+        .filter(|(i, rep)| {
+            !reports[i + 1..].iter().any(|later| later.step == rep.step)
+                && rep.status == tcpromp::optimize::StepStatus::Infeasible
+                && rep.probabilities.iter().any(|p| *p < F_ZERO)
+        })
+        .map(|(_, rep)| rep.step)
+        .collect();
+    let satisfiable = stuck
+        .iter()
+        .filter(|&&t| !r.verification.shortfalls.iter().any(|s| s.step == t))
+        .count();
+    (stuck.len(), satisfiable)
 }
 
 fn cpromp_outcome(
@@ -508,6 +545,18 @@ fn fmt_pct(v: f64) -> String {
 /// # Errors
 /// Problem building, optimisation or writing errors.
 pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
+    run_observed(opts, &mut NoProgress)
+}
+
+/// Runs Table 4, reporting each finished problem (scenario, configuration, feature steps and
+/// both methods' times in `stage`) to `observer`; `total` is the number of problems.
+///
+/// # Errors
+/// As [`run`].
+pub fn run_observed(
+    opts: &ExperimentOptions,
+    observer: &mut dyn Observe,
+) -> Result<ExperimentSummary> {
     let started = std::time::Instant::now();
     let n_configs = opts.configurations.unwrap_or(if opts.quick {
         QUICK_CONFIGURATIONS
@@ -553,6 +602,9 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
         .min(n_configs);
     // (ours, ref. [22]) times on the problems both ran, for the same-run speed ratio.
     let mut paired_times: Vec<(f64, f64)> = Vec::new();
+    // Per problem, ours: Optimisation 1, refits, detection, total (s), verification (s), steps
+    // Infeasible at F ≈ 0, of them satisfiable by the sampling check, passes.
+    let mut splits: Vec<[f64; 8]> = Vec::new();
     let mut rows = Vec::new();
     let mut records = Vec::new();
     let mut mc_checks = Vec::new();
@@ -563,6 +615,7 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
         files.push(path);
         Ok(())
     };
+    let (mut done, total) = (0, SCENARIOS.len() * n_configs);
     for scenario in SCENARIOS {
         let mut per_method: Vec<Vec<MethodOutcome>> = vec![Vec::new(), Vec::new()];
         let mut n_feats = Vec::new();
@@ -582,6 +635,17 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
             };
             let ours = optimize_promp(&problem.promp, &problem.task, &ours_opts, &refit_opts)
                 .map_err(|e| context("ours", e.to_string()))?;
+            let (stuck, stuck_ok) = infeasible_at_zero(&ours);
+            splits.push([
+                ours.time_optimization1_s,
+                ours.time_refit_s,
+                ours.time_detection_s,
+                ours.time_s,
+                ours.time_verification_s,
+                stuck as f64,
+                stuck_ok as f64,
+                ours.steps_per_pass.len() as f64,
+            ]);
             let cp = if c < n_cp {
                 Some(
                     cpromp_robot::run(&problem.promp, &problem.task, &cp_opts)
@@ -590,23 +654,29 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
             } else {
                 None
             };
-            match &cp {
+            let stage = match &cp {
                 Some(cp) => {
-                    eprintln!(
+                    paired_times.push((ours.time_s, cp.time_s));
+                    format!(
                         "table4 {scenario} c{c}: {} feature steps; ours {:.3} s, ref. [22] {:.2} s ({:?})",
                         problem.feature_steps.len(),
                         ours.time_s,
                         cp.time_s,
                         cp.result.status
-                    );
-                    paired_times.push((ours.time_s, cp.time_s));
+                    )
                 }
-                None => eprintln!(
+                None => format!(
                     "table4 {scenario} c{c}: {} feature steps; ours {:.3} s",
                     problem.feature_steps.len(),
                     ours.time_s
                 ),
-            }
+            };
+            done += 1;
+            observer.observe(&Progress {
+                stage: &stage,
+                done,
+                total,
+            });
             let o = ours_outcome(&problem, &ours, samples, seed)?;
             let p = cp
                 .as_ref()
@@ -748,6 +818,29 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
             "Same problems, same run ({} problems): ours {mo:.3} s, ref. [22] {mc:.2} s on average — ref. [22] / ours = {:.0}× (lowest per problem {ratio_min:.0}×)",
             paired_times.len(),
             mc / mo
+        );
+    }
+    if !splits.is_empty() {
+        let col = |i: usize| splits.iter().map(|r| r[i]).collect::<Vec<_>>();
+        let mean = |i: usize| mean_std(&col(i)).0;
+        let sum = |i: usize| col(i).iter().sum::<f64>();
+        let _ = writeln!(
+            text,
+            "Ours, mean per problem ({} problems): {:.1} ms = Optimisation 1 {:.1} ms + refits {:.1} ms + re-detection {:.1} ms ({:.1} passes); verification (not in the time) {:.1} ms",
+            splits.len(),
+            1e3 * mean(3),
+            1e3 * mean(0),
+            1e3 * mean(1),
+            1e3 * mean(2),
+            mean(7),
+            1e3 * mean(4),
+        );
+        let _ = writeln!(
+            text,
+            "Ours, steps ending Infeasible at F < {F_ZERO:e}: {} in {} problems, of them satisfied in the sampling check: {}",
+            sum(5),
+            splits.iter().filter(|r| r[5] > 0.0).count(),
+            sum(6),
         );
     }
     for m in &mc_checks {

@@ -154,6 +154,7 @@ fn bench_robot(c: &mut Criterion) {
             let opts = Algorithm1Options {
                 step: step.clone(),
                 sequential: false,
+                ..Algorithm1Options::default()
             };
             let r = optimize_marginals(&initial, &step_constraints, &opts).unwrap();
             summarize(&format!("robot segment, {name} schedule"), &r, &sets);
@@ -185,6 +186,7 @@ fn bench_robot(c: &mut Criterion) {
         let opts = Algorithm1Options {
             step: step.clone(),
             sequential: false,
+            ..Algorithm1Options::default()
         };
         group.bench_function(format!("optimization1/{name}/rayon"), |b| {
             b.iter(|| optimize_marginals(black_box(&initial), &step_constraints, &opts).unwrap())
@@ -237,6 +239,7 @@ fn bench(c: &mut Criterion) {
                     ..step
                 },
                 sequential,
+                ..Algorithm1Options::default()
             };
             let r = optimize_marginals(&marginals, &step_constraints, &opts).unwrap();
             let evals: usize = r.reports.iter().map(|r| r.evaluations).sum();

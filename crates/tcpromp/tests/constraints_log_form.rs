@@ -144,12 +144,11 @@ fn check_gradient(kind: usize, x: f64, expect_zero_f: bool) {
     // The direct gradient is F times the log form's (0 where F underflowed): exactly so for the
     // Cartesian kinds (∂F = F·∂ln F is how they are assembled), within rounding for the joint
     // range, whose ∂F comes from its own closed form (φ differences).
-    for k in 0..n {
-        let direct = e.grad_mu[j * n + k];
+    for (k, (direct, log)) in e.grad_mu[j * n..(j + 1) * n].iter().zip(row_mu).enumerate() {
         assert!(
-            (direct - f * row_mu[k]).abs() <= 1e-9 * (f * row_mu[k]).abs(),
+            (direct - f * log).abs() <= 1e-9 * (f * log).abs(),
             "kind {kind} dof {k}: ∂F {direct:e} vs F·∂ln F {:e}",
-            f * row_mu[k]
+            f * log
         );
     }
 }
@@ -190,7 +189,7 @@ fn a_robot_step_starting_at_zero_probability_reaches_alpha() {
         let x = place(kind, -760.0, 0.0, if kind == 0 { 5.0 } else { 2.0 }, &sigma);
         let c = set(kind, x);
         let e = eval(&c, &MU, &sigma);
-        assert!(e.probabilities.iter().any(|p| *p == 0.0), "kind {kind}");
+        assert!(e.probabilities.contains(&0.0), "kind {kind}");
         let alpha = vec![0.95; c.n_constraints()];
         let r = optimize_step(0, &c, &MU, &sigma, &alpha, &opts);
         assert!(

@@ -53,7 +53,15 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     }
     super::common::check_output_dir("--out", &args.out)?;
     let existed = args.out.exists();
-    let summary = tcpromp_experiments::run(&args.name, &opts).inspect_err(|_| {
+    // Experiments that report progress (Table 4) get a bar on stderr when it is a terminal.
+    let mut bar: Option<super::progress::Bar> = None;
+    let mut observer = |p: &tcpromp::progress::Progress<'_>| {
+        bar.get_or_insert_with(|| super::progress::Bar::new(false, p.total, p.stage))
+            .set(p.done, p.stage);
+    };
+    let summary = tcpromp_experiments::run_observed(&args.name, &opts, &mut observer);
+    drop(bar);
+    let summary = summary.inspect_err(|_| {
         // Leave no trace of a failed run: remove the output folder if this run created it and
         // nothing is in it (remove_dir refuses a folder that is not empty).
         if !existed {

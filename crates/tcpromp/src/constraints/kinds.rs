@@ -517,7 +517,7 @@ pub fn joint_range_log_probability(mu: f64, sigma: f64, lower: f64, upper: f64) 
     let ln_r = lb - la;
     let r = ln_r.exp();
     let one_minus_r = -ln_r.exp_m1();
-    if !(one_minus_r > 0.0) {
+    if one_minus_r.is_nan() || one_minus_r <= 0.0 {
         return (f64::NEG_INFINITY, 0.0, 0.0);
     }
     // dF/dμ = (−s/σ)(φ(a) − φ(b)), dF/dlog σ = −(a φ(a) − b φ(b)); φ(a)/F = m_a/(1 − r),

@@ -165,10 +165,11 @@ pub struct PassesOutcome<M> {
 }
 
 /// Runs Algorithm 1 from `model` (whose marginals are `initial`), then the re-detection passes
-/// of `passes` (module header). Steps run in parallel unless `opts.sequential`.
+/// of `passes` (module header). Steps run in parallel unless `opts.sequential`. A later pass
+/// whose refit fails ends the passes with the last refit ([`PassStop::NotPositiveDefinite`]).
 ///
 /// # Errors
-/// The refit's errors.
+/// The first refit's errors.
 pub fn run_passes<P: PassProblem>(
     problem: &mut P,
     mut model: P::Model,
@@ -181,6 +182,7 @@ pub fn run_passes<P: PassProblem>(
     let mut reports: Vec<StepReport> = Vec::new();
     let mut per_pass = Vec::new();
     let mut first_pass_marginals = None;
+    let mut prev_fit: Option<RefitResult> = None;
     let (mut time_optimization1_s, mut time_refit_s, mut time_detection_s) = (0.0, 0.0, 0.0);
     let t0 = std::time::Instant::now();
     problem.begin_pass(&initial);
@@ -226,8 +228,27 @@ pub fn run_passes<P: PassProblem>(
         reports.extend(new);
         time_optimization1_s += t0.elapsed().as_secs_f64();
         let t0 = std::time::Instant::now();
-        let (next, fit) = problem.refit(&model, &targets)?;
+        let refitted_model = problem.refit(&model, &targets);
         time_refit_s += t0.elapsed().as_secs_f64();
+        let (next, fit) = match (refitted_model, prev_fit.take()) {
+            (Ok(r), _) => r,
+            // A later pass's refit failed (its prior, the last refit, has a dof block without a
+            // Cholesky factor in rounding): the last refit stands.
+            (Err(_), Some(prev)) => {
+                return Ok(PassesOutcome {
+                    model,
+                    refit: prev,
+                    reports,
+                    steps_per_pass: per_pass,
+                    stop: PassStop::NotPositiveDefinite,
+                    first_pass_marginals: first_pass_marginals.expect("set in the first pass"),
+                    time_optimization1_s,
+                    time_refit_s,
+                    time_detection_s,
+                });
+            }
+            (Err(e), None) => return Err(e),
+        };
         let mut refitted = None;
         let stop = if per_pass.len() > passes.rounds {
             Some(PassStop::Budget)
@@ -260,6 +281,7 @@ pub fn run_passes<P: PassProblem>(
             });
         }
         model = next;
+        prev_fit = Some(fit);
         initial = refitted.expect("set when the passes go on");
     }
 }

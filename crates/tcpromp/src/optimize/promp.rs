@@ -8,7 +8,7 @@
 //! | (μ_w*, Σ_w*) | [`refit_promp`] | the optimised ProMP |
 
 use super::Marginals;
-use super::refit::{RefitOptions, RefitProblem, RefitResult, refit};
+use super::refit::{RefitOptions, RefitProblem, RefitResult, refit_with_factor};
 use crate::Result;
 use crate::promp::ProMp;
 use nalgebra::DMatrix;
@@ -38,7 +38,9 @@ pub fn refit_promp(
     opts: &RefitOptions,
 ) -> Result<(ProMp, RefitResult)> {
     let basis = promp.basis().matrix(promp.n_steps());
-    let r = refit(
+    // The ProMP's own factor: a refitted ProMP (the re-detection passes' next prior) need not
+    // survive a new Cholesky of its Σ_w in rounding.
+    let r = refit_with_factor(
         &RefitProblem {
             basis: &basis,
             w_mean0: promp.w_mean(),
@@ -46,6 +48,7 @@ pub fn refit_promp(
             noise_var: promp.noise_var(),
             targets,
         },
+        Some(promp.w_cov_factor()),
         opts,
     )?;
     // Built from the refit's Cholesky factor: positive definite by construction, no

@@ -370,6 +370,30 @@ fn not_positive_definite(which: &str) -> Error {
 /// pseudo-inverse. A covariance fit that does not converge is reported in the result's `status`
 /// and residuals, not as an error.
 pub fn refit(problem: &RefitProblem<'_>, opts: &RefitOptions) -> Result<RefitResult> {
+    refit_with_factor(problem, None, opts)
+}
+
+/// [`refit`] with the lower-triangular Cholesky factor L⁰ of Σ_w⁰ given (L⁰ L⁰ᵀ = Σ_w⁰, positive
+/// diagonal), so Σ_w⁰ is not factorised again: a refitted ProMP, built from its factor M, can be
+/// the next refit's prior however badly conditioned M Mᵀ is (its Cholesky can fail in rounding;
+/// the re-detection passes refit refitted ProMPs). `None` factorises Σ_w⁰ as [`refit`] does.
+///
+/// # Errors
+/// As [`refit`]; [`Error::DimensionMismatch`] for a factor of another size.
+pub fn refit_with_factor(
+    problem: &RefitProblem<'_>,
+    w_cov0_factor: Option<&DMatrix<f64>>,
+    opts: &RefitOptions,
+) -> Result<RefitResult> {
+    if let Some(f) = w_cov0_factor {
+        if f.shape() != problem.w_cov0.shape() {
+            return Err(Error::DimensionMismatch {
+                what: "Cholesky factor of Σ_w⁰".into(),
+                expected: problem.w_cov0.len(),
+                found: f.len(),
+            });
+        }
+    }
     let basis = problem.basis;
     let (n_steps, n_basis) = basis.shape();
     let n_dofs = problem.targets.n_dofs();
@@ -465,11 +489,14 @@ pub fn refit(problem: &RefitProblem<'_>, opts: &RefitOptions) -> Result<RefitRes
     // Σ_w* = A Σ_w⁰ Aᵀ = M Mᵀ with M = A L⁰ (L⁰ = chol Σ_w⁰), a Gram matrix, so rounding keeps it
     // positive definite. Block row k of L⁰ is L_k Q_k with orthonormal rows Q_k, so
     // M_k = (L_k C_k) Q_k; like L⁰_k it is zero beyond column (k + 1)·K, and lower-triangular.
-    let l0 = cov0
-        .clone()
-        .cholesky()
-        .ok_or_else(|| not_positive_definite("the whole of"))?
-        .unpack();
+    let l0 = match w_cov0_factor {
+        Some(f) => f.clone(),
+        None => cov0
+            .clone()
+            .cholesky()
+            .ok_or_else(|| not_positive_definite("the whole of"))?
+            .unpack(),
+    };
     let m: Vec<DMatrix<f64>> = blocks
         .par_iter()
         .enumerate()

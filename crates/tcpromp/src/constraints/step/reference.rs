@@ -4,8 +4,8 @@
 //! rows (`reset_and_joint_ranges`, `with_gradient_partials`, `finish_log_form`) are shared
 //! scalar code; the passes over the points, which the fast path restructures, are not.
 
+use super::super::Evaluation;
 use super::super::kinds::{gamma_at_most, normal_at_least, normal_at_most};
-use super::super::{ConstraintSet, Evaluation};
 use super::{Scratch, StepConstraints, Witness, finish_log_form, with_gradient_partials};
 use nalgebra::Vector3;
 
