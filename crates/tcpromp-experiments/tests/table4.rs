@@ -1,7 +1,7 @@
 //! `tcpromp experiment table4 --quick` end to end: the files exist, `table4.json` has the
 //! documented row shape for both methods and all four scenarios, and every number is finite.
 
-use tcpromp_experiments::{ExperimentOptions, run};
+use tcpromp_experiments::{ExperimentOptions, run_observed};
 
 const FIELDS: [&str; 9] = [
     "scenario",
@@ -46,7 +46,18 @@ fn quick_table4_writes_the_documented_rows() {
         configurations: None,
         cpromp_configurations: None,
     };
-    let summary = run("table4", &opts).unwrap_or_else(|e| panic!("{e}"));
+    // Progress through the library's observer: one report per problem, in order, 4 in all.
+    let mut reports: Vec<(usize, usize, String)> = Vec::new();
+    let mut observer = |p: &tcpromp::progress::Progress<'_>| {
+        reports.push((p.done, p.total, p.stage.to_string()));
+    };
+    let summary = run_observed("table4", &opts, &mut observer).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        reports.iter().map(|r| (r.0, r.1)).collect::<Vec<_>>(),
+        vec![(1, 4), (2, 4), (3, 4), (4, 4)],
+        "{reports:?}"
+    );
+    assert!(reports[0].2.contains("single c0"), "{reports:?}");
     assert!(summary.text.contains("paper"), "{}", summary.text);
     for f in [
         "table4.json",
@@ -86,4 +97,53 @@ fn quick_table4_writes_the_documented_rows() {
     }
     let svg = std::fs::read_to_string(dir.path().join("fig4b_segment_1.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("</svg>"));
+}
+
+/// Issue 10 item 8d: on a Table 4 problem (the single-obstacle scenario, configuration 0 at the
+/// quick build size, seed 7), ours keeps more of the initial 2σ ranges than ref. [22] at its full
+/// default budget (10 rounds × ≤ 500 L-BFGS iterations), and as many of 100 seeded sampled
+/// trajectories pass the ground-truth check. One problem and one seed (ref. [22]'s full budget
+/// costs tens of seconds); the full comparison is Table 4 itself.
+#[test]
+fn ours_keeps_more_range_than_ref22_at_its_full_budget_and_succeeds_as_often() {
+    use tcpromp::optimize::Algorithm1Options;
+    use tcpromp::optimize::promp::initial_marginals;
+    use tcpromp::optimize::refit::RefitOptions;
+    use tcpromp::optimize::robot::{optimize_promp, range_kept};
+    use tcpromp_baselines::cpromp::CpOptions;
+    use tcpromp_experiments::problems::{self, BuildOptions};
+    use tcpromp_experiments::table4::{cpromp_robot, success};
+    let build = BuildOptions {
+        grid_per_axis: 3,
+        segment_heights: 8,
+        ..BuildOptions::default()
+    };
+    let problem = problems::build(problems::spec("single", 0, 7, &build).unwrap(), &build).unwrap();
+    let ours = optimize_promp(
+        &problem.promp,
+        &problem.task,
+        &Algorithm1Options::default(),
+        &RefitOptions::default(),
+    )
+    .unwrap();
+    let cp = cpromp_robot::run(&problem.promp, &problem.task, &CpOptions::default()).unwrap();
+    let initial = initial_marginals(&problem.promp).unwrap();
+    let cp_kept = range_kept(&initial, &initial_marginals(&cp.promp).unwrap()).unwrap();
+    assert!(
+        ours.range_kept > cp_kept,
+        "range kept: ours {} vs ref. [22] {cp_kept}",
+        ours.range_kept
+    );
+    let (n, seed) = (100, 1017);
+    let ours_ok = success(&problem, &ours.promp, n, seed).unwrap();
+    let cp_ok = success(&problem, &cp.promp, n, seed).unwrap();
+    assert!(
+        ours_ok >= cp_ok,
+        "successes: ours {ours_ok}/{n}, ref. [22] {cp_ok}/{n}"
+    );
+    assert!(
+        ours.verification.passed,
+        "{:?}",
+        ours.verification.shortfalls
+    );
 }
