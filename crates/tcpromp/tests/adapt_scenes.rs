@@ -57,7 +57,13 @@ fn joined_segments_share_their_boundary_configuration_and_pass_the_dense_check()
         .filter(|&r| r + 1 != b && r != b)
         .map(|r| step(&traj.q, r))
         .fold(0.0, f64::max);
-    assert!(step(&traj.q, b - 1) <= inner && step(&traj.q, b) <= inner);
+    assert!(
+        step(&traj.q, b - 1) <= inner && step(&traj.q, b) <= inner,
+        "boundary steps {} {} inner {inner}; modes {:?}",
+        step(&traj.q, b - 1),
+        step(&traj.q, b),
+        e.segments.iter().map(|s| s.mode).collect::<Vec<_>>()
+    );
     let check = e.check.unwrap();
     assert!(check.clear && check.n_samples >= 10 * (traj.n_steps() - 1));
     assert!(e.min_clearance_m.unwrap() >= 0.0);

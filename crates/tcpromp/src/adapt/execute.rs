@@ -9,9 +9,11 @@
 //! | threshold | [`ExecutionSegment::threshold`] | accept when success number ≥ threshold |
 //!
 //! Per segment and attempt: generalise the mode's template through the sampled via-point,
-//! fine-tune, solve IK at every inner step within the plan's band from its initial value (a step
-//! whose bounded IK fails falls back to the hardware limits, warm-started from the previous step,
-//! and does not count); the first and last steps are the shared boundary configurations. An
+//! fine-tune, solve IK at every inner step within the plan's band from its initial value carried
+//! by the previous step's null-space offset ([`CONTINUITY_DECAY`]; a step whose bounded IK fails
+//! falls back to the hardware limits, warm-started from the previous step, and does not count);
+//! the first and last steps are the shared boundary configurations. The mode of an attempt is
+//! chosen by [`ModeChoice`] (default: keep the previous segment's mode, cheapest first). An
 //! attempt whose success number reaches the threshold goes through the ground-truth check; a
 //! rejection there counts as a resample and as a false accept of the threshold. The joined
 //! trajectory is checked densely end to end before it is returned as a success.
@@ -45,6 +47,8 @@ pub(crate) struct ModeRuntime {
     feature: Vec<bool>,
     threshold: usize,
     n_feature: usize,
+    /// The plan's expected 1/η of the mode ([`ModePlan::expected_cost`]; +∞ when unknown).
+    cost: f64,
 }
 
 impl ModeRuntime {
@@ -81,9 +85,14 @@ impl ModeRuntime {
             feature,
             threshold: m.threshold,
             n_feature: m.feature_steps.len(),
+            cost: m.expected_cost.unwrap_or(f64::INFINITY),
         })
     }
 }
+
+/// Share of the previous step's offset from its initial value that the next step's IK guess
+/// keeps (see [`bounded_ik`]).
+pub const CONTINUITY_DECAY: f64 = 0.8;
 
 /// Bounded IK of one tool trajectory with a mode's bands and initial values; the first and last
 /// rows are `q_start` and `q_end`. Returns the success number and the T × n_dofs solution, or
@@ -120,9 +129,18 @@ pub(crate) fn bounded_ik(
         }
     }
     let mut prev = q_start.to_vec();
+    let mut guess = vec![0.0; n_dofs];
     for (t, target) in targets.iter().enumerate().take(n - 1).skip(1) {
         solver.set_bounds(&mode.bands[t])?;
-        let r = solver.solve(target, &mode.initial[t])?;
+        // The initial value q⁰_t plus the previous step's offset from q⁰_{t−1}, shrunk by
+        // CONTINUITY_DECAY: the solution stays on the previous step's side of the null space
+        // (no jump where the pinned boundary configuration is not the plan's q⁰), and the
+        // offset fades towards the plan's initial values along the segment.
+        for k in 0..n_dofs {
+            let offset = prev[k] - mode.initial[t - 1][k];
+            guess[k] = mode.initial[t][k] + CONTINUITY_DECAY * offset;
+        }
+        let r = solver.solve(target, &guess)?;
         let r = if r.converged() {
             if mode.feature[t] {
                 success += 1;
@@ -141,6 +159,27 @@ pub(crate) fn bounded_ik(
     }
     Ok((success, Some(q)))
 }
+
+/// How the online stage picks the mode of each attempt.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModeChoice {
+    /// The paper's reading: every attempt samples a non-excluded mode uniformly, independently
+    /// per segment.
+    Uniform,
+    /// Mode consistency and cost (default): the modes of a segment are tried in blocks of
+    /// [`MODE_BLOCK_ATTEMPTS`] attempts, in the order (1) the mode the previous segment
+    /// executed, when it is usable here; (2) the others by how many segments can use them (more
+    /// first: a mode every segment offers lets the whole movement keep one side), then by their
+    /// expected cost ([`ModePlan::expected_cost`], lower first). Via-points are
+    /// still sampled from the mode's Gaussian, and the order wraps around until the resample
+    /// budget is spent.
+    #[default]
+    Efficient,
+}
+
+/// Attempts given to one mode in a row under [`ModeChoice::Efficient`] before the next mode.
+pub const MODE_BLOCK_ATTEMPTS: usize = 8;
 
 /// A mode excluded from a segment, with its reason.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -223,6 +262,18 @@ pub struct Executor<'a> {
     segments: Vec<SegmentRuntime>,
     /// Resamples per segment before an execution gives up (from the plan).
     pub max_resamples: usize,
+    /// How attempts pick their mode (default [`ModeChoice::Efficient`]).
+    pub mode_choice: ModeChoice,
+    /// Per mode (above, left, right): in how many segments it is usable.
+    usable_in: [usize; 3],
+}
+
+fn mode_index(m: Mode) -> usize {
+    match m {
+        Mode::Above => 0,
+        Mode::Left => 1,
+        Mode::Right => 2,
+    }
 }
 
 fn quat(q: [f64; 4]) -> Result<UnitQuaternion<f64>> {
@@ -274,11 +325,19 @@ impl<'a> Executor<'a> {
                 })
             })
             .collect::<Result<Vec<_>>>()?;
+        let mut usable_in = [0; 3];
+        for seg in &segments {
+            for m in &seg.active {
+                usable_in[mode_index(m.mode)] += 1;
+            }
+        }
         Ok(Executor {
             scene,
             footprints: scene.footprints(),
             segments,
             max_resamples: plan.max_resamples,
+            mode_choice: ModeChoice::default(),
+            usable_in,
         })
     }
 
@@ -342,9 +401,16 @@ impl<'a> Executor<'a> {
                 start: seg.start,
                 end: seg.end,
             };
+            let previous = reports.last().and_then(|r: &ExecutionSegment| r.mode);
+            let order = self.mode_order(seg, previous);
             let mut accepted = None;
             for attempt in 0..=self.max_resamples {
-                let m = &seg.active[rng.random_range(0..seg.active.len())];
+                let m = match self.mode_choice {
+                    ModeChoice::Uniform => &seg.active[rng.random_range(0..seg.active.len())],
+                    ModeChoice::Efficient => {
+                        &seg.active[order[(attempt / MODE_BLOCK_ATTEMPTS) % order.len()]]
+                    }
+                };
                 let noise = Vector3::from_fn(|_, _| rng.sample::<f64, _>(StandardNormal));
                 let via = m.mean + m.std.component_mul(&noise);
                 let Some(template) = &m.template else {
@@ -464,6 +530,22 @@ impl<'a> Executor<'a> {
         out.check = Some(check);
         out.trajectory = Some(joined);
         Ok(out)
+    }
+
+    /// The order in which [`ModeChoice::Efficient`] tries the usable modes of `seg` (indices
+    /// into its active modes), after a previous segment that executed `previous`.
+    fn mode_order(&self, seg: &SegmentRuntime, previous: Option<Mode>) -> Vec<usize> {
+        let mut order: Vec<usize> = (0..seg.active.len()).collect();
+        order.sort_by(|&a, &b| {
+            let (ma, mb) = (&seg.active[a], &seg.active[b]);
+            let sticky = |m: &ModeRuntime| previous != Some(m.mode);
+            sticky(ma)
+                .cmp(&sticky(mb))
+                .then(self.usable_in[mode_index(mb.mode)].cmp(&self.usable_in[mode_index(ma.mode)]))
+                .then(ma.cost.total_cmp(&mb.cost))
+                .then(a.cmp(&b))
+        });
+        order
     }
 
     /// Step times of each segment's template (s).

@@ -56,7 +56,8 @@ pub fn footprint(obstacle: &Obstacle) -> Cylinder {
 
 /// How far the tool point `p` is inside the danger zone of footprint `o` in `mode` (≤ 0: safe),
 /// and the point moved to safety (z up for `above`, y away from the axis on the mode's side
-/// otherwise; `left` is +y).
+/// otherwise, `left` is +y; z up to the margin in every mode when the point is already above
+/// the top).
 pub fn danger(mode: Mode, o: &Cylinder, p: &Vector3<f64>) -> (f64, Vector3<f64>) {
     let horizontal = ((p.x - o.x).powi(2) + (p.y - o.y).powi(2)).sqrt();
     let lateral = o.radius + TOOL_SPHERE_RADIUS_M - horizontal;
@@ -65,6 +66,10 @@ pub fn danger(mode: Mode, o: &Cylinder, p: &Vector3<f64>) -> (f64, Vector3<f64>)
     let mut moved = *p;
     match mode {
         Mode::Above => moved.z += vertical + FINE_TUNE_EXTRA_M,
+        // Already above the top and only short of the margin (a segment that starts on a
+        // boundary above two obstacles): the margin is the nearest safety, in every mode; a
+        // sideways move would make the tool jump at the segment's first steps.
+        Mode::Left | Mode::Right if p.z >= o.z_max => moved.z += vertical + FINE_TUNE_EXTRA_M,
         Mode::Left | Mode::Right => {
             let side = if mode == Mode::Left { 1.0 } else { -1.0 };
             // The y that puts the point at the safe horizontal distance on the mode's side.

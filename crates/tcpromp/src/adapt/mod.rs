@@ -40,7 +40,7 @@ pub mod ik;
 pub mod plan;
 pub mod segments;
 
-pub use execute::{Execution, ExecutionSegment, Executor};
+pub use execute::{Execution, ExecutionSegment, Executor, MODE_BLOCK_ATTEMPTS, ModeChoice};
 pub use plan::{
     AdaptEvent, AdaptObserver, AdaptOptions, AdaptScene, Demonstrations, ModePlan, NoObserver,
     PLAN_VERSION, Plan, SegmentPlan, SweepPoint, plan,

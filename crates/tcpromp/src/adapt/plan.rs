@@ -47,7 +47,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 /// Version of the plan file format; a plan with another version is rejected on load.
-pub const PLAN_VERSION: u32 = 1;
+pub const PLAN_VERSION: u32 = 2;
 /// The `format` tag of a plan file.
 pub const PLAN_FORMAT: &str = "tcpromp-adapt-plan";
 
@@ -312,6 +312,8 @@ pub struct SweepPoint {
     pub min_clearance_m: Option<f64>,
     /// The check's first violation (or why there is no joint solution), when not clear.
     pub violation: Option<String>,
+    /// 1/η (method.md §8: (L/L_min)(ΔP/ΔP_min)) of the swept trajectory, when it is clear.
+    pub cost: Option<f64>,
 }
 
 /// The offline result of one mode of one segment.
@@ -331,10 +333,16 @@ pub struct ModePlan {
     pub via_step: usize,
     /// The feature via-point grid (m).
     pub grid: Vec<[f64; 3]>,
-    /// μ_xyz of the grid (m).
+    /// μ_xyz of the sampling Gaussian (m): the mean of the sampling set — the better half, by
+    /// cost, of the grid via-points whose swept trajectory reached the threshold and passed the
+    /// ground-truth check (see [`sampling_gaussian`]).
     pub via_mean: [f64; 3],
-    /// σ_xyz of the grid (m).
+    /// σ_xyz of the sampling Gaussian (m): the sampling set's spread, at least
+    /// [`SAMPLING_STD_FLOOR`] × the grid's σ on every axis the grid varies.
     pub via_std: [f64; 3],
+    /// Mean 1/η of the sampling set's swept trajectories: what an execution of this mode is
+    /// expected to cost; the online mode order uses it.
+    pub expected_cost: Option<f64>,
     /// Training-set counts.
     pub training: TrainingCounts,
     /// Feature steps found by Algorithm 1.
@@ -376,6 +384,7 @@ impl ModePlan {
             grid: Vec::new(),
             via_mean: [0.0; 3],
             via_std: [0.0; 3],
+            expected_cost: None,
             training: TrainingCounts::default(),
             feature_steps: Vec::new(),
             optimization: OptimizationSummary::default(),
@@ -663,12 +672,46 @@ fn point_inside(scene: &AdaptScene, what: &str, p: &Vector3<f64>) -> Option<Stri
 }
 
 /// Seeded random initial guesses tried for a boundary configuration when the warm-started
-/// solution collides or does not converge.
+/// solution collides or does not converge: half near the warm start (Gaussian, σ =
+/// [`BOUNDARY_NEAR_SIGMA_RAD`]), half uniform within the limits.
 const BOUNDARY_IK_CANDIDATES: usize = 64;
+/// σ of the near candidates of a boundary configuration (rad).
+const BOUNDARY_NEAR_SIGMA_RAD: f64 = 0.3;
+/// Steps of the straight tool line along which a boundary configuration is tracked from the
+/// previous one.
+const BOUNDARY_TRACK_STEPS: usize = 24;
+
+/// The warm start of a boundary configuration: the previous boundary configuration carried along
+/// the straight tool line from the previous boundary pose to this one (positions interpolated,
+/// orientations slerped) by warm-started IK, so that the configuration is the one a smooth motion
+/// reaches and adjacent boundaries lie on one IK branch. A direct solve from the previous
+/// configuration can land on another branch (several radians away in the null space), and every
+/// trajectory between the two boundaries then has to swing the arm through that difference. When
+/// the tracking fails at some step, the previous configuration itself.
+fn tracked_warm_start(
+    scene: &AdaptScene,
+    from: (&Vector3<f64>, &UnitQuaternion<f64>),
+    to: (&Vector3<f64>, &UnitQuaternion<f64>),
+    q_from: &[f64],
+) -> Result<Vec<f64>> {
+    let mut solver = IkSolver::new(&scene.chain, IkOptions::default())?;
+    let targets = (1..=BOUNDARY_TRACK_STEPS)
+        .map(|i| {
+            let s = i as f64 / BOUNDARY_TRACK_STEPS as f64;
+            let p = from.0 + (to.0 - from.0) * s;
+            IkTarget::pose_wxyz(xyz(&p), wxyz(&from.1.slerp(to.1, s)))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let r = solver.solve_trajectory(&targets, q_from)?;
+    Ok(match r.steps.last() {
+        Some(last) if r.all_converged() => last.q.clone(),
+        _ => q_from.to_vec(),
+    })
+}
 
 /// IK of a boundary pose: the warm-started solution when it is clear of every obstacle (whole-arm
-/// check); otherwise, of [`BOUNDARY_IK_CANDIDATES`] seeded random starts, the clear solution
-/// nearest to the warm start. `Err(reason)` when no clear solution is found.
+/// check); otherwise, of [`BOUNDARY_IK_CANDIDATES`] seeded starts, the clear solution nearest to
+/// the warm start. `Err(reason)` when no clear solution is found.
 fn boundary_configuration(
     scene: &AdaptScene,
     what: &str,
@@ -711,14 +754,25 @@ fn boundary_configuration(
     let limits = scene.chain.limits().to_vec();
     let mut best: Option<(f64, Vec<f64>)> = None;
     let mut any_converged = first.converged();
-    for _ in 0..BOUNDARY_IK_CANDIDATES {
-        let guess: Vec<f64> = limits
-            .iter()
-            .map(|&(lo, hi)| {
-                let (lo, hi) = (lo.max(-std::f64::consts::PI), hi.min(std::f64::consts::PI));
-                lo + (hi - lo) * rng.random::<f64>()
-            })
-            .collect();
+    for c in 0..BOUNDARY_IK_CANDIDATES {
+        let guess: Vec<f64> = if c % 2 == 0 {
+            limits
+                .iter()
+                .zip(initial)
+                .map(|(&(lo, hi), &q0)| {
+                    let z: f64 = rng.sample(rand_distr::StandardNormal);
+                    (q0 + BOUNDARY_NEAR_SIGMA_RAD * z).clamp(lo, hi)
+                })
+                .collect()
+        } else {
+            limits
+                .iter()
+                .map(|&(lo, hi)| {
+                    let (lo, hi) = (lo.max(-std::f64::consts::PI), hi.min(std::f64::consts::PI));
+                    lo + (hi - lo) * rng.random::<f64>()
+                })
+                .collect()
+        };
         let r = solver.solve(&target, &guess)?;
         if !r.converged() {
             continue;
@@ -807,9 +861,13 @@ pub fn plan(
                 return Err(Error::NoSolution(reason));
             }
         }
-        let initial = configs
-            .last()
-            .map_or(scene.chain.home().to_vec(), Clone::clone);
+        let initial = match configs.last() {
+            None => scene.chain.home().to_vec(),
+            Some(prev) => {
+                let (p0, o0, _) = &poses[k - 1];
+                tracked_warm_start(scene, (p0, o0), (p, o), prev)?
+            }
+        };
         match boundary_configuration(scene, &what, p, o, &initial)? {
             Ok(q) => configs.push(q),
             Err(reason) => return Err(Error::NoSolution(reason)),
@@ -1142,6 +1200,7 @@ fn prepare_mode(
         grid: grid.iter().map(xyz).collect(),
         via_mean: xyz(&mean),
         via_std: xyz(&std),
+        expected_cost: None,
         training,
         feature_steps,
         optimization,
@@ -1166,16 +1225,21 @@ fn prepare_mode(
             job.q_start,
             job.q_end,
         )?;
-        let (clear, min_clearance_m, violation) = match &q {
+        let (clear, min_clearance_m, violation, cost) = match &q {
             Some(q) => {
                 let c = seg_scene.check(&tool.times_s, q)?;
                 let min = min_clearance_of(&c, &scene_links(&scene.geometry));
-                (c.clear, Some(min), c.violations.first().cloned())
+                let cost = c
+                    .clear
+                    .then(|| inverse_efficiency(&tool.positions, q))
+                    .flatten();
+                (c.clear, Some(min), c.violations.first().cloned(), cost)
             }
             None => (
                 false,
                 None,
                 Some("no joint solution at some step, even within the hardware limits".into()),
+                None,
             ),
         };
         m.sweep.push(SweepPoint {
@@ -1185,6 +1249,7 @@ fn prepare_mode(
             clear,
             min_clearance_m,
             violation,
+            cost,
         });
     }
     match choose_threshold(&m.sweep, m.feature_steps.len()) {
@@ -1192,6 +1257,10 @@ fn prepare_mode(
             m.threshold = threshold;
             m.separable = separable;
             m.grid_false_accepts = false_accepts;
+            let (mean, std, cost) = sampling_gaussian(&m.sweep, threshold, &std);
+            m.via_mean = xyz(&mean);
+            m.via_std = xyz(&std);
+            m.expected_cost = cost;
         }
         None => {
             let executable = m.sweep.iter().filter(|p| p.executable).count();
@@ -1221,6 +1290,63 @@ fn prepare_mode(
     }
     m.offline_s = clock.elapsed().as_secs_f64();
     Ok(m)
+}
+
+/// 1/η (method.md §8) of a tool path and its joint trajectory (T × n_dofs); `None` when η is
+/// undefined (no motion).
+fn inverse_efficiency(positions: &[Vector3<f64>], q: &DMatrix<f64>) -> Option<f64> {
+    let rows: Vec<nalgebra::DVector<f64>> = q
+        .row_iter()
+        .map(|r| nalgebra::DVector::from_iterator(r.len(), r.iter().copied()))
+        .collect();
+    crate::metrics::energy_efficiency(positions, &rows)
+        .ok()
+        .filter(|eta| *eta > 0.0)
+        .map(|eta| 1.0 / eta)
+}
+
+/// Floor of the sampling Gaussian's σ, as a share of the grid's σ on each axis the grid varies:
+/// online via-points keep exploring around the sampling set.
+pub const SAMPLING_STD_FLOOR: f64 = 0.25;
+
+/// The sampling Gaussian of a mode from its sweep (our reading of the paper's N(μ_xyz, σ_xyz),
+/// which the paper fits to the grid): the sampling set is the swept via-points that reach the
+/// `threshold` and pass the ground-truth check, of which the better half by cost (1/η, at
+/// least one point); μ and σ are its mean and spread, σ at least [`SAMPLING_STD_FLOOR`] ×
+/// `grid_std`. Sampling where the grid's executions were safe and efficient, rather than over
+/// the whole grid, cuts resamples and detours (a grid whose safe points are few otherwise spends
+/// most online attempts on via-points the sweep already saw fail). Returns (μ, σ, the sampling
+/// set's mean cost); the grid's own Gaussian when no swept point qualifies.
+pub fn sampling_gaussian(
+    sweep: &[SweepPoint],
+    threshold: usize,
+    grid_std: &Vector3<f64>,
+) -> (Vector3<f64>, Vector3<f64>, Option<f64>) {
+    let mut good: Vec<(f64, Vector3<f64>)> = sweep
+        .iter()
+        .filter(|p| p.clear && p.executable && p.success_number >= threshold)
+        .map(|p| {
+            (
+                p.cost.unwrap_or(f64::INFINITY),
+                Vector3::new(p.via[0], p.via[1], p.via[2]),
+            )
+        })
+        .collect();
+    if good.is_empty() {
+        let grid: Vec<Vector3<f64>> = sweep
+            .iter()
+            .map(|p| Vector3::new(p.via[0], p.via[1], p.via[2]))
+            .collect();
+        let (mean, std) = grid_gaussian(&grid);
+        return (mean, std, None);
+    }
+    good.sort_by(|a, b| a.0.total_cmp(&b.0));
+    good.truncate(good.len().div_ceil(2));
+    let points: Vec<Vector3<f64>> = good.iter().map(|g| g.1).collect();
+    let (mean, std) = grid_gaussian(&points);
+    let std = std.zip_map(grid_std, |s, g| s.max(SAMPLING_STD_FLOOR * g));
+    let cost = good.iter().map(|g| g.0).sum::<f64>() / good.len() as f64;
+    (mean, std, cost.is_finite().then_some(cost))
 }
 
 fn scene_links(geometry: &RobotGeometry) -> Vec<String> {
@@ -1267,6 +1393,7 @@ mod tests {
             clear,
             min_clearance_m: Some(0.0),
             violation: None,
+            cost: None,
         }
     }
 
