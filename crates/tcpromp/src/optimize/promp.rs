@@ -30,7 +30,7 @@ pub fn initial_marginals(promp: &ProMp) -> Result<Marginals> {
 /// kept and accounted for) and returns the optimised ProMP with the fit's residuals.
 ///
 /// # Errors
-/// As [`refit`], and [`crate::Error::DimensionMismatch`] when `targets` does not have the
+/// As [`super::refit::refit`], and [`crate::Error::DimensionMismatch`] when `targets` does not have the
 /// ProMP's steps and dofs.
 pub fn refit_promp(
     promp: &ProMp,
