@@ -23,7 +23,7 @@ Targets (file kind: subcommands that load it):
   plan-json    adaptation plan JSON: adapt --plan
 
 Usage: scripts/fuzz/fuzz_loaders.py [--bin target/release/tcpromp] [--targets all|a,b]
-       [--seconds-per-target 600] [--seed 1] [--out /tmp/tcpromp-fuzz] [--jobs 1]
+       [--seconds-per-target 600] [--inputs-per-target N] [--seed 1] [--out /tmp/tcpromp-fuzz] [--jobs 1]
 Exit code: 0 no finding, 1 findings (listed), 2 bad usage or a missing corpus.
 """
 
@@ -376,15 +376,15 @@ def run_one(binary, target, data, n, findings_dir, timeout, stats, work):
                 f.write(f"{kind}\nexit {code}\n{' '.join(argv[1:])}\n\n{stderr}")
 
 
-def fuzz_target(binary, target, seconds, seed, jobs, findings_dir, timeout, work):
+def fuzz_target(binary, target, seconds, max_inputs, seed, jobs, findings_dir, timeout, work):
     stats = Stats(target.name)
     rng = random.Random(f"{seed}:{target.name}")
     start = time.monotonic()
     n = 0
     with concurrent.futures.ThreadPoolExecutor(max_workers=jobs) as pool:
         pending = set()
-        while time.monotonic() - start < seconds:
-            while len(pending) < 2 * jobs:
+        while time.monotonic() - start < seconds and (max_inputs is None or n < max_inputs):
+            while len(pending) < 2 * jobs and (max_inputs is None or n < max_inputs):
                 data = mutate(rng, target, rng.choice(target.corpus))
                 pending.add(pool.submit(run_one, binary, target, data, n, findings_dir, timeout, stats, work))
                 n += 1
@@ -403,10 +403,13 @@ def main():
     ap.add_argument("--targets", default="all")
     ap.add_argument("--seconds-per-target", type=float, default=600.0)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--inputs-per-target", type=int, default=None,
+                    help="stop a target after this many inputs (the same inputs on every machine)")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--timeout", type=float, default=30.0, help="seconds before an input counts as a hang")
     ap.add_argument("--out", default=os.path.join(tempfile.gettempdir(), "tcpromp-fuzz"))
     a = ap.parse_args()
+    a.bin = os.path.abspath(a.bin)  # inputs run with their temporary folder as working directory
     if not os.access(a.bin, os.X_OK):
         sys.stderr.write(f"no executable CLI at {a.bin}: build it with `cargo build --release -p tcpromp-cli`\n")
         return 2
@@ -423,7 +426,7 @@ def main():
             return 2
         summary = []
         for name in names:
-            s = fuzz_target(a.bin, targets[name], a.seconds_per_target, a.seed, a.jobs, findings_dir, a.timeout, work)
+            s = fuzz_target(a.bin, targets[name], a.seconds_per_target, a.inputs_per_target, a.seed, a.jobs, findings_dir, a.timeout, work)
             summary.append(s.to_json())
             print(json.dumps(s.to_json()), flush=True)
         with open(os.path.join(a.out, "summary.json"), "w") as f:
