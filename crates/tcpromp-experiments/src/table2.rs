@@ -4,8 +4,8 @@
 //! For each mode and bucket, [`CONFIGS_PER_BUCKET`] configurations (fewer with `--quick`) draw
 //! r ~ U[bucket) and move the demonstration's start and end by r·D each, in independent uniformly
 //! random 3-D directions (D = the demonstration's start–end distance), redrawn until the moved
-//! point is at least [`MIN_HEIGHT_ABOVE_TABLE_M`] above the table top (z = 0 in the base frame of
-//! every shipped scene): a tool point under the table is no task. Each method generates the
+//! point is a task point of the single-obstacle scene ([`is_task_point`]: inside its virtual
+//! walls, so above the table, and not inside the bottle). Each method generates the
 //! T-step trajectory; its similarity to the demonstration is pooled over the three modes.
 //!
 //! Writes `table2.json` (rows `{bucket, method, similarity_mean, similarity_std, n}`), `table2.csv`,
@@ -36,11 +36,11 @@ use tcpromp_baselines::dmp::{DmpConfig, DmpGenerator};
 pub const CONFIGS_PER_BUCKET: usize = 20;
 /// Configurations per mode and bucket with `--quick`.
 pub const QUICK_CONFIGS_PER_BUCKET: usize = 4;
-/// Lowest height above the table top (z = 0) of a moved start or end point, m.
-pub const MIN_HEIGHT_ABOVE_TABLE_M: f64 = 0.02;
-/// Direction draws per point before the offset goes straight up instead (never reached when the
-/// demonstration's own start and end are above the table: then at least half of all directions
-/// keep the point above it).
+/// Horizontal clearance a moved start or end point keeps from the bottle's side (or height above
+/// its top), m.
+pub const BOTTLE_CLEARANCE_M: f64 = 0.02;
+/// Direction draws per point before the offset goes straight up instead (a bound for a
+/// demonstration whose own start or end lies where few directions leave a task point).
 const MAX_DIRECTION_DRAWS: usize = 1000;
 /// The offset buckets [lo, hi) of r (the last one closed).
 pub const BUCKETS: [(f64, f64); 5] = [(0.0, 0.2), (0.2, 0.4), (0.4, 0.6), (0.6, 0.8), (0.8, 1.0)];
@@ -98,12 +98,24 @@ fn random_unit(rng: &mut ChaCha8Rng) -> Vector3<f64> {
     }
 }
 
-/// `point` moved by `offset_m` in a uniformly random direction among those that keep it at least
-/// [`MIN_HEIGHT_ABOVE_TABLE_M`] above the table top (rejection sampling).
-fn moved_above_table(point: &Vector3<f64>, offset_m: f64, rng: &mut ChaCha8Rng) -> Vector3<f64> {
+/// Whether `p` is a start or end point of a task in the single-obstacle scene: inside the
+/// scene's virtual walls ([`scenarios::WALL_Y`], [`scenarios::WALL_Z`]; the lower z wall keeps it
+/// above the table) and at least [`BOTTLE_CLEARANCE_M`] beside or above the bottle.
+pub fn is_task_point(p: &Vector3<f64>) -> bool {
+    let b = scenarios::bottle();
+    let (y_lo, y_hi) = scenarios::WALL_Y;
+    let (z_lo, z_hi) = scenarios::WALL_Z;
+    let beside = (p.x - b.x).hypot(p.y - b.y) >= b.radius + BOTTLE_CLEARANCE_M;
+    let above = p.z >= b.z_max + BOTTLE_CLEARANCE_M;
+    p.y > y_lo && p.y < y_hi && p.z > z_lo && p.z < z_hi && (beside || above)
+}
+
+/// `point` moved by `offset_m` in a uniformly random direction among those that leave it a task
+/// point ([`is_task_point`]; rejection sampling).
+fn moved_task_point(point: &Vector3<f64>, offset_m: f64, rng: &mut ChaCha8Rng) -> Vector3<f64> {
     for _ in 0..MAX_DIRECTION_DRAWS {
         let moved = point + random_unit(rng) * offset_m;
-        if moved.z >= MIN_HEIGHT_ABOVE_TABLE_M {
+        if is_task_point(&moved) {
             return moved;
         }
     }
@@ -119,8 +131,8 @@ fn configurations(demos: &[(Mode, Trajectory)], per_bucket: usize, seed: u64) ->
         for (b, (lo, hi)) in BUCKETS.iter().enumerate() {
             for _ in 0..per_bucket {
                 let r = rng.random_range(*lo..*hi);
-                let new_start = moved_above_table(&start, r * distance, &mut rng);
-                let new_end = moved_above_table(&end, r * distance, &mut rng);
+                let new_start = moved_task_point(&start, r * distance, &mut rng);
+                let new_end = moved_task_point(&end, r * distance, &mut rng);
                 out.push(Config {
                     mode: *mode,
                     bucket: b,
@@ -451,7 +463,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn moved_starts_and_ends_stay_above_the_table_at_their_offset() {
+    fn moved_starts_and_ends_are_task_points_at_their_offset() {
         let demos: Vec<(Mode, Trajectory)> = Mode::ALL
             .iter()
             .map(|m| (*m, scenarios::demonstration(*m).unwrap()))
@@ -462,9 +474,26 @@ mod tests {
             let demo = &demos.iter().find(|(m, _)| *m == c.mode).unwrap().1;
             let d = (demo.end() - demo.start()).norm();
             for (new, old) in [(c.task.start, demo.start()), (c.task.end, demo.end())] {
-                assert!(new.z >= MIN_HEIGHT_ABOVE_TABLE_M, "{c:?}");
+                assert!(is_task_point(&new) && new.z > 0.0, "{c:?}");
                 assert!(((new - old).norm() - c.r * d).abs() < 1e-12, "{c:?}");
             }
         }
+    }
+
+    #[test]
+    fn task_points_are_above_the_table_and_outside_the_bottle() {
+        assert!(is_task_point(&Vector3::new(0.25, 0.0, 0.10)));
+        assert!(
+            !is_task_point(&Vector3::new(0.25, 0.0, -0.04)),
+            "under the table"
+        );
+        assert!(
+            !is_task_point(&Vector3::new(0.40, 0.01, 0.10)),
+            "inside the bottle"
+        );
+        assert!(
+            is_task_point(&Vector3::new(0.40, 0.01, 0.25)),
+            "above the bottle"
+        );
     }
 }
