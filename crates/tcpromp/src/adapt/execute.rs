@@ -91,7 +91,7 @@ impl ModeRuntime {
 }
 
 /// Share of the previous step's offset from its initial value that the next step's IK guess
-/// keeps (see [`bounded_ik`]).
+/// keeps (the bounded IK of every online attempt and of the sweep; module documentation).
 pub const CONTINUITY_DECAY: f64 = 0.8;
 
 /// Bounded IK of one tool trajectory with a mode's bands and initial values; the first and last

@@ -174,5 +174,15 @@ mod tests {
             assert!(d > 0.0);
             assert!(danger(mode, &o, &moved).0 <= 0.0, "{mode:?}");
         }
+        // Above the top but inside the margin: every mode only rises to the margin.
+        let high = Vector3::new(0.41, 0.0, 0.21);
+        for mode in Mode::ALL {
+            let (d, moved) = danger(mode, &o, &high);
+            assert!(d > 0.0 && danger(mode, &o, &moved).0 <= 0.0, "{mode:?}");
+            assert!(
+                (moved.xy() - high.xy()).norm() < 1e-15 && moved.z > high.z,
+                "{mode:?}"
+            );
+        }
     }
 }

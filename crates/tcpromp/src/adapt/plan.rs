@@ -709,9 +709,98 @@ fn tracked_warm_start(
     })
 }
 
+/// Colliding IK solutions of a boundary pose from which the clearance ascent starts.
+const BOUNDARY_ASCENT_STARTS: usize = 8;
+/// Iterations of one clearance ascent.
+const BOUNDARY_ASCENT_ITERATIONS: usize = 60;
+/// Joint step of one ascent iteration (rad, along the normalised clearance gradient).
+const BOUNDARY_ASCENT_STEP_RAD: f64 = 0.05;
+/// Clearance the ascent aims for before the ground-truth check is asked (m).
+const BOUNDARY_ASCENT_TARGET_M: f64 = 0.01;
+
+/// Where a clearance ascent ended.
+struct Ascent {
+    q: Vec<f64>,
+    clearance_m: f64,
+}
+
+/// The smallest whole-arm obstacle clearance of a configuration, and its ascent in the null
+/// space of the tool pose.
+struct ObstacleClearance<'a> {
+    chain: &'a Chain,
+    model: ArmClearance,
+}
+
+impl<'a> ObstacleClearance<'a> {
+    fn new(scene: &'a AdaptScene) -> Result<Self> {
+        Ok(ObstacleClearance {
+            chain: &scene.chain,
+            model: ArmClearance::new(scene.geometry.clone(), scene.obstacles.clone())?,
+        })
+    }
+
+    /// Smallest clearance over every (moving link, obstacle) pair (m).
+    fn min(&self, q: &[f64]) -> f64 {
+        let mut kin = crate::robot::Kinematics::new(self.chain);
+        self.chain.fk_into(q, &mut kin);
+        let n_obs = self.model.obstacles().len();
+        (0..self.model.links().len() * n_obs)
+            .map(|i| self.model.closest(&kin, i / n_obs, i % n_obs).distance)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Gradient ascent of [`ObstacleClearance::min`] (central differences), each step followed
+    /// by IK back onto `target` from the stepped configuration: the damped least-squares
+    /// correction undoes the step's part in the task space, so what remains moves in the null
+    /// space. Stops at [`BOUNDARY_ASCENT_TARGET_M`], when the IK fails, or after
+    /// [`BOUNDARY_ASCENT_ITERATIONS`]; returns the final configuration and its clearance.
+    fn ascend(&self, solver: &mut IkSolver<'_>, target: &IkTarget, q0: &[f64]) -> Result<Ascent> {
+        let limits = self.chain.limits();
+        let mut q = q0.to_vec();
+        let mut c = self.min(&q);
+        let h = 1e-4;
+        for _ in 0..BOUNDARY_ASCENT_ITERATIONS {
+            if c >= BOUNDARY_ASCENT_TARGET_M {
+                break;
+            }
+            let mut g = vec![0.0; q.len()];
+            let mut probe = q.clone();
+            for k in 0..q.len() {
+                probe[k] = q[k] + h;
+                let up = self.min(&probe);
+                probe[k] = q[k] - h;
+                let down = self.min(&probe);
+                probe[k] = q[k];
+                g[k] = (up - down) / (2.0 * h);
+            }
+            let norm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if !(norm.is_finite() && norm > 1e-12) {
+                break;
+            }
+            let stepped: Vec<f64> = q
+                .iter()
+                .zip(&g)
+                .zip(limits)
+                .map(|((v, gk), &(lo, hi))| {
+                    (v + BOUNDARY_ASCENT_STEP_RAD * gk / norm).clamp(lo, hi)
+                })
+                .collect();
+            let r = solver.solve(target, &stepped)?;
+            if !r.converged() {
+                break;
+            }
+            q = r.q;
+            c = self.min(&q);
+        }
+        Ok(Ascent { q, clearance_m: c })
+    }
+}
+
 /// IK of a boundary pose: the warm-started solution when it is clear of every obstacle (whole-arm
 /// check); otherwise, of [`BOUNDARY_IK_CANDIDATES`] seeded starts, the clear solution nearest to
-/// the warm start. `Err(reason)` when no clear solution is found.
+/// the warm start; when none is clear, the clear end of a null-space clearance ascent from the
+/// least-colliding ones ([`ObstacleClearance::ascend`]). `Err(reason)` when no clear solution
+/// is found.
 fn boundary_configuration(
     scene: &AdaptScene,
     what: &str,
@@ -754,6 +843,12 @@ fn boundary_configuration(
     let limits = scene.chain.limits().to_vec();
     let mut best: Option<(f64, Vec<f64>)> = None;
     let mut any_converged = first.converged();
+    let clearance = ObstacleClearance::new(scene)?;
+    let mut colliding: Vec<(f64, Vec<f64>)> = Vec::new();
+    let mut best_ascent = f64::NEG_INFINITY;
+    if first.converged() {
+        colliding.push((clearance.min(&first.q), first.q.clone()));
+    }
     for c in 0..BOUNDARY_IK_CANDIDATES {
         let guess: Vec<f64> = if c % 2 == 0 {
             limits
@@ -782,11 +877,30 @@ fn boundary_configuration(
         if !c.clear {
             first_violation
                 .get_or_insert_with(|| c.violations.first().cloned().unwrap_or_default());
+            colliding.push((clearance.min(&r.q), r.q));
             continue;
         }
         let d: f64 = r.q.iter().zip(initial).map(|(a, b)| (a - b).powi(2)).sum();
         if best.as_ref().is_none_or(|b| d < b.0) {
             best = Some((d, r.q));
+        }
+    }
+    if best.is_none() {
+        // No sampled solution is clear: climb the obstacle clearance in the null space from
+        // the least-colliding ones (the ascent keeps the tool pose by re-solving the IK).
+        colliding.sort_by(|a, b| b.0.total_cmp(&a.0));
+        for (_, q0) in colliding.iter().take(BOUNDARY_ASCENT_STARTS) {
+            let a = clearance.ascend(&mut solver, &target, q0)?;
+            best_ascent = best_ascent.max(a.clearance_m);
+            if a.clearance_m > 0.0 {
+                let q = a.q;
+                if check(&q)?.clear {
+                    let d: f64 = q.iter().zip(initial).map(|(a, b)| (a - b).powi(2)).sum();
+                    if best.as_ref().is_none_or(|b| d < b.0) {
+                        best = Some((d, q));
+                    }
+                }
+            }
         }
     }
     if let Some((_, q)) = best {
@@ -795,8 +909,12 @@ fn boundary_configuration(
     let at = format!("({:.3}, {:.3}, {:.3})", p.x, p.y, p.z);
     Ok(Err(if any_converged {
         format!(
-            "the robot collides at the {what} pose {at} in every IK solution found ({} tried): {}",
+            "the robot collides at the {what} pose {at} in every IK solution found ({} tried; \
+             a null-space ascent of the obstacle clearance from the {} least-colliding ones \
+             reached at best {:.1} mm): {}",
             BOUNDARY_IK_CANDIDATES + 1,
+            colliding.len().min(BOUNDARY_ASCENT_STARTS),
+            best_ascent * 1e3,
             first_violation.unwrap_or_default()
         )
     } else {
@@ -1395,6 +1513,35 @@ mod tests {
             violation: None,
             cost: None,
         }
+    }
+
+    #[test]
+    fn sampling_gaussian_fits_the_cheaper_half_of_the_safe_sweep() {
+        let at = |y: f64, clear: bool, sn: usize, cost: Option<f64>| SweepPoint {
+            via: [0.4, y, 0.1],
+            cost,
+            ..point(sn, clear)
+        };
+        let sweep = [
+            at(0.0, true, 3, Some(2.0)),
+            at(0.1, true, 3, Some(3.0)),
+            at(0.2, true, 3, Some(9.0)),
+            at(0.3, true, 3, Some(8.0)),
+            at(0.4, false, 3, None),
+            at(0.5, true, 1, Some(1.0)),
+        ];
+        let grid_std = Vector3::new(0.0, 0.2, 0.0);
+        let (mean, std, cost) = sampling_gaussian(&sweep, 2, &grid_std);
+        // Safe and at the threshold: y 0, 0.1, 0.2, 0.3; the cheaper half: y 0 and 0.1.
+        assert!((mean.y - 0.05).abs() < 1e-12, "{mean:?}");
+        assert!((std.y - 0.05).abs() < 1e-12 && std.x == 0.0 && std.z == 0.0);
+        assert!((cost.unwrap() - 2.5).abs() < 1e-12);
+        // One point: σ is the floor on the varied axis.
+        let (mean, std, _) = sampling_gaussian(&sweep[..1], 2, &grid_std);
+        assert!(mean.y.abs() < 1e-12 && (std.y - SAMPLING_STD_FLOOR * 0.2).abs() < 1e-12);
+        // Nothing safe: the grid's Gaussian and no cost.
+        let (mean, _, cost) = sampling_gaussian(&sweep[4..5], 2, &grid_std);
+        assert!((mean.y - 0.4).abs() < 1e-12 && cost.is_none());
     }
 
     #[test]
