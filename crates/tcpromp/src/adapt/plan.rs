@@ -671,10 +671,11 @@ fn point_inside(scene: &AdaptScene, what: &str, p: &Vector3<f64>) -> Option<Stri
     })
 }
 
-/// Seeded random initial guesses tried for a boundary configuration when the warm-started
-/// solution collides or does not converge: half near the warm start (Gaussian, σ =
-/// [`BOUNDARY_NEAR_SIGMA_RAD`]), half uniform within the limits.
+/// Seeded random initial guesses, uniform within the limits, tried for a boundary configuration
+/// when the warm-started solution collides or does not converge.
 const BOUNDARY_IK_CANDIDATES: usize = 64;
+/// Further seeded guesses near the warm start (Gaussian, σ = [`BOUNDARY_NEAR_SIGMA_RAD`]).
+const BOUNDARY_NEAR_CANDIDATES: usize = 32;
 /// σ of the near candidates of a boundary configuration (rad).
 const BOUNDARY_NEAR_SIGMA_RAD: f64 = 0.3;
 /// Steps of the straight tool line along which a boundary configuration is tracked from the
@@ -849,13 +850,14 @@ fn boundary_configuration(
     if first.converged() {
         colliding.push((clearance.min(&first.q), first.q.clone()));
     }
-    for c in 0..BOUNDARY_IK_CANDIDATES {
-        let guess: Vec<f64> = if c % 2 == 0 {
+    let mut near_rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x000a_da98);
+    for c in 0..BOUNDARY_IK_CANDIDATES + BOUNDARY_NEAR_CANDIDATES {
+        let guess: Vec<f64> = if c >= BOUNDARY_IK_CANDIDATES {
             limits
                 .iter()
                 .zip(initial)
                 .map(|(&(lo, hi), &q0)| {
-                    let z: f64 = rng.sample(rand_distr::StandardNormal);
+                    let z: f64 = near_rng.sample(rand_distr::StandardNormal);
                     (q0 + BOUNDARY_NEAR_SIGMA_RAD * z).clamp(lo, hi)
                 })
                 .collect()
@@ -912,7 +914,7 @@ fn boundary_configuration(
             "the robot collides at the {what} pose {at} in every IK solution found ({} tried; \
              a null-space ascent of the obstacle clearance from the {} least-colliding ones \
              reached at best {:.1} mm): {}",
-            BOUNDARY_IK_CANDIDATES + 1,
+            BOUNDARY_IK_CANDIDATES + BOUNDARY_NEAR_CANDIDATES + 1,
             colliding.len().min(BOUNDARY_ASCENT_STARTS),
             best_ascent * 1e3,
             first_violation.unwrap_or_default()
