@@ -90,6 +90,27 @@ fn single_obstacle_writes_a_checked_trajectory_and_a_reusable_plan() {
         .unwrap();
     assert_eq!(o3.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o3.stderr).contains("made for scene"));
+    // A band beyond the hardware limits (found by the loader fuzzing) is refused at load, before
+    // any progress line, naming the plan file and the field.
+    let mut p: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&plan).unwrap()).unwrap();
+    let mode = p["segments"][0]["modes"]
+        .as_array_mut()
+        .unwrap()
+        .iter_mut()
+        .find(|m| m["excluded"].is_null())
+        .expect("a usable mode");
+    mode["bounds"][3][1][1] = serde_json::json!(100.0);
+    let bad = dir.path().join("bad_plan.json");
+    std::fs::write(&bad, serde_json::to_string(&p).unwrap()).unwrap();
+    let o4 = run(&["--plan", bad.to_str().unwrap()], &dir.path().join("bad"));
+    let stderr = String::from_utf8_lossy(&o4.stderr);
+    assert_eq!(o4.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("bad_plan.json") && stderr.contains("joint limits"),
+        "{stderr}"
+    );
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
 }
 
 #[test]

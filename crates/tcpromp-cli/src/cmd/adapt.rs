@@ -49,19 +49,46 @@ pub struct Args {
     /// Resamples per segment before an execution gives up.
     #[arg(long, default_value_t = 100)]
     pub max_resamples: usize,
+    /// No progress on stderr (the bar is drawn only when stderr is a terminal; without one,
+    /// one line per prepared mode is printed).
+    #[arg(long)]
+    pub quiet: bool,
 }
 
-struct Progress;
+/// The offline stage's progress: an indicatif bar over segments × modes with the finished modes
+/// printed above it on a terminal, the same lines alone otherwise, nothing with `--quiet`.
+struct Progress {
+    bar: super::progress::Bar,
+    quiet: bool,
+}
+
+impl Progress {
+    fn new(quiet: bool) -> Self {
+        Progress {
+            bar: super::progress::Bar::new(quiet, 0, "offline: preparing modes"),
+            quiet,
+        }
+    }
+
+    fn line(&self, line: String) {
+        if !self.quiet && !self.bar.println(&line) {
+            eprintln!("{line}");
+        }
+    }
+}
 
 impl AdaptObserver for Progress {
     fn event(&self, event: &AdaptEvent<'_>) {
         match event {
             AdaptEvent::Segments { n_segments } => {
-                eprintln!("offline: {n_segments} segment(s), 3 modes each");
+                self.bar.set_length(3 * n_segments);
+                self.line(format!("offline: {n_segments} segment(s), 3 modes each"));
             }
-            AdaptEvent::ModeDone { segment, mode } => match &mode.excluded {
-                Some(reason) => eprintln!("  segment {segment} excluded {reason}"),
-                None => eprintln!(
+            AdaptEvent::ModeDone { segment, mode } => {
+                self.bar.inc();
+                self.line(match &mode.excluded {
+                Some(reason) => format!("  segment {segment} excluded {reason}"),
+                None => format!(
                     "  segment {segment} {:<5}: {} of {} training trajectories{}, {} feature steps, threshold {}{} ({:.2} s)",
                     mode.mode.name(),
                     mode.training.kept,
@@ -80,7 +107,8 @@ impl AdaptObserver for Progress {
                     },
                     mode.offline_s
                 ),
-            },
+                });
+            }
         }
     }
 }
@@ -136,7 +164,9 @@ pub fn run(args: &Args) -> Result<Outcome> {
             let source = path.display().to_string();
             let p = Plan::from_json_str(&text, &source)?;
             p.check_scene(&scene, &source)?;
-            eprintln!("offline: reusing {source}");
+            if !args.quiet {
+                eprintln!("offline: reusing {source}");
+            }
             (p, true)
         }
         None => {
@@ -146,7 +176,10 @@ pub fn run(args: &Args) -> Result<Outcome> {
                 max_resamples: args.max_resamples,
                 ..AdaptOptions::default()
             };
-            match plan(&scene, &demos, &opts, &Progress) {
+            let progress = Progress::new(args.quiet);
+            let made = plan(&scene, &demos, &opts, &progress);
+            progress.bar.finish();
+            match made {
                 Ok(p) => (p, false),
                 Err(tcpromp::Error::NoSolution(reason)) => {
                     let result = no_solution_json(&args.scene.display().to_string(), &reason);

@@ -58,6 +58,31 @@ impl Bar {
         }
     }
 
+    /// Sets the number of units (when it is known only after the work started).
+    pub fn set_length(&self, total: usize) {
+        if let Some(b) = &self.0 {
+            b.set_length(total as u64);
+        }
+    }
+
+    /// Moves the bar one unit on.
+    pub fn inc(&self) {
+        if let Some(b) = &self.0 {
+            b.inc(1);
+        }
+    }
+
+    /// Prints `line` above the bar; `false` when no bar is drawn (the caller prints it).
+    pub fn println(&self, line: &str) -> bool {
+        match &self.0 {
+            Some(b) => {
+                b.println(line);
+                true
+            }
+            None => false,
+        }
+    }
+
     /// The library observer that moves this bar.
     pub fn observer(&self) -> impl FnMut(&tcpromp::progress::Progress<'_>) + '_ {
         move |p| self.set(p.done, p.stage)

@@ -620,6 +620,40 @@ impl Plan {
                 ),
             ));
         }
+        // The bands are (μ* ± 2σ*) ∩ limits when made: a band beyond the robot's hardware limits,
+        // or a boundary configuration outside them, was not made by `plan` for this robot.
+        let limits = scene.chain.limits();
+        let inside = |q: &[f64]| q.iter().zip(limits).all(|(v, (lo, hi))| lo <= v && v <= hi);
+        for (i, s) in self.segments.iter().enumerate() {
+            if !inside(&s.start_q) || !inside(&s.end_q) {
+                return Err(invalid_plan(
+                    source,
+                    format!("segment {i}: start_q / end_q outside the robot's joint limits"),
+                ));
+            }
+            for m in s.modes.iter().filter(|m| m.excluded.is_none()) {
+                for (t, band) in m.bounds.iter().enumerate() {
+                    let bad = band
+                        .iter()
+                        .zip(limits)
+                        .position(|(b, (lo, hi))| b[0] < *lo || b[1] > *hi);
+                    if let Some(j) = bad {
+                        return Err(invalid_plan(
+                            source,
+                            format!(
+                                "segment {i} mode {}: step {t} joint {}: band {:?} beyond the \
+                                 joint limits [{}, {}]",
+                                m.mode.name(),
+                                j + 1,
+                                band[j],
+                                limits[j].0,
+                                limits[j].1
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
         Ok(())
     }
 }
