@@ -11,9 +11,11 @@ TIME_KEYS = {"offline_s", "plan_offline_s", "online_s", "check_s", "online_s_med
 
 
 def without_times(v):
-    """The record without its wall-clock times (the only values two runs may differ in)."""
+    """The record without its wall-clock times (the only values two runs may differ in): the keys
+    above and every `time_*` key (the optimisation's per-part times)."""
     if isinstance(v, dict):
-        return {k: without_times(x) for k, x in v.items() if k not in TIME_KEYS}
+        return {k: without_times(x) for k, x in v.items()
+                if k not in TIME_KEYS and not k.startswith("time_")}
     if isinstance(v, list):
         return [without_times(x) for x in v]
     return v
@@ -34,14 +36,14 @@ def test_optimize_equals_cli(cli, tmp_path, tour_promp, scene_path):
     f = tmp_path / "promp.json"
     tour_promp.save(str(f))
     out, rep = tmp_path / "opt.json", tmp_path / "report.json"
-    # The tour's case: the sampling verification fails (exit 1), the result is still written.
-    cli("optimize", "--promp", f, "--scene", scene_path, "--out", out, "--report", rep, expect=1)
+    # The tour's case: with the re-detection passes the sampling verification passes (exit 0).
+    cli("optimize", "--promp", f, "--scene", scene_path, "--out", out, "--report", rep, expect=0)
     optimized, report = tcpromp.optimize(tour_promp, tcpromp.Scene.load(str(scene_path)))
     assert optimized.to_json() == out.read_text()
     theirs = json.loads(rep.read_text())
     assert without_times(report.to_dict()) == without_times(theirs)
-    assert report.passed is False and report.passed == theirs["verification"]["passed"]
-    assert report.shortfalls and "joint_range" in report.shortfalls
+    assert report.passed is True and report.passed == theirs["verification"]["passed"]
+    assert not report.shortfalls
     assert report.feature_steps == theirs["feature_steps"]
     assert 0.0 < report.range_kept <= 1.0
 
