@@ -161,19 +161,7 @@ impl Robot {
     ) -> PyResult<Bound<'py, PyAny>> {
         let chain = self.chain.clone();
         let target = target(pose, position_only)?;
-        let initial = match initial {
-            Some(i) => {
-                let v = vector(i, "initial")?;
-                joints(&chain, &v, "initial")?;
-                v
-            }
-            None => chain.home().to_vec(),
-        };
-        let options = IkOptions {
-            restarts,
-            seed,
-            ..IkOptions::default()
-        };
+        let (initial, options) = ik_setup(&chain, initial, restarts, seed)?;
         let (tol_p, tol_r) = (options.position_tolerance_m, options.rotation_tolerance_rad);
         let report = run(py, || {
             IkSolver::new(&chain, options)?.solve(&target, &initial)
@@ -215,19 +203,7 @@ impl Robot {
     ) -> PyResult<Bound<'py, PyAny>> {
         let chain = self.chain.clone();
         let poses = crate::demo::demo_from(poses)?;
-        let initial = match initial {
-            Some(i) => {
-                let v = vector(i, "initial")?;
-                joints(&chain, &v, "initial")?;
-                v
-            }
-            None => chain.home().to_vec(),
-        };
-        let options = IkOptions {
-            restarts,
-            seed,
-            ..IkOptions::default()
-        };
+        let (initial, options) = ik_setup(&chain, initial, restarts, seed)?;
         let (report, times) = run(py, || {
             let targets = poses
                 .positions
@@ -456,4 +432,28 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(ik, m)?)?;
     m.add_function(wrap_pyfunction!(ik_path, m)?)?;
     Ok(())
+}
+
+/// The IK start (`initial`, checked against the chain, or its home) and options shared by `ik`
+/// and `ik_path`.
+fn ik_setup(
+    chain: &Chain,
+    initial: Option<&Bound<'_, PyAny>>,
+    restarts: usize,
+    seed: u64,
+) -> PyResult<(Vec<f64>, IkOptions)> {
+    let initial = match initial {
+        Some(i) => {
+            let v = vector(i, "initial")?;
+            joints(chain, &v, "initial")?;
+            v
+        }
+        None => chain.home().to_vec(),
+    };
+    let options = IkOptions {
+        restarts,
+        seed,
+        ..IkOptions::default()
+    };
+    Ok((initial, options))
 }
