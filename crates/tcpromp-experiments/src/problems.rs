@@ -30,7 +30,9 @@ use std::sync::Arc;
 use tcpromp::adapt::fine_tune::tool_trajectory;
 use tcpromp::adapt::ik::{SegmentScene, joint_set};
 use tcpromp::check::{CheckReport, CheckScene, CheckSettings, check_trajectory};
-use tcpromp::constraints::{Repellers, StepReport, TaskConstraints, VirtualWall, evaluate_steps};
+use tcpromp::constraints::{
+    Repellers, StepProbabilities, TaskConstraints, VirtualWall, evaluate_steps,
+};
 use tcpromp::demo::{Mode, Trajectory};
 use tcpromp::generalize::Template;
 use tcpromp::geometry::{ArmClearance, Cylinder, Obstacle, RobotGeometry, Wall};
@@ -142,7 +144,7 @@ pub struct Problem {
     /// Every constraint of the task.
     pub task: TaskConstraints,
     /// Per-step probabilities at the initial marginals.
-    pub step_reports: Vec<StepReport>,
+    pub step_reports: Vec<StepProbabilities>,
     /// Steps where some constraint is below α.
     pub feature_steps: Vec<usize>,
     /// Feature steps where a repeller of links 4–6 is below α.

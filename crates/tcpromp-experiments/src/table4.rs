@@ -271,7 +271,7 @@ fn after(problem: &Problem, promp: &ProMp) -> Result<(f64, Vec<usize>)> {
     Ok((min_p, below))
 }
 
-fn promp_marginals(p: &ProMp) -> tcpromp::promp::Marginals {
+fn promp_marginals(p: &ProMp) -> tcpromp::promp::FullMarginals {
     p.marginals()
 }
 
@@ -474,7 +474,7 @@ fn figure(problem: &Problem, r: &PrompOptimization) -> Figure {
     change.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
     let mut joints: Vec<usize> = change.iter().take(4).map(|c| c.1).collect();
     joints.sort_unstable();
-    let band = |m: &tcpromp::promp::Marginals, k: usize, s: f64| -> Vec<(f64, f64)> {
+    let band = |m: &tcpromp::promp::FullMarginals, k: usize, s: f64| -> Vec<(f64, f64)> {
         (0..m.n_steps())
             .map(|t| (t as f64, m.mu[t][k] + s * 2.0 * m.sigma[t][k]))
             .collect()

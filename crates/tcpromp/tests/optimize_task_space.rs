@@ -9,7 +9,7 @@ use tcpromp::constraints::ConstraintSet;
 use tcpromp::optimize::Algorithm1Options;
 use tcpromp::optimize::step::probabilities;
 use tcpromp::optimize::task_space::{
-    MomentSet, PassStop, ProblemFile, RepellerSpec, TaskSpaceProblem,
+    PassStop, ProblemFile, RepellerSpec, TaskMoments, TaskSpaceProblem,
 };
 
 /// Tolerances and sizes, in one place.
@@ -226,7 +226,7 @@ fn violating_steps(
 fn further_passes_terminate_and_reduce_the_violating_steps() {
     let mut p = small_problem(31, 6, 0.02, [0.0, 0.3], 0.2);
     p.use_paper_reading();
-    p.moment_set = MomentSet::SigmaPoints;
+    p.moment_set = TaskMoments::AxisPoints;
     let opts = Algorithm1Options::default();
     let tol = opts.step.feasibility_tol;
     let single = p.solve_ours(&opts).unwrap();

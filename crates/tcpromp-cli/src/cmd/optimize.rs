@@ -24,7 +24,7 @@ use tcpromp::constraints::TaskConstraints;
 use tcpromp::optimize::Algorithm1Options;
 use tcpromp::optimize::refit::RefitOptions;
 use tcpromp::optimize::robot::{default_verify_options, optimize_promp_with};
-use tcpromp::optimize::task_space::{MomentSet, TaskSpaceProblem};
+use tcpromp::optimize::task_space::{TaskMoments, TaskSpaceProblem};
 use tcpromp::optimize::verify::{MIN_SAMPLES, Verification, VerifyOptions};
 use tcpromp::promp::ProMp;
 use tcpromp::scene::Scene;
@@ -108,7 +108,8 @@ pub struct Args {
 pub enum MomentSetArg {
     /// All 2^D corners μ ± 2σ (paper Eq. (3)).
     Corners,
-    /// μ and μ ± 2σ_k e_k.
+    /// μ and μ ± 2σ_k e_k (equal weights; `TaskMoments::AxisPoints`).
+    #[value(alias = "axis-points")]
     SigmaPoints,
     /// Exact moments of walls and waypoints, a tangent half-space per obstacle on a side chosen
     /// once per obstacle (a lower bound of the probability).
@@ -184,9 +185,9 @@ pub fn run(args: &Args) -> Result<Outcome> {
     }
     if let Some(m) = args.moment_set {
         problem.moment_set = match m {
-            MomentSetArg::Corners => MomentSet::Corners,
-            MomentSetArg::SigmaPoints => MomentSet::SigmaPoints,
-            MomentSetArg::Tangent => MomentSet::Tangent,
+            MomentSetArg::Corners => TaskMoments::Corners,
+            MomentSetArg::SigmaPoints => TaskMoments::AxisPoints,
+            MomentSetArg::Tangent => TaskMoments::Tangent,
         };
     }
     if let Some(r) = args.redetect_rounds {

@@ -26,7 +26,7 @@ pub use kinds::{JointRange, Repellers, VirtualWall, Waypoint};
 pub use moment::{MomentPoints, MomentSet};
 pub use step::StepConstraints;
 pub use task::{
-    JointRangeMode, StepReport, StepWaypoint, TaskConstraints, evaluate_steps, monte_carlo,
+    JointRangeMode, StepProbabilities, StepWaypoint, TaskConstraints, evaluate_steps, monte_carlo,
     monte_carlo_reports,
 };
 

@@ -3,10 +3,10 @@
 //!
 //! | symbol | code | meaning |
 //! |---|---|---|
-//! | μ⁰_t, σ⁰_t | [`Marginals`] | the initial per-step marginals |
+//! | μ⁰_t, σ⁰_t | [`FullMarginals`] | the initial per-step marginals |
 //! | q_min/max | [`JointRangeMode`] | μ⁰ ∓ 2σ⁰ ∩ hardware limits (paper) or hardware only |
 //! | α | `alpha` | required confidence (0.95) |
-//! | t_feature | [`StepReport::violated`] non-empty | steps where some F_j < α |
+//! | t_feature | [`StepProbabilities::violated`] non-empty | steps where some F_j < α |
 
 use super::kinds::{
     DEFAULT_ALPHA, DEFAULT_WAYPOINT_TOLERANCE_M, JointRange, Repellers, VirtualWall, Waypoint,
@@ -14,7 +14,7 @@ use super::kinds::{
 use super::moment::MomentSet;
 use super::step::StepConstraints;
 use super::{ConstraintSet, Evaluation};
-use crate::promp::Marginals;
+use crate::promp::FullMarginals;
 use crate::robot::{Chain, Kinematics};
 use crate::{Error, Result};
 use rand::{Rng, SeedableRng};
@@ -186,9 +186,10 @@ impl TaskConstraints {
     }
 }
 
-/// One step's probabilities at given (μ, σ).
+/// One step's moment-matched constraint probabilities at given (μ, σ), before any optimisation
+/// (Algorithm 1's per-step result is [`crate::optimize::StepReport`]).
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct StepReport {
+pub struct StepProbabilities {
     /// Step index t.
     pub step: usize,
     /// Label of every constraint of the step.
@@ -208,7 +209,10 @@ pub struct StepReport {
 /// # Errors
 /// Every error of [`TaskConstraints::for_step`]; [`Error::InvalidInput`] when a waypoint's step
 /// is beyond the marginals.
-pub fn evaluate_steps(task: &TaskConstraints, marginals: &Marginals) -> Result<Vec<StepReport>> {
+pub fn evaluate_steps(
+    task: &TaskConstraints,
+    marginals: &FullMarginals,
+) -> Result<Vec<StepProbabilities>> {
     let n = marginals.n_steps();
     if let Some(w) = task.waypoints.iter().find(|w| w.step >= n) {
         return Err(Error::invalid(
@@ -225,7 +229,7 @@ pub fn evaluate_steps(task: &TaskConstraints, marginals: &Marginals) -> Result<V
             let violated = (0..e.probabilities.len())
                 .filter(|&j| e.probabilities[j] < task.alpha)
                 .collect();
-            Ok(StepReport {
+            Ok(StepProbabilities {
                 step: t,
                 labels: (0..c.n_constraints()).map(|j| c.label(j)).collect(),
                 probabilities: e.probabilities,
@@ -315,8 +319,8 @@ pub fn monte_carlo(
 /// Those of [`TaskConstraints::for_step`] and [`monte_carlo`].
 pub fn monte_carlo_reports(
     task: &TaskConstraints,
-    marginals: &Marginals,
-    reports: &mut [StepReport],
+    marginals: &FullMarginals,
+    reports: &mut [StepProbabilities],
     n_samples: usize,
     seed: u64,
     observer: &mut dyn crate::progress::Observe,

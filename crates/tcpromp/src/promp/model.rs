@@ -75,9 +75,11 @@ pub struct StepMarginal {
     pub sigma: Vec<f64>,
 }
 
-/// The per-step marginals of a ProMP at T steps; rows are steps.
+/// The per-step marginals of a ProMP at T steps with their phases and full covariances Σ_t;
+/// rows are steps. (Algorithm 1 works on [`crate::optimize::Marginals`], the μ/σ matrices
+/// without Σ_t, built by [`crate::optimize::promp::initial_marginals`].)
 #[derive(Debug, Clone, PartialEq)]
-pub struct Marginals {
+pub struct FullMarginals {
     /// Phase zₜ of every step.
     pub phase: Vec<f64>,
     /// μ_t per step (rad), `n_steps × n_dofs`.
@@ -88,7 +90,7 @@ pub struct Marginals {
     pub cov: Vec<DMatrix<f64>>,
 }
 
-impl Marginals {
+impl FullMarginals {
     /// Number of steps.
     pub fn n_steps(&self) -> usize {
         self.phase.len()
@@ -458,13 +460,13 @@ impl ProMp {
     }
 
     /// Marginals at the ProMP's own T steps.
-    pub fn marginals(&self) -> Marginals {
+    pub fn marginals(&self) -> FullMarginals {
         self.marginals_at(self.n_steps)
     }
 
     /// Marginals at `n_steps` equally spaced phases zₜ = t/(n_steps−1).
-    pub fn marginals_at(&self, n_steps: usize) -> Marginals {
-        let mut m = Marginals {
+    pub fn marginals_at(&self, n_steps: usize) -> FullMarginals {
+        let mut m = FullMarginals {
             phase: Vec::with_capacity(n_steps),
             mu: Vec::with_capacity(n_steps),
             sigma: Vec::with_capacity(n_steps),

@@ -58,16 +58,22 @@ pub enum TaskConstraint {
     },
 }
 
-/// The point set S of moment matching (method.md §5).
+/// How a task-space constraint gets its moments E, V: a point set S of moment matching
+/// (method.md §5) or the exact/tangent forms. Not the robot's point set
+/// [`crate::constraints::MomentSet`] (unscented sigma points with κ, or corners): here every point
+/// has equal weight and the axis points sit at ±2σ. JSON and the CLI spell the variants
+/// `corners`, `sigma-points` (also accepted: `axis-points`) and `tangent`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum MomentSet {
+pub enum TaskMoments {
     /// All 2^D corners μ_k ± 2σ_k: the paper's Eq. (3).
     #[default]
     Corners,
     /// The 2D+1 points μ and μ ± 2σ_k e_k (configurable alternative): it contains the mean, so a
-    /// mean inside an obstacle is seen even when every corner lies outside it.
-    SigmaPoints,
+    /// mean inside an obstacle is seen even when every corner lies outside it. Equal weights, so
+    /// not the unscented sigma points of [`crate::constraints::MomentSet::SigmaPoints`].
+    #[serde(rename = "sigma-points", alias = "axis-points")]
+    AxisPoints,
     /// No point set: the exact moments where they exist and a tangent half-space for each
     /// obstacle (the default of task-space problems, see the module header of
     /// [`super`]). Walls: the exact Gaussian of nᵀx − b. Waypoints: the exact mean and variance
@@ -79,19 +85,19 @@ pub enum MomentSet {
     Tangent,
 }
 
-impl MomentSet {
+impl TaskMoments {
     /// The sign patterns s (x = μ + 2 s∘σ) of the set in `n` dimensions.
     fn signs(self, n: usize) -> Vec<Vec<f64>> {
         match self {
-            MomentSet::Corners => (0..1usize << n)
+            TaskMoments::Corners => (0..1usize << n)
                 .map(|c| {
                     (0..n)
                         .map(|k| if c >> k & 1 == 1 { 1.0 } else { -1.0 })
                         .collect()
                 })
                 .collect(),
-            MomentSet::Tangent => Vec::new(),
-            MomentSet::SigmaPoints => {
+            TaskMoments::Tangent => Vec::new(),
+            TaskMoments::AxisPoints => {
                 let mut v = vec![vec![0.0; n]];
                 for k in 0..n {
                     for s in [1.0, -1.0] {
@@ -113,8 +119,8 @@ pub struct TaskSpaceSet {
     constraints: Vec<TaskConstraint>,
     labels: Vec<String>,
     signs: Vec<Vec<f64>>,
-    mode: MomentSet,
-    /// Per constraint: the unit normal of a repeller's tangent half-space ([`MomentSet::Tangent`]).
+    mode: TaskMoments,
+    /// Per constraint: the unit normal of a repeller's tangent half-space ([`TaskMoments::Tangent`]).
     tangents: Vec<Option<Vec<f64>>>,
 }
 
@@ -145,22 +151,22 @@ impl TaskSpaceSet {
             n_dims,
             constraints,
             labels,
-            signs: MomentSet::Corners.signs(n_dims),
-            mode: MomentSet::Corners,
+            signs: TaskMoments::Corners.signs(n_dims),
+            mode: TaskMoments::Corners,
             tangents: vec![None; m],
         }
     }
 
-    /// The same set with another moment-matching point set. With [`MomentSet::Tangent`] every
+    /// The same set with another moment-matching point set. With [`TaskMoments::Tangent`] every
     /// repeller needs a normal from [`TaskSpaceSet::with_tangents`]; until it has one its
     /// normal is taken from the mean at each evaluation (gradient without ∂n/∂μ).
-    pub fn with_moment_set(mut self, set: MomentSet) -> Self {
+    pub fn with_moment_set(mut self, set: TaskMoments) -> Self {
         self.signs = set.signs(self.n_dims);
         self.mode = set;
         self
     }
 
-    /// The tangent normals of [`MomentSet::Tangent`], one per constraint (`None` for
+    /// The tangent normals of [`TaskMoments::Tangent`], one per constraint (`None` for
     /// non-repellers); each is normalised here.
     ///
     /// # Panics
@@ -184,7 +190,7 @@ impl TaskSpaceSet {
     }
 
     /// The point set in use.
-    pub fn moment_set(&self) -> MomentSet {
+    pub fn moment_set(&self) -> TaskMoments {
         self.mode
     }
 
@@ -310,7 +316,7 @@ impl ConstraintSet for TaskSpaceSet {
                 }
                 continue;
             }
-            let (e, v) = if self.mode == MomentSet::Tangent {
+            let (e, v) = if self.mode == TaskMoments::Tangent {
                 self.exact_moments(j, mu, sigma, (de_mu, dv_mu, de_ls, dv_ls))
             } else {
                 for corner in 0..n_corners {
@@ -444,7 +450,7 @@ fn log_probability_from_moments(c: &TaskConstraint, e: f64, v: f64) -> (f64, f64
 }
 
 impl TaskSpaceSet {
-    /// [`MomentSet::Tangent`]: E and V of constraint `j`'s value and their derivatives by μ_k and
+    /// [`TaskMoments::Tangent`]: E and V of constraint `j`'s value and their derivatives by μ_k and
     /// log σ_k, written into `(de_mu, dv_mu, de_ls, dv_ls)`.
     fn exact_moments(
         &self,
@@ -576,14 +582,14 @@ mod tests {
 
     #[test]
     fn gradients_match_central_differences() {
-        for moments in [MomentSet::Corners, MomentSet::SigmaPoints] {
+        for moments in [TaskMoments::Corners, TaskMoments::AxisPoints] {
             check_gradients(&set().with_moment_set(moments));
         }
     }
 
     #[test]
     fn sigma_points_see_a_mean_inside_an_obstacle_that_corners_miss() {
-        let one = |m: MomentSet| {
+        let one = |m: TaskMoments| {
             let s = TaskSpaceSet::new(
                 2,
                 vec![TaskConstraint::Repeller {
@@ -597,8 +603,8 @@ mod tests {
             s.evaluate(&[0.05, 0.0], &[0.5, 0.5], false, &mut e);
             e.probabilities[0]
         };
-        assert!(one(MomentSet::Corners) > 0.99);
-        assert!(one(MomentSet::SigmaPoints) < 0.9);
+        assert!(one(TaskMoments::Corners) > 0.99);
+        assert!(one(TaskMoments::AxisPoints) < 0.9);
     }
 
     fn check_gradients(s: &TaskSpaceSet) {
@@ -837,26 +843,26 @@ mod tests {
             point: vec![0.0, 0.0],
             tolerance: 0.3,
         };
-        let cases: Vec<(TaskConstraint, [f64; 2], [f64; 2], MomentSet)> = vec![
+        let cases: Vec<(TaskConstraint, [f64; 2], [f64; 2], TaskMoments)> = vec![
             // nᵀμ − b = 1.14·… chosen so that z ≈ −11.4 (exact moments: sd = 0.1).
             (
                 wall.clone(),
                 [0.6 * 1.64, 0.8 * 1.64],
                 [0.1, 0.1],
-                MomentSet::Tangent,
+                TaskMoments::Tangent,
             ),
             (
                 wall,
                 [0.6 * 2.78, 0.8 * 2.78],
                 [0.1, 0.1],
-                MomentSet::Corners,
+                TaskMoments::Corners,
             ),
-            (rep, [0.1, 0.43], [0.06, 0.05], MomentSet::Tangent),
-            (way, [1.2, 0.0], [0.1, 0.1], MomentSet::Tangent),
+            (rep, [0.1, 0.43], [0.06, 0.05], TaskMoments::Tangent),
+            (way, [1.2, 0.0], [0.1, 0.1], TaskMoments::Tangent),
         ];
         for (c, mu, sigma, mode) in cases {
             let mut s = TaskSpaceSet::new(2, vec![c], vec!["c".into()]).with_moment_set(mode);
-            if mode == MomentSet::Tangent
+            if mode == TaskMoments::Tangent
                 && matches!(s.constraints[0], TaskConstraint::Repeller { .. })
             {
                 s = s.with_tangents(vec![Some(vec![0.0, 1.0])]);
@@ -913,7 +919,7 @@ mod tests {
             }],
             vec!["wall".into()],
         )
-        .with_moment_set(MomentSet::Tangent);
+        .with_moment_set(TaskMoments::Tangent);
         for (y, what) in [(1.14, "F ≈ 1e-30"), (5.0, "F = 0 in f64")] {
             let (mu0, sigma0) = ([0.0, y], [0.1, 0.1]);
             let mut e = Evaluation::default();

@@ -24,7 +24,7 @@
 //! obstacle, where the exact probability of entering it is 3·10⁻⁶); near one it is blind, and
 //! Optimisation 1 finds the blind spots: a mean at the obstacle's centre with the four corners
 //! symmetric about it gives V ≈ 0 and F = 1 while 97 % of the step's mass lies inside. The 2D+1
-//! sigma points ([`MomentSet::SigmaPoints`]) contain the mean and close that hole.
+//! sigma points ([`TaskMoments::AxisPoints`]) contain the mean and close that hole.
 
 pub mod constraints;
 
@@ -46,7 +46,7 @@ pub fn task_space_refit() -> RefitOptions {
     }
 }
 
-pub use constraints::{MomentSet, TaskConstraint, TaskSpaceSet};
+pub use constraints::{TaskConstraint, TaskMoments, TaskSpaceSet};
 
 use super::passes::{PassOptions, PassProblem, run_passes};
 use super::refit::{ParameterCount, RefitOptions, RefitProblem, RefitResult, refit};
@@ -129,7 +129,7 @@ pub struct TaskSpaceProblem {
     /// Σ_w⁰.
     pub w_cov: DMatrix<f64>,
     /// The moment-matching point set of Algorithm 1's constraints (default: the paper's corners).
-    pub moment_set: MomentSet,
+    pub moment_set: TaskMoments,
     /// Keep each dimension within the prior's μ⁰_t ± 2σ⁰_t at every step with probability α,
     /// the joint-range constraint that Algorithm 1 always carries (paper §2.2.2 (1): "retaining
     /// the original joint ranges"; with identity kinematics the dimensions are the dofs).
@@ -333,7 +333,7 @@ impl TaskSpaceProblem {
             basis,
             w_mean,
             w_cov,
-            moment_set: MomentSet::Tangent,
+            moment_set: TaskMoments::Tangent,
             range_constraints: true,
             redetect_rounds: DEFAULT_REDETECT_ROUNDS,
             refit: task_space_refit(),
@@ -345,7 +345,7 @@ impl TaskSpaceProblem {
     /// with the robot's defaults (minimum-change mean fit, β = 10⁻⁴). On obstacle problems it
     /// fails (module header); kept for comparison.
     pub fn use_paper_reading(&mut self) {
-        self.moment_set = MomentSet::Corners;
+        self.moment_set = TaskMoments::Corners;
         self.redetect_rounds = 0;
         self.refit = RefitOptions::default();
         self.redetect_overrelaxation = 1.0;
@@ -433,7 +433,7 @@ impl TaskSpaceProblem {
     /// μ⁰_t* − c perpendicular to the path's direction there; when the path runs through the
     /// centre (that component below 10⁻⁹ of the radius), the direction rotated +90° in the plane
     /// of the first two dimensions (in 1-D: the sign of μ⁰_t* − c). All steps near an obstacle
-    /// pass it on this side ([`MomentSet::Tangent`]), so the refit can follow them.
+    /// pass it on this side ([`TaskMoments::Tangent`]), so the refit can follow them.
     pub fn obstacle_sides(&self) -> Vec<Vec<f64>> {
         let m = self
             .marginals_of(&self.w_mean, &self.w_cov)
@@ -482,7 +482,7 @@ impl TaskSpaceProblem {
     }
 
     /// The constraint set of every step with the α of each constraint; with
-    /// [`MomentSet::Tangent`] each repeller's tangent normal is taken at the step's mean in
+    /// [`TaskMoments::Tangent`] each repeller's tangent normal is taken at the step's mean in
     /// `at` ([`constraints::side_normal`] with the obstacle's `sides` entry).
     pub fn step_sets_at(
         &self,
@@ -551,7 +551,7 @@ impl TaskSpaceProblem {
                 }
                 let mut set =
                     TaskSpaceSet::new(self.n_dims(), cs, labels).with_moment_set(self.moment_set);
-                if self.moment_set == MomentSet::Tangent {
+                if self.moment_set == TaskMoments::Tangent {
                     set = set.with_tangents(tangents);
                 }
                 (set, alpha)
