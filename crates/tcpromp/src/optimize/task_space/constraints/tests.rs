@@ -391,3 +391,16 @@ fn a_step_starting_at_underflowing_f_reaches_alpha() {
         );
     }
 }
+
+#[test]
+fn task_moments_keep_their_json_spelling_and_accept_axis_points() {
+    let spelled = |s: &str| serde_json::from_str::<TaskMoments>(s).unwrap();
+    assert_eq!(spelled("\"sigma-points\""), TaskMoments::AxisPoints);
+    assert_eq!(spelled("\"axis-points\""), TaskMoments::AxisPoints);
+    assert_eq!(spelled("\"tangent\""), TaskMoments::Tangent);
+    assert_eq!(
+        serde_json::to_string(&TaskMoments::AxisPoints).unwrap(),
+        "\"sigma-points\""
+    );
+    assert!(serde_json::from_str::<TaskMoments>("\"sigma\"").is_err());
+}
