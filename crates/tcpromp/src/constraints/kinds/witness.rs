@@ -1,0 +1,202 @@
+//! Repeller clearances with witnesses: where each pair's clearance is attained, so the
+//! gradient pass needs no second distance query (∂c/∂q = nᵀ J(point)); the arm's pass.
+
+use super::*;
+
+/// Where the clearance of one pair is attained: a point fixed on a robot frame, and the unit
+/// direction in which moving that point increases the clearance, so ∂c/∂q = nᵀ J(point).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Witness {
+    /// The frame the point moves with.
+    pub frame: usize,
+    /// The witness point (world, m).
+    pub point: Vector3<f64>,
+    /// Unit direction that increases the clearance.
+    pub normal: Vector3<f64>,
+}
+
+impl Default for Witness {
+    fn default() -> Self {
+        Witness {
+            frame: 0,
+            point: Vector3::zeros(),
+            normal: Vector3::zeros(),
+        }
+    }
+}
+
+/// A [`ClearanceModel`] that also reports each pair's [`Witness`]. The repeller gradients then
+/// reuse the value pass (∂c/∂q = nᵀ J at the stored witness) instead of computing every distance
+/// a second time, and only for the pairs whose gradient is not exactly zero.
+pub trait WitnessClearance: ClearanceModel {
+    /// Writes `values[i]` (as [`ClearanceModel::clearances`]) and `witnesses[i]` for every pair.
+    fn clearances_with_witnesses(
+        &self,
+        kin: &Kinematics,
+        values: &mut [f64],
+        witnesses: &mut [Witness],
+    );
+
+    /// The frame whose pose alone determines pair `i`'s value and witness, when there is one
+    /// (`None`, the default, makes no such promise). Lets the constraint evaluation reuse a
+    /// pair's result at every moment-matching point where that frame's pose is bit-identical.
+    fn pair_frame(&self, _i: usize) -> Option<usize> {
+        None
+    }
+
+    /// [`WitnessClearance::clearances_with_witnesses`] for the pairs with `needed[i]`; the other
+    /// entries may be left as they are (the default writes them all).
+    fn clearances_with_witnesses_of(
+        &self,
+        kin: &Kinematics,
+        needed: &[bool],
+        values: &mut [f64],
+        witnesses: &mut [Witness],
+    ) {
+        let _ = needed;
+        self.clearances_with_witnesses(kin, values, witnesses);
+    }
+}
+
+/// One capsule's candidate for a link's distance to a cylinder in the witness pass: its exact
+/// side probe (index; the normal is built only for the winner) or the full case analysis.
+enum CylinderCandidate {
+    Side(usize),
+    Full(CapsuleDistance),
+}
+
+/// Margin (m) by which a capsule's lower bound must exceed the running minimum before
+/// [`ArmClearance`]'s witness pass skips that capsule. The bound is exact in real arithmetic
+/// (see `distance_capsule_obstacle_below`); the margin absorbs its rounding and the ≤ 1e-12 m by
+/// which a near-vertical or near-horizontal segment's sampled ρ or h may exceed its minimum,
+/// so a skipped capsule provably could not have become the minimum.
+const CAPSULE_SKIP_MARGIN_M: f64 = 1e-9;
+
+impl WitnessClearance for ArmClearance {
+    /// The same distances as [`ArmClearance::clearances`] (each link's capsules are moved into
+    /// the world once and the minimum over them is taken for every obstacle), with witnesses.
+    /// A link's later capsules are skipped where a lower bound proves they cannot undercut the
+    /// running minimum (by `CAPSULE_SKIP_MARGIN_M`), so every value and witness is exactly the
+    /// one of the full minimum (`clearances_with_witnesses_reference` in the tests).
+    fn clearances_with_witnesses(
+        &self,
+        kin: &Kinematics,
+        values: &mut [f64],
+        witnesses: &mut [Witness],
+    ) {
+        self.witness_pass(kin, None, values, witnesses);
+    }
+
+    /// Link `l`'s pairs depend on the pose of the link's frame only.
+    fn pair_frame(&self, i: usize) -> Option<usize> {
+        let (l, _) = self.pair(i);
+        Some(self.geometry().links[l].frame)
+    }
+
+    /// Computes every link that has a needed pair (all of its pairs).
+    fn clearances_with_witnesses_of(
+        &self,
+        kin: &Kinematics,
+        needed: &[bool],
+        values: &mut [f64],
+        witnesses: &mut [Witness],
+    ) {
+        self.witness_pass(kin, Some(needed), values, witnesses);
+    }
+}
+
+impl ArmClearance {
+    /// The witness pass over every link, or only over links with a needed pair.
+    fn witness_pass(
+        &self,
+        kin: &Kinematics,
+        needed: Option<&[bool]>,
+        values: &mut [f64],
+        witnesses: &mut [Witness],
+    ) {
+        let n_obs = self.obstacles().len();
+        let placeholder = Capsule {
+            a: Vector3::zeros(),
+            b: Vector3::zeros(),
+            radius: 0.0,
+        };
+        let mut world = [placeholder; MAX_CAPSULES_PER_LINK];
+        for (slot, &l) in self.links().iter().enumerate() {
+            if needed.is_some_and(|n| !n[slot * n_obs..(slot + 1) * n_obs].contains(&true)) {
+                continue;
+            }
+            let link = &self.geometry().links[l];
+            let pose = &kin.frames[link.frame];
+            for (w, c) in world.iter_mut().zip(&link.capsules) {
+                *w = c.transformed(pose);
+            }
+            let n_caps = link.capsules.len().min(MAX_CAPSULES_PER_LINK);
+            let world = &world[..n_caps];
+            let mut axes = [AxisXy::default(); MAX_CAPSULES_PER_LINK];
+            for (axis, cap) in axes.iter_mut().zip(world) {
+                *axis = AxisXy::new(cap);
+            }
+            for (m, obstacle) in self.obstacles().iter().enumerate() {
+                let i = slot * n_obs + m;
+                let best = if n_caps == 0 {
+                    self.closest(kin, slot, m)
+                } else if let Obstacle::Cylinder(cyl) = obstacle {
+                    // Every capsule's side probe first (independent arithmetic the processor
+                    // overlaps), the values compared, and only the winner's normal built; the
+                    // full case analysis only where a probe is not exact. The same candidates
+                    // in the same order as the plain minimum, so the same winner.
+                    let mut sides = [CylinderSide::default(); MAX_CAPSULES_PER_LINK];
+                    for (side, axis) in sides.iter_mut().zip(&axes[..n_caps]) {
+                        *side = CylinderSide::probe(axis, cyl);
+                    }
+                    let mut best_value = f64::INFINITY;
+                    let mut best = None;
+                    for (c, (cap, side)) in world.iter().zip(&sides).enumerate() {
+                        let (value, candidate) = if side.is_exact_for(cyl) {
+                            (side.value(cap.radius, cyl), CylinderCandidate::Side(c))
+                        } else {
+                            // A NaN minimum gives a NaN bound: nothing is skipped.
+                            let bound = if c == 0 {
+                                f64::INFINITY
+                            } else {
+                                best_value + CAPSULE_SKIP_MARGIN_M
+                            };
+                            match cylinder_beyond_side(cap, cyl, side, bound) {
+                                Some(r) => (r.distance, CylinderCandidate::Full(r)),
+                                None => continue,
+                            }
+                        };
+                        // The first capsule always; a later one only when strictly nearer (a
+                        // NaN never replaces).
+                        if c == 0 || value < best_value {
+                            best_value = value;
+                            best = Some(candidate);
+                        }
+                    }
+                    match best.expect("the first capsule is always a candidate") {
+                        CylinderCandidate::Side(c) => sides[c].distance(&world[c], cyl),
+                        CylinderCandidate::Full(r) => r,
+                    }
+                } else {
+                    let mut best = distance_capsule_obstacle(&world[0], obstacle);
+                    for cap in &world[1..] {
+                        // A NaN minimum gives a NaN bound: nothing is skipped, nothing replaces it.
+                        let bound = best.distance + CAPSULE_SKIP_MARGIN_M;
+                        if let Some(r) = distance_capsule_obstacle_below(cap, obstacle, bound) {
+                            if r.distance < best.distance {
+                                best = r;
+                            }
+                        }
+                    }
+                    best
+                };
+                values[i] = best.distance;
+                witnesses[i] = Witness {
+                    frame: link.frame,
+                    point: best.point,
+                    normal: best.normal,
+                };
+            }
+        }
+    }
+}
