@@ -1,5 +1,7 @@
 //! `tcpromp experiment table4 --quick` end to end: the files exist, `table4.json` has the
-//! documented row shape for both methods and all four scenarios, and every number is finite.
+//! documented row shape for both methods and all four scenarios, every number is finite, and the
+//! report of it and the quick `experiment adapt` shows the Algorithm-2 column and the adaptation
+//! section.
 
 use tcpromp_experiments::{ExperimentOptions, run_observed};
 
@@ -97,6 +99,73 @@ fn quick_table4_writes_the_documented_rows() {
     }
     let svg = std::fs::read_to_string(dir.path().join("fig4b_segment_1.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("</svg>"));
+    assert_algorithm_2_column_and_adaptation_report(dir.path(), &opts, &summary);
+}
+
+/// Issue 11 item 6: the quick Table 4 has the Algorithm-2 column (numbers for ours, none for
+/// ref. [22]), and the report built from it and the quick `experiment adapt` (which reuses the
+/// nominal scenes' plans made for the column) shows the column and the adaptation section with
+/// numbers, not placeholders.
+fn assert_algorithm_2_column_and_adaptation_report(
+    dir: &std::path::Path,
+    opts: &ExperimentOptions,
+    summary: &tcpromp_experiments::ExperimentSummary,
+) {
+    use tcpromp_experiments::report::{check_page, page_for};
+    let rows: Vec<serde_json::Value> =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("table4.json")).unwrap()).unwrap();
+    for r in &rows {
+        let rate = r["alg2_success_rate"].as_f64();
+        if r["method"] == "ours" {
+            let rate = rate.unwrap_or_else(|| panic!("no Algorithm-2 rate: {r}"));
+            assert!((0.0..=1.0).contains(&rate), "{r}");
+            let n = r["alg2_executions"].as_u64().unwrap();
+            assert!((1..=10).contains(&n), "{r}");
+        } else {
+            assert!(rate.is_none(), "ref. [22] has no Algorithm-2 run: {r}");
+        }
+    }
+    let alg2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("table4_alg2.json")).unwrap())
+            .unwrap();
+    assert_eq!(alg2["executions_per_configuration"], 10);
+    let adapt = tcpromp_experiments::run("adapt", opts).unwrap_or_else(|e| panic!("{e}"));
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("adapt.json")).unwrap()).unwrap();
+    let single = &doc["scenes"]["single_obstacle"];
+    // The nominal single-obstacle plan was made for Table 4's column and reused.
+    assert_eq!(single["plan_reused"], true, "{single}");
+    for run in ["uniform", "efficient"] {
+        let ok = single[run]["success"].as_u64().unwrap();
+        let failures = single[run]["failures"].as_array().unwrap().len() as u64;
+        assert_eq!(
+            ok + failures,
+            10,
+            "every execution is a success or a failure with its reason"
+        );
+    }
+    let html = page_for(&[("table4", 1.0, summary), ("adapt", 1.0, &adapt)], opts);
+    check_page(&html, dir).unwrap_or_else(|e| panic!("{e}"));
+    // The column: every ours row has "<rate> (<n> executions)", a number, not a dash.
+    let cells: Vec<&str> = html
+        .split("<td>")
+        .filter(|c| c.contains(" executions)</td>"))
+        .collect();
+    assert_eq!(cells.len(), 4, "one Algorithm-2 cell per ours row");
+    for c in cells {
+        let number = c.split(' ').next().unwrap();
+        assert!(number.parse::<f64>().is_ok(), "{c}");
+    }
+    for needle in [
+        "§4.1 — one obstacle",
+        "§4.2 — three high hazardous obstacles",
+        "fig3c_single_obstacle.svg",
+        "fig4d_three_obstacles.svg",
+    ] {
+        assert!(html.contains(needle), "{needle} missing from the report");
+    }
+    let successes = format!("{} / 10 (", single["uniform"]["success"]);
+    assert!(html.contains(&successes), "{successes} missing");
 }
 
 /// Issue 10 item 8d: on a Table 4 problem (the single-obstacle scenario, configuration 0 at the

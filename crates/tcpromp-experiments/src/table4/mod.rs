@@ -29,6 +29,7 @@ pub use tcpromp_baselines::cpromp_robot;
 
 pub use cpromp_robot::{CpRun, REPELLER_OFFSET_M, RobotUt};
 
+pub mod alg2;
 mod output;
 mod problems;
 mod records;

@@ -99,12 +99,12 @@ pub(super) fn fmt_pct(v: f64) -> String {
 /// `table4.csv`: one line per row.
 pub(super) fn csv(rows: &[Row]) -> String {
     let mut csv = String::from(
-        "scenario,method,optimized_parameters,optimization_time_s_mean,optimization_time_s_std,success_rate,range_kept_mean,range_kept_std,n\n",
+        "scenario,method,optimized_parameters,optimization_time_s_mean,optimization_time_s_std,success_rate,range_kept_mean,range_kept_std,n,alg2_success_rate\n",
     );
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{:.1},{:.6},{:.6},{:.4},{:.4},{:.4},{}",
+            "{},{},{:.1},{:.6},{:.6},{:.4},{:.4},{:.4},{},{}",
             r.scenario,
             r.method,
             r.optimized_parameters,
@@ -113,7 +113,9 @@ pub(super) fn csv(rows: &[Row]) -> String {
             r.success_rate,
             r.range_kept_mean,
             r.range_kept_std,
-            r.n
+            r.n,
+            r.alg2_success_rate
+                .map_or(String::new(), |v| format!("{v:.4}"))
         );
     }
     csv
@@ -123,8 +125,8 @@ pub(super) fn csv(rows: &[Row]) -> String {
 pub(super) fn table_text(rows: &[Row], text: &mut String) {
     let _ = writeln!(
         *text,
-        "{:<10} {:<7} {:>16} {:>22} {:>8} {:>16} | paper: params, time, success, range kept",
-        "scenario", "method", "params", "time (s)", "success", "range kept"
+        "{:<10} {:<7} {:>16} {:>22} {:>8} {:>8} {:>16} | paper: params, time, success, range kept",
+        "scenario", "method", "params", "time (s)", "sampled", "alg2", "range kept"
     );
     for r in rows {
         let paper = PAPER
@@ -134,7 +136,7 @@ pub(super) fn table_text(rows: &[Row], text: &mut String) {
             .unwrap_or_default();
         let _ = writeln!(
             *text,
-            "{:<10} {:<7} {:>9.0} ± {:<4.0} {:>10.4} ± {:<9.4} {:>8} {:>7} ± {:<6} | {paper}",
+            "{:<10} {:<7} {:>9.0} ± {:<4.0} {:>10.4} ± {:<9.4} {:>8} {:>8} {:>7} ± {:<6} | {paper}",
             r.scenario,
             r.method,
             r.optimized_parameters,
@@ -142,6 +144,7 @@ pub(super) fn table_text(rows: &[Row], text: &mut String) {
             r.optimization_time_s_mean,
             r.optimization_time_s_std,
             fmt_pct(r.success_rate),
+            r.alg2_success_rate.map_or("—".to_string(), fmt_pct),
             fmt_pct(r.range_kept_mean),
             fmt_pct(r.range_kept_std),
         );

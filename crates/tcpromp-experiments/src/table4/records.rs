@@ -36,6 +36,20 @@ pub struct Row {
     pub n: usize,
     /// Trajectories sampled per configuration for the success rate.
     pub samples_per_configuration: usize,
+    /// Ours: the paper's own success measure — share of Algorithm 2 executions that pass the
+    /// ground-truth check (pooled over the configurations; [`super::alg2`]). Absent for ref. \[22\].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alg2_success_rate: Option<f64>,
+    /// Ours: Algorithm 2 executions behind that rate (those that reached the segment).
+    #[serde(default)]
+    pub alg2_executions: usize,
+    /// Ours: Algorithm 2 executions that stopped at an earlier segment (not in the rate).
+    #[serde(default)]
+    pub alg2_not_reached: usize,
+    /// Ours: configurations whose Algorithm 2 plan found no safe movement (all their executions
+    /// count as failures).
+    #[serde(default)]
+    pub alg2_no_plan_configurations: usize,
 }
 
 /// One method's outcome on one problem.

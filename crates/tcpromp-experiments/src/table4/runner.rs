@@ -6,7 +6,7 @@ use super::problems::{
 use super::records::{MethodOutcome, ProblemRecord, Row};
 use super::{
     CONFIGURATIONS, CPROMP_CONFIGURATIONS, F_ZERO, MC_SAMPLES, QUICK_CONFIGURATIONS,
-    QUICK_MC_SAMPLES, QUICK_SUCCESS_SAMPLES, SUCCESS_SAMPLES, cpromp_robot, output,
+    QUICK_MC_SAMPLES, QUICK_SUCCESS_SAMPLES, SUCCESS_SAMPLES, alg2, cpromp_robot, output,
 };
 use crate::problems::{self, BuildOptions, SCENARIOS};
 use crate::table2::mean_std;
@@ -218,10 +218,48 @@ pub fn run_observed(
                 feature_steps_mean: feat_mean,
                 n: outcomes.len(),
                 samples_per_configuration: samples,
+                alg2_success_rate: None,
+                alg2_executions: 0,
+                alg2_not_reached: 0,
+                alg2_no_plan_configurations: 0,
             });
         }
     }
+    // The paper's own success measure for ours: executions through Algorithm 2.
+    let n_alg2 = if opts.quick {
+        alg2::QUICK_EXECUTIONS
+    } else {
+        alg2::EXECUTIONS
+    };
+    let alg2_started = std::time::Instant::now();
+    let (alg2_rates, alg2_records) = alg2::run(n_configs, n_alg2, opts.seed, opts.quick, &build)?;
+    let alg2_s = alg2_started.elapsed().as_secs_f64();
+    for r in rows.iter_mut().filter(|r| r.method == "ours") {
+        if let Some(a) = SCENARIOS
+            .iter()
+            .position(|s| *s == r.scenario)
+            .map(|i| &alg2_rates[i])
+        {
+            r.alg2_success_rate = a.rate();
+            r.alg2_executions = a.reached;
+            r.alg2_not_reached = a.not_reached;
+            r.alg2_no_plan_configurations = a.no_plan;
+        }
+    }
+    let alg2_doc = serde_json::json!({
+        "executions_per_configuration": n_alg2,
+        "mode_choice": "uniform",
+        "configurations": n_configs,
+        "time_s": alg2_s,
+        "rates": SCENARIOS.iter().zip(&alg2_rates).map(|(s, a)| serde_json::json!({
+            "scenario": s, "success_rate": a.rate(), "successes": a.successes,
+            "reached": a.reached, "not_reached": a.not_reached,
+            "configurations": a.configurations, "no_plan": a.no_plan,
+        })).collect::<Vec<_>>(),
+        "records": alg2_records,
+    });
     write("table4.json", output::to_json(&rows)?, &mut files)?;
+    write("table4_alg2.json", output::to_json(&alg2_doc)?, &mut files)?;
     write("table4.csv", output::csv(&rows), &mut files)?;
     write(
         "table4_problems.json",
@@ -250,6 +288,10 @@ pub fn run_observed(
         started.elapsed().as_secs_f64()
     );
     output::table_text(&rows, &mut text);
+    let _ = writeln!(
+        text,
+        "Algorithm 2 (ours, the paper's success measure): {n_alg2} executions per configuration, modes sampled uniformly, each through the ground-truth check; {alg2_s:.1} s"
+    );
     if !paired_times.is_empty() {
         let (ours_t, cp_t): (Vec<f64>, Vec<f64>) = paired_times.iter().copied().unzip();
         let (mo, _) = mean_std(&ours_t);
