@@ -43,6 +43,8 @@ impl StepInfo {
 /// The loss of ref. \[22\] over x = (m, packed L) for fixed multipliers.
 pub(super) struct Loss<'a> {
     pub(super) problem: &'a CpProblem<'a>,
+    /// The options (read again only by the reference path).
+    #[cfg_attr(not(any(test, feature = "oracle")), allow(dead_code))]
     pub(super) opts: &'a CpOptions,
     pub(super) lambda: &'a [Vec<f64>],
     /// V⁰⁻¹ and ln det V⁰.
@@ -463,7 +465,9 @@ impl<'a> CpLoss<'a> {
 
     /// The same loss, gradient and g values by the first, straightforward path (every
     /// constraint's map at every sigma point separately, dense products, step-by-step chain
-    /// rule): the oracle [`CpLoss::evaluate`] is tested against. Much slower.
+    /// rule): the oracle [`CpLoss::evaluate`] is tested against. Much slower. Only in this
+    /// crate's tests and with the `oracle` feature.
+    #[cfg(any(test, feature = "oracle"))]
     pub fn evaluate_reference(&self, x: &[f64], grad: Option<&mut [f64]>) -> (f64, Vec<Vec<f64>>) {
         self.loss.evaluate_reference(x, grad)
     }

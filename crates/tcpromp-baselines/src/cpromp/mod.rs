@@ -34,6 +34,7 @@
 //! | λ_ct | `lambda` | multipliers, λ⁰ = 20 |
 
 mod loss;
+#[cfg(any(test, feature = "oracle"))]
 mod reference;
 mod solve;
 pub mod task_space;
@@ -42,9 +43,7 @@ mod tests;
 mod unscented;
 
 pub use loss::CpLoss;
-use loss::{Loss, StepOut};
 pub use solve::optimize;
-use unscented::{UtWeights, g_of_moments};
 
 use nalgebra::{DMatrix, DVector};
 use tcpromp::optimize::lbfgs::{LbfgsOptions, LbfgsStatus};

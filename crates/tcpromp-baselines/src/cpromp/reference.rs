@@ -3,7 +3,9 @@
 //! product, and the chain rule into L applied step by step. [`super::CpLoss::evaluate`] computes
 //! the same loss and gradient (up to rounding) much faster; the tests compare the two.
 
-use super::{Loss, StepOut, UtKind, UtWeights, g_of_moments};
+use super::UtKind;
+use super::loss::{Loss, StepOut};
+use super::unscented::{UtWeights, g_of_moments};
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use tcpromp::optimize::refit::{pack_cholesky_gradient, unpack_cholesky};

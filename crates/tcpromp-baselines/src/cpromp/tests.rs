@@ -1,6 +1,8 @@
 //! Unit tests of ref. \[22\]'s loss: gradients against central differences, the fast path
 //! against `reference.rs`, and the optimiser on small problems.
 
+use super::loss::Loss;
+use super::unscented::UtWeights;
 use super::*;
 use tcpromp::optimize::lbfgs::Objective;
 use tcpromp::optimize::refit::pack_cholesky;
