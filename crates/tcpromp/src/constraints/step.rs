@@ -104,6 +104,23 @@ struct Scratch {
     lane_terms: Vec<([f64; LANES], [f64; LANES])>,
 }
 
+/// The counts of one step's set: dofs D, points, joint ranges, waypoints, walls, repeller pairs.
+#[derive(Debug, Clone, Copy)]
+struct Sizes {
+    nd: usize,
+    np: usize,
+    nr: usize,
+    nw: usize,
+    nwall: usize,
+    n_pairs: usize,
+}
+
+/// Writes one constraint's gradient row, ∂F/∂μ (`gm`) and ∂F/∂log σ (`gl`), at `row` of `out`.
+fn store_row(out: &mut Evaluation, row: usize, gm: &[f64], gl: &[f64]) {
+    out.grad_mu[row..row + gm.len()].copy_from_slice(gm);
+    out.grad_log_sigma[row..row + gl.len()].copy_from_slice(gl);
+}
+
 /// Whether a constraint's gradient can be non-zero: a density that underflowed to 0 makes both
 /// partials exactly 0, and then the whole gradient is exactly 0.
 fn active(p: &MomentProbability) -> bool {
@@ -287,6 +304,18 @@ impl StepConstraints {
 
     fn n_pairs(&self) -> usize {
         self.repellers.as_ref().map_or(0, |r| r.n_pairs())
+    }
+
+    /// The counts every pass reads.
+    fn sizes(&self) -> Sizes {
+        Sizes {
+            nd: self.chain.n_dofs(),
+            np: self.points.n_points(),
+            nr: self.joint_ranges.len(),
+            nw: self.waypoints.len(),
+            nwall: self.walls.len(),
+            n_pairs: self.n_pairs(),
+        }
     }
 
     fn n_cartesian(&self) -> usize {

@@ -7,10 +7,14 @@ impl StepConstraints {
     /// Gradients of the active waypoints and walls.
     #[inline(never)]
     pub(super) fn point_gradients(&self, sigma: &[f64], out: &mut Evaluation, sc: &mut Scratch) {
-        let nd = self.chain.n_dofs();
-        let np = self.points.n_points();
-        let nr = self.joint_ranges.len();
-        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
+        let Sizes {
+            nd,
+            np,
+            nr,
+            nw,
+            nwall,
+            ..
+        } = self.sizes();
         let weights = &self.points.weights[..np];
         let sigma = &sigma[..nd];
         let mut jac_frame = usize::MAX;
@@ -76,8 +80,7 @@ impl StepConstraints {
                         gl[k] += g[k] * l.u[k] * sigma_lanes[k];
                     }
                 }
-                out.grad_mu[row..row + nd].copy_from_slice(&gm[..nd]);
-                out.grad_log_sigma[row..row + nd].copy_from_slice(&gl[..nd]);
+                store_row(out, row, &gm[..nd], &gl[..nd]);
                 continue;
             }
             let (gm, gl) = sc.acc.split_at_mut(nd);
@@ -95,8 +98,7 @@ impl StepConstraints {
                     gl[k] += g * u[k] * sigma[k];
                 }
             }
-            out.grad_mu[row..row + nd].copy_from_slice(gm);
-            out.grad_log_sigma[row..row + nd].copy_from_slice(gl);
+            store_row(out, row, gm, gl);
         }
     }
 
@@ -108,11 +110,14 @@ impl StepConstraints {
         out: &mut Evaluation,
         sc: &mut Scratch,
     ) {
-        let nd = self.chain.n_dofs();
-        let np = self.points.n_points();
-        let nr = self.joint_ranges.len();
-        let n_pairs = self.n_pairs();
-        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
+        let Sizes {
+            nd,
+            np,
+            nr,
+            nw,
+            nwall,
+            n_pairs,
+        } = self.sizes();
         let weights = &self.points.weights[..np];
         let sigma = &sigma[..nd];
         // ∂c/∂q_k = nᵀ (a_k × (p − o_k)) = a_k · (p × n) + (o_k × a_k) · n for a revolute
@@ -176,8 +181,7 @@ impl StepConstraints {
                     weights,
                     sc,
                 );
-                out.grad_mu[row..row + nd].copy_from_slice(&gm[..nd]);
-                out.grad_log_sigma[row..row + nd].copy_from_slice(&gl[..nd]);
+                store_row(out, row, &gm[..nd], &gl[..nd]);
                 continue;
             }
             let (gm, gl) = sc.acc.split_at_mut(nd);
@@ -237,8 +241,7 @@ impl StepConstraints {
                 }
             }
             let row = (nr + c) * nd;
-            out.grad_mu[row..row + nd].copy_from_slice(gm);
-            out.grad_log_sigma[row..row + nd].copy_from_slice(gl);
+            store_row(out, row, gm, gl);
         }
     }
 
@@ -250,11 +253,14 @@ impl StepConstraints {
         out: &mut Evaluation,
         sc: &mut Scratch,
     ) {
-        let nd = self.chain.n_dofs();
-        let np = self.points.n_points();
-        let nr = self.joint_ranges.len();
-        let n_pairs = self.n_pairs();
-        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
+        let Sizes {
+            nd,
+            np,
+            nr,
+            nw,
+            nwall,
+            n_pairs,
+        } = self.sizes();
         let weights = &self.points.weights[..np];
         let sigma = &sigma[..nd];
         let r = self

@@ -133,9 +133,13 @@ impl StepConstraints {
         witness_model: Option<&(dyn WitnessClearance + Send + Sync)>,
         sc: &mut Scratch,
     ) {
-        let np = self.points.n_points();
-        let n_pairs = self.n_pairs();
-        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
+        let Sizes {
+            np,
+            nw,
+            nwall,
+            n_pairs,
+            ..
+        } = self.sizes();
         for s in 0..np {
             let kin = &sc.kins[s];
             for (i, w) in self.waypoints.iter().enumerate() {
@@ -199,9 +203,9 @@ impl StepConstraints {
     /// E, V, F and ∂F/∂E, ∂F/∂V of every Cartesian constraint (`sc.moments`, `sc.partials`).
     #[inline(never)]
     pub(super) fn probabilities_pass(&self, out: &mut Evaluation, sc: &mut Scratch) {
-        let np = self.points.n_points();
-        let nr = self.joint_ranges.len();
-        let (nw, nwall) = (self.waypoints.len(), self.walls.len());
+        let Sizes {
+            np, nr, nw, nwall, ..
+        } = self.sizes();
         sc.partials.clear();
         sc.log_rows.clear();
         sc.moments.clear();
