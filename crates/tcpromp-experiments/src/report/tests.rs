@@ -103,6 +103,15 @@ fn a_real_report_is_well_formed_when_one_is_given() {
         referenced.iter().any(|f| f.ends_with(".svg")),
         "{referenced:?}"
     );
+    // The adaptation section and Table 4's Algorithm-2 column (issue 11 item 6).
+    assert!(
+        html.contains("§4.1 — one obstacle"),
+        "no adaptation section"
+    );
+    assert!(
+        html.contains(" executions)</td>"),
+        "no Algorithm-2 numbers in Table 4"
+    );
 }
 
 /// The adaptation section shows the paper's values beside ours, the per-mode counts, every
