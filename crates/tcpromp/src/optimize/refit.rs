@@ -294,19 +294,41 @@ struct BlockResult {
     raised: usize,
 }
 
-/// Fits dof k's covariance block.
+/// The lower-triangular factor L with a positive diagonal of L Lᵀ = A Aᵀ, for A with at least as
+/// many columns as rows, from the QR decomposition Aᵀ = Q R (L = Rᵀ, columns' signs fixed). It
+/// never forms A Aᵀ, so it does not fail in rounding where a Cholesky of a badly conditioned
+/// A Aᵀ can (a block shrunk by 10⁻⁶ in one pass and again in the next); only a row of A that is
+/// zero or underflows leaves no factor.
+fn lower_factor(a: &DMatrix<f64>, what: &str) -> Result<DMatrix<f64>> {
+    let n = a.nrows();
+    let r = a.transpose().qr().r();
+    let mut l = r.transpose();
+    for j in 0..n {
+        let d = l[(j, j)];
+        if !(d.is_finite() && d != 0.0) {
+            return Err(Error::NotPositiveDefinite {
+                what: what.into(),
+                reason: format!(
+                    "its factor's diagonal entry {j} is {d} (a direction without variance); raise max_shrink"
+                ),
+            });
+        }
+        if d < 0.0 {
+            l.column_mut(j).neg_mut();
+        }
+    }
+    Ok(l)
+}
+
+/// Fits dof k's covariance block, given the lower-triangular factor `l` of its prior block.
 fn fit_block(
     basis: &DMatrix<f64>,
-    cov0_kk: DMatrix<f64>,
+    l: DMatrix<f64>,
     noise: f64,
     sigma_target: &[f64],
     opts: &RefitOptions,
     k: usize,
 ) -> Result<BlockResult> {
-    let l = cov0_kk
-        .cholesky()
-        .ok_or_else(|| not_positive_definite(&format!("dof block {k} of")))?
-        .unpack();
     let b = basis * &l;
     let mut raised = 0;
     let target = DVector::from_fn(sigma_target.len(), |t, _| {
@@ -340,11 +362,11 @@ fn fit_block(
         for (mut col, lam) in vs.column_iter_mut().zip(eig.eigenvalues.iter()) {
             col *= lam.max(opts.max_shrink).sqrt();
         }
-        let floored = &vs * vs.transpose();
-        c = floored
-            .cholesky()
-            .ok_or_else(|| not_positive_definite(&format!("the refitted block {k} of")))?
-            .unpack();
+        // The factor of V Vᵀ from V itself (QR), not from a Cholesky of the product.
+        c = lower_factor(
+            &vs,
+            &format!("the refitted block {k} of the weight covariance Σ_w*"),
+        )?;
     }
     Ok(BlockResult {
         lc: &l * c,
@@ -414,6 +436,26 @@ pub fn refit_with_factor(
             });
         }
     }
+    // L⁰ (L⁰ L⁰ᵀ = Σ_w⁰) and from it each prior block's factor L_k (L_k L_kᵀ = Σ_kk⁰ =
+    // L⁰_k L⁰_kᵀ for block row L⁰_k): a refitted ProMP's blocks are never factorised again.
+    let cov0 = problem.w_cov0;
+    let l0 = match w_cov0_factor {
+        Some(f) => f.clone(),
+        None => cov0
+            .clone()
+            .cholesky()
+            .ok_or_else(|| not_positive_definite("the whole of"))?
+            .unpack(),
+    };
+    let block_factors = (0..n_dofs)
+        .into_par_iter()
+        .map(|k| {
+            let rows = l0
+                .view((k * n_basis, 0), (n_basis, (k + 1) * n_basis))
+                .into_owned();
+            lower_factor(&rows, &format!("dof block {k} of the prior weight covariance Σ_w⁰"))
+        })
+        .collect::<Result<Vec<_>>>()?;
     // Means: minimum-change least squares per dof.
     let svd = basis.clone().svd(true, true);
     let mut w_mean = problem.w_mean0.clone();
@@ -425,15 +467,8 @@ pub fn refit_with_factor(
             // Whitened by the prior block's factor L (w = w⁰ + L z), the normal equations
             // (BᵀWB + γ I) z = BᵀW r with B = Ψ L are positive definite by the γ I term,
             // however small the targets' σ (large W) or ill-conditioned the block.
-            let block = problem
-                .w_cov0
-                .view((k * n_basis, k * n_basis), (n_basis, n_basis))
-                .into_owned();
-            let l = block
-                .cholesky()
-                .ok_or_else(|| not_positive_definite(&format!("dof {k}'s block of")))?
-                .unpack();
-            let b = basis * &l;
+            let l = &block_factors[k];
+            let b = basis * l;
             let prec = DVector::from_fn(n_steps, |t, _| {
                 let s = problem.targets.sigma[(t, k)] * problem.targets.sigma[(t, k)]
                     + problem.noise_var[k];
@@ -470,15 +505,14 @@ pub fn refit_with_factor(
             .copy_from(&(w0 + delta));
     }
     // Covariance blocks, one dof per task.
-    let cov0 = problem.w_cov0;
-    let blocks = (0..n_dofs)
+    let blocks = block_factors
         .into_par_iter()
-        .map(|k| {
+        .enumerate()
+        .map(|(k, l)| {
             let sigma: Vec<f64> = problem.targets.sigma.column(k).iter().copied().collect();
             fit_block(
                 basis,
-                cov0.view((k * n_basis, k * n_basis), (n_basis, n_basis))
-                    .into_owned(),
+                l,
                 problem.noise_var[k],
                 &sigma,
                 opts,
@@ -489,14 +523,6 @@ pub fn refit_with_factor(
     // Σ_w* = A Σ_w⁰ Aᵀ = M Mᵀ with M = A L⁰ (L⁰ = chol Σ_w⁰), a Gram matrix, so rounding keeps it
     // positive definite. Block row k of L⁰ is L_k Q_k with orthonormal rows Q_k, so
     // M_k = (L_k C_k) Q_k; like L⁰_k it is zero beyond column (k + 1)·K, and lower-triangular.
-    let l0 = match w_cov0_factor {
-        Some(f) => f.clone(),
-        None => cov0
-            .clone()
-            .cholesky()
-            .ok_or_else(|| not_positive_definite("the whole of"))?
-            .unpack(),
-    };
     let m: Vec<DMatrix<f64>> = blocks
         .par_iter()
         .enumerate()

@@ -1,0 +1,144 @@
+//! Diagnostics of ours (Algorithm 1 with the re-detection passes) on the Table 4 problems, without
+//! ref. [22]: per problem the time split (Optimisation 1, refits, detection, verification), the
+//! steps of every pass, why the passes stopped, the sampling verdict and the range kept; then the
+//! means. The problems are those of `experiment table4` (full build, same seeds).
+//! `cargo run --release -p tcpromp-experiments --example table4_ours -- [n_conf] [first_conf] [seed] [scenario|all] [refit_max_iters] [refit_grad_tol]`
+use rayon::prelude::*;
+use tcpromp::optimize::Algorithm1Options;
+use tcpromp::optimize::refit::RefitOptions;
+use tcpromp::optimize::robot::optimize_promp;
+use tcpromp_experiments::problems::{self, BuildOptions, SCENARIOS};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let n_conf: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(3);
+    let first: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
+    let seed: u64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(7);
+    let which = args.get(4).map_or("all", String::as_str);
+    let build = BuildOptions::default();
+    let opts = Algorithm1Options::default();
+    let mut refit_opts = RefitOptions::default();
+    if let Some(it) = args.get(5).and_then(|s| s.parse().ok()) {
+        refit_opts.lbfgs.max_iters = it;
+    }
+    if let Some(g) = args.get(6).and_then(|s| s.parse().ok()) {
+        refit_opts.lbfgs.grad_tol = g;
+    }
+    let mut sums = [0.0f64; 6];
+    let (mut n, mut passed) = (0usize, 0usize);
+    for scenario in SCENARIOS {
+        if which != "all" && which != scenario {
+            continue;
+        }
+        let built: Vec<_> = (first..first + n_conf)
+            .into_par_iter()
+            .map(|c| problems::build(problems::spec(scenario, c, seed, &build).unwrap(), &build))
+            .collect();
+        for (i, p) in built.into_iter().enumerate() {
+            let c = first + i;
+            let p = match p {
+                Ok(p) => p,
+                Err(e) => {
+                    println!("{scenario} c{c}: BUILD FAILED {e}");
+                    continue;
+                }
+            };
+            if std::env::var("DIAG_PASSES").is_ok() {
+                diag(&p, &opts, &refit_opts);
+            }
+            let r = match optimize_promp(&p.promp, &p.task, &opts, &refit_opts) {
+                Ok(r) => r,
+                Err(e) => {
+                    println!("{scenario} c{c}: ERROR {e}");
+                    continue;
+                }
+            };
+            n += 1;
+            passed += usize::from(r.verification.passed);
+            let row = [
+                r.time_optimization1_s,
+                r.time_refit_s,
+                r.time_detection_s,
+                r.time_s,
+                r.time_verification_s,
+                r.steps_per_pass.len() as f64,
+            ];
+            for (s, v) in sums.iter_mut().zip(row) {
+                *s += v;
+            }
+            let evals: usize = r.marginals.reports.iter().map(|s| s.evaluations).sum();
+            println!(
+                "{scenario} c{c}: {evals} evaluations; opt1 {:.1} refit {:.1} detect {:.1} total {:.1} ms, verify {:.0} ms; passes {:?} stop {:?}; refit iters {} {:?}; verified {} {}; range kept {:.3}",
+                1e3 * row[0],
+                1e3 * row[1],
+                1e3 * row[2],
+                1e3 * row[3],
+                1e3 * row[4],
+                r.steps_per_pass,
+                r.redetect_stop,
+                r.refit.iterations,
+                r.refit.status,
+                r.verification.passed,
+                r.verification.shortfall_summary(3),
+                r.range_kept
+            );
+        }
+    }
+    let m = |i: usize| sums[i] / n.max(1) as f64;
+    println!(
+        "mean over {n}: opt1 {:.1} refit {:.1} detect {:.1} total {:.1} ms, verify {:.0} ms, passes {:.2}; verified {passed}/{n}",
+        1e3 * m(0),
+        1e3 * m(1),
+        1e3 * m(2),
+        1e3 * m(3),
+        1e3 * m(4),
+        m(5)
+    );
+}
+
+/// Per pass: the violating constraints at the refitted marginals (worst 6) and σ range.
+fn diag(p: &problems::Problem, opts: &Algorithm1Options, refit_opts: &RefitOptions) {
+    use tcpromp::constraints::ConstraintSet;
+    use tcpromp::optimize::promp::initial_marginals;
+    let initial = initial_marginals(&p.promp).unwrap();
+    let sets = p.task.for_steps(&initial.mu, &initial.sigma).unwrap();
+    for rounds in 0..8 {
+        let mut o = opts.clone();
+        o.redetect.rounds = rounds;
+        let r = optimize_promp(&p.promp, &p.task, &o, refit_opts).unwrap();
+        let m = initial_marginals(&r.promp).unwrap();
+        if rounds == 0 {
+            for rep in &r.marginals.reports {
+                let low: Vec<String> = rep
+                    .probabilities
+                    .iter()
+                    .zip(&rep.labels)
+                    .zip(&rep.initial_probabilities)
+                    .filter(|((f, _), _)| **f < p.task.alpha - 1e-4)
+                    .map(|((f, l), f0)| format!("{l} {f0:.3e}->{f:.4}"))
+                    .collect();
+                println!("  pass 1 step {} {:?} evals {} kl {:.2}: {:?}", rep.step, rep.status, rep.evaluations, rep.kl, low);
+            }
+        }
+        let mut worst: Vec<(f64, usize, String)> = Vec::new();
+        for (t, set) in sets.iter().enumerate() {
+            let probs = tcpromp::optimize::step::probabilities(set, &m.mu_at(t), &m.sigma_at(t));
+            for (j, f) in probs.iter().enumerate() {
+                if *f < p.task.alpha - 5e-4 {
+                    worst.push((*f, t, set.label(j)));
+                }
+            }
+        }
+        worst.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
+        let ratio = m.sigma.component_div(&initial.sigma);
+        println!(
+            "  after pass {}: {} violations, σ/σ⁰ in [{:.3e}, {:.3e}], refit rel σ resid max {:.3} : {:?}",
+            rounds + 1,
+            worst.len(),
+            ratio.min(),
+            ratio.max(),
+            r.refit.sigma_residual_rel_max,
+            worst.iter().take(6).map(|(f, t, l)| format!("t{t} {l} {f:.4}")).collect::<Vec<_>>()
+        );
+    }
+}
