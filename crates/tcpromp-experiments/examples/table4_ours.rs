@@ -53,6 +53,25 @@ fn main() {
                     continue;
                 }
             };
+            if std::env::var("DIAG_INFEASIBLE").is_ok() {
+                for rep in r
+                    .marginals
+                    .reports
+                    .iter()
+                    .filter(|r| r.status == tcpromp::optimize::StepStatus::Infeasible)
+                {
+                    let worst = rep
+                        .probabilities
+                        .iter()
+                        .zip(&rep.alpha)
+                        .map(|(f, a)| f - a)
+                        .fold(f64::INFINITY, f64::min);
+                    println!(
+                        "  infeasible step {} evals {} kl {:.2} worst F-α {:.3e}",
+                        rep.step, rep.evaluations, rep.kl, worst
+                    );
+                }
+            }
             n += 1;
             passed += usize::from(r.verification.passed);
             let row = [
@@ -117,7 +136,10 @@ fn diag(p: &problems::Problem, opts: &Algorithm1Options, refit_opts: &RefitOptio
                     .filter(|((f, _), _)| **f < p.task.alpha - 1e-4)
                     .map(|((f, l), f0)| format!("{l} {f0:.3e}->{f:.4}"))
                     .collect();
-                println!("  pass 1 step {} {:?} evals {} kl {:.2}: {:?}", rep.step, rep.status, rep.evaluations, rep.kl, low);
+                println!(
+                    "  pass 1 step {} {:?} evals {} kl {:.2}: {:?}",
+                    rep.step, rep.status, rep.evaluations, rep.kl, low
+                );
             }
         }
         let mut worst: Vec<(f64, usize, String)> = Vec::new();
@@ -138,7 +160,11 @@ fn diag(p: &problems::Problem, opts: &Algorithm1Options, refit_opts: &RefitOptio
             ratio.min(),
             ratio.max(),
             r.refit.sigma_residual_rel_max,
-            worst.iter().take(6).map(|(f, t, l)| format!("t{t} {l} {f:.4}")).collect::<Vec<_>>()
+            worst
+                .iter()
+                .take(6)
+                .map(|(f, t, l)| format!("t{t} {l} {f:.4}"))
+                .collect::<Vec<_>>()
         );
     }
 }

@@ -8,8 +8,12 @@
 //! below α_j − slack), optimises them with the KL to the pass's initial marginals, and refits
 //! from the pass's weights. The passes stop as soon as no step violates
 //! ([`PassStop::NoViolation`]), after [`PassOptions::rounds`] further passes
-//! ([`PassStop::Budget`]), or when a refitted covariance cannot start another pass
-//! ([`PassStop::NotPositiveDefinite`]). Re-optimising a newly violating step from its *first*
+//! ([`PassStop::Budget`]), when a refitted covariance cannot start another pass
+//! ([`PassStop::NotPositiveDefinite`]), or (robot) when a step ends `Infeasible` in two passes
+//! in a row without halving its shortfall ([`PassStop::Infeasible`]: Optimisation 1 gets no
+//! closer to that step's constraints, so more passes only shrink the other steps' variance; on
+//! Table 4 such problems ran out the 60-pass budget in 12–58 s and failed their verification
+//! all the same). Re-optimising a newly violating step from its *first*
 //! initial marginals would change nothing: those meet the constraints, so they are that step's
 //! optimum; the pass's own initial marginals are what moved.
 //!
@@ -26,7 +30,7 @@
 //! shortfall geometrically (6–60 passes on `problems/`); ω = 2 needs 2–11.
 
 use super::refit::RefitResult;
-use super::{Algorithm1Options, Marginals, StepReport, optimize_step, step};
+use super::{Algorithm1Options, Marginals, StepReport, StepStatus, optimize_step, step};
 use crate::Result;
 use crate::constraints::ConstraintSet;
 use rayon::prelude::*;
@@ -42,6 +46,12 @@ pub const DEFAULT_REDETECT_ROUNDS: usize = 60;
 /// stay well inside the sampling verification's 3 SE (≈ 2·10⁻³ at α = 0.95 with 10⁵ samples): at
 /// 1/10 the passes stopped at F ≈ 0.945 and the verification rightly failed the result.
 pub const REDETECT_SHARE: f64 = 0.01;
+
+/// A step that ends `Infeasible` in two passes in a row stops the passes
+/// ([`PassStop::Infeasible`]) unless its worst shortfall max_j (α_j − F_j) fell below this share
+/// of the previous pass's. On Table 4 the structural cases end at F = 0 (shortfall 0.95) in both
+/// passes; steps that later converge shrink theirs (9·10⁻² → 2·10⁻²).
+pub const STALL_SHARE: f64 = 0.5;
 
 /// Settings of the re-detection passes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -82,6 +92,11 @@ pub enum PassStop {
     NoViolation,
     /// The refitted covariance has no Cholesky factor, so it cannot be the next pass's prior.
     NotPositiveDefinite,
+    /// A step ended `Infeasible` in two passes in a row (from two different starts) without
+    /// halving its shortfall ([`STALL_SHARE`]): Optimisation 1 does not get closer to its
+    /// constraints, so further passes would only shrink the other steps' variance (only
+    /// problems whose [`PassProblem::stop_on_repeated_infeasible`] says so).
+    Infeasible,
 }
 
 /// The slack of the detection test: 0 in the first pass (`tol` = 0, the paper's F_j < α_j), else
@@ -139,6 +154,12 @@ pub trait PassProblem: Sync {
     -> Result<(Self::Model, RefitResult)>;
     /// The marginals of a refitted model, `None` when it cannot start another pass.
     fn marginals(&self, model: &Self::Model) -> Option<Marginals>;
+    /// Whether the passes end ([`PassStop::Infeasible`]) when a step ends `Infeasible` in two
+    /// passes in a row; default: no (the task-space problems retry such steps in
+    /// [`PassProblem::revise`]).
+    fn stop_on_repeated_infeasible(&self) -> bool {
+        false
+    }
 }
 
 /// What the passes produced.
@@ -183,6 +204,8 @@ pub fn run_passes<P: PassProblem>(
     let mut per_pass = Vec::new();
     let mut first_pass_marginals = None;
     let mut prev_fit: Option<RefitResult> = None;
+    // The steps that ended Infeasible in the previous pass, with their worst shortfall.
+    let mut prev_infeasible: Vec<(usize, f64)> = Vec::new();
     let (mut time_optimization1_s, mut time_refit_s, mut time_detection_s) = (0.0, 0.0, 0.0);
     let t0 = std::time::Instant::now();
     problem.begin_pass(&initial);
@@ -209,6 +232,18 @@ pub fn run_passes<P: PassProblem>(
             todo.par_iter().map(run).collect()
         };
         problem.revise(&initial, &mut new, opts);
+        let infeasible: Vec<(usize, f64)> = new
+            .iter()
+            .filter(|r| r.status == StepStatus::Infeasible)
+            .map(|r| (r.step, worst_shortfall(r)))
+            .collect();
+        let infeasible_again = problem.stop_on_repeated_infeasible()
+            && infeasible.iter().any(|&(t, short)| {
+                prev_infeasible
+                    .iter()
+                    .any(|&(tp, prev)| tp == t && short > STALL_SHARE * prev)
+            });
+        prev_infeasible = infeasible;
         let mut targets = initial.clone();
         let w = if per_pass.len() > 1 {
             passes.overrelaxation
@@ -250,7 +285,9 @@ pub fn run_passes<P: PassProblem>(
             (Err(e), None) => return Err(e),
         };
         let mut refitted = None;
-        let stop = if per_pass.len() > passes.rounds {
+        let stop = if infeasible_again {
+            Some(PassStop::Infeasible)
+        } else if per_pass.len() > passes.rounds {
             Some(PassStop::Budget)
         } else {
             let t0 = std::time::Instant::now();
@@ -284,6 +321,15 @@ pub fn run_passes<P: PassProblem>(
         prev_fit = Some(fit);
         initial = refitted.expect("set when the passes go on");
     }
+}
+
+/// max_j (α_j − F_j) of a step's result (non-finite F counts as 0).
+fn worst_shortfall(r: &StepReport) -> f64 {
+    r.probabilities
+        .iter()
+        .zip(&r.alpha)
+        .map(|(f, a)| a - if f.is_finite() { *f } else { 0.0 })
+        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 /// The violating steps of `m` (ascending).

@@ -245,15 +245,6 @@ impl BlockFit {
     fn n(&self) -> usize {
         self.b.ncols()
     }
-
-    /// The residuals r_t and V = B C at the factor `c`.
-    fn residuals(&self, c: &DMatrix<f64>) -> (DVector<f64>, DMatrix<f64>) {
-        let v = &self.b * c;
-        let r = DVector::from_fn(v.nrows(), |t, _| {
-            0.5 * ((v.row(t).norm_squared() + self.noise) / self.target[t]).ln()
-        });
-        (r, v)
-    }
 }
 
 impl Objective for BlockFit {
@@ -261,26 +252,82 @@ impl Objective for BlockFit {
         n_tri(self.n())
     }
 
+    /// The products use C's triangle only (V = B C: column j sums B's columns i ≥ j; ∂f/∂C
+    /// is needed on the lower triangle only), half the work of dense products.
     fn value_and_gradient(&self, x: &[f64], grad: &mut [f64]) -> f64 {
         let n = self.n();
-        let mut c = DMatrix::zeros(n, n);
-        unpack_cholesky(x, n, &mut c);
-        let (r, mut v) = self.residuals(&c);
-        let mut value = 0.5 * r.norm_squared();
-        // ∂(½ r_t²)/∂C = r_t / s_t · b_t (Cᵀ b_t)ᵀ, i.e. Bᵀ diag(r/s) V.
-        for t in 0..v.nrows() {
-            let s = v.row(t).norm_squared() + self.noise;
-            v.row_mut(t).scale_mut(r[t] / s);
-        }
-        let mut g_c = self.b.tr_mul(&v);
-        let mut kl = c.norm_squared() - n as f64;
+        let nt = self.b.nrows();
+        let b = self.b.as_slice();
+        // Unpacked C, column-major (only the lower triangle is read).
+        let mut c = vec![0.0; n * n];
         for i in 0..n {
-            kl -= 2.0 * c[(i, i)].ln();
-            g_c[(i, i)] -= self.kl_weight / c[(i, i)];
+            c[i * n + i] = x[i].exp();
         }
-        value += 0.5 * self.kl_weight * kl;
-        g_c += &c * self.kl_weight;
-        pack_cholesky_gradient(&g_c, &c, grad);
+        let mut p = n;
+        for i in 0..n {
+            for j in 0..i {
+                c[j * n + i] = x[p];
+                p += 1;
+            }
+        }
+        // V = B C, column by column.
+        let mut v = vec![0.0; nt * n];
+        for j in 0..n {
+            let vj = &mut v[j * nt..(j + 1) * nt];
+            for i in j..n {
+                let cij = c[j * n + i];
+                let bi = &b[i * nt..(i + 1) * nt];
+                for (vt, bt) in vj.iter_mut().zip(bi) {
+                    *vt += cij * bt;
+                }
+            }
+        }
+        // s_t, r_t and the row weights r_t / s_t.
+        let mut s = vec![self.noise; nt];
+        for j in 0..n {
+            for (st, vt) in s.iter_mut().zip(&v[j * nt..(j + 1) * nt]) {
+                *st += vt * vt;
+            }
+        }
+        let mut value = 0.0;
+        for t in 0..nt {
+            let r = 0.5 * (s[t] / self.target[t]).ln();
+            value += 0.5 * r * r;
+            s[t] = r / s[t];
+        }
+        // ∂(½ Σ r_t²)/∂C = Bᵀ diag(r/s) V, lower triangle; then the KL term.
+        let beta = self.kl_weight;
+        let mut kl = -(n as f64);
+        for j in 0..n {
+            let vj = &mut v[j * nt..(j + 1) * nt];
+            for (vt, wt) in vj.iter_mut().zip(&s) {
+                *vt *= wt;
+            }
+        }
+        let mut g = vec![0.0; n * n];
+        for j in 0..n {
+            let vj = &v[j * nt..(j + 1) * nt];
+            for i in j..n {
+                let bi = &b[i * nt..(i + 1) * nt];
+                let cij = c[j * n + i];
+                kl += cij * cij;
+                g[j * n + i] = bi.iter().zip(vj).map(|(x, y)| x * y).sum::<f64>() + beta * cij;
+            }
+        }
+        for i in 0..n {
+            let cii = c[i * n + i];
+            kl -= 2.0 * cii.ln();
+            g[i * n + i] -= beta / cii;
+            grad[i] = g[i * n + i] * cii;
+        }
+        value += 0.5 * beta * kl;
+        let mut p = n;
+        for i in 0..n {
+            for j in 0..i {
+                grad[p] = g[j * n + i];
+                p += 1;
+            }
+        }
         value
     }
 }
@@ -453,13 +500,16 @@ pub fn refit_with_factor(
             let rows = l0
                 .view((k * n_basis, 0), (n_basis, (k + 1) * n_basis))
                 .into_owned();
-            lower_factor(&rows, &format!("dof block {k} of the prior weight covariance Σ_w⁰"))
+            lower_factor(
+                &rows,
+                &format!("dof block {k} of the prior weight covariance Σ_w⁰"),
+            )
         })
         .collect::<Result<Vec<_>>>()?;
     // Means: minimum-change least squares per dof.
     let svd = basis.clone().svd(true, true);
     let mut w_mean = problem.w_mean0.clone();
-    for k in 0..n_dofs {
+    for (k, l) in block_factors.iter().enumerate() {
         let w0 = problem.w_mean0.rows(k * n_basis, n_basis).into_owned();
         let target = problem.targets.mu.column(k).into_owned();
         let resid = target - basis * &w0;
@@ -467,7 +517,6 @@ pub fn refit_with_factor(
             // Whitened by the prior block's factor L (w = w⁰ + L z), the normal equations
             // (BᵀWB + γ I) z = BᵀW r with B = Ψ L are positive definite by the γ I term,
             // however small the targets' σ (large W) or ill-conditioned the block.
-            let l = &block_factors[k];
             let b = basis * l;
             let prec = DVector::from_fn(n_steps, |t, _| {
                 let s = problem.targets.sigma[(t, k)] * problem.targets.sigma[(t, k)]
@@ -510,14 +559,7 @@ pub fn refit_with_factor(
         .enumerate()
         .map(|(k, l)| {
             let sigma: Vec<f64> = problem.targets.sigma.column(k).iter().copied().collect();
-            fit_block(
-                basis,
-                l,
-                problem.noise_var[k],
-                &sigma,
-                opts,
-                k,
-            )
+            fit_block(basis, l, problem.noise_var[k], &sigma, opts, k)
         })
         .collect::<Result<Vec<_>>>()?;
     // Σ_w* = A Σ_w⁰ Aᵀ = M Mᵀ with M = A L⁰ (L⁰ = chol Σ_w⁰), a Gram matrix, so rounding keeps it

@@ -277,6 +277,10 @@ impl PassProblem for RobotPasses<'_> {
     fn marginals(&self, model: &ProMp) -> Option<Marginals> {
         initial_marginals(model).ok()
     }
+
+    fn stop_on_repeated_infeasible(&self) -> bool {
+        true
+    }
 }
 
 #[cfg(test)]
