@@ -290,10 +290,10 @@ impl Objective for BlockFit {
             }
         }
         let mut value = 0.0;
-        for t in 0..nt {
-            let r = 0.5 * (s[t] / self.target[t]).ln();
+        for (st, tau) in s.iter_mut().zip(self.target.iter()) {
+            let r = 0.5 * (*st / tau).ln();
             value += 0.5 * r * r;
-            s[t] = r / s[t];
+            *st = r / *st;
         }
         // ∂(½ Σ r_t²)/∂C = Bᵀ diag(r/s) V, lower triangle; then the KL term.
         let beta = self.kl_weight;
