@@ -245,15 +245,6 @@ impl BlockFit {
     fn n(&self) -> usize {
         self.b.ncols()
     }
-
-    /// The residuals r_t and V = B C at the factor `c`.
-    fn residuals(&self, c: &DMatrix<f64>) -> (DVector<f64>, DMatrix<f64>) {
-        let v = &self.b * c;
-        let r = DVector::from_fn(v.nrows(), |t, _| {
-            0.5 * ((v.row(t).norm_squared() + self.noise) / self.target[t]).ln()
-        });
-        (r, v)
-    }
 }
 
 impl Objective for BlockFit {
@@ -261,26 +252,82 @@ impl Objective for BlockFit {
         n_tri(self.n())
     }
 
+    /// The products use C's triangle only (V = B C: column j sums B's columns i ≥ j; ∂f/∂C
+    /// is needed on the lower triangle only), half the work of dense products.
     fn value_and_gradient(&self, x: &[f64], grad: &mut [f64]) -> f64 {
         let n = self.n();
-        let mut c = DMatrix::zeros(n, n);
-        unpack_cholesky(x, n, &mut c);
-        let (r, mut v) = self.residuals(&c);
-        let mut value = 0.5 * r.norm_squared();
-        // ∂(½ r_t²)/∂C = r_t / s_t · b_t (Cᵀ b_t)ᵀ, i.e. Bᵀ diag(r/s) V.
-        for t in 0..v.nrows() {
-            let s = v.row(t).norm_squared() + self.noise;
-            v.row_mut(t).scale_mut(r[t] / s);
-        }
-        let mut g_c = self.b.tr_mul(&v);
-        let mut kl = c.norm_squared() - n as f64;
+        let nt = self.b.nrows();
+        let b = self.b.as_slice();
+        // Unpacked C, column-major (only the lower triangle is read).
+        let mut c = vec![0.0; n * n];
         for i in 0..n {
-            kl -= 2.0 * c[(i, i)].ln();
-            g_c[(i, i)] -= self.kl_weight / c[(i, i)];
+            c[i * n + i] = x[i].exp();
         }
-        value += 0.5 * self.kl_weight * kl;
-        g_c += &c * self.kl_weight;
-        pack_cholesky_gradient(&g_c, &c, grad);
+        let mut p = n;
+        for i in 0..n {
+            for j in 0..i {
+                c[j * n + i] = x[p];
+                p += 1;
+            }
+        }
+        // V = B C, column by column.
+        let mut v = vec![0.0; nt * n];
+        for j in 0..n {
+            let vj = &mut v[j * nt..(j + 1) * nt];
+            for i in j..n {
+                let cij = c[j * n + i];
+                let bi = &b[i * nt..(i + 1) * nt];
+                for (vt, bt) in vj.iter_mut().zip(bi) {
+                    *vt += cij * bt;
+                }
+            }
+        }
+        // s_t, r_t and the row weights r_t / s_t.
+        let mut s = vec![self.noise; nt];
+        for j in 0..n {
+            for (st, vt) in s.iter_mut().zip(&v[j * nt..(j + 1) * nt]) {
+                *st += vt * vt;
+            }
+        }
+        let mut value = 0.0;
+        for (st, tau) in s.iter_mut().zip(self.target.iter()) {
+            let r = 0.5 * (*st / tau).ln();
+            value += 0.5 * r * r;
+            *st = r / *st;
+        }
+        // ∂(½ Σ r_t²)/∂C = Bᵀ diag(r/s) V, lower triangle; then the KL term.
+        let beta = self.kl_weight;
+        let mut kl = -(n as f64);
+        for j in 0..n {
+            let vj = &mut v[j * nt..(j + 1) * nt];
+            for (vt, wt) in vj.iter_mut().zip(&s) {
+                *vt *= wt;
+            }
+        }
+        let mut g = vec![0.0; n * n];
+        for j in 0..n {
+            let vj = &v[j * nt..(j + 1) * nt];
+            for i in j..n {
+                let bi = &b[i * nt..(i + 1) * nt];
+                let cij = c[j * n + i];
+                kl += cij * cij;
+                g[j * n + i] = bi.iter().zip(vj).map(|(x, y)| x * y).sum::<f64>() + beta * cij;
+            }
+        }
+        for i in 0..n {
+            let cii = c[i * n + i];
+            kl -= 2.0 * cii.ln();
+            g[i * n + i] -= beta / cii;
+            grad[i] = g[i * n + i] * cii;
+        }
+        value += 0.5 * beta * kl;
+        let mut p = n;
+        for i in 0..n {
+            for j in 0..i {
+                grad[p] = g[j * n + i];
+                p += 1;
+            }
+        }
         value
     }
 }
@@ -294,19 +341,41 @@ struct BlockResult {
     raised: usize,
 }
 
-/// Fits dof k's covariance block.
+/// The lower-triangular factor L with a positive diagonal of L Lᵀ = A Aᵀ, for A with at least as
+/// many columns as rows, from the QR decomposition Aᵀ = Q R (L = Rᵀ, columns' signs fixed). It
+/// never forms A Aᵀ, so it does not fail in rounding where a Cholesky of a badly conditioned
+/// A Aᵀ can (a block shrunk by 10⁻⁶ in one pass and again in the next); only a row of A that is
+/// zero or underflows leaves no factor.
+fn lower_factor(a: &DMatrix<f64>, what: &str) -> Result<DMatrix<f64>> {
+    let n = a.nrows();
+    let r = a.transpose().qr().r();
+    let mut l = r.transpose();
+    for j in 0..n {
+        let d = l[(j, j)];
+        if !(d.is_finite() && d != 0.0) {
+            return Err(Error::NotPositiveDefinite {
+                what: what.into(),
+                reason: format!(
+                    "its factor's diagonal entry {j} is {d} (a direction without variance); raise max_shrink"
+                ),
+            });
+        }
+        if d < 0.0 {
+            l.column_mut(j).neg_mut();
+        }
+    }
+    Ok(l)
+}
+
+/// Fits dof k's covariance block, given the lower-triangular factor `l` of its prior block.
 fn fit_block(
     basis: &DMatrix<f64>,
-    cov0_kk: DMatrix<f64>,
+    l: DMatrix<f64>,
     noise: f64,
     sigma_target: &[f64],
     opts: &RefitOptions,
     k: usize,
 ) -> Result<BlockResult> {
-    let l = cov0_kk
-        .cholesky()
-        .ok_or_else(|| not_positive_definite(&format!("dof block {k} of")))?
-        .unpack();
     let b = basis * &l;
     let mut raised = 0;
     let target = DVector::from_fn(sigma_target.len(), |t, _| {
@@ -340,11 +409,11 @@ fn fit_block(
         for (mut col, lam) in vs.column_iter_mut().zip(eig.eigenvalues.iter()) {
             col *= lam.max(opts.max_shrink).sqrt();
         }
-        let floored = &vs * vs.transpose();
-        c = floored
-            .cholesky()
-            .ok_or_else(|| not_positive_definite(&format!("the refitted block {k} of")))?
-            .unpack();
+        // The factor of V Vᵀ from V itself (QR), not from a Cholesky of the product.
+        c = lower_factor(
+            &vs,
+            &format!("the refitted block {k} of the weight covariance Σ_w*"),
+        )?;
     }
     Ok(BlockResult {
         lc: &l * c,
@@ -414,10 +483,33 @@ pub fn refit_with_factor(
             });
         }
     }
+    // L⁰ (L⁰ L⁰ᵀ = Σ_w⁰) and from it each prior block's factor L_k (L_k L_kᵀ = Σ_kk⁰ =
+    // L⁰_k L⁰_kᵀ for block row L⁰_k): a refitted ProMP's blocks are never factorised again.
+    let cov0 = problem.w_cov0;
+    let l0 = match w_cov0_factor {
+        Some(f) => f.clone(),
+        None => cov0
+            .clone()
+            .cholesky()
+            .ok_or_else(|| not_positive_definite("the whole of"))?
+            .unpack(),
+    };
+    let block_factors = (0..n_dofs)
+        .into_par_iter()
+        .map(|k| {
+            let rows = l0
+                .view((k * n_basis, 0), (n_basis, (k + 1) * n_basis))
+                .into_owned();
+            lower_factor(
+                &rows,
+                &format!("dof block {k} of the prior weight covariance Σ_w⁰"),
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
     // Means: minimum-change least squares per dof.
     let svd = basis.clone().svd(true, true);
     let mut w_mean = problem.w_mean0.clone();
-    for k in 0..n_dofs {
+    for (k, l) in block_factors.iter().enumerate() {
         let w0 = problem.w_mean0.rows(k * n_basis, n_basis).into_owned();
         let target = problem.targets.mu.column(k).into_owned();
         let resid = target - basis * &w0;
@@ -425,15 +517,7 @@ pub fn refit_with_factor(
             // Whitened by the prior block's factor L (w = w⁰ + L z), the normal equations
             // (BᵀWB + γ I) z = BᵀW r with B = Ψ L are positive definite by the γ I term,
             // however small the targets' σ (large W) or ill-conditioned the block.
-            let block = problem
-                .w_cov0
-                .view((k * n_basis, k * n_basis), (n_basis, n_basis))
-                .into_owned();
-            let l = block
-                .cholesky()
-                .ok_or_else(|| not_positive_definite(&format!("dof {k}'s block of")))?
-                .unpack();
-            let b = basis * &l;
+            let b = basis * l;
             let prec = DVector::from_fn(n_steps, |t, _| {
                 let s = problem.targets.sigma[(t, k)] * problem.targets.sigma[(t, k)]
                     + problem.noise_var[k];
@@ -470,33 +554,17 @@ pub fn refit_with_factor(
             .copy_from(&(w0 + delta));
     }
     // Covariance blocks, one dof per task.
-    let cov0 = problem.w_cov0;
-    let blocks = (0..n_dofs)
+    let blocks = block_factors
         .into_par_iter()
-        .map(|k| {
+        .enumerate()
+        .map(|(k, l)| {
             let sigma: Vec<f64> = problem.targets.sigma.column(k).iter().copied().collect();
-            fit_block(
-                basis,
-                cov0.view((k * n_basis, k * n_basis), (n_basis, n_basis))
-                    .into_owned(),
-                problem.noise_var[k],
-                &sigma,
-                opts,
-                k,
-            )
+            fit_block(basis, l, problem.noise_var[k], &sigma, opts, k)
         })
         .collect::<Result<Vec<_>>>()?;
     // Σ_w* = A Σ_w⁰ Aᵀ = M Mᵀ with M = A L⁰ (L⁰ = chol Σ_w⁰), a Gram matrix, so rounding keeps it
     // positive definite. Block row k of L⁰ is L_k Q_k with orthonormal rows Q_k, so
     // M_k = (L_k C_k) Q_k; like L⁰_k it is zero beyond column (k + 1)·K, and lower-triangular.
-    let l0 = match w_cov0_factor {
-        Some(f) => f.clone(),
-        None => cov0
-            .clone()
-            .cholesky()
-            .ok_or_else(|| not_positive_definite("the whole of"))?
-            .unpack(),
-    };
     let m: Vec<DMatrix<f64>> = blocks
         .par_iter()
         .enumerate()
