@@ -1,0 +1,307 @@
+//! One dof's covariance block fit of the refit (module header of [`super`], "Covariance"):
+//! the packed lower-triangular factor C, its objective and L-BFGS fit, and the QR-based
+//! factors that keep every block positive definite by construction.
+//!
+//! | symbol | code | meaning |
+//! |---|---|---|
+//! | C | packed `x` | log-diagonal and strict lower triangle, C = I at the prior |
+//! | B = Ψ L | `BlockFit::b` | whitened basis of the dof |
+//! | r_t | residual | ½ ln((\|Cᵀ b_t\|² + σ_n²) / τ_t) |
+//! | L Lᵀ = A Aᵀ | [`lower_factor`] | lower-triangular factor from a QR of Aᵀ |
+
+use super::*;
+
+/// Number of free entries of an n × n lower-triangular factor.
+pub(super) fn n_tri(n: usize) -> usize {
+    n * (n + 1) / 2
+}
+
+/// Packs L (lower-triangular, positive diagonal) into (log-diagonal, strict lower row-major).
+pub fn pack_cholesky(l: &DMatrix<f64>) -> Vec<f64> {
+    let n = l.nrows();
+    let mut x = Vec::with_capacity(n_tri(n));
+    for i in 0..n {
+        x.push(l[(i, i)].ln());
+    }
+    for i in 0..n {
+        for j in 0..i {
+            x.push(l[(i, j)]);
+        }
+    }
+    x
+}
+
+/// Inverse of [`pack_cholesky`].
+pub fn unpack_cholesky(x: &[f64], n: usize, l: &mut DMatrix<f64>) {
+    l.fill(0.0);
+    for i in 0..n {
+        l[(i, i)] = x[i].exp();
+    }
+    let mut p = n;
+    for i in 0..n {
+        for j in 0..i {
+            l[(i, j)] = x[p];
+            p += 1;
+        }
+    }
+}
+
+/// Chain rule from ∂f/∂L (dense, only the lower triangle used) to the packed parameters.
+pub fn pack_cholesky_gradient(g_l: &DMatrix<f64>, l: &DMatrix<f64>, out: &mut [f64]) {
+    let n = l.nrows();
+    for i in 0..n {
+        out[i] = g_l[(i, i)] * l[(i, i)];
+    }
+    let mut p = n;
+    for i in 0..n {
+        for j in 0..i {
+            out[p] = g_l[(i, j)];
+            p += 1;
+        }
+    }
+}
+
+/// One dof's covariance block fit over the packed lower-triangular factor C (log-diagonal):
+/// Σ_kk = L C Cᵀ Lᵀ, C = I at the prior. f(C) = ½ Σ_t r_t² + β KL(N(0, Σ_kk) ‖ N(0, Σ_kk⁰)) with
+/// r_t = ½ ln((|Cᵀ b_t|² + σ_n²) / τ_t) (b_t row t of B = Ψ L, τ_t the target variance) and
+/// KL = ½ [|C|²_F − K − 2 Σ ln C_ii].
+struct BlockFit {
+    /// B = Ψ L, `n_steps × n_basis`.
+    b: DMatrix<f64>,
+    /// σ_n² of the dof.
+    noise: f64,
+    /// Target total variances τ_t (raised where unreachable), length `n_steps`.
+    target: DVector<f64>,
+    /// β.
+    kl_weight: f64,
+}
+
+impl BlockFit {
+    fn n(&self) -> usize {
+        self.b.ncols()
+    }
+}
+
+impl Objective for BlockFit {
+    fn dim(&self) -> usize {
+        n_tri(self.n())
+    }
+
+    /// The products use C's triangle only (V = B C: column j sums B's columns i ≥ j; ∂f/∂C
+    /// is needed on the lower triangle only), half the work of dense products.
+    fn value_and_gradient(&self, x: &[f64], grad: &mut [f64]) -> f64 {
+        let n = self.n();
+        let nt = self.b.nrows();
+        let b = self.b.as_slice();
+        // Unpacked C, column-major (only the lower triangle is read).
+        let mut c = vec![0.0; n * n];
+        for i in 0..n {
+            c[i * n + i] = x[i].exp();
+        }
+        let mut p = n;
+        for i in 0..n {
+            for j in 0..i {
+                c[j * n + i] = x[p];
+                p += 1;
+            }
+        }
+        // V = B C, column by column.
+        let mut v = vec![0.0; nt * n];
+        for j in 0..n {
+            let vj = &mut v[j * nt..(j + 1) * nt];
+            for i in j..n {
+                let cij = c[j * n + i];
+                let bi = &b[i * nt..(i + 1) * nt];
+                for (vt, bt) in vj.iter_mut().zip(bi) {
+                    *vt += cij * bt;
+                }
+            }
+        }
+        // s_t, r_t and the row weights r_t / s_t.
+        let mut s = vec![self.noise; nt];
+        for j in 0..n {
+            for (st, vt) in s.iter_mut().zip(&v[j * nt..(j + 1) * nt]) {
+                *st += vt * vt;
+            }
+        }
+        let mut value = 0.0;
+        for (st, tau) in s.iter_mut().zip(self.target.iter()) {
+            let r = 0.5 * (*st / tau).ln();
+            value += 0.5 * r * r;
+            *st = r / *st;
+        }
+        // ∂(½ Σ r_t²)/∂C = Bᵀ diag(r/s) V, lower triangle; then the KL term.
+        let beta = self.kl_weight;
+        let mut kl = -(n as f64);
+        for j in 0..n {
+            let vj = &mut v[j * nt..(j + 1) * nt];
+            for (vt, wt) in vj.iter_mut().zip(&s) {
+                *vt *= wt;
+            }
+        }
+        let mut g = vec![0.0; n * n];
+        for j in 0..n {
+            let vj = &v[j * nt..(j + 1) * nt];
+            for i in j..n {
+                let bi = &b[i * nt..(i + 1) * nt];
+                let cij = c[j * n + i];
+                kl += cij * cij;
+                g[j * n + i] = bi.iter().zip(vj).map(|(x, y)| x * y).sum::<f64>() + beta * cij;
+            }
+        }
+        for i in 0..n {
+            let cii = c[i * n + i];
+            kl -= 2.0 * cii.ln();
+            g[i * n + i] -= beta / cii;
+            grad[i] = g[i * n + i] * cii;
+        }
+        value += 0.5 * beta * kl;
+        let mut p = n;
+        for i in 0..n {
+            for j in 0..i {
+                grad[p] = g[j * n + i];
+                p += 1;
+            }
+        }
+        value
+    }
+}
+
+/// One dof's fitted block: L_k, L_k C_k, and the solver's outcome.
+pub(super) struct BlockResult {
+    pub(super) l: DMatrix<f64>,
+    pub(super) lc: DMatrix<f64>,
+    pub(super) iterations: usize,
+    pub(super) status: LbfgsStatus,
+    pub(super) raised: usize,
+}
+
+/// The lower-triangular factor L with a positive diagonal of L Lᵀ = A Aᵀ, for A with at least as
+/// many columns as rows, from the QR decomposition Aᵀ = Q R (L = Rᵀ, columns' signs fixed). It
+/// never forms A Aᵀ, so it does not fail in rounding where a Cholesky of a badly conditioned
+/// A Aᵀ can (a block shrunk by 10⁻⁶ in one pass and again in the next); only a row of A that is
+/// zero or underflows leaves no factor.
+pub(super) fn lower_factor(a: &DMatrix<f64>, what: &str) -> Result<DMatrix<f64>> {
+    let n = a.nrows();
+    let r = a.transpose().qr().r();
+    let mut l = r.transpose();
+    for j in 0..n {
+        let d = l[(j, j)];
+        if !(d.is_finite() && d != 0.0) {
+            return Err(Error::NotPositiveDefinite {
+                what: what.into(),
+                reason: format!(
+                    "its factor's diagonal entry {j} is {d} (a direction without variance); raise max_shrink"
+                ),
+            });
+        }
+        if d < 0.0 {
+            l.column_mut(j).neg_mut();
+        }
+    }
+    Ok(l)
+}
+
+/// Fits dof k's covariance block, given the lower-triangular factor `l` of its prior block.
+pub(super) fn fit_block(
+    basis: &DMatrix<f64>,
+    l: DMatrix<f64>,
+    noise: f64,
+    sigma_target: &[f64],
+    opts: &RefitOptions,
+    k: usize,
+) -> Result<BlockResult> {
+    let b = basis * &l;
+    let mut raised = 0;
+    let target = DVector::from_fn(sigma_target.len(), |t, _| {
+        let prior_var = b.row(t).norm_squared();
+        let floor = (noise * (1.0 + opts.noise_margin)).max(noise + opts.max_shrink * prior_var);
+        let s2 = sigma_target[t] * sigma_target[t];
+        if s2 < floor {
+            raised += 1;
+            floor
+        } else {
+            s2
+        }
+    });
+    let n = l.nrows();
+    let fit = BlockFit {
+        b,
+        noise,
+        target,
+        kl_weight: opts.kl_weight,
+    };
+    let x0 = pack_cholesky(&DMatrix::identity(n, n));
+    let res = lbfgs::minimize(&fit, &x0, &opts.lbfgs);
+    let mut c = DMatrix::zeros(n, n);
+    unpack_cholesky(&res.x, n, &mut c);
+    // The residuals do not see every direction of C: floor the eigenvalues of C Cᵀ (the block in
+    // the prior's coordinates) at `max_shrink`, so Σ_kk* ⪰ max_shrink · Σ_kk⁰.
+    let x = &c * c.transpose();
+    let eig = nalgebra::SymmetricEigen::new((&x + x.transpose()) * 0.5);
+    if eig.eigenvalues.min() < opts.max_shrink {
+        let mut vs = eig.eigenvectors.clone();
+        for (mut col, lam) in vs.column_iter_mut().zip(eig.eigenvalues.iter()) {
+            col *= lam.max(opts.max_shrink).sqrt();
+        }
+        // The factor of V Vᵀ from V itself (QR), not from a Cholesky of the product.
+        c = lower_factor(
+            &vs,
+            &format!("the refitted block {k} of the weight covariance Σ_w*"),
+        )?;
+    }
+    Ok(BlockResult {
+        lc: &l * c,
+        l,
+        iterations: res.iterations,
+        status: res.status,
+        raised,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn block_fit_gradient_matches_central_differences() {
+        let basis = DMatrix::from_fn(6, 5, |t, i| {
+            (-(t as f64 / 5.0 - i as f64 / 4.0).powi(2) * 8.0).exp()
+        });
+        let l = DMatrix::from_fn(5, 5, |i, j| {
+            if j < i {
+                0.02 * ((i * 3 + j) % 5) as f64 - 0.03
+            } else if j == i {
+                0.1 + 0.01 * i as f64
+            } else {
+                0.0
+            }
+        });
+        let fit = BlockFit {
+            b: &basis * l,
+            noise: 1e-4,
+            target: DVector::from_fn(6, |t, _| 0.01 + 0.002 * t as f64),
+            kl_weight: 0.3,
+        };
+        let x: Vec<f64> = (0..fit.dim())
+            .map(|i| 0.1 * ((i * 7 % 11) as f64 - 5.0))
+            .collect();
+        let mut g = vec![0.0; x.len()];
+        fit.value_and_gradient(&x, &mut g);
+        let h = 1e-6;
+        let mut tmp = vec![0.0; x.len()];
+        for i in 0..x.len() {
+            let mut xp = x.clone();
+            xp[i] += h;
+            let fp = fit.value_and_gradient(&xp, &mut tmp);
+            xp[i] -= 2.0 * h;
+            let fm = fit.value_and_gradient(&xp, &mut tmp);
+            let fd = (fp - fm) / (2.0 * h);
+            assert!(
+                (fd - g[i]).abs() < 1e-6 * (1.0 + g[i].abs()),
+                "param {i}: {} vs {fd}",
+                g[i]
+            );
+        }
+    }
+}
