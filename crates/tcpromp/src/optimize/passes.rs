@@ -237,12 +237,8 @@ pub fn run_passes<P: PassProblem>(
             .filter(|r| r.status == StepStatus::Infeasible)
             .map(|r| (r.step, worst_shortfall(r)))
             .collect();
-        let infeasible_again = problem.stop_on_repeated_infeasible()
-            && infeasible.iter().any(|&(t, short)| {
-                prev_infeasible
-                    .iter()
-                    .any(|&(tp, prev)| tp == t && short > STALL_SHARE * prev)
-            });
+        let infeasible_again =
+            problem.stop_on_repeated_infeasible() && stalled(&prev_infeasible, &infeasible);
         prev_infeasible = infeasible;
         let mut targets = initial.clone();
         let w = if per_pass.len() > 1 {
@@ -323,6 +319,16 @@ pub fn run_passes<P: PassProblem>(
     }
 }
 
+/// Whether some step ended `Infeasible` in both passes (`(step, worst shortfall)` lists) with
+/// its shortfall not below [`STALL_SHARE`] of the previous one.
+fn stalled(previous: &[(usize, f64)], now: &[(usize, f64)]) -> bool {
+    now.iter().any(|&(t, short)| {
+        previous
+            .iter()
+            .any(|&(tp, prev)| tp == t && short > STALL_SHARE * prev)
+    })
+}
+
 /// max_j (α_j − F_j) of a step's result (non-finite F counts as 0).
 fn worst_shortfall(r: &StepReport) -> f64 {
     r.probabilities
@@ -341,4 +347,21 @@ fn detect<P: PassProblem>(problem: &P, m: &Marginals, n_steps: usize, tol: f64) 
             violating(set, alpha, m, t, tol)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_repeated_infeasible_step_stalls_unless_its_shortfall_halves() {
+        // The structural case of Table 4: F = 0 against α = 0.95 in both passes.
+        assert!(stalled(&[(0, 0.95)], &[(0, 0.95)]));
+        // A step that gets closer (9e-2 -> 2e-2) goes on, and so does one only infeasible once.
+        assert!(!stalled(&[(14, 0.087)], &[(14, 0.017)]));
+        assert!(!stalled(&[(14, 0.087)], &[(15, 0.087)]));
+        assert!(!stalled(&[], &[(3, 0.5)]));
+        // Just above half the previous shortfall is no progress.
+        assert!(stalled(&[(2, 0.1), (5, 0.2)], &[(5, 0.11)]));
+    }
 }

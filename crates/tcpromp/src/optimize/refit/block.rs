@@ -264,6 +264,42 @@ mod tests {
     use super::*;
 
     #[test]
+    fn lower_factor_reproduces_a_gram_matrix_whose_cholesky_fails_in_rounding() {
+        // Rows of very different scale plus a near-duplicate row: A Aᵀ has condition ≈ 1e20,
+        // beyond what a Cholesky of the product resolves; the first perturbation (of a fixed
+        // family) whose Gram matrix defeats Cholesky is the case.
+        let make = |k: usize| {
+            DMatrix::from_fn(4, 7, |i, j| {
+                let base = ((i * 7 + j * 3) % 11) as f64 - 5.0;
+                let row0 = ((j * 3) % 11) as f64 - 5.0;
+                match i {
+                    0 => row0,
+                    1 => row0 + 1e-9 * (((j + k) * 5 % 7) as f64 - 3.0),
+                    _ => base * 10f64.powi(-(3 * i as i32)),
+                }
+            })
+        };
+        let a = (0..200)
+            .map(make)
+            .find(|a| (a * a.transpose()).cholesky().is_none())
+            .expect("some member of the family defeats Cholesky");
+        let gram = &a * a.transpose();
+        let l = lower_factor(&a, "test").unwrap();
+        for i in 0..4 {
+            assert!(l[(i, i)] > 0.0, "diagonal {i}: {}", l[(i, i)]);
+            for j in i + 1..4 {
+                assert_eq!(l[(i, j)], 0.0);
+            }
+        }
+        let back = &l * l.transpose();
+        assert!((back - &gram).amax() < 1e-12 * gram.amax(), "{l}");
+        // A zero row leaves no factor: an error, not a NaN factor.
+        let mut z = a.clone();
+        z.row_mut(2).fill(0.0);
+        assert!(lower_factor(&z, "test").is_err());
+    }
+
+    #[test]
     fn block_fit_gradient_matches_central_differences() {
         let basis = DMatrix::from_fn(6, 5, |t, i| {
             (-(t as f64 / 5.0 - i as f64 / 4.0).powi(2) * 8.0).exp()
