@@ -3,7 +3,7 @@
 //! `cargo run --release -p tcpromp-experiments --example adapt_diag -- [scenario] [n_conf] [n_exec] [seed]`
 use std::time::Instant;
 use tcpromp::adapt::{AdaptOptions, AdaptScene, Demonstrations, Executor, NoObserver, plan};
-use tcpromp_experiments::scenarios::{VariedScenario, varied_scene};
+use tcpromp_experiments::scenarios::{VariedScenario, varied_draw};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -13,19 +13,28 @@ fn main() {
     let seed: u64 = args.get(4).and_then(|s| s.parse().ok()).unwrap_or(7);
     let demos = Demonstrations::synthetic(7, tcpromp::demo::DEFAULT_N_STEPS).unwrap();
     let opts = AdaptOptions::default();
+    // DIAG_FULL: whole exclusion reasons, every swept failure, boundary clearances.
+    let full = std::env::var("DIAG_FULL").is_ok();
     for sc in VariedScenario::ALL {
         if which != "all" && which != sc.name() {
             continue;
         }
         let mut ok_conf = 0;
         for c in 0..n_conf {
-            let scene = varied_scene(sc, c, seed).unwrap();
+            let draw = varied_draw(sc, c, seed).unwrap();
+            for why in &draw.rejected {
+                println!("{} {c}: REDRAWN {why}", sc.name());
+            }
+            let scene = draw.scene;
             let s = AdaptScene::from_scene(&scene).unwrap();
             let t0 = Instant::now();
             let p = match plan(&s, &demos, &opts, &NoObserver) {
                 Ok(p) => p,
                 Err(e) => {
                     println!("{} {c}: PLAN FAILED {e}", sc.name());
+                    if std::env::var("DIAG_PROBE").is_ok() {
+                        probe_end_pose(&s);
+                    }
                     continue;
                 }
             };
@@ -38,7 +47,21 @@ fn main() {
                         Some(r) => modes.push_str(&format!(
                             " {}=X({})",
                             m.mode.name(),
-                            &r[..r.len().min(160)]
+                            &r[..if full { r.len() } else { r.len().min(160) }]
+                        )),
+                        None if full => modes.push_str(&format!(
+                            " {}=ok(thr {} sep {} sweep {}/{} verified {}; failures: {})",
+                            m.mode.name(),
+                            m.threshold,
+                            m.separable,
+                            m.sweep.iter().filter(|p| p.clear).count(),
+                            m.sweep.len(),
+                            m.optimization.sampling_verified,
+                            m.sweep
+                                .iter()
+                                .filter_map(|p| p.violation.clone())
+                                .collect::<Vec<_>>()
+                                .join(" / ")
                         )),
                         None => modes.push_str(&format!(
                             " {}=ok(thr {} sep {} sweep {}/{} verified {})",
@@ -60,6 +83,31 @@ fn main() {
                     .zip(&seg.end_q)
                     .map(|(a, b)| (a - b).abs())
                     .sum();
+                if full {
+                    let arm = tcpromp::geometry::ArmClearance::new(
+                        s.geometry.clone(),
+                        s.obstacles.clone(),
+                    )
+                    .unwrap();
+                    let clearance = |q: &[f64]| {
+                        let mut kin = tcpromp::robot::Kinematics::new(&s.chain);
+                        s.chain.fk_into(q, &mut kin);
+                        let n_obs = arm.obstacles().len();
+                        (0..arm.links().len() * n_obs)
+                            .map(|i| arm.closest(&kin, i / n_obs, i % n_obs).distance)
+                            .fold(f64::INFINITY, f64::min)
+                    };
+                    println!(
+                        "   seg{} boundary clearance start {:.1} mm end {:.1} mm, q_end {:?}",
+                        seg.index,
+                        clearance(&seg.start_q) * 1e3,
+                        clearance(&seg.end_q) * 1e3,
+                        seg.end_q
+                            .iter()
+                            .map(|v| (v * 100.0).round() / 100.0)
+                            .collect::<Vec<_>>()
+                    );
+                }
                 println!(
                     "   seg{} start {:?} end {:?} q_start {:?} |dq|1 {d:.2}",
                     seg.index,
@@ -207,4 +255,66 @@ fn main() {
             sc.name()
         );
     }
+}
+
+/// A brute-force probe of the end pose, independent of the planner's own search: 4000 seeded
+/// uniform IK starts, each converged solution judged by the validity checker (the ground-truth
+/// check's verdict) and its smallest obstacle clearance.
+fn probe_end_pose(s: &AdaptScene) {
+    use rand::{Rng, SeedableRng};
+    let p = s.end.position;
+    let o = s.end.orientation;
+    let target =
+        tcpromp::robot::IkTarget::pose_wxyz([p.x, p.y, p.z], [o.w, o.i, o.j, o.k]).unwrap();
+    let mut solver = tcpromp::robot::IkSolver::new(
+        &s.chain,
+        tcpromp::robot::IkOptions {
+            max_iterations: 300,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let scene = tcpromp::check::CheckScene {
+        chain: &s.chain,
+        geometry: &s.geometry,
+        obstacles: &s.obstacles,
+        walls: &s.walls,
+        start: p,
+        end: p,
+    };
+    let mut validity =
+        tcpromp::check::validity::ValidityChecker::new(&scene, &Default::default()).unwrap();
+    let arm =
+        tcpromp::geometry::ArmClearance::new(s.geometry.clone(), s.obstacles.clone()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(99);
+    let (mut converged, mut valid, mut best) = (0, 0, f64::NEG_INFINITY);
+    let limits = s.chain.limits().to_vec();
+    for _ in 0..4000 {
+        let guess: Vec<f64> = limits
+            .iter()
+            .map(|&(lo, hi)| {
+                let (lo, hi) = (lo.max(-std::f64::consts::PI), hi.min(std::f64::consts::PI));
+                lo + (hi - lo) * rng.random::<f64>()
+            })
+            .collect();
+        let r = solver.solve(&target, &guess).unwrap();
+        if !r.converged() {
+            continue;
+        }
+        converged += 1;
+        if validity.is_valid(&r.q) {
+            valid += 1;
+        }
+        let mut kin = tcpromp::robot::Kinematics::new(&s.chain);
+        s.chain.fk_into(&r.q, &mut kin);
+        let n_obs = arm.obstacles().len();
+        let c = (0..arm.links().len() * n_obs)
+            .map(|i| arm.closest(&kin, i / n_obs, i % n_obs).distance)
+            .fold(f64::INFINITY, f64::min);
+        best = f64::max(best, c);
+    }
+    println!(
+        "   probe of the end pose: 4000 starts, {converged} converged, {valid} valid, best obstacle clearance {:.1} mm",
+        best * 1e3
+    );
 }

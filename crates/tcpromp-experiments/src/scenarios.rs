@@ -278,10 +278,29 @@ pub const VARIED_OBSTACLE_M: f64 = 0.01;
 /// Half range of the seeded start and end displacement per axis of a varied configuration (m).
 pub const VARIED_ENDPOINT_M: f64 = 0.01;
 
+/// Draws of one varied configuration at most: a draw whose start or end pose has no
+/// collision-free robot configuration at all ([`pose_has_free_configuration`]) is a task nobody
+/// can solve, not a test of a method, and is drawn again from the same seeded stream.
+pub const MAX_VARIED_DRAWS: usize = 8;
+/// Seeded uniform IK starts of the feasibility probe of one pose.
+pub const FEASIBILITY_PROBE_STARTS: usize = 512;
+
+/// A varied configuration and the draws it replaced.
+#[derive(Debug, Clone)]
+pub struct VariedDraw {
+    /// The configuration's scene.
+    pub scene: tcpromp::scene::Scene,
+    /// Why each earlier draw was rejected (empty: the first draw was kept). When all
+    /// [`MAX_VARIED_DRAWS`] draws are rejected, the last one is returned as it is, and has
+    /// [`MAX_VARIED_DRAWS`] reasons here.
+    pub rejected: Vec<String>,
+}
+
 /// Configuration `configuration` of `scenario`: the shipped scene with every obstacle moved by up
 /// to [`VARIED_OBSTACLE_M`] in x and y and the start and end by up to [`VARIED_ENDPOINT_M`] per
 /// axis, uniformly, seeded by (`seed`, scenario, configuration) with ChaCha8. Configuration 0
-/// (and 1 for [`VariedScenario::Varying`]) is the shipped scene itself.
+/// (and 1 for [`VariedScenario::Varying`]) is the shipped scene itself. See [`varied_draw`] for
+/// the draws that are rejected as unsolvable.
 ///
 /// # Errors
 /// Those of the scene parser (the shipped files are compiled in, so none in practice).
@@ -290,6 +309,22 @@ pub fn varied_scene(
     configuration: usize,
     seed: u64,
 ) -> tcpromp::Result<tcpromp::scene::Scene> {
+    Ok(varied_draw(scenario, configuration, seed)?.scene)
+}
+
+/// [`varied_scene`] with the draws it rejected: a draw is redrawn (up to [`MAX_VARIED_DRAWS`]
+/// draws) when its start or end pose has no collision-free configuration
+/// ([`pose_has_free_configuration`]). That is a property of the drawn scene alone: 1 cm moves of
+/// the 1 m bottle and the end can leave no arm configuration at the end pose that clears the
+/// bottle, and such a task would count against every method alike.
+///
+/// # Errors
+/// Those of the scene parser, of the robot model and of IK.
+pub fn varied_draw(
+    scenario: VariedScenario,
+    configuration: usize,
+    seed: u64,
+) -> tcpromp::Result<VariedDraw> {
     use rand::{Rng, SeedableRng};
     let (text, file) = match (scenario, configuration % 2) {
         (VariedScenario::Hazardous, _) => (
@@ -309,13 +344,17 @@ pub fn varied_scene(
             "varying_above.toml",
         ),
     };
-    let mut scene = tcpromp::scene::Scene::from_toml_str(text, file, std::path::Path::new("."))?;
+    let nominal_scene =
+        tcpromp::scene::Scene::from_toml_str(text, file, std::path::Path::new("."))?;
     let nominal = match scenario {
         VariedScenario::Varying => configuration < 2,
         _ => configuration == 0,
     };
     if nominal {
-        return Ok(scene);
+        return Ok(VariedDraw {
+            scene: nominal_scene,
+            rejected: Vec::new(),
+        });
     }
     let tag = scenario
         .name()
@@ -326,27 +365,122 @@ pub fn varied_scene(
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
         seed ^ tag ^ (configuration as u64).wrapping_mul(0x9e37_79b9),
     );
-    let mut j = |h: f64| rng.random_range(-h..=h);
-    for o in &mut scene.obstacles {
-        let (dx, dy) = (j(VARIED_OBSTACLE_M), j(VARIED_OBSTACLE_M));
-        match o {
-            tcpromp::geometry::Obstacle::Cylinder(c) => {
-                c.x += dx;
-                c.y += dy;
+    let mut rejected = Vec::new();
+    loop {
+        let mut scene = nominal_scene.clone();
+        let mut j = |h: f64| rng.random_range(-h..=h);
+        for o in &mut scene.obstacles {
+            let (dx, dy) = (j(VARIED_OBSTACLE_M), j(VARIED_OBSTACLE_M));
+            match o {
+                tcpromp::geometry::Obstacle::Cylinder(c) => {
+                    c.x += dx;
+                    c.y += dy;
+                }
+                tcpromp::geometry::Obstacle::Sphere(s) => s.center += Vector3::new(dx, dy, 0.0),
+                tcpromp::geometry::Obstacle::Box(b) => b.center += Vector3::new(dx, dy, 0.0),
             }
-            tcpromp::geometry::Obstacle::Sphere(s) => s.center += Vector3::new(dx, dy, 0.0),
-            tcpromp::geometry::Obstacle::Box(b) => b.center += Vector3::new(dx, dy, 0.0),
+        }
+        for pose in [&mut scene.start, &mut scene.end].into_iter().flatten() {
+            pose.position += Vector3::new(
+                j(VARIED_ENDPOINT_M),
+                j(VARIED_ENDPOINT_M),
+                j(VARIED_ENDPOINT_M),
+            );
+        }
+        scene.name = format!("{}_{configuration}", scene.name);
+        let mut why = None;
+        for (what, pose) in [("start", scene.start), ("end", scene.end)] {
+            if let Some(pose) = pose {
+                if let Err(reason) = pose_has_free_configuration(&scene, &pose)? {
+                    why = Some(format!("draw {}: the {what} pose {reason}", rejected.len()));
+                    break;
+                }
+            }
+        }
+        match why {
+            None => return Ok(VariedDraw { scene, rejected }),
+            Some(reason) => {
+                rejected.push(reason);
+                if rejected.len() >= MAX_VARIED_DRAWS {
+                    return Ok(VariedDraw { scene, rejected });
+                }
+            }
         }
     }
-    for pose in [&mut scene.start, &mut scene.end].into_iter().flatten() {
-        pose.position += Vector3::new(
-            j(VARIED_ENDPOINT_M),
-            j(VARIED_ENDPOINT_M),
-            j(VARIED_ENDPOINT_M),
-        );
+}
+
+/// Whether some robot configuration reaches `pose` (the tool frame) and passes the ground-truth
+/// check there (the validity checker's verdict: joint limits, walls, every link clear of every
+/// obstacle, no self-collision). A brute-force probe independent of Algorithm 2's own search:
+/// [`FEASIBILITY_PROBE_STARTS`] seeded uniform IK starts, stopping at the first valid solution.
+/// `Ok(Err(reason))` when none of them is valid, with the best obstacle clearance reached.
+///
+/// # Errors
+/// Those of the robot model (a scene whose robot has no capsules) and of IK.
+pub fn pose_has_free_configuration(
+    scene: &tcpromp::scene::Scene,
+    pose: &tcpromp::scene::TaskPose,
+) -> tcpromp::Result<std::result::Result<(), String>> {
+    use rand::{Rng, SeedableRng};
+    let chain = scene.chain()?;
+    let geometry = tcpromp::geometry::RobotGeometry::xarm7(&chain)?;
+    let p = pose.position;
+    let o = pose.orientation;
+    let target = tcpromp::robot::IkTarget::pose_wxyz([p.x, p.y, p.z], [o.w, o.i, o.j, o.k])?;
+    let mut solver = tcpromp::robot::IkSolver::new(
+        &chain,
+        tcpromp::robot::IkOptions {
+            max_iterations: 200,
+            ..Default::default()
+        },
+    )?;
+    let check_scene = tcpromp::check::CheckScene {
+        chain: &chain,
+        geometry: &geometry,
+        obstacles: &scene.obstacles,
+        walls: &scene.walls,
+        start: p,
+        end: p,
+    };
+    let mut validity =
+        tcpromp::check::validity::ValidityChecker::new(&check_scene, &Default::default())?;
+    let arm = tcpromp::geometry::ArmClearance::new(geometry.clone(), scene.obstacles.clone())?;
+    let mut kin = tcpromp::robot::Kinematics::new(&chain);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed_f1ee);
+    let limits = chain.limits().to_vec();
+    let (mut converged, mut best) = (0usize, f64::NEG_INFINITY);
+    for _ in 0..FEASIBILITY_PROBE_STARTS {
+        let guess: Vec<f64> = limits
+            .iter()
+            .map(|&(lo, hi)| {
+                let (lo, hi) = (lo.max(-std::f64::consts::PI), hi.min(std::f64::consts::PI));
+                lo + (hi - lo) * rng.random::<f64>()
+            })
+            .collect();
+        let r = solver.solve(&target, &guess)?;
+        if !r.converged() {
+            continue;
+        }
+        converged += 1;
+        if validity.is_valid(&r.q) {
+            return Ok(Ok(()));
+        }
+        chain.fk_into(&r.q, &mut kin);
+        let n_obs = arm.obstacles().len();
+        let c = (0..arm.links().len() * n_obs)
+            .map(|i| arm.closest(&kin, i / n_obs, i % n_obs).distance)
+            .fold(f64::INFINITY, f64::min);
+        best = best.max(c);
     }
-    scene.name = format!("{}_{configuration}", scene.name);
-    Ok(scene)
+    Ok(Err(format!(
+        "({:.3}, {:.3}, {:.3}) has no collision-free configuration: {converged} of \
+         {FEASIBILITY_PROBE_STARTS} seeded IK starts converged, none valid (best obstacle \
+         clearance {:.1} mm)",
+        p.x,
+        p.y,
+        p.z,
+        best * 1e3
+    )))
 }
 
 #[cfg(test)]
@@ -413,6 +547,39 @@ mod tests {
             let d = (a.start.unwrap().position - nominal.start.unwrap().position).abs();
             assert!(d.max() <= VARIED_ENDPOINT_M + 1e-12);
         }
+    }
+
+    #[test]
+    fn a_draw_with_no_collision_free_end_configuration_is_redrawn() {
+        // Infinitely-high configuration 16 of seed 7: its first draw leaves no configuration at
+        // the end pose clear of the 1 m bottle (a 4000-start probe finds none: best −6.4 mm).
+        let d = varied_draw(VariedScenario::InfinitelyHigh, 16, 7).unwrap();
+        assert!(!d.rejected.is_empty() && d.rejected.len() < MAX_VARIED_DRAWS);
+        assert!(
+            d.rejected[0].contains("end pose") && d.rejected[0].contains("no collision-free"),
+            "{:?}",
+            d.rejected
+        );
+        for pose in [d.scene.start.unwrap(), d.scene.end.unwrap()] {
+            assert!(
+                pose_has_free_configuration(&d.scene, &pose)
+                    .unwrap()
+                    .is_ok()
+            );
+        }
+        // The nominal scene and a feasible draw are kept as drawn.
+        assert!(
+            varied_draw(VariedScenario::InfinitelyHigh, 0, 7)
+                .unwrap()
+                .rejected
+                .is_empty()
+        );
+        assert!(
+            varied_draw(VariedScenario::InfinitelyHigh, 1, 7)
+                .unwrap()
+                .rejected
+                .is_empty()
+        );
     }
 
     #[test]

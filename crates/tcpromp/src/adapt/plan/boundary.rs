@@ -97,12 +97,21 @@ pub(super) fn tracked_warm_start(
 
 /// Colliding IK solutions of a boundary pose from which the clearance ascent starts.
 const BOUNDARY_ASCENT_STARTS: usize = 8;
+/// Clear but thin solutions (nearest the warm start first) from which the ascent also starts.
+const BOUNDARY_THIN_STARTS: usize = 4;
 /// Iterations of one clearance ascent.
-const BOUNDARY_ASCENT_ITERATIONS: usize = 60;
-/// Joint step of one ascent iteration (rad, along the normalised clearance gradient).
+const BOUNDARY_ASCENT_ITERATIONS: usize = 80;
+/// First joint step of one ascent iteration (rad, along the normalised clearance gradient); it
+/// is halved after a step that does not raise the clearance.
 const BOUNDARY_ASCENT_STEP_RAD: f64 = 0.05;
-/// Clearance the ascent aims for before the ground-truth check is asked (m).
-const BOUNDARY_ASCENT_TARGET_M: f64 = 0.01;
+/// The ascent stops when its step falls below this (rad).
+const BOUNDARY_ASCENT_MIN_STEP_RAD: f64 = 0.002;
+/// Obstacle clearance a boundary configuration should have (m): the steps of the segments that
+/// meet at a boundary pass within a few centimetres of its configuration, so a configuration
+/// that clears an obstacle by a millimetre leaves every trajectory into it colliding just before
+/// the boundary. A clear solution below this is widened by the null-space ascent, and the
+/// widest is kept when none reaches it.
+pub const BOUNDARY_CLEARANCE_M: f64 = 0.02;
 
 /// Where a clearance ascent ended.
 struct Ascent {
@@ -138,26 +147,32 @@ impl<'a> ObstacleClearance<'a> {
     /// Gradient ascent of [`ObstacleClearance::min`] (central differences), each step followed
     /// by IK back onto `target` from the stepped configuration: the damped least-squares
     /// correction undoes the step's part in the task space, so what remains moves in the null
-    /// space. Stops at [`BOUNDARY_ASCENT_TARGET_M`], when the IK fails, or after
+    /// space. A step is kept only when it raises the clearance, else it is halved. Stops at
+    /// [`BOUNDARY_CLEARANCE_M`], below [`BOUNDARY_ASCENT_MIN_STEP_RAD`], or after
     /// [`BOUNDARY_ASCENT_ITERATIONS`]; returns the final configuration and its clearance.
     fn ascend(&self, solver: &mut IkSolver<'_>, target: &IkTarget, q0: &[f64]) -> Result<Ascent> {
         let limits = self.chain.limits();
         let mut q = q0.to_vec();
         let mut c = self.min(&q);
         let h = 1e-4;
+        let mut step = BOUNDARY_ASCENT_STEP_RAD;
+        let mut g = vec![0.0; q.len()];
+        let mut fresh = false;
         for _ in 0..BOUNDARY_ASCENT_ITERATIONS {
-            if c >= BOUNDARY_ASCENT_TARGET_M {
+            if c >= BOUNDARY_CLEARANCE_M || step < BOUNDARY_ASCENT_MIN_STEP_RAD {
                 break;
             }
-            let mut g = vec![0.0; q.len()];
-            let mut probe = q.clone();
-            for k in 0..q.len() {
-                probe[k] = q[k] + h;
-                let up = self.min(&probe);
-                probe[k] = q[k] - h;
-                let down = self.min(&probe);
-                probe[k] = q[k];
-                g[k] = (up - down) / (2.0 * h);
+            if !fresh {
+                let mut probe = q.clone();
+                for k in 0..q.len() {
+                    probe[k] = q[k] + h;
+                    let up = self.min(&probe);
+                    probe[k] = q[k] - h;
+                    let down = self.min(&probe);
+                    probe[k] = q[k];
+                    g[k] = (up - down) / (2.0 * h);
+                }
+                fresh = true;
             }
             let norm = g.iter().map(|v| v * v).sum::<f64>().sqrt();
             if !(norm.is_finite() && norm > 1e-12) {
@@ -167,26 +182,31 @@ impl<'a> ObstacleClearance<'a> {
                 .iter()
                 .zip(&g)
                 .zip(limits)
-                .map(|((v, gk), &(lo, hi))| {
-                    (v + BOUNDARY_ASCENT_STEP_RAD * gk / norm).clamp(lo, hi)
-                })
+                .map(|((v, gk), &(lo, hi))| (v + step * gk / norm).clamp(lo, hi))
                 .collect();
             let r = solver.solve(target, &stepped)?;
-            if !r.converged() {
-                break;
+            let better = r.converged().then(|| self.min(&r.q)).filter(|&cn| cn > c);
+            match better {
+                Some(cn) => {
+                    q = r.q;
+                    c = cn;
+                    fresh = false;
+                }
+                None => step *= 0.5,
             }
-            q = r.q;
-            c = self.min(&q);
         }
         Ok(Ascent { q, clearance_m: c })
     }
 }
 
-/// IK of a boundary pose: the warm-started solution when it is clear of every obstacle (whole-arm
-/// check); otherwise, of [`BOUNDARY_IK_CANDIDATES`] seeded starts, the clear solution nearest to
-/// the warm start; when none is clear, the clear end of a null-space clearance ascent from the
-/// least-colliding ones ([`ObstacleClearance::ascend`]). `Err(reason)` when no clear solution
-/// is found.
+/// IK of a boundary pose: the warm-started solution when it is clear of every obstacle
+/// (whole-arm check) by at least [`BOUNDARY_CLEARANCE_M`]; otherwise, of the warm-started
+/// solution, [`BOUNDARY_IK_CANDIDATES`] uniform and [`BOUNDARY_NEAR_CANDIDATES`] near seeded
+/// starts and the ends of null-space clearance ascents ([`ObstacleClearance::ascend`]) from the
+/// warm-started solution, the thin clear ones nearest to the warm start and the least-colliding
+/// ones: the clear solution nearest to the warm start among those with at least
+/// [`BOUNDARY_CLEARANCE_M`], else the one with the largest clearance. `Err(reason)` when no
+/// clear solution is found.
 pub(super) fn boundary_configuration(
     scene: &AdaptScene,
     what: &str,
@@ -216,25 +236,32 @@ pub(super) fn boundary_configuration(
             &CheckSettings::default(),
         )
     };
-    let first = solver.solve(&target, initial)?;
+    let distance = |q: &[f64]| -> f64 { q.iter().zip(initial).map(|(a, b)| (a - b).powi(2)).sum() };
+    let clearance = ObstacleClearance::new(scene)?;
+    // Clear solutions as (clearance, squared distance to the warm start, q); colliding ones as
+    // (clearance, q).
+    let mut clear: Vec<(f64, f64, Vec<f64>)> = Vec::new();
+    let mut colliding: Vec<(f64, Vec<f64>)> = Vec::new();
     let mut first_violation = None;
+    let first = solver.solve(&target, initial)?;
+    let mut any_converged = first.converged();
     if first.converged() {
         let c = check(&first.q)?;
+        let m = clearance.min(&first.q);
         if c.clear {
-            return Ok(Ok(first.q));
+            if m >= BOUNDARY_CLEARANCE_M {
+                return Ok(Ok(first.q));
+            }
+            clear.push((m, distance(&first.q), first.q.clone()));
+        } else {
+            first_violation = c.violations.first().cloned();
+            colliding.push((m, first.q.clone()));
         }
-        first_violation = c.violations.first().cloned();
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x000a_da97);
     let limits = scene.chain.limits().to_vec();
-    let mut best: Option<(f64, Vec<f64>)> = None;
-    let mut any_converged = first.converged();
-    let clearance = ObstacleClearance::new(scene)?;
-    let mut colliding: Vec<(f64, Vec<f64>)> = Vec::new();
     let mut best_ascent = f64::NEG_INFINITY;
-    if first.converged() {
-        colliding.push((clearance.min(&first.q), first.q.clone()));
-    }
+    let mut n_ascents = 0;
     let mut near_rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x000a_da98);
     for c in 0..BOUNDARY_IK_CANDIDATES + BOUNDARY_NEAR_CANDIDATES {
         let guess: Vec<f64> = if c >= BOUNDARY_IK_CANDIDATES {
@@ -261,46 +288,58 @@ pub(super) fn boundary_configuration(
         }
         any_converged = true;
         let c = check(&r.q)?;
-        if !c.clear {
+        let m = clearance.min(&r.q);
+        if c.clear {
+            clear.push((m, distance(&r.q), r.q));
+        } else {
             first_violation
                 .get_or_insert_with(|| c.violations.first().cloned().unwrap_or_default());
-            colliding.push((clearance.min(&r.q), r.q));
-            continue;
-        }
-        let d: f64 = r.q.iter().zip(initial).map(|(a, b)| (a - b).powi(2)).sum();
-        if best.as_ref().is_none_or(|b| d < b.0) {
-            best = Some((d, r.q));
+            colliding.push((m, r.q));
         }
     }
-    if best.is_none() {
-        // No sampled solution is clear: climb the obstacle clearance in the null space from
-        // the least-colliding ones (the ascent keeps the tool pose by re-solving the IK).
+    if !clear.iter().any(|c| c.0 >= BOUNDARY_CLEARANCE_M) {
+        // No solution found has the clearance: climb the obstacle clearance in the null space
+        // (the ascent keeps the tool pose by re-solving the IK) from the warm-started solution
+        // (its branch), the thin clear solutions nearest to the warm start and the
+        // least-colliding ones.
+        let mut starts: Vec<Vec<f64>> = Vec::new();
+        if first.converged() {
+            starts.push(first.q.clone());
+        }
+        let mut thin: Vec<&(f64, f64, Vec<f64>)> = clear.iter().collect();
+        thin.sort_by(|a, b| a.1.total_cmp(&b.1));
+        starts.extend(thin.iter().take(BOUNDARY_THIN_STARTS).map(|c| c.2.clone()));
         colliding.sort_by(|a, b| b.0.total_cmp(&a.0));
-        for (_, q0) in colliding.iter().take(BOUNDARY_ASCENT_STARTS) {
+        starts.extend(
+            colliding
+                .iter()
+                .take(BOUNDARY_ASCENT_STARTS)
+                .map(|c| c.1.clone()),
+        );
+        n_ascents = starts.len();
+        for q0 in &starts {
             let a = clearance.ascend(&mut solver, &target, q0)?;
             best_ascent = best_ascent.max(a.clearance_m);
-            if a.clearance_m > 0.0 {
-                let q = a.q;
-                if check(&q)?.clear {
-                    let d: f64 = q.iter().zip(initial).map(|(a, b)| (a - b).powi(2)).sum();
-                    if best.as_ref().is_none_or(|b| d < b.0) {
-                        best = Some((d, q));
-                    }
-                }
+            if a.clearance_m > 0.0 && check(&a.q)?.clear {
+                clear.push((a.clearance_m, distance(&a.q), a.q));
             }
         }
     }
-    if let Some((_, q)) = best {
-        return Ok(Ok(q));
+    let wide = clear
+        .iter()
+        .filter(|c| c.0 >= BOUNDARY_CLEARANCE_M)
+        .min_by(|a, b| a.1.total_cmp(&b.1));
+    let chosen = wide.or_else(|| clear.iter().max_by(|a, b| a.0.total_cmp(&b.0)));
+    if let Some((_, _, q)) = chosen {
+        return Ok(Ok(q.clone()));
     }
     let at = format!("({:.3}, {:.3}, {:.3})", p.x, p.y, p.z);
     Ok(Err(if any_converged {
         format!(
             "the robot collides at the {what} pose {at} in every IK solution found ({} tried; \
-             a null-space ascent of the obstacle clearance from the {} least-colliding ones \
-             reached at best {:.1} mm): {}",
+             null-space ascents of the obstacle clearance from the {n_ascents} least-colliding \
+             ones reached at best {:.1} mm): {}",
             BOUNDARY_IK_CANDIDATES + BOUNDARY_NEAR_CANDIDATES + 1,
-            colliding.len().min(BOUNDARY_ASCENT_STARTS),
             best_ascent * 1e3,
             first_violation.unwrap_or_default()
         )

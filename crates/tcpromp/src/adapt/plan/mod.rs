@@ -39,6 +39,7 @@ pub use setup::{AdaptEvent, AdaptObserver, AdaptOptions, AdaptScene, Demonstrati
 use super::segments::segments;
 use crate::demo::Mode;
 use crate::{Error, Result};
+pub use boundary::BOUNDARY_CLEARANCE_M;
 use boundary::{boundary_configuration, point_inside, tracked_warm_start, wxyz, xyz};
 use prepare::{ModeJob, prepare_mode};
 use rayon::prelude::*;
