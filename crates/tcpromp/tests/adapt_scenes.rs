@@ -2,7 +2,10 @@
 //! exclusion, and a task with no safe movement.
 
 use std::path::{Path, PathBuf};
-use tcpromp::adapt::{AdaptOptions, AdaptScene, Demonstrations, Executor, NoObserver, plan};
+use tcpromp::adapt::{
+    AdaptOptions, AdaptScene, Demonstrations, Executor, MODE_BLOCK_ATTEMPTS, ModeChoice,
+    NoObserver, plan,
+};
 use tcpromp::demo::{DEFAULT_N_STEPS, Mode};
 use tcpromp::scene::Scene;
 
@@ -38,8 +41,41 @@ fn joined_segments_share_their_boundary_configuration_and_pass_the_dense_check()
     let p = plan(&s, &demos(), &quick(), &NoObserver).unwrap();
     assert_eq!(p.segments.len(), 2);
     assert_eq!(p.segments[0].end_q, p.segments[1].start_q);
-    let e = Executor::new(&s, &p).unwrap().execute(11).unwrap();
+    let mut ex = Executor::new(&s, &p).unwrap();
+    let e = ex.execute(11).unwrap();
     assert!(e.success, "{:?}", e.reason);
+    // ModeChoice::Efficient (the default) promises mode consistency: the second segment's first
+    // MODE_BLOCK_ATTEMPTS attempts use the first segment's mode when it is usable there, so an
+    // execution accepted within them keeps one side. Uniform draws the mode per attempt.
+    let active = ex.active_modes();
+    let switches = |ex: &Executor<'_>| {
+        let mut n = 0;
+        for seed in 0..8 {
+            let r = ex.execute(seed).unwrap();
+            let (m0, m1) = (r.segments[0].mode, r.segments.get(1).and_then(|g| g.mode));
+            if let (Some(m0), Some(m1)) = (m0, m1) {
+                if ex.mode_choice == ModeChoice::Efficient
+                    && active[1].contains(&m0)
+                    && r.segments[1].resamples < MODE_BLOCK_ATTEMPTS
+                {
+                    assert_eq!(m1, m0, "seed {seed}: Efficient switched mode at once");
+                }
+                n += usize::from(m0 != m1);
+            }
+        }
+        n
+    };
+    let efficient = switches(&ex);
+    ex.mode_choice = ModeChoice::Uniform;
+    let uniform = switches(&ex);
+    eprintln!(
+        "active modes {active:?}: mode switches over 8 seeds: efficient {efficient}, uniform {uniform}"
+    );
+    assert!(
+        efficient <= uniform,
+        "efficient {efficient} uniform {uniform}"
+    );
+    ex.mode_choice = ModeChoice::Efficient;
     let traj = e.trajectory.unwrap();
     let n = DEFAULT_N_STEPS;
     assert_eq!(

@@ -535,23 +535,35 @@ impl<'a> Executor<'a> {
     /// The order in which [`ModeChoice::Efficient`] tries the usable modes of `seg` (indices
     /// into its active modes), after a previous segment that executed `previous`.
     fn mode_order(&self, seg: &SegmentRuntime, previous: Option<Mode>) -> Vec<usize> {
-        let mut order: Vec<usize> = (0..seg.active.len()).collect();
-        order.sort_by(|&a, &b| {
-            let (ma, mb) = (&seg.active[a], &seg.active[b]);
-            let sticky = |m: &ModeRuntime| previous != Some(m.mode);
-            sticky(ma)
-                .cmp(&sticky(mb))
-                .then(self.usable_in[mode_index(mb.mode)].cmp(&self.usable_in[mode_index(ma.mode)]))
-                .then(ma.cost.total_cmp(&mb.cost))
-                .then(a.cmp(&b))
-        });
-        order
+        let modes: Vec<(Mode, f64)> = seg.active.iter().map(|m| (m.mode, m.cost)).collect();
+        efficient_order(&modes, &self.usable_in, previous)
     }
 
     /// Step times of each segment's template (s).
     pub fn segment_times(&self) -> Vec<Vec<f64>> {
         self.segments.iter().map(|s| s.times_s.clone()).collect()
     }
+}
+
+/// The [`ModeChoice::Efficient`] order of a segment's usable `modes` (mode, expected 1/η), as
+/// indices into `modes`: the `previous` segment's mode first, then modes usable in more segments
+/// (`usable_in`, indexed above / left / right), then lower expected cost, then plan order.
+fn efficient_order(
+    modes: &[(Mode, f64)],
+    usable_in: &[usize; 3],
+    previous: Option<Mode>,
+) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..modes.len()).collect();
+    order.sort_by(|&a, &b| {
+        let ((ma, ca), (mb, cb)) = (modes[a], modes[b]);
+        let sticky = |m: Mode| previous != Some(m);
+        sticky(ma)
+            .cmp(&sticky(mb))
+            .then(usable_in[mode_index(mb)].cmp(&usable_in[mode_index(ma)]))
+            .then(ca.total_cmp(&cb))
+            .then(a.cmp(&b))
+    });
+    order
 }
 
 /// Joins segment trajectories: each later segment's first row is the previous one's last row
@@ -582,4 +594,32 @@ pub fn tool_poses(chain: &Chain, trajectory: &JointTrajectory) -> Result<Vec<Iso
     (0..trajectory.n_steps())
         .map(|i| Ok(*chain.fk(&trajectory.step(i))?.tool()))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn efficient_order_keeps_the_previous_mode_then_the_widely_usable_then_the_cheap() {
+        let modes = [(Mode::Above, 1.5), (Mode::Left, 1.2), (Mode::Right, 3.0)];
+        // Usable everywhere alike: cheapest first (left 1.2, above 1.5, right 3.0).
+        assert_eq!(efficient_order(&modes, &[2, 2, 2], None), vec![1, 0, 2]);
+        // The previous segment's mode comes first whatever its cost.
+        assert_eq!(
+            efficient_order(&modes, &[2, 2, 2], Some(Mode::Right)),
+            vec![2, 1, 0]
+        );
+        // A mode usable in more segments beats a cheaper one usable in fewer.
+        assert_eq!(efficient_order(&modes, &[3, 1, 2], None), vec![0, 2, 1]);
+        // A previous mode that is not usable here changes nothing.
+        let two = [(Mode::Left, 2.0), (Mode::Right, 1.0)];
+        assert_eq!(
+            efficient_order(&two, &[0, 1, 1], Some(Mode::Above)),
+            vec![1, 0]
+        );
+        // Unknown cost (+∞) goes last among equals.
+        let unknown = [(Mode::Left, f64::INFINITY), (Mode::Right, 4.0)];
+        assert_eq!(efficient_order(&unknown, &[0, 1, 1], None), vec![1, 0]);
+    }
 }
