@@ -266,46 +266,40 @@ impl TaskSpaceProblem {
                 let mut labels = Vec::new();
                 let mut alpha = Vec::new();
                 let mut tangents = Vec::new();
+                let mut add = |c: TaskConstraint, label: String, a: f64, tangent| {
+                    cs.push(c);
+                    labels.push(label);
+                    alpha.push(a);
+                    tangents.push(tangent);
+                };
                 if self.range_constraints && !no_range[t] {
                     for (k, &(lo, hi)) in ranges[t].iter().enumerate() {
-                        cs.push(TaskConstraint::Range { dim: k, lo, hi });
-                        labels.push(format!("range x{k}"));
-                        alpha.push(ALPHA);
-                        tangents.push(None);
+                        let c = TaskConstraint::Range { dim: k, lo, hi };
+                        add(c, format!("range x{k}"), ALPHA, None);
                     }
                 }
                 for (i, r) in self.file.repellers.iter().enumerate() {
-                    cs.push(TaskConstraint::Repeller {
+                    let c = TaskConstraint::Repeller {
                         center: r.center.clone(),
                         radius: r.radius,
-                    });
-                    labels.push(format!("repeller {i}"));
-                    alpha.push(self.repeller_alpha());
-                    tangents.push(Some(constraints::side_normal(
-                        &at.mu_at(t),
-                        &r.center,
-                        r.radius,
-                        &sides[i],
-                    )));
+                    };
+                    let n = constraints::side_normal(&at.mu_at(t), &r.center, r.radius, &sides[i]);
+                    add(c, format!("repeller {i}"), self.repeller_alpha(), Some(n));
                 }
                 for (i, w) in self.file.walls.iter().enumerate() {
-                    cs.push(TaskConstraint::Wall {
+                    let c = TaskConstraint::Wall {
                         normal: w.normal.clone(),
                         offset: w.offset,
-                    });
-                    labels.push(format!("wall {i}"));
-                    alpha.push(ALPHA);
-                    tangents.push(None);
+                    };
+                    add(c, format!("wall {i}"), ALPHA, None);
                 }
                 for (i, w) in self.file.waypoints.iter().enumerate() {
                     if w.step == t {
-                        cs.push(TaskConstraint::Waypoint {
+                        let c = TaskConstraint::Waypoint {
                             point: w.point.clone(),
                             tolerance: w.tolerance,
-                        });
-                        labels.push(format!("waypoint {i}"));
-                        alpha.push(ALPHA);
-                        tangents.push(None);
+                        };
+                        add(c, format!("waypoint {i}"), ALPHA, None);
                     }
                 }
                 let mut set =
