@@ -109,8 +109,8 @@ const BOUNDARY_ASCENT_MIN_STEP_RAD: f64 = 0.002;
 /// Obstacle clearance a boundary configuration should have (m): the steps of the segments that
 /// meet at a boundary pass within a few centimetres of its configuration, so a configuration
 /// that clears an obstacle by a millimetre leaves every trajectory into it colliding just before
-/// the boundary. A clear solution below this is widened by the null-space ascent, and the
-/// widest is kept when none reaches it.
+/// the boundary. Under [`BoundaryPolicy::Wide`] a clear solution below this is widened by the
+/// null-space ascent, and the widest is kept when none reaches it.
 pub const BOUNDARY_CLEARANCE_M: f64 = 0.02;
 
 /// Where a clearance ascent ended.
@@ -199,13 +199,26 @@ impl<'a> ObstacleClearance<'a> {
     }
 }
 
+/// How a boundary configuration is chosen among the clear IK solutions of its pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum BoundaryPolicy {
+    /// Any clearance > 0 is enough: the warm-started solution when clear, else the clear one
+    /// nearest to the warm start (the arm stays on one IK branch along the task).
+    Near,
+    /// At least [`BOUNDARY_CLEARANCE_M`] when some solution (or ascent) reaches it, nearest to
+    /// the warm start among those; else the widest.
+    Wide,
+}
+
 /// IK of a boundary pose: the warm-started solution when it is clear of every obstacle
-/// (whole-arm check) by at least [`BOUNDARY_CLEARANCE_M`]; otherwise, of the warm-started
+/// (whole-arm check) by at least the policy's clearance (0 for [`BoundaryPolicy::Near`],
+/// [`BOUNDARY_CLEARANCE_M`] for [`BoundaryPolicy::Wide`]); otherwise, of the warm-started
 /// solution, [`BOUNDARY_IK_CANDIDATES`] uniform and [`BOUNDARY_NEAR_CANDIDATES`] near seeded
 /// starts and the ends of null-space clearance ascents ([`ObstacleClearance::ascend`]) from the
 /// warm-started solution, the thin clear ones nearest to the warm start and the least-colliding
-/// ones: the clear solution nearest to the warm start among those with at least
-/// [`BOUNDARY_CLEARANCE_M`], else the one with the largest clearance. `Err(reason)` when no
+/// ones: the clear solution nearest to the warm start among those with at least the policy's
+/// clearance, else the one with the largest clearance. The ascents run only when no solution
+/// found has the policy's clearance. `Err(reason)` when no
 /// clear solution is found.
 pub(super) fn boundary_configuration(
     scene: &AdaptScene,
@@ -213,8 +226,13 @@ pub(super) fn boundary_configuration(
     p: &Vector3<f64>,
     o: &UnitQuaternion<f64>,
     initial: &[f64],
+    policy: BoundaryPolicy,
 ) -> Result<std::result::Result<Vec<f64>, String>> {
     use rand::{Rng, SeedableRng};
+    let wanted = match policy {
+        BoundaryPolicy::Near => 0.0,
+        BoundaryPolicy::Wide => BOUNDARY_CLEARANCE_M,
+    };
     let opts = IkOptions {
         max_iterations: 200,
         ..IkOptions::default()
@@ -249,7 +267,7 @@ pub(super) fn boundary_configuration(
         let c = check(&first.q)?;
         let m = clearance.min(&first.q);
         if c.clear {
-            if m >= BOUNDARY_CLEARANCE_M {
+            if m >= wanted {
                 return Ok(Ok(first.q));
             }
             clear.push((m, distance(&first.q), first.q.clone()));
@@ -297,7 +315,7 @@ pub(super) fn boundary_configuration(
             colliding.push((m, r.q));
         }
     }
-    if !clear.iter().any(|c| c.0 >= BOUNDARY_CLEARANCE_M) {
+    if !clear.iter().any(|c| c.0 >= wanted) {
         // No solution found has the clearance: climb the obstacle clearance in the null space
         // (the ascent keeps the tool pose by re-solving the IK) from the warm-started solution
         // (its branch), the thin clear solutions nearest to the warm start and the
@@ -327,7 +345,7 @@ pub(super) fn boundary_configuration(
     }
     let wide = clear
         .iter()
-        .filter(|c| c.0 >= BOUNDARY_CLEARANCE_M)
+        .filter(|c| c.0 >= wanted)
         .min_by(|a, b| a.1.total_cmp(&b.1));
     let chosen = wide.or_else(|| clear.iter().max_by(|a, b| a.0.total_cmp(&b.0)));
     if let Some((_, _, q)) = chosen {

@@ -17,6 +17,13 @@
 //! training trajectories survive, or when no swept via-point passes the check — the last two
 //! after one retry with the grid's ranges ×[`WIDER_GRID_SCALE`] (the remedy the paper's discussion suggests).
 //!
+//! Boundary configurations are first the clear IK solutions nearest to the tracked warm start
+//! (one IK branch along the task). When some segment then has every mode excluded, the
+//! boundaries are made again preferring [`BOUNDARY_CLEARANCE_M`] of obstacle clearance (a
+//! configuration that clears an obstacle by a millimetre leaves every trajectory into it
+//! colliding), and that plan is kept when fewer segments are left without a mode; the observer
+//! then sees a second [`AdaptEvent::Segments`] and every mode again.
+//!
 //! | file | what |
 //! |---|---|
 //! | `setup` | options, demonstrations, the scene, the observer |
@@ -40,7 +47,9 @@ use super::segments::segments;
 use crate::demo::Mode;
 use crate::{Error, Result};
 pub use boundary::BOUNDARY_CLEARANCE_M;
-use boundary::{boundary_configuration, point_inside, tracked_warm_start, wxyz, xyz};
+use boundary::{
+    BoundaryPolicy, boundary_configuration, point_inside, tracked_warm_start, wxyz, xyz,
+};
 use prepare::{ModeJob, prepare_mode};
 use rayon::prelude::*;
 use std::time::Instant;
@@ -86,80 +95,108 @@ pub fn plan(
             .slerp(&scene.end.orientation, b.end_along);
         poses.push((b.end, o, b.end_along));
     }
-    let mut configs: Vec<Vec<f64>> = Vec::with_capacity(poses.len());
-    for (k, (p, o, _)) in poses.iter().enumerate() {
-        let what = match k {
-            0 => "start".to_string(),
-            k if k == poses.len() - 1 => "end".to_string(),
-            k => format!("boundary {k}"),
-        };
-        if k > 0 && k < poses.len() - 1 {
-            if let Some(reason) = point_inside(scene, &what, p) {
-                return Err(Error::NoSolution(reason));
+    let boundary_configs = |policy: BoundaryPolicy| -> Result<Vec<Vec<f64>>> {
+        let mut configs: Vec<Vec<f64>> = Vec::with_capacity(poses.len());
+        for (k, (p, o, _)) in poses.iter().enumerate() {
+            let what = match k {
+                0 => "start".to_string(),
+                k if k == poses.len() - 1 => "end".to_string(),
+                k => format!("boundary {k}"),
+            };
+            if k > 0 && k < poses.len() - 1 {
+                if let Some(reason) = point_inside(scene, &what, p) {
+                    return Err(Error::NoSolution(reason));
+                }
+            }
+            let initial = match configs.last() {
+                None => scene.chain.home().to_vec(),
+                Some(prev) => {
+                    let (p0, o0, _) = &poses[k - 1];
+                    tracked_warm_start(scene, (p0, o0), (p, o), prev)?
+                }
+            };
+            match boundary_configuration(scene, &what, p, o, &initial, policy)? {
+                Ok(q) => configs.push(q),
+                Err(reason) => return Err(Error::NoSolution(reason)),
             }
         }
-        let initial = match configs.last() {
-            None => scene.chain.home().to_vec(),
-            Some(prev) => {
-                let (p0, o0, _) = &poses[k - 1];
-                tracked_warm_start(scene, (p0, o0), (p, o), prev)?
-            }
-        };
-        match boundary_configuration(scene, &what, p, o, &initial)? {
-            Ok(q) => configs.push(q),
-            Err(reason) => return Err(Error::NoSolution(reason)),
-        }
-    }
+        Ok(configs)
+    };
     let jobs: Vec<(usize, Mode)> = (0..bounds.len())
         .flat_map(|s| Mode::ALL.into_iter().map(move |m| (s, m)))
         .collect();
-    let done: Vec<ModePlan> = jobs
-        .par_iter()
-        .map(|&(s, mode)| {
-            let b = &bounds[s];
-            let ctx = ModeJob {
-                scene,
-                footprints: &footprints,
-                obstacle: b.obstacle,
-                start: b.start,
-                end: b.end,
-                orientations: (poses[s].1, poses[s + 1].1),
-                q_start: &configs[s],
-                q_end: &configs[s + 1],
-                opts,
-            };
-            // A numerical failure of one mode (a fit without a Cholesky factor, an Algorithm 1
-            // error) excludes that mode with the error as its reason; it is not the task's end.
-            let attempt = |scale: f64| {
-                prepare_mode(&ctx, mode, demos.get(mode), scale).unwrap_or_else(|e| {
-                    let why = match e {
-                        Error::NoSolution(m) => m,
-                        other => format!("the ProMP fit failed: {other}"),
-                    };
-                    ModePlan::excluded(mode, format!("{}: {why}", mode.name()))
-                })
-            };
-            let mut m = attempt(1.0);
-            // The paper's remedy when its grid holds no safe trajectory ("increasing the
-            // via-point number"): one retry with the grid's ranges doubled. Modes that cannot
-            // pass for geometric reasons (above out of reach) are not retried.
-            if m.excluded.is_some() && m.training.grid > 0 && WIDER_GRID_SCALE > 1.0 {
-                let wider = attempt(WIDER_GRID_SCALE);
-                if wider.excluded.is_none() {
-                    m = wider;
-                } else if let Some(r) = &mut m.excluded {
-                    r.push_str(&format!(
-                        "; also with the grid's ranges ×{WIDER_GRID_SCALE}"
-                    ));
+    let prepare_all = |configs: &[Vec<f64>]| -> Vec<ModePlan> {
+        jobs.par_iter()
+            .map(|&(s, mode)| {
+                let b = &bounds[s];
+                let ctx = ModeJob {
+                    scene,
+                    footprints: &footprints,
+                    obstacle: b.obstacle,
+                    start: b.start,
+                    end: b.end,
+                    orientations: (poses[s].1, poses[s + 1].1),
+                    q_start: &configs[s],
+                    q_end: &configs[s + 1],
+                    opts,
+                };
+                // A numerical failure of one mode (a fit without a Cholesky factor, an Algorithm 1
+                // error) excludes that mode with the error as its reason; it is not the task's end.
+                let attempt = |scale: f64| {
+                    prepare_mode(&ctx, mode, demos.get(mode), scale).unwrap_or_else(|e| {
+                        let why = match e {
+                            Error::NoSolution(m) => m,
+                            other => format!("the ProMP fit failed: {other}"),
+                        };
+                        ModePlan::excluded(mode, format!("{}: {why}", mode.name()))
+                    })
+                };
+                let mut m = attempt(1.0);
+                // The paper's remedy when its grid holds no safe trajectory ("increasing the
+                // via-point number"): one retry with the grid's ranges doubled. Modes that cannot
+                // pass for geometric reasons (above out of reach) are not retried.
+                if m.excluded.is_some() && m.training.grid > 0 && WIDER_GRID_SCALE > 1.0 {
+                    let wider = attempt(WIDER_GRID_SCALE);
+                    if wider.excluded.is_none() {
+                        m = wider;
+                    } else if let Some(r) = &mut m.excluded {
+                        r.push_str(&format!(
+                            "; also with the grid's ranges ×{WIDER_GRID_SCALE}"
+                        ));
+                    }
                 }
-            }
-            observer.event(&AdaptEvent::ModeDone {
-                segment: s,
-                mode: &m,
+                observer.event(&AdaptEvent::ModeDone {
+                    segment: s,
+                    mode: &m,
+                });
+                m
+            })
+            .collect()
+    };
+    let all_excluded = |done: &[ModePlan]| {
+        done.chunks(Mode::ALL.len())
+            .filter(|c| c.iter().all(|m| m.excluded.is_some()))
+            .count()
+    };
+    let mut configs = boundary_configs(BoundaryPolicy::Near)?;
+    let mut done = prepare_all(&configs);
+    // A segment with every mode excluded may owe it to a boundary configuration that clears an
+    // obstacle by millimetres (every trajectory into it collides just before the boundary):
+    // the boundaries are made again with the clearance preference, and that plan is kept when it
+    // leaves fewer segments without a mode.
+    if all_excluded(&done) > 0 {
+        let wide = boundary_configs(BoundaryPolicy::Wide)?;
+        if wide != configs {
+            observer.event(&AdaptEvent::Segments {
+                n_segments: bounds.len(),
             });
-            m
-        })
-        .collect();
+            let again = prepare_all(&wide);
+            if all_excluded(&again) < all_excluded(&done) {
+                configs = wide;
+                done = again;
+            }
+        }
+    }
     let mut modes = done.into_iter();
     let segments = bounds
         .iter()
