@@ -109,8 +109,9 @@ const BOUNDARY_ASCENT_MIN_STEP_RAD: f64 = 0.002;
 /// Obstacle clearance a boundary configuration should have (m): the steps of the segments that
 /// meet at a boundary pass within a few centimetres of its configuration, so a configuration
 /// that clears an obstacle by a millimetre leaves every trajectory into it colliding just before
-/// the boundary. Under [`BoundaryPolicy::Wide`] a clear solution below this is widened by the
-/// null-space ascent, and the widest is kept when none reaches it.
+/// the boundary. When the offline stage remakes the boundaries with the clearance preference
+/// (see [`plan`](super::plan())), a clear solution below this is widened by the null-space
+/// ascent, and the widest is kept when none reaches it.
 pub const BOUNDARY_CLEARANCE_M: f64 = 0.02;
 
 /// Where a clearance ascent ended.
