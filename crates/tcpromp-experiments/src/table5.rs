@@ -5,7 +5,10 @@
 //!
 //! Cases: [`VARIED_CONFIGURATIONS`] (30) configurations per scenario (hazardous, infinitely high,
 //! varying) from [`varied_scene`]; `--quick` uses [`QUICK_CONFIGURATIONS`]. Per case, our offline
-//! stage ([`tcpromp::adapt::plan()`]) runs once and is timed (`offline_time_s`); the online stage is
+//! stage ([`tcpromp::adapt::plan()`]) runs once and is timed (`offline_time_s`), through
+//! [`plan_cached_timed`]: a scene that `experiment paper` already planned with the same options
+//! (Table 4's Algorithm-2 column, `experiment adapt`'s varied configurations) is not planned again,
+//! and its `offline_time_s` is the time of that first planning. The online stage is
 //! one [`Executor::execute`] (the executor's construction included in its time). All methods get
 //! the same start and goal joint configurations: the plan's boundary configurations of the
 //! first and last segment (the IK of the scene's start and end poses by
@@ -38,6 +41,7 @@
 //! Files: this one runs the trials; `table5/modes.rs` classifies passes, `table5/records.rs`
 //! makes the rows and writes them, `table5/figure.rs` draws Figure 7b.
 
+use crate::adapt::{PlanOutcome, plan_cached_timed};
 use crate::plot::{Circle, Figure, MarkerShape, Markers, Panel, Rect, Series, Stroke};
 use crate::scenarios::{VARIED_CONFIGURATIONS, VariedScenario, varied_scene};
 use crate::{ExperimentOptions, ExperimentSummary, Outputs, Result};
@@ -47,9 +51,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tcpromp::adapt::fine_tune::footprint;
-use tcpromp::adapt::{AdaptOptions, AdaptScene, Demonstrations, Executor, NoObserver, Plan, plan};
+use tcpromp::adapt::{AdaptOptions, AdaptScene, Executor};
 use tcpromp::check::CheckSettings;
-use tcpromp::demo::DEFAULT_N_STEPS;
 use tcpromp::geometry::{Cylinder, Obstacle};
 use tcpromp::scene::Scene;
 use tcpromp_baselines::planner::{
@@ -68,37 +71,34 @@ pub use records::{ModeCounts, Table5Row, mode_counts, rows, write};
 
 /// Configurations per scenario with `--quick`.
 pub const QUICK_CONFIGURATIONS: usize = 2;
-/// Seed of the synthetic demonstrations of our method (as in `experiment adapt`).
-pub const DEMO_SEED: u64 = 7;
+/// Seed of the synthetic demonstrations of our method (the one of `experiment adapt`, whose plan
+/// cache Table 5 shares).
+pub const DEMO_SEED: u64 = crate::adapt::DEMO_SEED;
 
 /// Algorithm 2 behind [`MotionPlanner`]: the offline plan of one scene, made once by
 /// [`Ours::prepare`]; each [`MotionPlanner::plan`] call is one online execution.
 pub struct Ours {
     scene: AdaptScene,
-    plan: std::result::Result<Plan, String>,
-    /// Wall-clock time of the offline stage (s).
+    plan: PlanOutcome,
+    /// Wall-clock time of the offline stage (s); for a plan reused from the process's cache, the
+    /// time of its first making.
     pub offline_s: f64,
 }
 
 impl Ours {
-    /// Runs the offline stage of Algorithm 2 on `scene` (timed). "No safe movement" is kept as
-    /// the reason every later execution fails, not an error.
+    /// Runs the offline stage of Algorithm 2 on `scene` (timed), or takes the plan the process
+    /// already made of the same scene with the same options ([`plan_cached_timed`]). "No safe
+    /// movement" is kept as the reason every later execution fails, not an error.
     ///
     /// # Errors
-    /// Bad scene data (see [`AdaptScene::from_scene`] and [`plan()`]).
+    /// Bad scene data (see [`AdaptScene::from_scene`] and [`tcpromp::adapt::plan()`]).
     pub fn prepare(scene: &Scene, opts: &AdaptOptions) -> Result<Self> {
-        let clock = Instant::now();
         let s = AdaptScene::from_scene(scene)?;
-        let demos = Demonstrations::synthetic(DEMO_SEED, DEFAULT_N_STEPS)?;
-        let p = match plan(&s, &demos, opts, &NoObserver) {
-            Ok(p) => Ok(p),
-            Err(tcpromp::Error::NoSolution(reason)) => Err(reason),
-            Err(e) => return Err(e.into()),
-        };
+        let (plan, _reused, offline_s) = plan_cached_timed(&s, opts)?;
         Ok(Ours {
             scene: s,
-            plan: p,
-            offline_s: clock.elapsed().as_secs_f64(),
+            plan,
+            offline_s,
         })
     }
 

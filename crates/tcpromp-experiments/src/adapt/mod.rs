@@ -79,6 +79,8 @@ pub const EXECUTIONS: usize = 100;
 pub const QUICK_EXECUTIONS: usize = 10;
 /// Grid values per axis of `--quick` plans (the default is [`AdaptOptions::default`]'s 4).
 pub const QUICK_GRID_PER_AXIS: usize = 3;
+/// Seed of the synthetic demonstrations of every plan of the experiments ([`plan_cached`]).
+pub const DEMO_SEED: u64 = 7;
 /// Executions whose tool paths a figure draws at most.
 pub const FIGURE_PATHS: usize = 100;
 
@@ -95,7 +97,8 @@ pub fn adapt_options(quick: bool) -> AdaptOptions {
 /// A plan, or the reason the offline stage found no safe movement.
 pub type PlanOutcome = std::result::Result<Arc<Plan>, String>;
 
-type PlanCache = Mutex<HashMap<String, PlanOutcome>>;
+/// A cached outcome and the wall-clock time (s) its offline stage took when it was made.
+type PlanCache = Mutex<HashMap<String, (PlanOutcome, f64)>>;
 
 fn cache() -> &'static PlanCache {
     static CACHE: OnceLock<PlanCache> = OnceLock::new();
@@ -110,23 +113,38 @@ fn cache() -> &'static PlanCache {
 /// # Errors
 /// Bad data in the scene (not "no safe movement").
 pub fn plan_cached(scene: &AdaptScene, opts: &AdaptOptions) -> Result<(PlanOutcome, bool)> {
+    plan_cached_timed(scene, opts).map(|(p, cached, _)| (p, cached))
+}
+
+/// As [`plan_cached`], with the wall-clock time (s) of the offline stage (the synthetic
+/// demonstrations and [`plan()`]) when the outcome was made, also for a reused outcome and for
+/// "no safe movement" (Table 5's `offline_time_s`).
+///
+/// # Errors
+/// As [`plan_cached`].
+pub fn plan_cached_timed(
+    scene: &AdaptScene,
+    opts: &AdaptOptions,
+) -> Result<(PlanOutcome, bool, f64)> {
     let key = format!(
         "{}|grid {}|basis {}|resamples {}",
         scene.fingerprint, opts.grid_per_axis, opts.n_basis, opts.max_resamples
     );
-    if let Some(p) = cache().lock().ok().and_then(|c| c.get(&key).cloned()) {
-        return Ok((p, true));
+    if let Some((p, t)) = cache().lock().ok().and_then(|c| c.get(&key).cloned()) {
+        return Ok((p, true, t));
     }
-    let demos = Demonstrations::synthetic(7, DEFAULT_N_STEPS)?;
+    let clock = std::time::Instant::now();
+    let demos = Demonstrations::synthetic(DEMO_SEED, DEFAULT_N_STEPS)?;
     let outcome = match plan(scene, &demos, opts, &NoObserver) {
         Ok(p) => Ok(Arc::new(p)),
         Err(tcpromp::Error::NoSolution(reason)) => Err(reason),
         Err(e) => return Err(e.into()),
     };
+    let took = clock.elapsed().as_secs_f64();
     if let Ok(mut c) = cache().lock() {
-        c.insert(key, outcome.clone());
+        c.insert(key, (outcome.clone(), took));
     }
-    Ok((outcome, false))
+    Ok((outcome, false, took))
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
