@@ -288,7 +288,11 @@ mod tests {
         for i in 0..4 {
             assert!(l[(i, i)] > 0.0, "diagonal {i}: {}", l[(i, i)]);
             for j in i + 1..4 {
-                assert_eq!(l[(i, j)], 0.0);
+                assert_eq!(
+                    l[(i, j)].abs().to_bits(),
+                    0,
+                    "({i}, {j}) above the diagonal"
+                );
             }
         }
         let back = &l * l.transpose();
