@@ -43,6 +43,9 @@ fn main() {
                     continue;
                 }
             };
+            if std::env::var("BENCH_REFIT").is_ok() {
+                bench_refit(&p, &opts, &refit_opts);
+            }
             if std::env::var("DIAG_PASSES").is_ok() {
                 diag(&p, &opts, &refit_opts);
             }
@@ -167,4 +170,22 @@ fn diag(p: &problems::Problem, opts: &Algorithm1Options, refit_opts: &RefitOptio
                 .collect::<Vec<_>>()
         );
     }
+}
+
+/// Times 20 refits of the prior to the first pass's targets (min and median, ms).
+fn bench_refit(p: &problems::Problem, opts: &Algorithm1Options, refit_opts: &RefitOptions) {
+    let mut o = opts.clone();
+    o.redetect.rounds = 0;
+    let r = optimize_promp(&p.promp, &p.task, &o, refit_opts).unwrap();
+    let targets = &r.marginals.marginals;
+    let mut times: Vec<f64> = (0..20)
+        .map(|_| {
+            let t0 = std::time::Instant::now();
+            let out = tcpromp::optimize::promp::refit_promp(&p.promp, targets, refit_opts).unwrap();
+            std::hint::black_box(out);
+            1e3 * t0.elapsed().as_secs_f64()
+        })
+        .collect();
+    times.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    println!("  refit: min {:.2} ms, median {:.2} ms", times[0], times[10]);
 }
