@@ -187,5 +187,8 @@ fn bench_refit(p: &problems::Problem, opts: &Algorithm1Options, refit_opts: &Ref
         })
         .collect();
     times.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    println!("  refit: min {:.2} ms, median {:.2} ms", times[0], times[10]);
+    println!(
+        "  refit: min {:.2} ms, median {:.2} ms",
+        times[0], times[10]
+    );
 }
