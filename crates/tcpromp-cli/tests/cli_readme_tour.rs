@@ -169,4 +169,25 @@ fn the_readme_tour_runs_as_written() {
         .collect();
     top.sort();
     assert_eq!(top, ["data", "problems", "scenes", "tour"], "{top:?}");
+    // `.ci/run` checks the report of the tour's `experiment paper --quick` (the same run it would
+    // otherwise repeat in release): with TCPROMP_TOUR_OUT set, the tour's `tour/out` is copied there.
+    if let Some(keep) = std::env::var_os("TCPROMP_TOUR_OUT") {
+        copy_dir(&dir.path().join("tour/out"), Path::new(&keep));
+    }
+}
+
+/// Copies the folder `from` into `to` (created), recursively.
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap_or_else(|e| panic!("{}: {e}", to.display()));
+    for e in std::fs::read_dir(from).unwrap_or_else(|e| panic!("{}: {e}", from.display())) {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), &target).unwrap_or_else(|err| {
+                panic!("{} -> {}: {err}", e.path().display(), target.display())
+            });
+        }
+    }
 }
