@@ -84,6 +84,15 @@ impl AdaptObserver for Progress {
                 self.bar.set_length(3 * n_segments);
                 self.line(format!("offline: {n_segments} segment(s), 3 modes each"));
             }
+            AdaptEvent::RetryWiderBoundaries {
+                segments_without_mode,
+            } => {
+                self.bar.set(0, "offline, second attempt");
+                self.line(format!(
+                    "offline: {segments_without_mode} segment(s) with every mode excluded; \
+                     boundary configurations made again preferring obstacle clearance"
+                ));
+            }
             AdaptEvent::ModeDone { segment, mode } => {
                 self.bar.inc();
                 self.line(match &mode.excluded {

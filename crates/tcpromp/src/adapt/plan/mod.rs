@@ -22,7 +22,7 @@
 //! boundaries are made again preferring [`BOUNDARY_CLEARANCE_M`] of obstacle clearance (a
 //! configuration that clears an obstacle by a millimetre leaves every trajectory into it
 //! colliding), and that plan is kept when fewer segments are left without a mode; the observer
-//! then sees a second [`AdaptEvent::Segments`] and every mode again.
+//! then sees [`AdaptEvent::RetryWiderBoundaries`] and every mode again.
 //!
 //! | file | what |
 //! |---|---|
@@ -184,14 +184,15 @@ pub fn plan(
     // obstacle by millimetres (every trajectory into it collides just before the boundary):
     // the boundaries are made again with the clearance preference, and that plan is kept when it
     // leaves fewer segments without a mode.
-    if all_excluded(&done) > 0 {
+    let without_mode = all_excluded(&done);
+    if without_mode > 0 {
         let wide = boundary_configs(BoundaryPolicy::Wide)?;
         if wide != configs {
-            observer.event(&AdaptEvent::Segments {
-                n_segments: bounds.len(),
+            observer.event(&AdaptEvent::RetryWiderBoundaries {
+                segments_without_mode: without_mode,
             });
             let again = prepare_all(&wide);
-            if all_excluded(&again) < all_excluded(&done) {
+            if all_excluded(&again) < without_mode {
                 configs = wide;
                 done = again;
             }

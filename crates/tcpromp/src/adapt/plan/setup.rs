@@ -166,6 +166,13 @@ pub enum AdaptEvent<'a> {
         /// Number of segments.
         n_segments: usize,
     },
+    /// Some segment has every mode excluded, so the boundary configurations are made again
+    /// preferring obstacle clearance and every segment is prepared again (its modes follow as
+    /// [`AdaptEvent::ModeDone`]; the plan keeps whichever attempt leaves fewer such segments).
+    RetryWiderBoundaries {
+        /// Number of segments that had every mode excluded in the first attempt.
+        segments_without_mode: usize,
+    },
     /// One mode of one segment is prepared (or excluded).
     ModeDone {
         /// Segment index.
