@@ -3,22 +3,48 @@
 
 use super::*;
 
+impl Sizes {
+    /// The Cartesian index of repeller pair `i` (after the waypoints and walls).
+    fn pair(&self, i: usize) -> usize {
+        self.nw + self.nwall + i
+    }
+
+    /// Where Cartesian constraint `c`'s gradient row starts (after the `nr` joint-range rows).
+    fn row(&self, c: usize) -> usize {
+        (self.nr + c) * self.nd
+    }
+}
+
+/// A point's factor in every gradient term of a constraint, w_s (∂F/∂E + 2 ∂F/∂V (c_s − E)),
+/// from its weight `w`, the constraint's partials `pr`, its value `c` there and its mean `e`.
+#[inline(always)]
+fn chain_factor(w: f64, pr: &MomentProbability, c: f64, e: f64) -> f64 {
+    w * (pr.d_mean + 2.0 * pr.d_var * (c - e))
+}
+
+/// One constraint's accumulators, ∂F/∂μ then ∂F/∂log σ, `nd` each, zeroed.
+fn zeroed_accumulators(acc: &mut [f64], nd: usize) -> (&mut [f64], &mut [f64]) {
+    let (gm, gl) = acc.split_at_mut(nd);
+    let gl = &mut gl[..nd];
+    gm.fill(0.0);
+    gl.fill(0.0);
+    (gm, gl)
+}
+
 impl StepConstraints {
+    /// What every gradient pass reads: the sizes, the points' weights and the dofs' σ.
+    fn gradient_inputs<'a>(&'a self, sigma: &'a [f64]) -> (Sizes, &'a [f64], &'a [f64]) {
+        let z = self.sizes();
+        (z, &self.points.weights[..z.np], &sigma[..z.nd])
+    }
+
     /// Gradients of the active waypoints and walls.
     #[inline(never)]
     pub(super) fn point_gradients(&self, sigma: &[f64], out: &mut Evaluation, sc: &mut Scratch) {
-        let Sizes {
-            nd,
-            np,
-            nr,
-            nw,
-            nwall,
-            ..
-        } = self.sizes();
-        let weights = &self.points.weights[..np];
-        let sigma = &sigma[..nd];
+        let (z, weights, sigma) = self.gradient_inputs(sigma);
+        let (nd, np, nw) = (z.nd, z.np, z.nw);
         let mut jac_frame = usize::MAX;
-        for c in 0..nw + nwall {
+        for c in 0..nw + z.nwall {
             let pr = sc.partials[c];
             if !active(&pr) {
                 continue;
@@ -57,7 +83,7 @@ impl StepConstraints {
             }
             let (e, _) = sc.moments[c];
             let vals = &sc.values[c * np..(c + 1) * np];
-            let row = (nr + c) * nd;
+            let row = z.row(c);
             let dir_at = |s: usize| {
                 if c < nw {
                     let w = &self.waypoints[c];
@@ -73,7 +99,7 @@ impl StepConstraints {
                 let (mut gm, mut gl) = ([0.0; LANES], [0.0; LANES]);
                 for (s, l) in sc.jac_lanes[..np].iter().enumerate() {
                     let dir = dir_at(s);
-                    let a = weights[s] * (pr.d_mean + 2.0 * pr.d_var * (vals[s] - e));
+                    let a = chain_factor(weights[s], &pr, vals[s], e);
                     let g = directional_lanes(l, &[dir.x, dir.y, dir.z], a);
                     for k in 0..LANES {
                         gm[k] += g[k];
@@ -83,13 +109,10 @@ impl StepConstraints {
                 store_row(out, row, &gm[..nd], &gl[..nd]);
                 continue;
             }
-            let (gm, gl) = sc.acc.split_at_mut(nd);
-            let gl = &mut gl[..nd];
-            gm.fill(0.0);
-            gl.fill(0.0);
+            let (gm, gl) = zeroed_accumulators(&mut sc.acc, nd);
             for s in 0..np {
                 let dir = dir_at(s);
-                let a = weights[s] * (pr.d_mean + 2.0 * pr.d_var * (vals[s] - e));
+                let a = chain_factor(weights[s], &pr, vals[s], e);
                 let u = &self.points.offset(s)[..nd];
                 let jac = &sc.point_jac[s * nd..(s + 1) * nd];
                 for k in 0..nd {
@@ -110,16 +133,8 @@ impl StepConstraints {
         out: &mut Evaluation,
         sc: &mut Scratch,
     ) {
-        let Sizes {
-            nd,
-            np,
-            nr,
-            nw,
-            nwall,
-            n_pairs,
-        } = self.sizes();
-        let weights = &self.points.weights[..np];
-        let sigma = &sigma[..nd];
+        let (z, weights, sigma) = self.gradient_inputs(sigma);
+        let (nd, np, n_pairs) = (z.nd, z.np, z.n_pairs);
         // ∂c/∂q_k = nᵀ (a_k × (p − o_k)) = a_k · (p × n) + (o_k × a_k) · n for a revolute
         // dof (a_k axis, o_k origin), nᵀ a_k for a prismatic one, 0 for dofs after the
         // witness's frame: one cross product per pair instead of one per dof.
@@ -156,7 +171,7 @@ impl StepConstraints {
         let prefix_revolute =
             !prismatic.contains(&true) && dof_frames.windows(2).all(|f| f[0] <= f[1]);
         for i in 0..n_pairs {
-            let c = nw + nwall + i;
+            let c = z.pair(i);
             let pr = sc.partials[c];
             if !active(&pr) {
                 continue;
@@ -164,7 +179,7 @@ impl StepConstraints {
             let (e, _) = sc.moments[c];
             let period = self.pair_period.get(i).copied().unwrap_or(0);
             if period > 0 {
-                let row = (nr + c) * nd;
+                let row = z.row(c);
                 let (gm, gl) = periodic_pair_gradient(
                     PairTerms {
                         i,
@@ -184,17 +199,14 @@ impl StepConstraints {
                 store_row(out, row, &gm[..nd], &gl[..nd]);
                 continue;
             }
-            let (gm, gl) = sc.acc.split_at_mut(nd);
-            let gl = &mut gl[..nd];
-            gm.fill(0.0);
-            gl.fill(0.0);
+            let (gm, gl) = zeroed_accumulators(&mut sc.acc, nd);
             let vals = &sc.values[c * np..(c + 1) * np];
             sc.terms.resize(np * nd, (0.0, 0.0));
             for s in 0..np {
                 let w = sc.witnesses[s * n_pairs + i];
-                if prefix_revolute {
-                    // Sorted dof frames: the dofs moving the witness's frame are a prefix.
-                    let nk = dof_frames.partition_point(|&f| f <= w.frame);
+                // Sorted dof frames: the dofs moving the witness's frame are a prefix.
+                let prefix = prefix_revolute.then(|| dof_frames.partition_point(|&f| f <= w.frame));
+                if let Some(nk) = prefix {
                     let rep = self.pair_reps.get(i * np + s).copied().unwrap_or(s);
                     if rep != s && weights[rep].to_bits() == weights[s].to_bits() {
                         // Same witness, value, weight, and (on these dofs) axes, origins and
@@ -206,11 +218,13 @@ impl StepConstraints {
                         }
                         continue;
                     }
-                    let pxn = w.point.cross(&w.normal);
-                    let a = weights[s] * (pr.d_mean + 2.0 * pr.d_var * (vals[s] - e));
-                    let u = &self.points.offset(s)[..nd];
-                    let axes = &sc.kins[s].axes[..nd];
-                    let oxa = &sc.origin_x_axis[s * nd..(s + 1) * nd];
+                }
+                let pxn = w.point.cross(&w.normal);
+                let a = chain_factor(weights[s], &pr, vals[s], e);
+                let u = &self.points.offset(s)[..nd];
+                let axes = &sc.kins[s].axes[..nd];
+                let oxa = &sc.origin_x_axis[s * nd..(s + 1) * nd];
+                if let Some(nk) = prefix {
                     let terms = &mut sc.terms[s * nd..(s + 1) * nd];
                     for k in 0..nk {
                         let g = a * (axes[k].dot(&pxn) + oxa[k].dot(&w.normal));
@@ -221,11 +235,6 @@ impl StepConstraints {
                     }
                     continue;
                 }
-                let pxn = w.point.cross(&w.normal);
-                let a = weights[s] * (pr.d_mean + 2.0 * pr.d_var * (vals[s] - e));
-                let u = &self.points.offset(s)[..nd];
-                let axes = &sc.kins[s].axes[..nd];
-                let oxa = &sc.origin_x_axis[s * nd..(s + 1) * nd];
                 for k in 0..nd {
                     if dof_frames[k] > w.frame {
                         continue;
@@ -240,8 +249,7 @@ impl StepConstraints {
                     gl[k] += g * u[k] * sigma[k];
                 }
             }
-            let row = (nr + c) * nd;
-            store_row(out, row, gm, gl);
+            store_row(out, z.row(c), gm, gl);
         }
     }
 
@@ -253,16 +261,8 @@ impl StepConstraints {
         out: &mut Evaluation,
         sc: &mut Scratch,
     ) {
-        let Sizes {
-            nd,
-            np,
-            nr,
-            nw,
-            nwall,
-            n_pairs,
-        } = self.sizes();
-        let weights = &self.points.weights[..np];
-        let sigma = &sigma[..nd];
+        let (z, weights, sigma) = self.gradient_inputs(sigma);
+        let (nd, np, n_pairs) = (z.nd, z.np, z.n_pairs);
         let r = self
             .repellers
             .as_ref()
@@ -272,14 +272,14 @@ impl StepConstraints {
             let u = self.points.offset(s);
             r.clearances(kin, &mut sc.clearance, Some(&mut sc.clearance_grad));
             for i in 0..n_pairs {
-                let c = nw + nwall + i;
+                let c = z.pair(i);
                 let pr = sc.partials[c];
                 if !active(&pr) {
                     continue;
                 }
                 let (e, _) = sc.moments[c];
-                let a = w_s * (pr.d_mean + 2.0 * pr.d_var * (sc.values[c * np + s] - e));
-                let row = (nr + c) * nd;
+                let a = chain_factor(*w_s, &pr, sc.values[c * np + s], e);
+                let row = z.row(c);
                 for k in 0..nd {
                     let g = a * sc.clearance_grad[i * nd + k];
                     out.grad_mu[row + k] += g;
