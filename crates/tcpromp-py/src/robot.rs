@@ -1,5 +1,6 @@
 //! `Robot` (a serial chain: the built-in xArm7 or a URDF), forward and inverse kinematics; the
-//! module-level `fk` / `ik` use the built-in xArm7 with gripper (as `tcpromp fk` / `tcpromp ik`).
+//! module-level `fk` / `ik` / `ik_path` are the bound methods of one built-in xArm7 with gripper
+//! (as `tcpromp fk` / `tcpromp ik`).
 
 use crate::NoSolution;
 use crate::convert::{lib, matrix, run, vector};
@@ -110,144 +111,6 @@ fn target(pose: &Bound<'_, PyAny>, position_only: bool) -> PyResult<IkTarget> {
     })
 }
 
-impl Robot {
-    fn fk_impl<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-        let chain = &*self.chain;
-        // Fast path: one configuration as a float64 array (the call overhead is measured).
-        if let Ok(a) = q.extract::<numpy::PyReadonlyArray1<'_, f64>>() {
-            let qv = a
-                .as_slice()
-                .map(<[f64]>::to_vec)
-                .unwrap_or_else(|_| a.as_array().to_vec());
-            joints(chain, &qv, "q")?;
-            let mut k = Kinematics::new(chain);
-            chain.fk_into(&qv, &mut k);
-            return Ok(pose_array(py, k.tool()).into_any());
-        }
-        let as_np = py
-            .import("numpy")?
-            .call_method1("asarray", (q, "float64"))
-            .map_err(|e| PyValueError::new_err(format!("q: not an array of numbers ({e})")))?;
-        let ndim = as_np.getattr("ndim")?.extract::<usize>()?;
-        if ndim == 1 {
-            let qv = vector(&as_np, "q")?;
-            joints(chain, &qv, "q")?;
-            return Ok(pose_array(py, lib(chain.fk(&qv))?.tool()).into_any());
-        }
-        let m = matrix(&as_np, "q")?;
-        let mut out = Array3::zeros((m.nrows(), 4, 4));
-        let mut k = Kinematics::new(chain);
-        for i in 0..m.nrows() {
-            let row: Vec<f64> = m.row(i).iter().copied().collect();
-            joints(chain, &row, &format!("q row {i}"))?;
-            chain.fk_into(&row, &mut k);
-            write_pose(
-                k.tool(),
-                &mut out.index_axis_mut(numpy::ndarray::Axis(0), i),
-            );
-        }
-        Ok(out.into_pyarray(py).into_any())
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn ik_impl<'py>(
-        &self,
-        py: Python<'py>,
-        pose: &Bound<'py, PyAny>,
-        initial: Option<&Bound<'py, PyAny>>,
-        position_only: bool,
-        restarts: usize,
-        seed: u64,
-    ) -> PyResult<Bound<'py, PyAny>> {
-        let chain = self.chain.clone();
-        let target = target(pose, position_only)?;
-        let (initial, options) = ik_setup(&chain, initial, restarts, seed)?;
-        let (tol_p, tol_r) = (options.position_tolerance_m, options.rotation_tolerance_rad);
-        let report = run(py, || {
-            IkSolver::new(&chain, options)?.solve(&target, &initial)
-        })?;
-        if report.converged() {
-            return Ok(numpy::PyArray1::from_vec(py, report.q).into_any());
-        }
-        let names = chain.dof_names();
-        let active: Vec<&str> = report.bounds_active.iter().map(|&d| names[d]).collect();
-        let why = match report.status {
-            IkStatus::BoundsActive => {
-                format!("joints {} are held at their limits", active.join(", "))
-            }
-            _ => "the solver found no configuration closer to the target".to_string(),
-        };
-        let err = NoSolution::new_err(format!(
-            "IK did not converge after {} restarts ({why}): position error {:.4} mm (tolerance \
-             {:.4} mm), rotation error {:.4} mrad (tolerance {:.4} mrad); the pose may be out of \
-             reach — try another initial or more restarts",
-            report.restarts,
-            report.position_error_m * 1e3,
-            tol_p * 1e3,
-            report.rotation_error_rad * 1e3,
-            tol_r * 1e3
-        ));
-        let value = err.value(py);
-        value.setattr("q", numpy::PyArray1::from_vec(py, report.q.clone()))?;
-        value.setattr("report", crate::convert::record_to_py(py, &report)?)?;
-        Err(err)
-    }
-    fn ik_path_impl<'py>(
-        &self,
-        py: Python<'py>,
-        poses: &Bound<'py, PyAny>,
-        initial: Option<&Bound<'py, PyAny>>,
-        position_only: bool,
-        restarts: usize,
-        seed: u64,
-    ) -> PyResult<Bound<'py, PyAny>> {
-        let chain = self.chain.clone();
-        let poses = crate::demo::demo_from(poses)?;
-        let (initial, options) = ik_setup(&chain, initial, restarts, seed)?;
-        let (report, times) = run(py, || {
-            let targets = poses
-                .positions
-                .iter()
-                .enumerate()
-                .map(|(i, p)| match (&poses.orientations, position_only) {
-                    (Some(o), false) => {
-                        IkTarget::pose_wxyz([p.x, p.y, p.z], [o[i].w, o[i].i, o[i].j, o[i].k])
-                    }
-                    _ => IkTarget::position([p.x, p.y, p.z]),
-                })
-                .collect::<tcpromp::Result<Vec<_>>>()?;
-            Ok((
-                chain.ik_trajectory(&targets, &initial, options)?,
-                poses.times_s.clone(),
-            ))
-        })?;
-        let failed = report.failed_steps();
-        if let Some(&first) = failed.first() {
-            let s = &report.steps[first];
-            let list: Vec<String> = failed.iter().map(|i| i.to_string()).collect();
-            return Err(NoSolution::new_err(format!(
-                "{} of {} steps did not converge (steps {}; step {first}: {:?}, position error \
-                 {:.6} m, rotation error {:.6} rad)",
-                failed.len(),
-                report.steps.len(),
-                list.join(", "),
-                s.status,
-                s.position_error_m,
-                s.rotation_error_rad
-            )));
-        }
-        let n = chain.n_dofs();
-        let values: Vec<f64> = report
-            .steps
-            .iter()
-            .flat_map(|s| s.q.iter().copied())
-            .collect();
-        let q = nalgebra::DMatrix::from_row_slice(report.steps.len(), n, &values);
-        let inner = lib(tcpromp::trajectory::JointTrajectory::new(times, q))?;
-        Ok(Bound::new(py, crate::scene::PyJointTrajectory { inner })?.into_any())
-    }
-}
-
 #[pymethods]
 impl Robot {
     /// A built-in robot by name: `xarm7` (with the xArm Gripper, tool link_tcp) or
@@ -328,7 +191,41 @@ impl Robot {
     /// Tool pose (4 × 4 homogeneous matrix in the base frame, m) of q; for q of shape
     /// (steps, n_dofs) an array (steps, 4, 4). q must be within the joint limits.
     fn fk<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-        self.fk_impl(py, q)
+        let chain = &*self.chain;
+        // Fast path: one configuration as a float64 array (the call overhead is measured).
+        if let Ok(a) = q.extract::<numpy::PyReadonlyArray1<'_, f64>>() {
+            let qv = a
+                .as_slice()
+                .map(<[f64]>::to_vec)
+                .unwrap_or_else(|_| a.as_array().to_vec());
+            joints(chain, &qv, "q")?;
+            let mut k = Kinematics::new(chain);
+            chain.fk_into(&qv, &mut k);
+            return Ok(pose_array(py, k.tool()).into_any());
+        }
+        let as_np = py
+            .import("numpy")?
+            .call_method1("asarray", (q, "float64"))
+            .map_err(|e| PyValueError::new_err(format!("q: not an array of numbers ({e})")))?;
+        let ndim = as_np.getattr("ndim")?.extract::<usize>()?;
+        if ndim == 1 {
+            let qv = vector(&as_np, "q")?;
+            joints(chain, &qv, "q")?;
+            return Ok(pose_array(py, lib(chain.fk(&qv))?.tool()).into_any());
+        }
+        let m = matrix(&as_np, "q")?;
+        let mut out = Array3::zeros((m.nrows(), 4, 4));
+        let mut k = Kinematics::new(chain);
+        for i in 0..m.nrows() {
+            let row: Vec<f64> = m.row(i).iter().copied().collect();
+            joints(chain, &row, &format!("q row {i}"))?;
+            chain.fk_into(&row, &mut k);
+            write_pose(
+                k.tool(),
+                &mut out.index_axis_mut(numpy::ndarray::Axis(0), i),
+            );
+        }
+        Ok(out.into_pyarray(py).into_any())
     }
 
     /// Every frame's pose for one configuration: a dict link name → 4 × 4 matrix, base link
@@ -362,7 +259,38 @@ impl Robot {
         restarts: usize,
         seed: u64,
     ) -> PyResult<Bound<'py, PyAny>> {
-        self.ik_impl(py, pose, initial, position_only, restarts, seed)
+        let chain = self.chain.clone();
+        let target = target(pose, position_only)?;
+        let (initial, options) = ik_setup(&chain, initial, restarts, seed)?;
+        let (tol_p, tol_r) = (options.position_tolerance_m, options.rotation_tolerance_rad);
+        let report = run(py, || {
+            IkSolver::new(&chain, options)?.solve(&target, &initial)
+        })?;
+        if report.converged() {
+            return Ok(numpy::PyArray1::from_vec(py, report.q).into_any());
+        }
+        let names = chain.dof_names();
+        let active: Vec<&str> = report.bounds_active.iter().map(|&d| names[d]).collect();
+        let why = match report.status {
+            IkStatus::BoundsActive => {
+                format!("joints {} are held at their limits", active.join(", "))
+            }
+            _ => "the solver found no configuration closer to the target".to_string(),
+        };
+        let err = NoSolution::new_err(format!(
+            "IK did not converge after {} restarts ({why}): position error {:.4} mm (tolerance \
+             {:.4} mm), rotation error {:.4} mrad (tolerance {:.4} mrad); the pose may be out of \
+             reach — try another initial or more restarts",
+            report.restarts,
+            report.position_error_m * 1e3,
+            tol_p * 1e3,
+            report.rotation_error_rad * 1e3,
+            tol_r * 1e3
+        ));
+        let value = err.value(py);
+        value.setattr("q", numpy::PyArray1::from_vec(py, report.q.clone()))?;
+        value.setattr("report", crate::convert::record_to_py(py, &report)?)?;
+        Err(err)
     }
 
     /// Trajectory IK (`tcpromp ik-path`): a JointTrajectory (the poses' times) reaching every
@@ -379,7 +307,50 @@ impl Robot {
         restarts: usize,
         seed: u64,
     ) -> PyResult<Bound<'py, PyAny>> {
-        self.ik_path_impl(py, poses, initial, position_only, restarts, seed)
+        let chain = self.chain.clone();
+        let poses = crate::demo::demo_from(poses)?;
+        let (initial, options) = ik_setup(&chain, initial, restarts, seed)?;
+        let (report, times) = run(py, || {
+            let targets = poses
+                .positions
+                .iter()
+                .enumerate()
+                .map(|(i, p)| match (&poses.orientations, position_only) {
+                    (Some(o), false) => {
+                        IkTarget::pose_wxyz([p.x, p.y, p.z], [o[i].w, o[i].i, o[i].j, o[i].k])
+                    }
+                    _ => IkTarget::position([p.x, p.y, p.z]),
+                })
+                .collect::<tcpromp::Result<Vec<_>>>()?;
+            Ok((
+                chain.ik_trajectory(&targets, &initial, options)?,
+                poses.times_s.clone(),
+            ))
+        })?;
+        let failed = report.failed_steps();
+        if let Some(&first) = failed.first() {
+            let s = &report.steps[first];
+            let list: Vec<String> = failed.iter().map(|i| i.to_string()).collect();
+            return Err(NoSolution::new_err(format!(
+                "{} of {} steps did not converge (steps {}; step {first}: {:?}, position error \
+                 {:.6} m, rotation error {:.6} rad)",
+                failed.len(),
+                report.steps.len(),
+                list.join(", "),
+                s.status,
+                s.position_error_m,
+                s.rotation_error_rad
+            )));
+        }
+        let n = chain.n_dofs();
+        let values: Vec<f64> = report
+            .steps
+            .iter()
+            .flat_map(|s| s.q.iter().copied())
+            .collect();
+        let q = nalgebra::DMatrix::from_row_slice(report.steps.len(), n, &values);
+        let inner = lib(tcpromp::trajectory::JointTrajectory::new(times, q))?;
+        Ok(Bound::new(py, crate::scene::PyJointTrajectory { inner })?.into_any())
     }
 
     fn __repr__(&self) -> String {
@@ -392,45 +363,14 @@ impl Robot {
     }
 }
 
-/// Tool pose of the built-in xArm7 (with gripper) for q: see `Robot.fk`.
-#[pyfunction]
-fn fk<'py>(py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
-    Robot::xarm7().fk_impl(py, q)
-}
-
-/// Inverse kinematics of the built-in xArm7 (with gripper): see `Robot.ik`.
-#[pyfunction]
-#[pyo3(signature = (pose, initial = None, *, position_only = false, restarts = 20, seed = 0))]
-fn ik<'py>(
-    py: Python<'py>,
-    pose: &Bound<'py, PyAny>,
-    initial: Option<&Bound<'py, PyAny>>,
-    position_only: bool,
-    restarts: usize,
-    seed: u64,
-) -> PyResult<Bound<'py, PyAny>> {
-    Robot::xarm7().ik_impl(py, pose, initial, position_only, restarts, seed)
-}
-
-/// Trajectory IK of the built-in xArm7 (with gripper): see `Robot.ik_path`.
-#[pyfunction]
-#[pyo3(signature = (poses, initial = None, *, position_only = false, restarts = 20, seed = 0))]
-fn ik_path<'py>(
-    py: Python<'py>,
-    poses: &Bound<'py, PyAny>,
-    initial: Option<&Bound<'py, PyAny>>,
-    position_only: bool,
-    restarts: usize,
-    seed: u64,
-) -> PyResult<Bound<'py, PyAny>> {
-    Robot::xarm7().ik_path_impl(py, poses, initial, position_only, restarts, seed)
-}
-
+/// Registers `Robot` and the module-level `fk`, `ik` and `ik_path`: the bound methods of one
+/// built-in xArm7 (with gripper), so they take the same arguments as `Robot`'s.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Robot>()?;
-    m.add_function(wrap_pyfunction!(fk, m)?)?;
-    m.add_function(wrap_pyfunction!(ik, m)?)?;
-    m.add_function(wrap_pyfunction!(ik_path, m)?)?;
+    let arm = Bound::new(m.py(), Robot::xarm7())?;
+    for name in ["fk", "ik", "ik_path"] {
+        m.add(name, arm.getattr(name)?)?;
+    }
     Ok(())
 }
 
