@@ -19,91 +19,39 @@ fn demo_generalize_and_encode_reject_bad_input_without_writing_anything() {
         &["mode"],
         Some(&out),
     );
-    case(
-        &["demo", "--mode", "above", "--out", &missing],
-        2,
-        &["--out", "does not exist"],
-        Some(&missing),
-    );
-    case(
-        &["demo", "--mode", "above", "--out", &i.p("folder")],
-        2,
-        &["is a folder"],
-        None,
-    );
-    case(
-        &["demo", "--mode", "above", "--out", &out, "--start", "0,0"],
-        2,
-        &["--start"],
-        Some(&out),
-    );
-    case(
+    let (folder, no_cam) = (i.p("folder"), i.p("no/cam.json"));
+    cases(
+        &["demo", "--mode", "above", "--out"],
         &[
-            "demo", "--mode", "above", "--out", &out, "--start", "0,0,nan",
+            (&[&missing], &["--out", "does not exist"], Some(&missing)),
+            (&[&folder], &["is a folder"], None),
+            (&[&out, "--start", "0,0"], &["--start"], Some(&out)),
+            (&[&out, "--start", "0,0,nan"], &["--start"], Some(&out)),
+            (
+                &[&out, "--noise-scale", "-1"],
+                &["--noise-scale"],
+                Some(&out),
+            ),
+            (&[&missing, "--camera-frame", &cam], &["--out"], Some(&cam)),
+            (
+                &[&out, "--camera-frame", &no_cam],
+                &["--camera-frame"],
+                Some(&out),
+            ),
+            (
+                &[
+                    &out,
+                    "--start",
+                    "0.4,0,0.1",
+                    "--end",
+                    "0.4,0,0.1",
+                    "--camera-frame",
+                    &cam,
+                ],
+                &["coincide"],
+                Some(&cam),
+            ),
         ],
-        2,
-        &["--start"],
-        Some(&out),
-    );
-    case(
-        &[
-            "demo",
-            "--mode",
-            "above",
-            "--out",
-            &out,
-            "--noise-scale",
-            "-1",
-        ],
-        2,
-        &["--noise-scale"],
-        Some(&out),
-    );
-    case(
-        &[
-            "demo",
-            "--mode",
-            "above",
-            "--out",
-            &missing,
-            "--camera-frame",
-            &cam,
-        ],
-        2,
-        &["--out"],
-        Some(&cam),
-    );
-    case(
-        &[
-            "demo",
-            "--mode",
-            "above",
-            "--out",
-            &out,
-            "--camera-frame",
-            &i.p("no/cam.json"),
-        ],
-        2,
-        &["--camera-frame"],
-        Some(&out),
-    );
-    case(
-        &[
-            "demo",
-            "--mode",
-            "above",
-            "--out",
-            &out,
-            "--start",
-            "0.4,0,0.1",
-            "--end",
-            "0.4,0,0.1",
-            "--camera-frame",
-            &cam,
-        ],
-        2,
-        &["coincide"],
-        Some(&cam),
     );
     assert!(!Path::new(&out).exists());
 
@@ -118,14 +66,7 @@ fn demo_generalize_and_encode_reject_bad_input_without_writing_anything() {
             }
             case(&args, code, needles, output.or(Some(&out)));
         };
-    for (input, needle) in [
-        ("missing.csv", "missing.csv"),
-        ("folder", "folder"),
-        ("empty.csv", "empty.csv"),
-        ("bad.csv", "bad.csv:1"),
-        ("nan_tool.csv", "nan_tool.csv:2"),
-        ("j3.csv", "j3.csv:1"),
-    ] {
+    for (input, needle) in BAD_TOOL_FILES {
         generalize(&i.p(input), &[], 2, &[needle], None);
     }
     let tool = tool_csv();
@@ -136,46 +77,19 @@ fn demo_generalize_and_encode_reject_bad_input_without_writing_anything() {
         &["does not exist"],
         Some(&missing),
     );
-    generalize(&tool, &["--via", "10,0.4,0"], 2, &["--via"], None);
-    generalize(&tool, &["--via", "1.5,0.4,0,0.3"], 2, &["--via"], None);
-    generalize(&tool, &["--steps", "1"], 2, &["steps"], None);
-    generalize(&tool, &["--steps", "1000000000"], 2, &["steps"], None);
-    generalize(&tool, &["--variant", "foo"], 2, &["variant"], None);
-    generalize(
-        &tool,
-        &["--start-orientation", "1,1,0,0"],
-        2,
-        &["--start-orientation"],
-        None,
-    );
-    generalize(
-        &tool,
-        &["--camera-to-base", &i.p("missing.json")],
-        2,
-        &["missing.json"],
-        None,
-    );
-    generalize(
-        &tool,
-        &["--camera-to-base", &i.p("empty.json")],
-        2,
-        &["empty.json"],
-        None,
-    );
-    generalize(
-        &tool,
-        &["--camera-to-base", &i.p("cam3.json")],
-        2,
-        &["cam3.json"],
-        None,
-    );
-    generalize(
-        &tool,
-        &["--camera-to-base", &i.p("cam_scaled.json")],
-        2,
-        &["cam_scaled.json"],
-        None,
-    );
+    for (extra, needle) in [
+        (["--via", "10,0.4,0"], "--via"),
+        (["--via", "1.5,0.4,0,0.3"], "--via"),
+        (["--steps", "1"], "steps"),
+        (["--steps", "1000000000"], "steps"),
+        (["--variant", "foo"], "variant"),
+        (["--start-orientation", "1,1,0,0"], "--start-orientation"),
+    ] {
+        generalize(&tool, &extra, 2, &[needle], None);
+    }
+    for file in ["missing.json", "empty.json", "cam3.json", "cam_scaled.json"] {
+        generalize(&tool, &["--camera-to-base", &i.p(file)], 2, &[file], None);
+    }
 
     let promp = i.p("promp.json");
     let encode = |inputs: &[&str], extra: &[&str], needles: &[&str]| {
@@ -262,49 +176,21 @@ fn encode_refuses_sizes_beyond_the_data_and_memory_at_once() {
     let out = path(dir.path(), "p.json");
     let joints = joints_csv();
     let started = std::time::Instant::now();
-    case(
+    cases(
+        &["encode", "--trajectories", &joints, "--out", &out],
         &[
-            "encode",
-            "--trajectories",
-            &joints,
-            "--n-basis",
-            "1000",
-            "--out",
-            &out,
+            (
+                &["--n-basis", "1000"],
+                &["--n-basis 1000", "1 to 60"],
+                Some(&out),
+            ),
+            (
+                &["--n-steps", "500", "--n-basis", "1000"],
+                &["7 joints × 1000", "above the 2000"],
+                Some(&out),
+            ),
+            (&["--n-steps", "1"], &["--n-steps 1"], Some(&out)),
         ],
-        2,
-        &["--n-basis 1000", "1 to 60"],
-        Some(&out),
-    );
-    case(
-        &[
-            "encode",
-            "--trajectories",
-            &joints,
-            "--n-steps",
-            "500",
-            "--n-basis",
-            "1000",
-            "--out",
-            &out,
-        ],
-        2,
-        &["7 joints × 1000", "above the 2000"],
-        Some(&out),
-    );
-    case(
-        &[
-            "encode",
-            "--trajectories",
-            &joints,
-            "--n-steps",
-            "1",
-            "--out",
-            &out,
-        ],
-        2,
-        &["--n-steps 1"],
-        Some(&out),
     );
     // Refused before any fitting: far below the minutes the fit of 7000 weights took.
     assert!(started.elapsed().as_secs() < 60, "{:?}", started.elapsed());
@@ -314,38 +200,20 @@ fn encode_refuses_sizes_beyond_the_data_and_memory_at_once() {
 fn sample_rejects_bad_requests_without_writing_anything() {
     let i = Inputs::new();
     let out = path(i.dir.path(), "samples");
-    let promp3 = i.p("promp3.json");
-    case(
-        &["sample", "--promp", &promp3, "--out", &out],
-        2,
-        &["--mean", "--n"],
-        Some(&out),
-    );
-    // promp3 has 3 joints, the built-in robot 7.
-    case(
-        &["sample", "--promp", &promp3, "--mean", "--out", &out],
-        2,
-        &["promp3.json", "3 joints", "has 7"],
-        Some(&out),
-    );
-    case(
+    let (promp3, bad) = (i.p("promp3.json"), i.p("bad.json"));
+    cases(
+        &["sample", "--out", &out, "--promp"],
         &[
-            "sample",
-            "--promp",
-            &i.p("bad.json"),
-            "--mean",
-            "--out",
-            &out,
+            (&[&promp3], &["--mean", "--n"], Some(&out)),
+            // promp3 has 3 joints, the built-in robot 7.
+            (
+                &[&promp3, "--mean"],
+                &["promp3.json", "3 joints", "has 7"],
+                Some(&out),
+            ),
+            (&[&bad, "--mean"], &["bad.json"], Some(&out)),
+            (&[&promp3, "--n", "20000"], &["--n 20000"], Some(&out)),
         ],
-        2,
-        &["bad.json"],
-        Some(&out),
-    );
-    case(
-        &["sample", "--promp", &promp3, "--n", "20000", "--out", &out],
-        2,
-        &["--n 20000"],
-        Some(&out),
     );
     for (option, value) in [("--duration", "-1"), ("--max-acceleration", "0")] {
         case(

@@ -98,17 +98,7 @@ fn quaternions_within_1e_3_of_unit_norm_are_normalised_everywhere() {
     let dir = tempfile::tempdir().unwrap();
     let out_csv = path(dir.path(), "g.csv");
     let demo = format!("{}/../../data/demos/above.csv", env!("CARGO_MANIFEST_DIR"));
-    let base = [
-        "generalize",
-        "--demo",
-        &demo,
-        "--start",
-        "0.25,0,0.1",
-        "--end",
-        "0.55,0,0.1",
-        "--out",
-        &out_csv,
-    ];
+    let base = generalize(&demo, &out_csv);
     let ok = run(&[&base[..], &["--start-orientation", "0,0.7071,0.7071,0"]].concat());
     assert!(ok.status.success(), "{ok:?}");
     std::fs::remove_file(&out_csv).unwrap();
@@ -127,17 +117,7 @@ fn positions_beyond_100_m_are_refused_before_the_work() {
     let far = demo_with_row_x(dir.path(), "1e308");
     // The demonstration row with x = 1e308 is line 7 (header, then rows 0..5).
     case(
-        &[
-            "generalize",
-            "--demo",
-            &far,
-            "--start",
-            "0.25,0,0.1",
-            "--end",
-            "0.55,0,0.1",
-            "--out",
-            &out_csv,
-        ],
+        &generalize(&far, &out_csv),
         2,
         &["demo_x1e308.csv:7", "x = 1e308 m is beyond"],
         Some(&out_csv),
@@ -147,35 +127,17 @@ fn positions_beyond_100_m_are_refused_before_the_work() {
         ("--start", "1e308,0,0.1", "--start"),
         ("--end", "0.5,-250,0.1", "y = -250"),
     ] {
-        let mut args = vec![
-            "generalize",
-            "--demo",
-            &demo,
-            "--start",
-            "0.25,0,0.1",
-            "--end",
-            "0.55,0,0.1",
-            "--out",
-            &out_csv,
-        ];
+        let mut args = generalize(&demo, &out_csv);
         let k = args.iter().position(|a| *a == option).unwrap();
         args[k + 1] = value;
         case(&args, 2, &[option, needle], Some(&out_csv));
     }
     case(
         &[
-            "generalize",
-            "--demo",
-            &demo,
-            "--start",
-            "0.25,0,0.1",
-            "--end",
-            "0.55,0,0.1",
-            "--via",
-            "10,0.4,0,1000",
-            "--out",
-            &out_csv,
-        ],
+            &generalize(&demo, &out_csv)[..],
+            &["--via", "10,0.4,0,1000"],
+        ]
+        .concat(),
         2,
         &["--via #1", "z = 1000"],
         Some(&out_csv),
@@ -215,46 +177,23 @@ fn an_existing_file_or_unwritable_folder_as_out_is_refused_before_the_work() {
         &["--out", "empty.csv", "a file of that name exists"],
         None,
     );
-    case(
+    let (promp3, missing) = (i.p("promp3.json"), path(i.dir.path(), "no/such/folder"));
+    let sample = ["sample", "--promp", &promp3, "--mean", "--out"];
+    cases(
+        &sample,
         &[
-            "sample",
-            "--promp",
-            &i.p("promp3.json"),
-            "--mean",
-            "--out",
-            &file,
+            (&[&file], &["--out", "a file of that name exists"], None),
+            (&[&missing], &["does not exist"], Some(&missing)),
         ],
-        2,
-        &["--out", "a file of that name exists"],
-        None,
     );
     #[cfg(target_os = "linux")]
-    case(
-        &[
-            "sample",
-            "--promp",
-            &i.p("promp3.json"),
-            "--mean",
-            "--out",
-            "/sys/tcpromp-samples",
-        ],
-        2,
-        &["/sys/tcpromp-samples", "cannot write"],
-        Some("/sys/tcpromp-samples"),
-    );
-    let missing = path(i.dir.path(), "no/such/folder");
-    case(
-        &[
-            "sample",
-            "--promp",
-            &i.p("promp3.json"),
-            "--mean",
-            "--out",
-            &missing,
-        ],
-        2,
-        &["does not exist"],
-        Some(&missing),
+    cases(
+        &sample,
+        &[(
+            &["/sys/tcpromp-samples"],
+            &["/sys/tcpromp-samples", "cannot write"],
+            Some("/sys/tcpromp-samples"),
+        )],
     );
 }
 
@@ -264,19 +203,18 @@ fn one_spelling_of_the_moment_set_across_commands() {
     let promp = i.p("promp7.json");
     let enc = run(&["encode", "--trajectories", &joints_csv(), "--out", &promp]);
     assert!(enc.status.success(), "{enc:?}");
+    let scene = scene();
+    let constraints = [
+        "constraints",
+        "--promp",
+        &promp,
+        "--scene",
+        &scene,
+        "--moment-set",
+    ];
     // `sigma-points` is optimize's spelling; constraints takes it (and its older `sigma`).
     for spelling in ["sigma-points", "sigma"] {
-        let out = run(&[
-            "constraints",
-            "--promp",
-            &promp,
-            "--scene",
-            &scene(),
-            "--moment-set",
-            spelling,
-            "--monte-carlo",
-            "0",
-        ]);
+        let out = run(&[&constraints[..], &[spelling, "--monte-carlo", "0"]].concat());
         assert!(out.status.success(), "{spelling}: {out:?}");
         assert!(
             String::from_utf8_lossy(&out.stdout).contains("moment set sigma-points"),
@@ -284,15 +222,7 @@ fn one_spelling_of_the_moment_set_across_commands() {
         );
     }
     case(
-        &[
-            "constraints",
-            "--promp",
-            &promp,
-            "--scene",
-            &scene(),
-            "--moment-set",
-            "sigmas",
-        ],
+        &[&constraints[..], &["sigmas"]].concat(),
         2,
         &["use corners or sigma-points"],
         None,

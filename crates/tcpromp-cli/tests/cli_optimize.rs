@@ -1,10 +1,68 @@
 //! `tcpromp optimize`: both methods on small task-space problems and on a ProMP in a scene; the
 //! exit code follows the sampling verification; bad outputs are refused before any work.
 
-use std::process::Command;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_tcpromp"))
+}
+
+/// `tcpromp optimize --problem PROBLEM ARGS --out OUT`.
+fn optimize_problem(problem: &Path, args: &[&str], out: &Path) -> Output {
+    bin()
+        .args(["optimize", "--problem"])
+        .arg(problem)
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// The shipped single-obstacle scene and a ProMP `tcpromp encode` fitted in `dir` to its
+/// demonstrations: (ProMP, scene).
+fn shipped_scene_promp(dir: &Path) -> (PathBuf, PathBuf) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let (csv, scene) = (
+        root.join("scenes/single_obstacle_above_joints.csv"),
+        root.join("scenes/single_obstacle.toml"),
+    );
+    assert!(
+        csv.exists() && scene.exists(),
+        "the shipped scenes/ files are missing"
+    );
+    let promp = dir.join("p.json");
+    let st = bin()
+        .args(["encode", "--trajectories"])
+        .arg(&csv)
+        .arg("--out")
+        .arg(&promp)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    (promp, scene)
+}
+
+/// `tcpromp optimize ARGS --promp PROMP --scene SCENE --out OUT --report REPORT`.
+fn optimize_promp(args: &[&str], promp: &Path, scene: &Path, out: &Path, report: &Path) -> Output {
+    bin()
+        .arg("optimize")
+        .args(args)
+        .arg("--promp")
+        .arg(promp)
+        .arg("--scene")
+        .arg(scene)
+        .arg("--out")
+        .arg(out)
+        .arg("--report")
+        .arg(report)
+        .output()
+        .unwrap()
 }
 
 /// A small 2-D problem: 21 steps, 5 basis functions per dimension, one obstacle beside the path.
@@ -54,19 +112,13 @@ fn both_methods_write_the_documented_report() {
     assert!(prior > 0.25, "the prior must violate often: {prior}");
     for method in ["ours", "cpromp"] {
         let out = dir.path().join(format!("{method}.json"));
-        let status = bin()
-            .args(["optimize", "--problem"])
-            .arg(&problem)
-            .args(["--method", method, "--samples", "10000", "--out"])
-            .arg(&out)
-            .status()
-            .unwrap();
+        let status =
+            optimize_problem(&problem, &["--method", method, "--samples", "10000"], &out).status;
         assert!(
             status.code() == Some(0) || status.code() == Some(1),
             "{method}: {status}"
         );
-        let r: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+        let r = read_json(&out);
         assert_eq!(r["method"], method);
         assert_eq!(r["w_mean"].as_array().unwrap().len(), 10);
         assert_eq!(r["w_cov"].as_array().unwrap().len(), 10);
@@ -92,23 +144,13 @@ fn bad_input_exits_2_with_a_message_naming_the_problem() {
     let mut p = small_problem();
     p["w_mean"] = serde_json::json!([1.0, 2.0]);
     std::fs::write(&problem, p.to_string()).unwrap();
-    let out = bin()
-        .args(["optimize", "--problem"])
-        .arg(&problem)
-        .args(["--out", "/dev/null"])
-        .output()
-        .unwrap();
+    let out = optimize_problem(&problem, &[], Path::new("/dev/null"));
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("w_mean"), "{err}");
     // Malformed JSON names the file and line.
     std::fs::write(&problem, "{\n  \"n_dims\": 2,\n  oops\n}").unwrap();
-    let out = bin()
-        .args(["optimize", "--problem"])
-        .arg(&problem)
-        .args(["--out", "/dev/null"])
-        .output()
-        .unwrap();
+    let out = optimize_problem(&problem, &[], Path::new("/dev/null"));
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("bad.json:3"), "{err}");
@@ -116,45 +158,17 @@ fn bad_input_exits_2_with_a_message_naming_the_problem() {
 
 #[test]
 fn promp_in_a_scene_is_optimised_into_a_loadable_promp_with_a_report() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let (csv, scene) = (
-        root.join("scenes/single_obstacle_above_joints.csv"),
-        root.join("scenes/single_obstacle.toml"),
-    );
-    assert!(
-        csv.exists() && scene.exists(),
-        "the shipped scenes/ files are missing"
-    );
     let dir = tempfile::tempdir().unwrap();
-    let (promp, out, report) = (
-        dir.path().join("p.json"),
+    let (promp, scene) = shipped_scene_promp(dir.path());
+    let (out, report) = (
         dir.path().join("p_opt.json"),
         dir.path().join("report.json"),
     );
-    let st = bin()
-        .args(["encode", "--trajectories"])
-        .arg(&csv)
-        .arg("--out")
-        .arg(&promp)
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let st = bin()
-        .args(["optimize", "--promp"])
-        .arg(&promp)
-        .arg("--scene")
-        .arg(&scene)
-        .arg("--out")
-        .arg(&out)
-        .arg("--report")
-        .arg(&report)
-        .status()
-        .unwrap();
+    let st = optimize_promp(&[], &promp, &scene, &out, &report).status;
     assert_eq!(st.code(), Some(0));
     let optimised = tcpromp::promp::ProMp::load(&out).unwrap();
     assert_eq!(optimised.n_dofs(), 7);
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let r = read_json(&report);
     // As the paper found for this scene (§4.1), the demonstration-derived ProMP violates no
     // constraint: no feature step, nothing optimised, and the ProMP comes back with the same
     // marginals. The feature-step path is exercised in crates/tcpromp/tests/optimize_robot.rs.
@@ -180,19 +194,17 @@ fn redetect_rounds_and_the_per_step_violation_share_reach_the_report() {
     let problem = dir.path().join("p.json");
     std::fs::write(&problem, small_problem().to_string()).unwrap();
     let out = dir.path().join("ours.json");
-    let status = bin()
-        .args(["optimize", "--problem"])
-        .arg(&problem)
-        .args(["--samples", "10000", "--redetect-rounds", "2", "--out"])
-        .arg(&out)
-        .status()
-        .unwrap();
+    let status = optimize_problem(
+        &problem,
+        &["--samples", "10000", "--redetect-rounds", "2"],
+        &out,
+    )
+    .status;
     assert!(
         status.code() == Some(0) || status.code() == Some(1),
         "{status}"
     );
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let r = read_json(&out);
     assert_eq!(r["details"]["redetect_rounds"], 2);
     let added = r["details"]["steps_per_pass"].as_array().unwrap();
     assert!((1..=3).contains(&added.len()), "{added:?}");
@@ -239,15 +251,8 @@ fn the_exit_code_follows_the_sampling_verification() {
     let problem = dir.path().join("wall.json");
     std::fs::write(&problem, wall_problem(0.15).to_string()).unwrap();
     let out = dir.path().join("wall_out.json");
-    let run = bin()
-        .args(["optimize", "--problem"])
-        .arg(&problem)
-        .args(["--samples", "20000", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let run = optimize_problem(&problem, &["--samples", "20000"], &out);
+    let r = read_json(&out);
     assert_eq!(
         run.status.code(),
         Some(0),
@@ -271,19 +276,12 @@ fn the_exit_code_follows_the_sampling_verification() {
     }
     // Infeasible: y ≤ −0.8 is ≈ 5σ below the prior's mean, against its 95 % range constraint.
     std::fs::write(&problem, wall_problem(-0.8).to_string()).unwrap();
-    let run = bin()
-        .args(["optimize", "--problem"])
-        .arg(&problem)
-        .args(["--samples", "10000", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let run = optimize_problem(&problem, &["--samples", "10000"], &out);
     assert_eq!(run.status.code(), Some(1));
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(err.contains("verification failed"), "{err}");
     assert_eq!(err.lines().count(), 1, "{err}");
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let r = read_json(&out);
     assert_eq!(r["verification"]["passed"], false);
     let shortfalls = r["verification"]["shortfalls"].as_array().unwrap();
     assert!(!shortfalls.is_empty());
@@ -291,13 +289,7 @@ fn the_exit_code_follows_the_sampling_verification() {
         assert!(f["step"].as_u64().is_some() && f["constraint"].as_str().is_some());
     }
     // Fewer samples than a verdict needs is bad input.
-    let run = bin()
-        .args(["optimize", "--problem"])
-        .arg(&problem)
-        .args(["--samples", "2000", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let run = optimize_problem(&problem, &["--samples", "2000"], &out);
     assert_eq!(run.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&run.stderr).contains("--samples"));
 }
@@ -311,13 +303,7 @@ fn unwritable_outputs_are_refused_before_any_work() {
         (dir.path().join("missing/out.json"), "does not exist"),
         (dir.path().to_path_buf(), "is a folder"),
     ] {
-        let run = bin()
-            .args(["optimize", "--problem"])
-            .arg(&problem)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
+        let run = optimize_problem(&problem, &[], &out);
         assert_eq!(run.status.code(), Some(2));
         let err = String::from_utf8_lossy(&run.stderr);
         assert!(err.contains("--out") && err.contains(what), "{err}");
@@ -348,44 +334,11 @@ fn unwritable_outputs_are_refused_before_any_work() {
 
 #[test]
 fn cpromp_on_a_promp_runs_ref_22_on_the_robot_and_is_verified() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let (csv, scene) = (
-        root.join("scenes/single_obstacle_above_joints.csv"),
-        root.join("scenes/single_obstacle.toml"),
-    );
-    assert!(
-        csv.exists() && scene.exists(),
-        "the shipped scenes/ files are missing"
-    );
     let dir = tempfile::tempdir().unwrap();
-    let (promp, out, report) = (
-        dir.path().join("p.json"),
-        dir.path().join("p_cp.json"),
-        dir.path().join("report.json"),
-    );
-    assert!(
-        bin()
-            .args(["encode", "--trajectories"])
-            .arg(&csv)
-            .arg("--out")
-            .arg(&promp)
-            .status()
-            .unwrap()
-            .success()
-    );
-    let st = bin()
-        .args(["optimize", "--method", "cpromp", "--promp"])
-        .arg(&promp)
-        .arg("--scene")
-        .arg(&scene)
-        .arg("--out")
-        .arg(&out)
-        .arg("--report")
-        .arg(&report)
-        .status()
-        .unwrap();
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let (promp, scene) = shipped_scene_promp(dir.path());
+    let (out, report) = (dir.path().join("p_cp.json"), dir.path().join("report.json"));
+    let st = optimize_promp(&["--method", "cpromp"], &promp, &scene, &out, &report).status;
+    let r = read_json(&report);
     assert_eq!(r["method"], "cpromp");
     let passed = r["verification"]["passed"].as_bool().unwrap();
     assert_eq!(st.code(), Some(if passed { 0 } else { 1 }));

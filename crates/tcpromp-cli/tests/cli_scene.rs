@@ -23,6 +23,19 @@ fn scene(name: &str) -> String {
         .to_string()
 }
 
+/// `tcpromp check` of the joint trajectory `traj` in the shipped single-obstacle scene.
+fn check(traj: &std::path::Path, extra: &[&str]) -> (i32, String, String) {
+    let scene = scene("single_obstacle.toml");
+    let args = [
+        "check",
+        "--scene",
+        &scene,
+        "--trajectory",
+        traj.to_str().unwrap(),
+    ];
+    tcpromp(&[&args[..], extra].concat())
+}
+
 #[test]
 fn scene_json_gives_the_bottle_in_the_base_frame() {
     let (code, out, err) = tcpromp(&["scene", "--json", &scene("single_obstacle.toml")]);
@@ -67,14 +80,7 @@ fn check_reports_violations_with_exit_1_and_bad_input_with_exit_2() {
     // The home configuration is nowhere near the scene's start and end.
     std::fs::write(&traj, "t,q1,q2,q3,q4,q5,q6,q7\n0,0,-0.247,0,0.909,0,1.15644,0\n1,0.3,-0.247,0,0.909,0,1.15644,0\n")
         .unwrap();
-    let (code, out, err) = tcpromp(&[
-        "check",
-        "--scene",
-        &scene("single_obstacle.toml"),
-        "--trajectory",
-        traj.to_str().unwrap(),
-        "--json",
-    ]);
+    let (code, out, err) = check(&traj, &["--json"]);
     assert_eq!(code, 1, "{out}{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["clear"], false);
@@ -98,13 +104,7 @@ fn check_reports_violations_with_exit_1_and_bad_input_with_exit_2() {
         ),
     ] {
         std::fs::write(&traj, text).unwrap();
-        let (code, out, err) = tcpromp(&[
-            "check",
-            "--scene",
-            &scene("single_obstacle.toml"),
-            "--trajectory",
-            traj.to_str().unwrap(),
-        ]);
+        let (code, out, err) = check(&traj, &[]);
         assert_eq!(code, 2, "{text}: {out}{err}");
         assert!(err.contains(needle), "{text}: {err}");
         assert!(!err.contains("panicked"), "{err}");
@@ -150,13 +150,7 @@ fn shipped_example_is_reproduced_and_clear() {
         worst < 1e-9,
         "shipped joints differ from a fresh run by {worst} rad"
     );
-    let (code, out, err) = tcpromp(&[
-        "check",
-        "--scene",
-        &scene("single_obstacle.toml"),
-        "--trajectory",
-        joints.to_str().unwrap(),
-    ]);
+    let (code, out, err) = check(&joints, &[]);
     assert_eq!(code, 0, "{out}{err}");
     assert!(out.contains("CLEAR") && !out.contains("NOT CLEAR"), "{out}");
 }

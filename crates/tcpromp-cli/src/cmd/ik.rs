@@ -4,7 +4,7 @@ use super::common::{RobotArgs, check_position, parse_list};
 use super::fk::{parse_joints, pose_parts, tidy};
 use crate::Outcome;
 use serde_json::json;
-use tcpromp::robot::{IkOptions, IkReport, IkSolver, IkStatus, IkTarget};
+use tcpromp::robot::{Chain, IkOptions, IkReport, IkSolver, IkStatus, IkTarget};
 
 /// Arguments of `tcpromp ik`.
 #[derive(clap::Args)]
@@ -26,32 +26,56 @@ pub struct Args {
     /// qw,qx,qy,qz. With --position-only, x,y,z alone is enough (an orientation is ignored).
     #[arg(long, value_name = "X,Y,Z,QW,QX,QY,QZ", allow_hyphen_values = true)]
     pub pose: String,
-    /// Initial guess q1,...,qN (rad; m for prismatic joints), within the joint limits
-    /// [default: the robot's home configuration].
-    #[arg(long, value_name = "Q1,...,QN", allow_hyphen_values = true)]
-    pub initial: Option<String>,
-    /// Reach the position only; the tool orientation is free.
-    #[arg(long)]
-    pub position_only: bool,
     #[command(flatten)]
-    pub robot: RobotArgs,
-    /// Random restarts (seeded) after the initial guess fails.
-    #[arg(long, value_name = "N", default_value_t = 20)]
-    pub restarts: usize,
-    /// Seed of the random restarts.
-    #[arg(long, value_name = "S", default_value_t = 0)]
-    pub seed: u64,
+    pub solve: SolveArgs,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
 }
 
+/// The solver's arguments `ik` and `ik-path` share.
+#[derive(clap::Args)]
+pub struct SolveArgs {
+    /// Initial guess q1,...,qN (rad; m for prismatic joints), within the joint limits; of the
+    /// first step for ik-path [default: the robot's home configuration].
+    #[arg(long, value_name = "Q1,...,QN", allow_hyphen_values = true)]
+    pub initial: Option<String>,
+    /// Reach the position(s) only; the tool orientation is free.
+    #[arg(long)]
+    pub position_only: bool,
+    #[command(flatten)]
+    pub robot: RobotArgs,
+    /// Random restarts (seeded) after the initial guess (for ik-path: a step's warm start)
+    /// fails.
+    #[arg(long, value_name = "N", default_value_t = 20)]
+    pub restarts: usize,
+    /// Seed of the random restarts.
+    #[arg(long, value_name = "S", default_value_t = 0)]
+    pub seed: u64,
+}
+
+impl SolveArgs {
+    /// The start (`--initial`, checked against `chain`, or its home) and the solver options.
+    pub fn start(&self, chain: &Chain) -> anyhow::Result<(Vec<f64>, IkOptions)> {
+        let initial = match &self.initial {
+            Some(text) => parse_joints("--initial", text, chain)?,
+            None => chain.home().to_vec(),
+        };
+        let options = IkOptions {
+            restarts: self.restarts,
+            seed: self.seed,
+            ..IkOptions::default()
+        };
+        Ok((initial, options))
+    }
+}
+
 /// Runs `tcpromp ik`.
 pub fn run(args: &Args) -> anyhow::Result<Outcome> {
-    let chain = args.robot.load()?;
+    let chain = args.solve.robot.load()?;
     let values = parse_list("--pose", &args.pose)?;
     check_position("--pose", &values[..values.len().min(3)])?;
-    let target = match (values.len(), args.position_only) {
+    let target = match (values.len(), args.solve.position_only) {
         (7, false) => IkTarget::pose_wxyz(
             [values[0], values[1], values[2]],
             [values[3], values[4], values[5], values[6]],
@@ -66,15 +90,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             "--pose: expected x,y,z (or x,y,z,qw,qx,qy,qz) with --position-only, got {n} numbers"
         ),
     };
-    let initial = match &args.initial {
-        Some(text) => parse_joints("--initial", text, &chain)?,
-        None => chain.home().to_vec(),
-    };
-    let options = IkOptions {
-        restarts: args.restarts,
-        seed: args.seed,
-        ..IkOptions::default()
-    };
+    let (initial, options) = args.solve.start(&chain)?;
     let (tol_p, tol_r) = (options.position_tolerance_m, options.rotation_tolerance_rad);
     let mut solver = IkSolver::new(&chain, options)?;
     let report = solver.solve(&target, &initial)?;
@@ -97,7 +113,7 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
         });
         outln!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        print_text(&report, &names, &active, args.position_only);
+        print_text(&report, &names, &active, args.solve.position_only);
     }
     if report.converged() {
         return Ok(Outcome::Success);

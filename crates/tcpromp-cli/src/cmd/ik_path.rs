@@ -1,11 +1,11 @@
 //! `tcpromp ik-path --poses TOOL.csv --out JOINTS.csv`: trajectory IK, warm-started step by step.
 
-use super::common::{RobotArgs, TrajectoryFormat, TrajectoryOutputArgs};
-use super::fk::parse_joints;
+use super::common::{TrajectoryFormat, TrajectoryOutputArgs};
+use super::ik::SolveArgs;
 use crate::Outcome;
 use nalgebra::UnitQuaternion;
 use std::path::PathBuf;
-use tcpromp::robot::{IkOptions, IkTarget};
+use tcpromp::robot::IkTarget;
 use tcpromp::trajectory::JointTrajectory;
 
 /// Arguments of `tcpromp ik-path`.
@@ -30,20 +30,8 @@ pub struct Args {
     /// Output joint trajectory CSV `t,q1,...,qN` (s, rad).
     #[arg(long)]
     pub out: PathBuf,
-    /// Initial guess of the first step q1,...,qN [default: the robot's home configuration].
-    #[arg(long, value_name = "Q1,...,QN", allow_hyphen_values = true)]
-    pub initial: Option<String>,
-    /// Reach the positions only; the tool orientation is free.
-    #[arg(long)]
-    pub position_only: bool,
     #[command(flatten)]
-    pub robot: RobotArgs,
-    /// Random restarts (seeded) when a step's warm start fails.
-    #[arg(long, value_name = "N", default_value_t = 20)]
-    pub restarts: usize,
-    /// Seed of the random restarts.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    pub solve: SolveArgs,
     #[command(flatten)]
     pub output: TrajectoryOutputArgs,
 }
@@ -57,18 +45,15 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
              times of --poses)"
         );
     }
-    let chain = args.robot.load()?;
+    let chain = args.solve.robot.load()?;
     let poses = tcpromp::demo::load_csv(&args.poses)?;
-    let initial = match &args.initial {
-        Some(text) => parse_joints("--initial", text, &chain)?,
-        None => chain.home().to_vec(),
-    };
+    let (initial, options) = args.solve.start(&chain)?;
     let orientations = poses.orientations.clone();
     let targets = poses
         .positions
         .iter()
         .enumerate()
-        .map(|(i, p)| match (&orientations, args.position_only) {
+        .map(|(i, p)| match (&orientations, args.solve.position_only) {
             (Some(o), false) => {
                 let q: &UnitQuaternion<f64> = &o[i];
                 IkTarget::pose_wxyz([p.x, p.y, p.z], [q.w, q.i, q.j, q.k])
@@ -76,11 +61,6 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
             _ => IkTarget::position([p.x, p.y, p.z]),
         })
         .collect::<tcpromp::Result<Vec<_>>>()?;
-    let options = IkOptions {
-        restarts: args.restarts,
-        seed: args.seed,
-        ..IkOptions::default()
-    };
     let report = chain.ik_trajectory(&targets, &initial, options)?;
     let failed = report.failed_steps();
     if let Some(&first) = failed.first() {

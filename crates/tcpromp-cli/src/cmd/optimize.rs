@@ -239,6 +239,28 @@ pub fn run(args: &Args) -> Result<Outcome> {
 }
 
 /// `--promp FILE --scene FILE`: Algorithm 1 (or ref. [22]) on a joint-space ProMP.
+/// A `--promp` run's report: written to `--report` when given, printed with `--json`. Returns
+/// whether it was printed (without `--json` the caller prints its summary instead).
+fn emit_report(args: &Args, report: &impl serde::Serialize) -> Result<bool> {
+    let text = serde_json::to_string_pretty(report).context("serialising the report")?;
+    if let Some(p) = &args.report {
+        tcpromp::io::write_atomic(p, text.as_bytes())?;
+    }
+    if args.json {
+        outln!("{text}");
+    }
+    Ok(args.json)
+}
+
+/// The outcome of a `--promp` run, naming where its report is.
+fn promp_outcome(method: &str, args: &Args, v: &Verification) -> Outcome {
+    let where_ = args.report.as_ref().map_or(
+        "the report; write it with --report FILE or --json".to_string(),
+        |p| p.display().to_string(),
+    );
+    outcome(method, v, &where_)
+}
+
 fn run_promp(args: &Args, promp_path: &Path, scene_path: &Path) -> Result<Outcome> {
     if !args.margin.is_finite() {
         bail!("--margin must be finite");
@@ -268,14 +290,7 @@ fn run_promp(args: &Args, promp_path: &Path, scene_path: &Path) -> Result<Outcom
     }
     let result = optimize_promp_with(&promp, &task, &opts, &RefitOptions::default(), &verify)?;
     result.promp.save(&args.out)?;
-    let report =
-        serde_json::to_string_pretty(&result.report()).context("serialising the report")?;
-    if let Some(p) = &args.report {
-        tcpromp::io::write_atomic(p, report.as_bytes())?;
-    }
-    if args.json {
-        outln!("{report}");
-    } else {
+    if !emit_report(args, &result.report())? {
         outln!(
             "{} feature steps of {} in {} pass(es) ({:?}, {:?}); time {:.4} s (optimisation 1: {:.4} s, \
              refits: {:.4} s); range kept {:.1} %; \
@@ -322,11 +337,7 @@ fn run_promp(args: &Args, promp_path: &Path, scene_path: &Path) -> Result<Outcom
         }
         outln!("  {}", verdict_line(&result.verification));
     }
-    let where_ = args.report.as_ref().map_or(
-        "the report; write it with --report FILE or --json".to_string(),
-        |p| p.display().to_string(),
-    );
-    Ok(outcome("ours", &result.verification, &where_))
+    Ok(promp_outcome("ours", args, &result.verification))
 }
 
 /// The `--report` of `--promp --method cpromp`.
@@ -364,13 +375,7 @@ fn run_promp_cpromp(
         time_s: run.time_s,
         verification: &run.verification,
     };
-    let report = serde_json::to_string_pretty(&r).context("serialising the report")?;
-    if let Some(p) = &args.report {
-        tcpromp::io::write_atomic(p, report.as_bytes())?;
-    }
-    if args.json {
-        outln!("{report}");
-    } else {
+    if !emit_report(args, &r)? {
         outln!(
             "cpromp (ref. [22]): {:?} after {} rounds, kl {:.4}, time {:.3} s, {} parameters; \
              estimate (unscented transform): {} -> {}",
@@ -388,9 +393,5 @@ fn run_promp_cpromp(
         );
         outln!("  {}", verdict_line(&run.verification));
     }
-    let where_ = args.report.as_ref().map_or(
-        "the report; write it with --report FILE or --json".to_string(),
-        |p| p.display().to_string(),
-    );
-    Ok(outcome("cpromp", &run.verification, &where_))
+    Ok(promp_outcome("cpromp", args, &run.verification))
 }

@@ -119,6 +119,35 @@ pub fn case(args: &[&str], code: i32, needles: &[&str], output: Option<&str>) {
     }
 }
 
+/// The bad tool-pose files of [`Inputs`] every tool-pose reader refuses, with the needle of
+/// its message (the file, and the line where there is one).
+pub const BAD_TOOL_FILES: [(&str, &str); 7] = [
+    ("missing.csv", "missing.csv"),
+    ("folder", "folder"),
+    ("empty.csv", "empty.csv"),
+    ("bad.csv", "bad.csv:1"),
+    ("nan_tool.csv", "nan_tool.csv:2"),
+    ("inf_tool.csv", "inf_tool.csv:2"),
+    ("j3.csv", "j3.csv:1"),
+];
+
+/// `generalize --demo DEMO --out OUT` from (0.25, 0, 0.1) to (0.55, 0, 0.1).
+pub fn generalize<'a>(demo: &'a str, out: &'a str) -> Vec<&'a str> {
+    let task = ["--start", "0.25,0,0.1", "--end", "0.55,0,0.1"];
+    [&["generalize", "--demo", demo][..], &task, &["--out", out]].concat()
+}
+
+/// A bad-input case as a row of a table: the arguments after the command's shared ones, the
+/// needles its one stderr line must contain, and the output that must not exist afterwards.
+pub type Row<'a> = (&'a [&'a str], &'a [&'a str], Option<&'a str>);
+
+/// Runs [`case`] with exit code 2 for every row, the row's arguments after `base`.
+pub fn cases(base: &[&str], rows: &[Row<'_>]) {
+    for (extra, needles, output) in rows {
+        case(&[base, extra].concat(), 2, needles, *output);
+    }
+}
+
 /// A shipped-like demonstration with one row moved to x = 1e308 (or `x` given).
 pub fn demo_with_row_x(dir: &Path, x: &str) -> String {
     let mut text = String::from("t,x,y,z,qw,qx,qy,qz\n");
