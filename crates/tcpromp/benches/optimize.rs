@@ -9,15 +9,16 @@
 
 #[path = "../tests/optimize_support/segment.rs"]
 mod segment;
+#[path = "../tests/optimize_support/shipped.rs"]
+mod shipped;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::DMatrix;
 use std::hint::black_box;
 use tcpromp::constraints::ConstraintSet;
-use tcpromp::optimize::task_space::{TaskConstraint, TaskSpaceProblem, TaskSpaceSet};
+use tcpromp::optimize::task_space::{TaskConstraint, TaskSpaceSet};
 use tcpromp::optimize::{
-    ALPHA, Algorithm1Options, InnerSolver, Marginals, StepConstraints, StepOptions, StepStatus,
-    optimize_marginals,
+    ALPHA, Algorithm1Options, InnerSolver, Marginals, StepOptions, StepStatus, optimize_marginals,
 };
 
 /// A joint-space stand-in for a segment: 7 dofs, 30 steps, per step the 7 joint ranges
@@ -134,12 +135,8 @@ fn bench_robot(c: &mut Criterion) {
         return;
     }
     let (promp, task) = segment::segment(0.0);
-    let initial = tcpromp::optimize::promp::initial_marginals(&promp).unwrap();
-    let sets = task.for_steps(&initial.mu, &initial.sigma).unwrap();
-    let step_constraints: Vec<StepConstraints<'_>> = sets
-        .iter()
-        .map(|s| StepConstraints::uniform(s as &dyn ConstraintSet, task.alpha))
-        .collect();
+    let (initial, sets) = segment::prior_and_sets(&promp, &task);
+    let step_constraints = segment::uniform(&sets, task.alpha);
     eprintln!(
         "robot segment: {} constraints per step",
         sets[1].n_constraints()
@@ -212,10 +209,7 @@ fn bench_robot(c: &mut Criterion) {
 
 fn bench(c: &mut Criterion) {
     let (marginals, sets) = segment_like();
-    let step_constraints: Vec<StepConstraints<'_>> = sets
-        .iter()
-        .map(|s| StepConstraints::uniform(s as &dyn ConstraintSet, ALPHA))
-        .collect();
+    let step_constraints = segment::uniform(&sets, ALPHA);
     let features = tcpromp::optimize::feature_steps(&marginals, &step_constraints).unwrap();
     eprintln!(
         "segment-like: {} feature steps of {}",
@@ -274,16 +268,9 @@ fn bench(c: &mut Criterion) {
     }
     group.finish();
 
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../problems");
     let mut group = c.benchmark_group("ours_task_space");
     group.sample_size(10);
-    for name in ["one_obstacle", "three_obstacles", "obstacle_wall_waypoints"] {
-        let path = format!("{dir}/{name}.json");
-        let Ok(text) = std::fs::read_to_string(&path) else {
-            eprintln!("skipping {path}: not found");
-            continue;
-        };
-        let problem = TaskSpaceProblem::parse(&text, &path).unwrap();
+    for (name, problem) in shipped::problems() {
         let opts = Algorithm1Options::default();
         group.bench_function(name, |b| {
             b.iter(|| problem.solve_ours(black_box(&opts)).unwrap())

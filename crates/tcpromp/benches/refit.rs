@@ -11,11 +11,10 @@ mod segment;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
-use tcpromp::constraints::ConstraintSet;
 use tcpromp::optimize::promp::{initial_marginals, refit_promp};
 use tcpromp::optimize::refit::RefitOptions;
 use tcpromp::optimize::robot::range_kept;
-use tcpromp::optimize::{Algorithm1Options, StepConstraints, optimize_marginals};
+use tcpromp::optimize::{Algorithm1Options, optimize_marginals};
 
 fn bench(c: &mut Criterion) {
     if !segment::scene_path().exists() {
@@ -23,12 +22,8 @@ fn bench(c: &mut Criterion) {
         return;
     }
     let (promp, task) = segment::segment(0.0);
-    let initial = initial_marginals(&promp).unwrap();
-    let sets = task.for_steps(&initial.mu, &initial.sigma).unwrap();
-    let step_constraints: Vec<StepConstraints<'_>> = sets
-        .iter()
-        .map(|s| StepConstraints::uniform(s as &dyn ConstraintSet, task.alpha))
-        .collect();
+    let (initial, sets) = segment::prior_and_sets(&promp, &task);
+    let step_constraints = segment::uniform(&sets, task.alpha);
     let r = optimize_marginals(&initial, &step_constraints, &Algorithm1Options::default()).unwrap();
     let opts = RefitOptions::default();
     let start = std::time::Instant::now();

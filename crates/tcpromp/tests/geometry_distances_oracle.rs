@@ -91,69 +91,72 @@ fn oracle_tolerance(c: &Capsule) -> f64 {
     SURFACE_SPACING + 0.5 * (c.b - c.a).norm() / AXIS_SAMPLES as f64 + 1e-9
 }
 
-#[test]
-fn finite_cylinder_matches_the_sampled_oracle() {
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
+/// Draws `ORACLE_CASES` seeded capsules, each with a shape from `draw`, and asserts that `ours`
+/// (the library's signed distance) is within `oracle_tolerance` of the sampled oracle built from
+/// the shape's surface samples and inside test, and that some case penetrates.
+fn assert_matches_sampled_oracle<S: std::fmt::Debug>(
+    what: &str,
+    seed: u64,
+    draw: impl Fn(&mut ChaCha8Rng) -> S,
+    surface: impl Fn(&S) -> Vec<Vector3<f64>>,
+    inside: impl Fn(&S, &Vector3<f64>) -> bool,
+    ours: impl Fn(&Capsule, &S) -> f64,
+) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut worst: f64 = 0.0;
     let mut penetrating = 0;
     for _ in 0..ORACLE_CASES {
         let c = random_capsule(&mut rng);
-        let cyl = random_cylinder(&mut rng);
-        let surface = cylinder_surface(&cyl, SURFACE_SPACING);
-        let inside = |p: &Vector3<f64>| {
-            (p.x - cyl.x).hypot(p.y - cyl.y) < cyl.radius && p.z > cyl.z_min && p.z < cyl.z_max
-        };
-        let o = oracle(&c, |p| sampled_sdf(p, &surface, inside(p)));
-        let ours = distance_capsule_cylinder(&c, &cyl);
+        let shape = draw(&mut rng);
+        let samples = surface(&shape);
+        let o = oracle(&c, |p| sampled_sdf(p, &samples, inside(&shape, p)));
+        let d = ours(&c, &shape);
         penetrating += usize::from(o < 0.0);
-        worst = worst.max((ours.distance - o).abs());
+        worst = worst.max((d - o).abs());
         assert!(
-            (ours.distance - o).abs() < oracle_tolerance(&c),
-            "{c:?} {cyl:?}: {} vs {o}",
-            ours.distance
+            (d - o).abs() < oracle_tolerance(&c),
+            "{c:?} {shape:?}: {d} vs {o}"
         );
     }
-    eprintln!(
-        "capsule-cylinder vs oracle: max |diff| = {worst:.3e} m, {penetrating} penetrating cases"
-    );
+    eprintln!("{what} vs oracle: max |diff| = {worst:.3e} m, {penetrating} penetrating cases");
     assert!(penetrating > 0, "no penetration case was drawn");
 }
 
 #[test]
+fn finite_cylinder_matches_the_sampled_oracle() {
+    assert_matches_sampled_oracle(
+        "capsule-cylinder",
+        7,
+        random_cylinder,
+        |cyl| cylinder_surface(cyl, SURFACE_SPACING),
+        |cyl, p| {
+            (p.x - cyl.x).hypot(p.y - cyl.y) < cyl.radius && p.z > cyl.z_min && p.z < cyl.z_max
+        },
+        |c, cyl| distance_capsule_cylinder(c, cyl).distance,
+    );
+}
+
+#[test]
 fn cuboid_matches_the_sampled_oracle() {
-    let mut rng = ChaCha8Rng::seed_from_u64(8);
-    let mut worst: f64 = 0.0;
-    let mut penetrating = 0;
-    for _ in 0..ORACLE_CASES {
-        let c = random_capsule(&mut rng);
-        let b = Cuboid {
-            center: random_point(&mut rng, 0.1),
+    assert_matches_sampled_oracle(
+        "capsule-cuboid",
+        8,
+        |rng| Cuboid {
+            center: random_point(rng, 0.1),
             half_extents: Vector3::new(
                 rng.random_range(0.02..0.12),
                 rng.random_range(0.02..0.12),
                 rng.random_range(0.02..0.12),
             ),
-            rotation: UnitQuaternion::from_scaled_axis(random_point(&mut rng, 2.0)),
-        };
-        let surface = box_surface(&b, SURFACE_SPACING);
-        let inside = |p: &Vector3<f64>| {
+            rotation: UnitQuaternion::from_scaled_axis(random_point(rng, 2.0)),
+        },
+        |b| box_surface(b, SURFACE_SPACING),
+        |b, p| {
             let l = b.rotation.inverse() * (p - b.center);
             (0..3).all(|k| l[k].abs() < b.half_extents[k])
-        };
-        let o = oracle(&c, |p| sampled_sdf(p, &surface, inside(p)));
-        let ours = distance_capsule_cuboid(&c, &b);
-        penetrating += usize::from(o < 0.0);
-        worst = worst.max((ours.distance - o).abs());
-        assert!(
-            (ours.distance - o).abs() < oracle_tolerance(&c),
-            "{c:?} {b:?}: {} vs {o}",
-            ours.distance
-        );
-    }
-    eprintln!(
-        "capsule-cuboid vs oracle: max |diff| = {worst:.3e} m, {penetrating} penetrating cases"
+        },
+        |c, b| distance_capsule_cuboid(c, b).distance,
     );
-    assert!(penetrating > 0, "no penetration case was drawn");
 }
 
 #[test]

@@ -6,12 +6,11 @@
 mod segment;
 
 use nalgebra::{DMatrix, DVector};
-use tcpromp::constraints::ConstraintSet;
 use tcpromp::optimize::Marginals;
 use tcpromp::optimize::promp::{initial_marginals, refit_promp};
-use tcpromp::optimize::refit::{RefitOptions, RefitProblem, refit};
+use tcpromp::optimize::refit::{RefitOptions, RefitProblem, RefitResult, refit};
 use tcpromp::optimize::robot::range_kept;
-use tcpromp::optimize::{Algorithm1Options, StepConstraints, optimize_marginals};
+use tcpromp::optimize::{Algorithm1Options, optimize_marginals};
 
 /// Tolerances, in one place.
 mod tol {
@@ -39,6 +38,24 @@ fn basis(n_steps: usize, n_basis: usize) -> DMatrix<f64> {
         row /= s;
     }
     b
+}
+
+/// The default refit of `targets` from the prior (`w0`, `cov0`) with observation noise `noise`.
+fn default_refit(
+    b: &DMatrix<f64>,
+    w0: &DVector<f64>,
+    cov0: &DMatrix<f64>,
+    noise: &[f64],
+    targets: &Marginals,
+) -> RefitResult {
+    let problem = RefitProblem {
+        basis: b,
+        w_mean0: w0,
+        w_cov0: cov0,
+        noise_var: noise,
+        targets,
+    };
+    refit(&problem, &RefitOptions::default()).unwrap()
 }
 
 /// A deterministic, well-conditioned SPD matrix.
@@ -131,17 +148,7 @@ fn refit_of_the_priors_own_marginals_returns_the_prior() {
     let w0 = DVector::from_fn(12, |i, _| i as f64 * 0.1);
     let cov0 = spd(12, 0.23, 0.1);
     let targets = marginals_of(&b, &w0, &cov0, &[1e-6, 0.0]);
-    let r = refit(
-        &RefitProblem {
-            basis: &b,
-            w_mean0: &w0,
-            w_cov0: &cov0,
-            noise_var: &[1e-6, 0.0],
-            targets: &targets,
-        },
-        &RefitOptions::default(),
-    )
-    .unwrap();
+    let r = default_refit(&b, &w0, &cov0, &[1e-6, 0.0], &targets);
     assert!((&r.w_mean - &w0).amax() < 1e-9);
     assert!(
         (&r.w_cov - &cov0).amax() <= tol::UNCHANGED * cov0.amax(),
@@ -177,17 +184,7 @@ fn refit_keeps_the_priors_cross_dof_correlation() {
             targets.mu[(t, k)] += 0.05;
         }
     }
-    let r = refit(
-        &RefitProblem {
-            basis: &b,
-            w_mean0: &w0,
-            w_cov0: &cov0,
-            noise_var: &noise,
-            targets: &targets,
-        },
-        &RefitOptions::default(),
-    )
-    .unwrap();
+    let r = default_refit(&b, &w0, &cov0, &noise, &targets);
     assert!(r.w_cov.clone().cholesky().is_some());
     let before = canonical_correlations(&cov0, n_basis, 0, 1);
     let after = canonical_correlations(&r.w_cov, n_basis, 0, 1);
@@ -233,17 +230,7 @@ fn refit_is_positive_definite_for_targets_below_the_noise_and_with_no_noise() {
                 targets.sigma[(t, k)] *= 0.5;
             }
         }
-        let r = refit(
-            &RefitProblem {
-                basis: &b,
-                w_mean0: &w0,
-                w_cov0: &cov0,
-                noise_var: &noise,
-                targets: &targets,
-            },
-            &RefitOptions::default(),
-        )
-        .unwrap();
+        let r = default_refit(&b, &w0, &cov0, &noise, &targets);
         assert!(r.w_cov.clone().cholesky().is_some(), "noise {noise:?}");
         assert!(r.targets_raised >= 2, "{r:?}");
         assert!(r.w_cov.iter().all(|v| v.is_finite()));
@@ -258,12 +245,8 @@ fn refit_keeps_the_range_optimisation_1_kept_on_a_robot_segment() {
         "scenes/three_obstacles.toml is missing"
     );
     let (promp, task) = segment::segment(0.0);
-    let initial = initial_marginals(&promp).unwrap();
-    let sets = task.for_steps(&initial.mu, &initial.sigma).unwrap();
-    let step_constraints: Vec<StepConstraints<'_>> = sets
-        .iter()
-        .map(|s| StepConstraints::uniform(s as &dyn ConstraintSet, task.alpha))
-        .collect();
+    let (initial, sets) = segment::prior_and_sets(&promp, &task);
+    let step_constraints = segment::uniform(&sets, task.alpha);
     // Optimisation 1 on every feature step (the end waypoint and the links passing the
     // obstacles), as Algorithm 1 runs it.
     let opt1 =

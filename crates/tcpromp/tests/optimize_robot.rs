@@ -8,7 +8,7 @@
 mod segment;
 
 use tcpromp::constraints::{ConstraintSet, monte_carlo};
-use tcpromp::optimize::{StepConstraints, StepOptions, StepStatus, feature_steps, optimize_step};
+use tcpromp::optimize::{StepOptions, StepStatus, feature_steps, optimize_step};
 
 /// Sampled probability may fall below α by this much: corner-set moment matching is an
 /// approximation, and the Monte-Carlo standard error at 2·10⁴ samples is ≈ 0.0015.
@@ -22,12 +22,8 @@ fn repeller_steps_of_a_segment_are_optimised_and_pass_a_monte_carlo_check() {
         "scenes/three_obstacles.toml is missing"
     );
     let (promp, task) = segment::segment(-0.03);
-    let initial = tcpromp::optimize::promp::initial_marginals(&promp).unwrap();
-    let sets = task.for_steps(&initial.mu, &initial.sigma).unwrap();
-    let step_constraints: Vec<StepConstraints<'_>> = sets
-        .iter()
-        .map(|s| StepConstraints::uniform(s as &dyn ConstraintSet, task.alpha))
-        .collect();
+    let (initial, sets) = segment::prior_and_sets(&promp, &task);
+    let step_constraints = segment::uniform(&sets, task.alpha);
     let features = feature_steps(&initial, &step_constraints).unwrap();
     eprintln!("feature steps {features:?}");
     // The 1 mm end waypoint (the redundant arm reaches it with different elbow angles, which

@@ -1,6 +1,7 @@
 //! Task-space problems (identity kinematics): the Monte-Carlo rates of the report against an
 //! independent estimate, and the feature-step re-detection loop of Algorithm 1.
 
+mod common;
 use nalgebra::{DMatrix, DVector};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -32,17 +33,7 @@ fn small_problem(
     center: [f64; 2],
     radius: f64,
 ) -> TaskSpaceProblem {
-    let width = 1.0 / (n_basis - 1) as f64;
-    let basis: Vec<Vec<f64>> = (0..n_steps)
-        .map(|t| {
-            let z = t as f64 / (n_steps - 1) as f64;
-            let r: Vec<f64> = (0..n_basis)
-                .map(|i| (-0.5 * ((z - i as f64 * width) / width).powi(2)).exp())
-                .collect();
-            let s: f64 = r.iter().sum();
-            r.iter().map(|v| v / s).collect()
-        })
-        .collect();
+    let basis = common::normalized_gaussian_basis(n_steps, n_basis);
     let psi = DMatrix::from_fn(n_steps, n_basis, |t, i| basis[t][i]);
     let line = DVector::from_fn(n_steps, |t, _| -1.0 + 2.0 * t as f64 / (n_steps - 1) as f64);
     let gram = psi.transpose() * &psi + DMatrix::identity(n_basis, n_basis) * 1e-9;

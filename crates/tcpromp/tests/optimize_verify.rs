@@ -8,6 +8,7 @@
 //! range lo < x_k < hi with Φ((hi − μ)/σ) − Φ((lo − μ)/σ); on a robot the joint ranges are exact
 //! the same way (q_t is Gaussian, σ_t including the observation noise).
 
+mod common;
 #[path = "optimize_support/segment.rs"]
 mod segment;
 
@@ -43,17 +44,7 @@ fn opts(seed: u64) -> VerifyOptions {
 /// the given walls and waypoints, no obstacles.
 fn problem(n_steps: usize, walls: Vec<WallSpec>, waypoints: Vec<WaypointSpec>) -> TaskSpaceProblem {
     let n_basis = 6;
-    let width = 1.0 / (n_basis - 1) as f64;
-    let basis: Vec<Vec<f64>> = (0..n_steps)
-        .map(|t| {
-            let z = t as f64 / (n_steps - 1) as f64;
-            let r: Vec<f64> = (0..n_basis)
-                .map(|i| (-0.5 * ((z - i as f64 * width) / width).powi(2)).exp())
-                .collect();
-            let s: f64 = r.iter().sum();
-            r.iter().map(|v| v / s).collect()
-        })
-        .collect();
+    let basis = common::normalized_gaussian_basis(n_steps, n_basis);
     let mut w_mean: Vec<f64> = (0..n_basis)
         .map(|i| -1.0 + 2.0 * i as f64 / (n_basis - 1) as f64)
         .collect();

@@ -225,51 +225,31 @@ fn tighter_band_is_respected_and_reported() {
 #[test]
 fn band_outside_the_hardware_limits_or_reversed_is_rejected() {
     let chain = xarm7_gripper();
-    let mut band = chain.limits().to_vec();
-    band[1] = (-3.0, 0.0); // joint2's hardware limit is -2.059
-    let e = IkSolver::new(
-        &chain,
-        IkOptions {
-            bounds: Some(band),
-            ..IkOptions::default()
-        },
-    )
-    .unwrap_err()
-    .to_string();
-    assert!(e.contains("joint2") && e.contains("hardware limits"), "{e}");
-    let mut band = chain.limits().to_vec();
-    band[3] = (1.0, 0.5);
-    let e = IkSolver::new(
-        &chain,
-        IkOptions {
-            bounds: Some(band),
-            ..IkOptions::default()
-        },
-    )
-    .unwrap_err()
-    .to_string();
-    assert!(e.contains("joint4") && e.contains("reversed"), "{e}");
-    let mut band = chain.limits().to_vec();
-    band[0] = (f64::NAN, 0.5);
-    assert!(
+    let with_bounds = |band: Vec<(f64, f64)>| {
         IkSolver::new(
             &chain,
             IkOptions {
                 bounds: Some(band),
                 ..IkOptions::default()
-            }
+            },
         )
-        .is_err()
-    );
-    let band = vec![(0.0, 0.1); 6];
-    let e = IkSolver::new(
-        &chain,
-        IkOptions {
-            bounds: Some(band),
-            ..IkOptions::default()
-        },
-    )
-    .unwrap_err();
+    };
+    // The hardware limits with joint `k`'s band replaced.
+    let band_with = |k: usize, b: (f64, f64)| {
+        let mut band = chain.limits().to_vec();
+        band[k] = b;
+        band
+    };
+    let e = with_bounds(band_with(1, (-3.0, 0.0))) // joint2's hardware limit is -2.059
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("joint2") && e.contains("hardware limits"), "{e}");
+    let e = with_bounds(band_with(3, (1.0, 0.5)))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("joint4") && e.contains("reversed"), "{e}");
+    assert!(with_bounds(band_with(0, (f64::NAN, 0.5))).is_err());
+    let e = with_bounds(vec![(0.0, 0.1); 6]).unwrap_err();
     assert!(
         matches!(
             e,

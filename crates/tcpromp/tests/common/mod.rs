@@ -84,3 +84,20 @@ pub fn proptest_config(cases: u32) -> proptest::test_runner::Config {
         ..proptest::test_runner::Config::default()
     }
 }
+
+/// `n_basis` Gaussian basis functions of width 1/(n_basis − 1) over z = t/(n_steps − 1),
+/// normalised to sum 1 at every step: row t holds the step's activations (the basis of the
+/// small task-space problems).
+pub fn normalized_gaussian_basis(n_steps: usize, n_basis: usize) -> Vec<Vec<f64>> {
+    let width = 1.0 / (n_basis - 1) as f64;
+    (0..n_steps)
+        .map(|t| {
+            let z = t as f64 / (n_steps - 1) as f64;
+            let r: Vec<f64> = (0..n_basis)
+                .map(|i| (-0.5 * ((z - i as f64 * width) / width).powi(2)).exp())
+                .collect();
+            let s: f64 = r.iter().sum();
+            r.iter().map(|v| v / s).collect()
+        })
+        .collect()
+}

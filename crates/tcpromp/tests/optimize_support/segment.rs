@@ -4,7 +4,8 @@
 //! obstacles (the tool stays clear; the arm's links come close), and the scene's constraints.
 
 use nalgebra::DMatrix;
-use tcpromp::constraints::TaskConstraints;
+use tcpromp::constraints::{ConstraintSet, StepConstraints as StepSet, TaskConstraints};
+use tcpromp::optimize::{Marginals, StepConstraints};
 use tcpromp::promp::{FitOptions, ProMp};
 use tcpromp::robot::{IkOptions, IkSolver, IkTarget, xarm7_gripper};
 use tcpromp::scene::Scene;
@@ -61,4 +62,19 @@ pub fn segment(y_offset_m: f64) -> (ProMp, TaskConstraints) {
     .expect("ProMP fit");
     let task = TaskConstraints::from_scene(&scene, N_STEPS, 0.0).expect("scene constraints");
     (promp, task)
+}
+
+/// The segment problem's prior (`promp`'s marginals) and the task's constraints of every step
+/// at it, the input of Optimisation 1 (with [`uniform`]).
+pub fn prior_and_sets(promp: &ProMp, task: &TaskConstraints) -> (Marginals, Vec<StepSet>) {
+    let initial = tcpromp::optimize::promp::initial_marginals(promp).unwrap();
+    let sets = task.for_steps(&initial.mu, &initial.sigma).unwrap();
+    (initial, sets)
+}
+
+/// Every step's set with every constraint at confidence `alpha`.
+pub fn uniform<S: ConstraintSet>(sets: &[S], alpha: f64) -> Vec<StepConstraints<'_>> {
+    sets.iter()
+        .map(|s| StepConstraints::uniform(s as &dyn ConstraintSet, alpha))
+        .collect()
 }

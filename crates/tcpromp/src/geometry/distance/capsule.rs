@@ -47,11 +47,7 @@ pub fn distance_capsule_capsule(c1: &Capsule, c2: &Capsule) -> CapsulePairDistan
     };
     let point1 = c1.a + d1 * s;
     let point2 = c2.a + d2 * t;
-    let v = point1 - point2;
-    let len = v.norm();
-    let normal = if len > TINY {
-        v / len
-    } else {
+    let (len, normal) = separation(point1 - point2, || {
         let cross = d1.cross(&d2);
         let cross_len = cross.norm();
         if cross_len > TINY_SQ && cross_len > 1e-9 * d1.norm() * d2.norm() {
@@ -61,7 +57,7 @@ pub fn distance_capsule_capsule(c1: &Capsule, c2: &Capsule) -> CapsulePairDistan
         } else {
             any_perpendicular(&d2)
         }
-    };
+    });
     CapsulePairDistance {
         distance: len - c1.radius - c2.radius,
         point1,

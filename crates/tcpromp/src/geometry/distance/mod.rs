@@ -100,6 +100,14 @@ fn any_perpendicular(d: &Vector3<f64>) -> Vector3<f64> {
     u.cross(&helper).normalize()
 }
 
+/// The length of the separation `v` between two closest points and its direction, or
+/// `degenerate()` as the direction when the points (nearly) coincide.
+fn separation(v: Vector3<f64>, degenerate: impl FnOnce() -> Vector3<f64>) -> (f64, Vector3<f64>) {
+    let len = v.norm();
+    let normal = if len > TINY { v / len } else { degenerate() };
+    (len, normal)
+}
+
 /// Parameter t ∈ [0, 1] of the point of segment `a + t d` closest to `p`; 0 for a zero-length
 /// segment.
 fn closest_param(a: &Vector3<f64>, d: &Vector3<f64>, p: &Vector3<f64>) -> f64 {

@@ -7,13 +7,7 @@ pub fn distance_capsule_sphere(capsule: &Capsule, sphere: &Sphere) -> CapsuleDis
     let d = capsule.b - capsule.a;
     let t = closest_param(&capsule.a, &d, &sphere.center);
     let point = capsule.a + d * t;
-    let v = point - sphere.center;
-    let len = v.norm();
-    let normal = if len > TINY {
-        v / len
-    } else {
-        any_perpendicular(&d)
-    };
+    let (len, normal) = separation(point - sphere.center, || any_perpendicular(&d));
     CapsuleDistance {
         distance: len - capsule.radius - sphere.radius,
         point,
