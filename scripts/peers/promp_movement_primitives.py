@@ -20,25 +20,17 @@ import time
 import numpy as np
 from movement_primitives.promp import ProMP
 
+# The seeded trajectories of the Python test suite (crates/tcpromp-py/tests/helpers.py).
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..",
+                                "crates", "tcpromp-py", "tests"))
+from helpers import demonstrations  # noqa: E402
+
 N_STEPS = 30
 N_DOFS = 7
 N_BASIS = 35
 OVERLAP = 0.7
 RIDGE = 1e-8             # tcpromp's default ridge coefficient (movement_primitives' default is 1e-12)
 COV_REGULARIZATION = 1e-8  # tcpromp's default epsilon I added to the weight covariance
-
-
-def demonstrations(n_demos, seed):
-    """Seeded smooth 7-joint trajectories, 30 samples uniform in time (so resampling is exact)."""
-    rng = np.random.default_rng(seed)
-    s = np.linspace(0.0, 1.0, N_STEPS)
-    demos = []
-    for _ in range(n_demos):
-        a = rng.normal(0.0, 0.1, size=(2, N_DOFS))
-        y = np.stack([0.5 * (d + 1) * s + a[0, d] * np.sin(np.pi * s) + a[1, d] * s * s
-                      for d in range(N_DOFS)], axis=1)
-        demos.append(y)
-    return s, demos
 
 
 def write_csvs(directory, s, demos, duration=2.0):
@@ -104,7 +96,8 @@ def main():
     ap.add_argument("--em-iter", type=int, default=1000,
                     help="EM iteration cap (movement_primitives' default 1000)")
     args = ap.parse_args()
-    s, demos = demonstrations(args.n_demos, args.seed)
+    s, demos = demonstrations(args.n_demos, args.seed, N_STEPS, N_DOFS)
+    demos = list(demos)
     with tempfile.TemporaryDirectory() as tmp:
         demo_dir = os.path.join(tmp, "demos")
         os.mkdir(demo_dir)

@@ -29,17 +29,8 @@ import numpy as np
 import tcpromp
 
 ROOT = pathlib.Path(__file__).resolve().parents[3]
-
-
-def demonstrations(n, n_steps=30, n_dofs=7, seed=1):
-    rng = np.random.default_rng(seed)
-    s = np.linspace(0.0, 1.0, n_steps)
-    out = []
-    for _ in range(n):
-        a = rng.normal(0.0, 0.1, size=(2, n_dofs))
-        out.append(np.stack([0.5 * (d + 1) * s + a[0, d] * np.sin(np.pi * s) + a[1, d] * s * s
-                             for d in range(n_dofs)], axis=1))
-    return s, np.array(out)
+sys.path.insert(0, str(ROOT / "crates" / "tcpromp-py" / "tests"))
+from helpers import demonstrations  # noqa: E402  (the test suite's seeded generator)
 
 
 def per_call_us(fn, number):
@@ -62,7 +53,7 @@ def bench_fk():
 
 
 def bench_fit(mp_iter, skip_mp):
-    s, demos = demonstrations(100)
+    s, demos = demonstrations(100, seed=1)
     tcpromp.ProMP.from_trajectories(demos)  # warm-up
     times = []
     for _ in range(20):

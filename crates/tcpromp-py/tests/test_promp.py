@@ -6,20 +6,9 @@ import numpy as np
 import pytest
 
 import tcpromp
+from helpers import demonstrations
 
 N_STEPS, N_DOFS, K = 30, 7, 35
-
-
-def demonstrations(n, seed):
-    """Seeded smooth 7-joint trajectories at uniform phase (scripts/peers' generator)."""
-    rng = np.random.default_rng(seed)
-    s = np.linspace(0.0, 1.0, N_STEPS)
-    out = []
-    for _ in range(n):
-        a = rng.normal(0.0, 0.1, size=(2, N_DOFS))
-        out.append(np.stack([0.5 * (d + 1) * s + a[0, d] * np.sin(np.pi * s) + a[1, d] * s * s
-                             for d in range(N_DOFS)], axis=1))
-    return np.array(out)
 
 
 def write_csvs(directory, demos):
@@ -33,7 +22,7 @@ def write_csvs(directory, demos):
 
 @pytest.fixture(scope="module")
 def demos():
-    return demonstrations(12, 3)
+    return demonstrations(12, 3, N_STEPS, N_DOFS)[1]
 
 
 def test_fit_equals_cli_encode(cli, tmp_path, demos):
