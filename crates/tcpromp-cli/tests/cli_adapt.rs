@@ -11,6 +11,20 @@ fn scenes() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes")
 }
 
+/// `tcpromp adapt --scene SCENE --out OUT --plan PLAN`.
+fn adapt_with_plan(scene: &Path, out: &Path, plan: &Path) -> std::process::Output {
+    bin()
+        .arg("adapt")
+        .arg("--scene")
+        .arg(scene)
+        .arg("--out")
+        .arg(out)
+        .arg("--plan")
+        .arg(plan)
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn single_obstacle_writes_a_checked_trajectory_and_a_reusable_plan() {
     let dir = tempfile::tempdir().unwrap();
@@ -78,16 +92,11 @@ fn single_obstacle_writes_a_checked_trajectory_and_a_reusable_plan() {
         serde_json::from_str(&std::fs::read_to_string(again.join("result.json")).unwrap()).unwrap();
     assert_eq!(r2["plan_reused"], true);
     // The plan of another scene is bad input.
-    let o3 = bin()
-        .arg("adapt")
-        .arg("--scene")
-        .arg(scenes().join("infinitely_high.toml"))
-        .arg("--out")
-        .arg(dir.path().join("other"))
-        .arg("--plan")
-        .arg(&plan)
-        .output()
-        .unwrap();
+    let o3 = adapt_with_plan(
+        &scenes().join("infinitely_high.toml"),
+        &dir.path().join("other"),
+        &plan,
+    );
     assert_eq!(o3.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o3.stderr).contains("made for scene"));
     // A band beyond the hardware limits (found by the loader fuzzing) is refused at load, before
@@ -153,16 +162,11 @@ fn a_malformed_plan_exits_2_naming_the_file() {
         "[1, 2, 3]",
     ] {
         std::fs::write(&plan, text).unwrap();
-        let o = bin()
-            .arg("adapt")
-            .arg("--scene")
-            .arg(scenes().join("single_obstacle.toml"))
-            .arg("--out")
-            .arg(dir.path().join("out"))
-            .arg("--plan")
-            .arg(&plan)
-            .output()
-            .unwrap();
+        let o = adapt_with_plan(
+            &scenes().join("single_obstacle.toml"),
+            &dir.path().join("out"),
+            &plan,
+        );
         let stderr = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{text}: {stderr}");
         assert!(stderr.contains("plan.json"), "{stderr}");

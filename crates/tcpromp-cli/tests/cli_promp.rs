@@ -8,6 +8,18 @@ fn tcpromp() -> Command {
 }
 
 /// Writes `n` smooth 7-joint trajectories with different durations and sample counts.
+/// `tcpromp encode --trajectories INPUT --out OUT ARGS`.
+fn encode(input: &Path, out: &Path, args: &[&str]) -> std::process::Output {
+    tcpromp()
+        .args(["encode", "--trajectories"])
+        .arg(input)
+        .arg("--out")
+        .arg(out)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
 fn write_demos(dir: &Path, n: usize) {
     for i in 0..n {
         let rows = 40 + 7 * i;
@@ -37,14 +49,7 @@ fn encode_reads_a_directory_and_writes_a_loadable_promp() {
     std::fs::create_dir(&demos).unwrap();
     write_demos(&demos, 4);
     let out = dir.path().join("promp.json");
-    let o = tcpromp()
-        .args(["encode", "--trajectories"])
-        .arg(&demos)
-        .arg("--out")
-        .arg(&out)
-        .args(["--n-basis", "20"])
-        .output()
-        .unwrap();
+    let o = encode(&demos, &out, &["--n-basis", "20"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("encoded 4 trajectories"), "{stdout}");
@@ -60,13 +65,7 @@ fn encode_rejects_bad_input_with_exit_code_2() {
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("bad.csv");
     std::fs::write(&bad, "t,q1\n0,1\n0.5,x\n").unwrap();
-    let o = tcpromp()
-        .args(["encode", "--trajectories"])
-        .arg(&bad)
-        .arg("--out")
-        .arg(dir.path().join("p.json"))
-        .output()
-        .unwrap();
+    let o = encode(&bad, &dir.path().join("p.json"), &[]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
@@ -75,13 +74,7 @@ fn encode_rejects_bad_input_with_exit_code_2() {
     );
     let empty = dir.path().join("empty");
     std::fs::create_dir(&empty).unwrap();
-    let o = tcpromp()
-        .args(["encode", "--trajectories"])
-        .arg(&empty)
-        .arg("--out")
-        .arg(dir.path().join("p.json"))
-        .output()
-        .unwrap();
+    let o = encode(&empty, &dir.path().join("p.json"), &[]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("no .csv"));
 }
@@ -93,13 +86,7 @@ fn promp_and_scene(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
     std::fs::create_dir_all(&demos).unwrap();
     write_demos(&demos, 5);
     let promp = dir.join("promp.json");
-    let o = tcpromp()
-        .args(["encode", "--trajectories"])
-        .arg(&demos)
-        .arg("--out")
-        .arg(&promp)
-        .output()
-        .unwrap();
+    let o = encode(&demos, &promp, &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let p = tcpromp::promp::ProMp::load(&promp).unwrap();
     let m = p.marginals();

@@ -130,11 +130,9 @@ fn summarize(
 /// 4 walls, 2 waypoints, 8 links × 3 obstacles repellers): Optimisation 1 with the default
 /// schedule and with the paper's, and the refit.
 fn bench_robot(c: &mut Criterion) {
-    if !segment::scene_path().exists() {
-        eprintln!("skipping the robot segment: scenes/three_obstacles.toml not found");
+    let Some((promp, task)) = segment::for_bench() else {
         return;
-    }
-    let (promp, task) = segment::segment(0.0);
+    };
     let (initial, sets) = segment::prior_and_sets(&promp, &task);
     let step_constraints = segment::uniform(&sets, task.alpha);
     eprintln!(

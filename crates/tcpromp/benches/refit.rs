@@ -17,11 +17,9 @@ use tcpromp::optimize::robot::range_kept;
 use tcpromp::optimize::{Algorithm1Options, optimize_marginals};
 
 fn bench(c: &mut Criterion) {
-    if !segment::scene_path().exists() {
-        eprintln!("skipping the robot segment: scenes/three_obstacles.toml not found");
+    let Some((promp, task)) = segment::for_bench() else {
         return;
-    }
-    let (promp, task) = segment::segment(0.0);
+    };
     let (initial, sets) = segment::prior_and_sets(&promp, &task);
     let step_constraints = segment::uniform(&sets, task.alpha);
     let r = optimize_marginals(&initial, &step_constraints, &Algorithm1Options::default()).unwrap();

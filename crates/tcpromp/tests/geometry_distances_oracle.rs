@@ -91,6 +91,19 @@ fn oracle_tolerance(c: &Capsule) -> f64 {
     SURFACE_SPACING + 0.5 * (c.b - c.a).norm() / AXIS_SAMPLES as f64 + 1e-9
 }
 
+/// An oriented box: centre within ±0.1 m, half extents 0.02–0.12 m, any rotation.
+fn random_cuboid(rng: &mut ChaCha8Rng) -> Cuboid {
+    Cuboid {
+        center: random_point(rng, 0.1),
+        half_extents: Vector3::new(
+            rng.random_range(0.02..0.12),
+            rng.random_range(0.02..0.12),
+            rng.random_range(0.02..0.12),
+        ),
+        rotation: UnitQuaternion::from_scaled_axis(random_point(rng, 2.0)),
+    }
+}
+
 /// Draws `ORACLE_CASES` seeded capsules, each with a shape from `draw`, and asserts that `ours`
 /// (the library's signed distance) is within `oracle_tolerance` of the sampled oracle built from
 /// the shape's surface samples and inside test, and that some case penetrates.
@@ -141,15 +154,7 @@ fn cuboid_matches_the_sampled_oracle() {
     assert_matches_sampled_oracle(
         "capsule-cuboid",
         8,
-        |rng| Cuboid {
-            center: random_point(rng, 0.1),
-            half_extents: Vector3::new(
-                rng.random_range(0.02..0.12),
-                rng.random_range(0.02..0.12),
-                rng.random_range(0.02..0.12),
-            ),
-            rotation: UnitQuaternion::from_scaled_axis(random_point(rng, 2.0)),
-        },
+        random_cuboid,
         |b| box_surface(b, SURFACE_SPACING),
         |b, p| {
             let l = b.rotation.inverse() * (p - b.center);
@@ -274,6 +279,26 @@ fn refined_oracle(c: &Capsule, sdf: impl Fn(&Vector3<f64>) -> f64) -> f64 {
         - c.radius
 }
 
+/// Asserts that `ours` (capsule `c` against `shape`) is within `REFINED_TOL` of the refined
+/// oracle of the shape's point distance `sdf`; keeps the largest difference in `worst` and counts
+/// the penetrating cases.
+fn against_refined(
+    c: &Capsule,
+    shape: &impl std::fmt::Debug,
+    sdf: impl Fn(&Vector3<f64>) -> f64,
+    ours: f64,
+    worst: &mut f64,
+    penetrating: &mut usize,
+) {
+    let o = refined_oracle(c, sdf);
+    *penetrating += usize::from(o < 0.0);
+    *worst = worst.max((ours - o).abs());
+    assert!(
+        (ours - o).abs() < REFINED_TOL,
+        "{c:?} {shape:?}: {ours} vs {o}"
+    );
+}
+
 #[test]
 fn finite_cylinder_and_cuboid_match_the_refined_oracle() {
     let mut rng = ChaCha8Rng::seed_from_u64(10);
@@ -282,28 +307,13 @@ fn finite_cylinder_and_cuboid_match_the_refined_oracle() {
     for _ in 0..CASES {
         let c = random_capsule(&mut rng);
         let cyl = random_cylinder(&mut rng);
-        let o = refined_oracle(&c, |p| point_cylinder_sdf(p, &cyl));
-        penetrating += usize::from(o < 0.0);
         let ours = distance_capsule_cylinder(&c, &cyl).distance;
-        worst_cyl = worst_cyl.max((ours - o).abs());
-        assert!(
-            (ours - o).abs() < REFINED_TOL,
-            "{c:?} {cyl:?}: {ours} vs {o}"
-        );
-        let b = Cuboid {
-            center: random_point(&mut rng, 0.1),
-            half_extents: Vector3::new(
-                rng.random_range(0.02..0.12),
-                rng.random_range(0.02..0.12),
-                rng.random_range(0.02..0.12),
-            ),
-            rotation: UnitQuaternion::from_scaled_axis(random_point(&mut rng, 2.0)),
-        };
-        let o = refined_oracle(&c, |p| point_box_sdf(p, &b));
-        penetrating += usize::from(o < 0.0);
+        let sdf = |p: &Vector3<f64>| point_cylinder_sdf(p, &cyl);
+        against_refined(&c, &cyl, sdf, ours, &mut worst_cyl, &mut penetrating);
+        let b = random_cuboid(&mut rng);
         let ours = distance_capsule_cuboid(&c, &b).distance;
-        worst_box = worst_box.max((ours - o).abs());
-        assert!((ours - o).abs() < REFINED_TOL, "{c:?} {b:?}: {ours} vs {o}");
+        let sdf = |p: &Vector3<f64>| point_box_sdf(p, &b);
+        against_refined(&c, &b, sdf, ours, &mut worst_box, &mut penetrating);
     }
     // Capsules starting near the top or bottom rim, where neither closed form applies.
     for _ in 0..CASES {
@@ -325,14 +335,9 @@ fn finite_cylinder_and_cuboid_match_the_refined_oracle() {
             b: a + random_point(&mut rng, 0.2),
             radius: rng.random_range(0.005..0.05),
         };
-        let o = refined_oracle(&c, |p| point_cylinder_sdf(p, &cyl));
-        penetrating += usize::from(o < 0.0);
         let ours = distance_capsule_cylinder(&c, &cyl).distance;
-        worst_cyl = worst_cyl.max((ours - o).abs());
-        assert!(
-            (ours - o).abs() < REFINED_TOL,
-            "{c:?} {cyl:?}: {ours} vs {o}"
-        );
+        let sdf = |p: &Vector3<f64>| point_cylinder_sdf(p, &cyl);
+        against_refined(&c, &cyl, sdf, ours, &mut worst_cyl, &mut penetrating);
     }
     eprintln!(
         "vs refined oracle: cylinder max |diff| = {worst_cyl:.3e} m, cuboid {worst_box:.3e} m, {penetrating} penetrating of {}",

@@ -270,32 +270,21 @@ fn a_promp_from_a_factor_is_positive_definite_where_its_covariance_does_not_fact
     let back = ProMp::load(&path).unwrap();
     assert_eq!(back, p);
     // A factor with a non-positive diagonal or entries above it is refused.
+    let from_factor = |factor: DMatrix<f64>| {
+        let names = vec!["a".into(), "b".into()];
+        let basis = Basis::new(6, 0.7).unwrap();
+        ProMp::from_factor(basis, names, 20, DVector::zeros(12), factor, vec![0.0; 2], 0)
+    };
     let mut bad = l.clone();
     bad[(3, 3)] = 0.0;
-    let e = ProMp::from_factor(
-        Basis::new(6, 0.7).unwrap(),
-        vec!["a".into(), "b".into()],
-        20,
-        DVector::zeros(12),
-        bad,
-        vec![0.0; 2],
-        0,
-    );
+    let e = from_factor(bad);
     assert!(
         matches!(e, Err(tcpromp::Error::NotPositiveDefinite { .. })),
         "{e:?}"
     );
     let mut upper = l;
     upper[(0, 5)] = 1e-3;
-    let e = ProMp::from_factor(
-        Basis::new(6, 0.7).unwrap(),
-        vec!["a".into(), "b".into()],
-        20,
-        DVector::zeros(12),
-        upper,
-        vec![0.0; 2],
-        0,
-    );
+    let e = from_factor(upper);
     assert!(
         matches!(e, Err(tcpromp::Error::InvalidInput { .. })),
         "{e:?}"

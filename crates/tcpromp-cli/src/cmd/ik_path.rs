@@ -3,7 +3,6 @@
 use super::common::{TrajectoryFormat, TrajectoryOutputArgs};
 use super::ik::SolveArgs;
 use crate::Outcome;
-use nalgebra::UnitQuaternion;
 use std::path::PathBuf;
 use tcpromp::robot::IkTarget;
 use tcpromp::trajectory::JointTrajectory;
@@ -48,44 +47,16 @@ pub fn run(args: &Args) -> anyhow::Result<Outcome> {
     let chain = args.solve.robot.load()?;
     let poses = tcpromp::demo::load_csv(&args.poses)?;
     let (initial, options) = args.solve.start(&chain)?;
-    let orientations = poses.orientations.clone();
-    let targets = poses
-        .positions
-        .iter()
-        .enumerate()
-        .map(|(i, p)| match (&orientations, args.solve.position_only) {
-            (Some(o), false) => {
-                let q: &UnitQuaternion<f64> = &o[i];
-                IkTarget::pose_wxyz([p.x, p.y, p.z], [q.w, q.i, q.j, q.k])
-            }
-            _ => IkTarget::position([p.x, p.y, p.z]),
-        })
-        .collect::<tcpromp::Result<Vec<_>>>()?;
+    let targets = IkTarget::along(&poses, args.solve.position_only)?;
     let report = chain.ik_trajectory(&targets, &initial, options)?;
-    let failed = report.failed_steps();
-    if let Some(&first) = failed.first() {
-        let s = &report.steps[first];
-        let list: Vec<String> = failed.iter().map(|i| i.to_string()).collect();
+    if let Some(why) = report.failure() {
         eprintln!(
-            "no solution: {} of {} steps did not converge (steps {}; step {first}: {:?}, \
-             position error {:.6} m, rotation error {:.6} rad); nothing written to {}",
-            failed.len(),
-            report.steps.len(),
-            list.join(", "),
-            s.status,
-            s.position_error_m,
-            s.rotation_error_rad,
+            "no solution: {why}; nothing written to {}",
             args.out.display()
         );
         return Ok(Outcome::NoSolution);
     }
-    let n_dofs = chain.n_dofs();
-    let values: Vec<f64> = report
-        .steps
-        .iter()
-        .flat_map(|s| s.q.iter().copied())
-        .collect();
-    let q = nalgebra::DMatrix::from_row_slice(report.steps.len(), n_dofs, &values);
+    let q = report.joint_matrix(chain.n_dofs());
     let timed = args
         .output
         .time(&args.out.display().to_string(), &q, &chain)?;

@@ -26,5 +26,5 @@ pub mod urdf;
 
 pub use builtin::{BUILTIN_ROBOTS, XARM7_HOME, builtin, xarm7, xarm7_gripper};
 pub use chain::{Chain, Joint, JointKind};
-pub use ik::{IkOptions, IkReport, IkSolver, IkStatus, IkTarget, TrajectoryIkReport};
+pub use ik::{IkOptions, IkReport, IkSolver, IkStatus, IkTarget, TrajectoryIkReport, random_start};
 pub use kinematics::Kinematics;

@@ -64,6 +64,16 @@ pub fn segment(y_offset_m: f64) -> (ProMp, TaskConstraints) {
     (promp, task)
 }
 
+/// The segment problem at offset 0 for a benchmark; `None`, with a notice, when the scene file
+/// is missing (a test asserts it instead).
+pub fn for_bench() -> Option<(ProMp, TaskConstraints)> {
+    if !scene_path().exists() {
+        eprintln!("skipping the robot segment: scenes/three_obstacles.toml not found");
+        return None;
+    }
+    Some(segment(0.0))
+}
+
 /// The segment problem's prior (`promp`'s marginals) and the task's constraints of every step
 /// at it, the input of Optimisation 1 (with [`uniform`]).
 pub fn prior_and_sets(promp: &ProMp, task: &TaskConstraints) -> (Marginals, Vec<StepSet>) {

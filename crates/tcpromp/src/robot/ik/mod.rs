@@ -22,7 +22,7 @@
 //!
 //! | module | what |
 //! |---|---|
-//! | `target` | the problem and its records: [`IkTarget`], [`IkOptions`], [`IkStatus`], [`IkReport`], [`TrajectoryIkReport`] |
+//! | `target` | the problem and its records: [`IkTarget`], [`IkOptions`], [`IkStatus`], [`IkReport`], [`TrajectoryIkReport`]; [`random_start`] |
 //! | `solver` | [`IkSolver`]: the damped-least-squares iteration, restarts, trajectory IK; `Chain::ik` |
 
 mod solver;
@@ -31,4 +31,5 @@ mod target;
 pub use solver::IkSolver;
 pub use target::{
     IkOptions, IkReport, IkStatus, IkTarget, TrajectoryIkReport, UNIT_QUATERNION_TOLERANCE,
+    random_start,
 };

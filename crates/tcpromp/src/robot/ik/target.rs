@@ -11,6 +11,18 @@ pub use crate::io::UNIT_QUATERNION_TOLERANCE;
 /// How far the norm of a target's `UnitQuaternion` (built unchecked by a caller) may be from 1.
 const UNCHECKED_NORM_TOLERANCE: f64 = 1e-6;
 
+/// A uniform random IK start within the joint `limits`, each clipped to ±π (a revolute joint's
+/// turn; prismatic limits are far inside it).
+pub fn random_start(limits: &[(f64, f64)], rng: &mut impl rand::Rng) -> Vec<f64> {
+    limits
+        .iter()
+        .map(|&(lo, hi)| {
+            let (lo, hi) = (lo.max(-std::f64::consts::PI), hi.min(std::f64::consts::PI));
+            lo + (hi - lo) * rng.random::<f64>()
+        })
+        .collect()
+}
+
 /// What the tool must reach.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum IkTarget {
@@ -42,6 +54,26 @@ impl IkTarget {
             Vector3::from(position).into(),
             rotation,
         )))
+    }
+
+    /// One target per sample of a tool trajectory: its poses, or its positions when
+    /// `position_only` or when it has no orientations (what `tcpromp ik-path` and Python's
+    /// `ik_path` solve).
+    ///
+    /// # Errors
+    /// As [`IkTarget::pose_wxyz`] and [`IkTarget::position`].
+    pub fn along(tool: &crate::demo::Trajectory, position_only: bool) -> Result<Vec<IkTarget>> {
+        tool.positions
+            .iter()
+            .enumerate()
+            .map(|(i, p)| match (&tool.orientations, position_only) {
+                (Some(o), false) => {
+                    let q = &o[i];
+                    IkTarget::pose_wxyz([p.x, p.y, p.z], [q.w, q.i, q.j, q.k])
+                }
+                _ => IkTarget::position([p.x, p.y, p.z]),
+            })
+            .collect()
     }
 
     /// A position-only target (m).
@@ -167,6 +199,35 @@ impl TrajectoryIkReport {
         (0..self.steps.len())
             .filter(|&i| !self.steps[i].converged())
             .collect()
+    }
+
+    /// Why the trajectory IK failed: how many and which steps did not converge, and the first
+    /// one's status and errors. `None` when every step converged.
+    pub fn failure(&self) -> Option<String> {
+        let failed = self.failed_steps();
+        let &first = failed.first()?;
+        let s = &self.steps[first];
+        let list: Vec<String> = failed.iter().map(|i| i.to_string()).collect();
+        Some(format!(
+            "{} of {} steps did not converge (steps {}; step {first}: {:?}, position error \
+             {:.6} m, rotation error {:.6} rad)",
+            failed.len(),
+            self.steps.len(),
+            list.join(", "),
+            s.status,
+            s.position_error_m,
+            s.rotation_error_rad
+        ))
+    }
+
+    /// The joint positions, one row per step, `n_dofs` columns.
+    pub fn joint_matrix(&self, n_dofs: usize) -> nalgebra::DMatrix<f64> {
+        let values: Vec<f64> = self
+            .steps
+            .iter()
+            .flat_map(|s| s.q.iter().copied())
+            .collect();
+        nalgebra::DMatrix::from_row_slice(self.steps.len(), n_dofs, &values)
     }
 
     /// Largest change of any joint between consecutive steps (rad or m).
