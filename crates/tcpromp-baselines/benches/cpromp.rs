@@ -11,10 +11,12 @@
 //! evaluations with gradient) and `segment_full_run` also print the process CPU time (user +
 //! system, all threads, from `/proc/self/stat`; Linux only, otherwise not printed).
 
+#[path = "../../tcpromp/tests/optimize_support/shipped.rs"]
+mod shipped;
+
 use criterion::Criterion;
 use std::hint::black_box;
 use tcpromp::optimize::Algorithm1Options;
-use tcpromp::optimize::task_space::TaskSpaceProblem;
 use tcpromp_baselines::cpromp::{self, CpLoss, CpOptions, CpProblem, UtConstraints};
 use tcpromp_baselines::cpromp_robot::RobotUt;
 use tcpromp_experiments::problems::{self, BuildOptions};
@@ -74,7 +76,9 @@ impl Segment {
     }
 }
 
-fn segment(c: &mut Criterion) {
+/// The segment problem's loss (default options, initial multipliers), its initial point and a
+/// gradient buffer, handed to `f`.
+fn with_segment_loss<R>(f: impl FnOnce(&CpLoss<'_>, &[f64], &mut [f64]) -> R) -> R {
     let seg = Segment::load();
     let cp = seg.cp();
     let opts = CpOptions::default();
@@ -82,15 +86,21 @@ fn segment(c: &mut Criterion) {
     let loss = CpLoss::new(&cp, &opts, &lambda).expect("loss");
     let x = loss.initial_point().expect("x0");
     let mut grad = vec![0.0; x.len()];
-    let mut group = c.benchmark_group("cpromp_segment");
-    group.sample_size(20);
-    group.bench_function("loss_and_gradient", |b| {
-        b.iter(|| black_box(loss.evaluate(black_box(&x), Some(&mut grad))))
+    f(&loss, &x, &mut grad)
+}
+
+fn segment(c: &mut Criterion) {
+    with_segment_loss(|loss, x, grad| {
+        let mut group = c.benchmark_group("cpromp_segment");
+        group.sample_size(20);
+        group.bench_function("loss_and_gradient", |b| {
+            b.iter(|| black_box(loss.evaluate(black_box(x), Some(&mut *grad))))
+        });
+        group.bench_function("loss_only", |b| {
+            b.iter(|| black_box(loss.evaluate(black_box(x), None)))
+        });
+        group.finish();
     });
-    group.bench_function("loss_only", |b| {
-        b.iter(|| black_box(loss.evaluate(black_box(&x), None)))
-    });
-    group.finish();
 }
 
 /// CPU time (user + system, all threads) of this process so far, s; None off Linux.
@@ -106,29 +116,24 @@ fn cpu_seconds() -> Option<f64> {
 
 /// 300 loss evaluations with gradient on the segment problem: wall and CPU time per evaluation.
 fn segment_cpu() {
-    let seg = Segment::load();
-    let cp = seg.cp();
-    let opts = CpOptions::default();
-    let lambda = seg.initial_multipliers(&opts);
-    let loss = CpLoss::new(&cp, &opts, &lambda).expect("loss");
-    let x = loss.initial_point().expect("x0");
-    let mut grad = vec![0.0; x.len()];
-    let n = 300;
-    let (wall0, cpu0) = (std::time::Instant::now(), cpu_seconds());
-    for _ in 0..n {
-        black_box(loss.evaluate(black_box(&x), Some(&mut grad)));
-    }
-    let wall = wall0.elapsed().as_secs_f64();
-    let cpu = cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
-    println!(
-        "cpromp_segment/cpu: {n} evaluations with gradient, wall {:.3} ms each, CPU {} ({} threads)",
-        1e3 * wall / f64::from(n),
-        cpu.map_or("n/a".into(), |c| format!(
-            "{:.3} ms each",
-            1e3 * c / f64::from(n)
-        )),
-        rayon::current_num_threads(),
-    );
+    with_segment_loss(|loss, x, grad| {
+        let n = 300;
+        let (wall0, cpu0) = (std::time::Instant::now(), cpu_seconds());
+        for _ in 0..n {
+            black_box(loss.evaluate(black_box(x), Some(&mut *grad)));
+        }
+        let wall = wall0.elapsed().as_secs_f64();
+        let cpu = cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
+        println!(
+            "cpromp_segment/cpu: {n} evaluations with gradient, wall {:.3} ms each, CPU {} ({} threads)",
+            1e3 * wall / f64::from(n),
+            cpu.map_or("n/a".into(), |c| format!(
+                "{:.3} ms each",
+                1e3 * c / f64::from(n)
+            )),
+            rayon::current_num_threads(),
+        );
+    });
 }
 
 /// One whole run of ref. \[22\] at its default budget on the segment problem, timed once, after
@@ -189,16 +194,9 @@ fn segment_full_run() {
 }
 
 fn ours_vs_cpromp(c: &mut Criterion) {
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../problems");
     let mut group = c.benchmark_group("ours_vs_cpromp");
     group.sample_size(10);
-    for name in ["one_obstacle", "three_obstacles", "obstacle_wall_waypoints"] {
-        let path = format!("{dir}/{name}.json");
-        let Ok(text) = std::fs::read_to_string(&path) else {
-            eprintln!("skipping {path}: not found");
-            continue;
-        };
-        let problem = TaskSpaceProblem::parse(&text, &path).unwrap();
+    for (name, problem) in shipped::problems() {
         let opts = Algorithm1Options::default();
         group.bench_function(format!("{name}/ours"), |b| {
             b.iter(|| problem.solve_ours(black_box(&opts)).unwrap())

@@ -210,6 +210,28 @@ impl PlanningProblem {
     pub fn validity_checker(&self) -> Result<ValidityChecker> {
         Ok(ValidityChecker::new(&self.check_scene(), &self.settings)?)
     }
+
+    /// The checks every planner makes before it starts: start and goal fit the chain (count,
+    /// finite, within the limits), then the validity checker of the problem.
+    ///
+    /// # Errors
+    /// [`Error::Core`] for a configuration that does not fit the chain, and those of
+    /// [`PlanningProblem::validity_checker`].
+    pub fn checked_validity_checker(&self) -> Result<ValidityChecker> {
+        self.chain.validate_q(&self.q_start)?;
+        self.chain.validate_q(&self.q_goal)?;
+        self.validity_checker()
+    }
+
+    /// The first of start and goal that `checker` finds invalid: the status a planner reports
+    /// for it and the violation (`start: …` or `goal: …`). `None` when both are valid.
+    pub fn invalid_end(&self, checker: &mut ValidityChecker) -> Option<(PlanStatus, String)> {
+        if let Some(v) = checker.first_violation(&self.q_start) {
+            return Some((PlanStatus::StartInvalid, format!("start: {v}")));
+        }
+        let v = checker.first_violation(&self.q_goal)?;
+        Some((PlanStatus::GoalInvalid, format!("goal: {v}")))
+    }
 }
 
 /// What a planner believes about its result. Success is decided by the check, not by this.

@@ -341,13 +341,11 @@ impl MotionPlanner for RrtConnect {
         let started = Instant::now();
         let config = &self.config;
         config.validate()?;
-        problem.chain.validate_q(&problem.q_start)?;
-        problem.chain.validate_q(&problem.q_goal)?;
         let n_sub = problem.settings.sub_steps.max(1);
         let m = ((config.output_step_rad / n_sub as f64) / config.resolution_rad).ceil();
         let mut search = Search {
             config,
-            checker: problem.validity_checker()?,
+            checker: problem.checked_validity_checker()?,
             scratch: vec![0.0; problem.chain.n_dofs()],
             per_output_step: n_sub * (m as usize).max(1),
             trusted: Vec::new(),
@@ -362,25 +360,8 @@ impl MotionPlanner for RrtConnect {
             validity_checks: checks,
             message,
         };
-        if let Some(v) = search.checker.first_violation(&problem.q_start) {
-            let n = search.checker.n_checks();
-            return Ok(report(
-                PlanStatus::StartInvalid,
-                None,
-                0,
-                n,
-                format!("start: {v}"),
-            ));
-        }
-        if let Some(v) = search.checker.first_violation(&problem.q_goal) {
-            let n = search.checker.n_checks();
-            return Ok(report(
-                PlanStatus::GoalInvalid,
-                None,
-                0,
-                n,
-                format!("goal: {v}"),
-            ));
+        if let Some((status, message)) = problem.invalid_end(&mut search.checker) {
+            return Ok(report(status, None, 0, search.checker.n_checks(), message));
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let limits = problem.chain.limits().to_vec();

@@ -273,9 +273,7 @@ impl MotionPlanner for Stomp {
         let config = &self.config;
         config.validate()?;
         let chain = &problem.chain;
-        chain.validate_q(&problem.q_start)?;
-        chain.validate_q(&problem.q_goal)?;
-        let mut checker: ValidityChecker = problem.validity_checker()?;
+        let mut checker: ValidityChecker = problem.checked_validity_checker()?;
         let report = |status, trajectory, iterations, checks, message: String| PlanReport {
             planner: "stomp".into(),
             status,
@@ -285,25 +283,8 @@ impl MotionPlanner for Stomp {
             validity_checks: checks,
             message,
         };
-        if let Some(v) = checker.first_violation(&problem.q_start) {
-            let n = checker.n_checks();
-            return Ok(report(
-                PlanStatus::StartInvalid,
-                None,
-                0,
-                n,
-                format!("start: {v}"),
-            ));
-        }
-        if let Some(v) = checker.first_violation(&problem.q_goal) {
-            let n = checker.n_checks();
-            return Ok(report(
-                PlanStatus::GoalInvalid,
-                None,
-                0,
-                n,
-                format!("goal: {v}"),
-            ));
+        if let Some((status, message)) = problem.invalid_end(&mut checker) {
+            return Ok(report(status, None, 0, checker.n_checks(), message));
         }
         let n_dofs = chain.n_dofs();
         let n_steps = config.n_steps;
