@@ -18,53 +18,29 @@ use tcpromp::optimize::verify::{MIN_SAMPLES, VerifyOptions};
 #[pyclass(frozen, module = "tcpromp")]
 pub struct OptimizeReport {
     report: serde_json::Value,
+    /// The sampling verification passed: every constraint at every step has a sampled
+    /// probability ≥ α − 3 SE.
+    #[pyo3(get)]
     passed: bool,
+    /// Algorithm 1's own estimate (moment matching), not a check.
+    #[pyo3(get, name = "estimated_all_feasible")]
     estimated: bool,
+    /// Steps where a constraint had P < α at the start.
+    #[pyo3(get)]
     feature_steps: Vec<usize>,
+    /// Time of Optimisations 1 and 2 (s), the verification excluded.
+    #[pyo3(get)]
     time_s: f64,
+    /// Share of the initial 2σ ranges the optimised ProMP keeps.
+    #[pyo3(get)]
     range_kept: f64,
+    /// The verification's shortfalls in one line (empty when it passed).
+    #[pyo3(get, name = "shortfalls")]
     shortfall: String,
 }
 
 #[pymethods]
 impl OptimizeReport {
-    /// The sampling verification passed: every constraint at every step has a sampled
-    /// probability ≥ α − 3 SE.
-    #[getter]
-    fn passed(&self) -> bool {
-        self.passed
-    }
-
-    /// Algorithm 1's own estimate (moment matching), not a check.
-    #[getter]
-    fn estimated_all_feasible(&self) -> bool {
-        self.estimated
-    }
-
-    /// Steps where a constraint had P < α at the start.
-    #[getter]
-    fn feature_steps(&self) -> Vec<usize> {
-        self.feature_steps.clone()
-    }
-
-    /// Time of Optimisations 1 and 2 (s), the verification excluded.
-    #[getter]
-    fn time_s(&self) -> f64 {
-        self.time_s
-    }
-
-    /// Share of the initial 2σ ranges the optimised ProMP keeps.
-    #[getter]
-    fn range_kept(&self) -> f64 {
-        self.range_kept
-    }
-
-    /// The verification's shortfalls in one line (empty when it passed).
-    #[getter]
-    fn shortfalls(&self) -> String {
-        self.shortfall.clone()
-    }
-
     /// The full report as a dict.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         crate::convert::json_to_py(py, &self.report)

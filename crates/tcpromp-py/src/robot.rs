@@ -311,44 +311,16 @@ impl Robot {
         let poses = crate::demo::demo_from(poses)?;
         let (initial, options) = ik_setup(&chain, initial, restarts, seed)?;
         let (report, times) = run(py, || {
-            let targets = poses
-                .positions
-                .iter()
-                .enumerate()
-                .map(|(i, p)| match (&poses.orientations, position_only) {
-                    (Some(o), false) => {
-                        IkTarget::pose_wxyz([p.x, p.y, p.z], [o[i].w, o[i].i, o[i].j, o[i].k])
-                    }
-                    _ => IkTarget::position([p.x, p.y, p.z]),
-                })
-                .collect::<tcpromp::Result<Vec<_>>>()?;
+            let targets = IkTarget::along(&poses, position_only)?;
             Ok((
                 chain.ik_trajectory(&targets, &initial, options)?,
                 poses.times_s.clone(),
             ))
         })?;
-        let failed = report.failed_steps();
-        if let Some(&first) = failed.first() {
-            let s = &report.steps[first];
-            let list: Vec<String> = failed.iter().map(|i| i.to_string()).collect();
-            return Err(NoSolution::new_err(format!(
-                "{} of {} steps did not converge (steps {}; step {first}: {:?}, position error \
-                 {:.6} m, rotation error {:.6} rad)",
-                failed.len(),
-                report.steps.len(),
-                list.join(", "),
-                s.status,
-                s.position_error_m,
-                s.rotation_error_rad
-            )));
+        if let Some(why) = report.failure() {
+            return Err(NoSolution::new_err(why));
         }
-        let n = chain.n_dofs();
-        let values: Vec<f64> = report
-            .steps
-            .iter()
-            .flat_map(|s| s.q.iter().copied())
-            .collect();
-        let q = nalgebra::DMatrix::from_row_slice(report.steps.len(), n, &values);
+        let q = report.joint_matrix(chain.n_dofs());
         let inner = lib(tcpromp::trajectory::JointTrajectory::new(times, q))?;
         Ok(Bound::new(py, crate::scene::PyJointTrajectory { inner })?.into_any())
     }
