@@ -126,28 +126,13 @@ fn main() {
                 let o = s.start.orientation;
                 let n = 88;
                 let targets: Vec<_> = (0..n)
-                    .map(|i| {
-                        let t = i as f64 / (n - 1) as f64;
-                        let pt = a + (b - a) * t;
-                        tcpromp::robot::IkTarget::pose_wxyz(
-                            [pt.x, pt.y, pt.z],
-                            [o.w, o.i, o.j, o.k],
-                        )
-                        .unwrap()
-                    })
+                    .map(|i| pose_target(&(a + (b - a) * (i as f64 / (n - 1) as f64)), &o))
                     .collect();
-                let mut solver =
-                    tcpromp::robot::IkSolver::new(&s.chain, Default::default()).unwrap();
-                let r = solver.solve_trajectory(&targets, &q0).unwrap();
-                let q: Vec<nalgebra::DVector<f64>> = r
-                    .steps
-                    .iter()
-                    .map(|st| nalgebra::DVector::from_vec(st.q.clone()))
-                    .collect();
+                let (converged, q) = ik_through(&s.chain, &targets, &q0);
                 let dmin: f64 = (&q[q.len() - 1] - &q[0]).abs().sum();
                 println!(
                     "   straight-line IK: converged {} dP {:.2} own min {:.2}",
-                    r.all_converged(),
+                    converged,
                     tcpromp::metrics::pose_change(&q),
                     dmin
                 );
@@ -197,22 +182,10 @@ fn main() {
                         let targets: Vec<_> = (0..t.n_steps())
                             .map(|i| {
                                 let f = *s.chain.fk(&t.step(i)).unwrap().tool();
-                                let (pt, o) = (f.translation.vector, f.rotation);
-                                tcpromp::robot::IkTarget::pose_wxyz(
-                                    [pt.x, pt.y, pt.z],
-                                    [o.w, o.i, o.j, o.k],
-                                )
-                                .unwrap()
+                                pose_target(&f.translation.vector, &f.rotation)
                             })
                             .collect();
-                        let mut solver =
-                            tcpromp::robot::IkSolver::new(&s.chain, Default::default()).unwrap();
-                        let rr = solver.solve_trajectory(&targets, &t.step(0)).unwrap();
-                        let qq: Vec<nalgebra::DVector<f64>> = rr
-                            .steps
-                            .iter()
-                            .map(|st| nalgebra::DVector::from_vec(st.q.clone()))
-                            .collect();
+                        let (_, qq) = ik_through(&s.chain, &targets, &t.step(0));
                         line.push_str(&format!(
                             " [warm-IK same path dP {:.2} end-miss {:.2}]",
                             tcpromp::metrics::pose_change(&qq),
@@ -260,8 +233,33 @@ fn main() {
 /// A brute-force probe of the end pose, independent of the planner's own search: 4000 seeded
 /// uniform IK starts, each converged solution judged by the validity checker (the ground-truth
 /// check's verdict) and its smallest obstacle clearance.
+/// The full-pose IK target at `p` with orientation `o`.
+fn pose_target(
+    p: &nalgebra::Vector3<f64>,
+    o: &nalgebra::UnitQuaternion<f64>,
+) -> tcpromp::robot::IkTarget {
+    tcpromp::robot::IkTarget::pose_wxyz([p.x, p.y, p.z], [o.w, o.i, o.j, o.k]).unwrap()
+}
+
+/// Trajectory IK through `targets` from `q0` (default options): whether every step converged,
+/// and the configurations.
+fn ik_through(
+    chain: &tcpromp::robot::Chain,
+    targets: &[tcpromp::robot::IkTarget],
+    q0: &[f64],
+) -> (bool, Vec<nalgebra::DVector<f64>>) {
+    let mut solver = tcpromp::robot::IkSolver::new(chain, Default::default()).unwrap();
+    let r = solver.solve_trajectory(targets, q0).unwrap();
+    let q = r
+        .steps
+        .iter()
+        .map(|st| nalgebra::DVector::from_vec(st.q.clone()))
+        .collect();
+    (r.all_converged(), q)
+}
+
 fn probe_end_pose(s: &AdaptScene) {
-    use rand::{Rng, SeedableRng};
+    use rand::SeedableRng;
     let p = s.end.position;
     let o = s.end.orientation;
     let target =
@@ -290,13 +288,7 @@ fn probe_end_pose(s: &AdaptScene) {
     let (mut converged, mut valid, mut best) = (0, 0, f64::NEG_INFINITY);
     let limits = s.chain.limits().to_vec();
     for _ in 0..4000 {
-        let guess: Vec<f64> = limits
-            .iter()
-            .map(|&(lo, hi)| {
-                let (lo, hi) = (lo.max(-std::f64::consts::PI), hi.min(std::f64::consts::PI));
-                lo + (hi - lo) * rng.random::<f64>()
-            })
-            .collect();
+        let guess = tcpromp::robot::random_start(&limits, &mut rng);
         let r = solver.solve(&target, &guess).unwrap();
         if !r.converged() {
             continue;

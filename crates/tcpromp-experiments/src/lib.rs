@@ -72,6 +72,27 @@ pub struct ExperimentOptions {
     pub cpromp_configurations: Option<usize>,
 }
 
+impl ExperimentOptions {
+    /// The paper's sizes (`quick` off, no overrides), writing into `out_dir`, seeded by `seed`.
+    pub fn new(out_dir: impl Into<PathBuf>, seed: u64) -> Self {
+        ExperimentOptions {
+            out_dir: out_dir.into(),
+            quick: false,
+            seed,
+            configurations: None,
+            cpromp_configurations: None,
+        }
+    }
+
+    /// [`ExperimentOptions::new`] with `quick` on.
+    pub fn quick(out_dir: impl Into<PathBuf>, seed: u64) -> Self {
+        ExperimentOptions {
+            quick: true,
+            ..Self::new(out_dir, seed)
+        }
+    }
+}
+
 /// The files an experiment writes into its output folder, each atomically, in order.
 #[derive(Debug)]
 pub struct Outputs {
@@ -97,6 +118,16 @@ impl Outputs {
         tcpromp::io::write_atomic(&path, text.as_bytes())?;
         self.files.push(path);
         Ok(())
+    }
+
+    /// Writes `value` as pretty JSON (and a final newline) to `dir/name`, as [`Outputs::write`].
+    ///
+    /// # Errors
+    /// A value JSON cannot hold, naming the file; the write's I/O error.
+    pub fn write_json<T: serde::Serialize>(&mut self, name: &str, value: &T) -> Result<()> {
+        let text = serde_json::to_string_pretty(value)
+            .map_err(|e| tcpromp::Error::invalid(name, e.to_string()))?;
+        self.write(name, text + "\n")
     }
 
     /// The files written so far, in order.

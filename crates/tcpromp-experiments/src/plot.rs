@@ -64,6 +64,42 @@ pub struct Markers {
     pub shape: MarkerShape,
 }
 
+impl Series {
+    /// A polyline through `points`.
+    pub fn new(
+        label: impl Into<String>,
+        points: Vec<(f64, f64)>,
+        color: impl Into<String>,
+        width: f64,
+        stroke: Stroke,
+    ) -> Self {
+        Series {
+            label: label.into(),
+            points,
+            color: color.into(),
+            width,
+            stroke,
+        }
+    }
+}
+
+impl Markers {
+    /// A `shape` marker at every point.
+    pub fn new(
+        label: impl Into<String>,
+        points: Vec<(f64, f64)>,
+        color: impl Into<String>,
+        shape: MarkerShape,
+    ) -> Self {
+        Markers {
+            label: label.into(),
+            points,
+            color: color.into(),
+            shape,
+        }
+    }
+}
+
 /// An axis-aligned rectangle (e.g. an obstacle seen from the side).
 #[derive(Debug, Clone)]
 pub struct Rect {
@@ -439,26 +475,35 @@ fn draw_panel(svg: &mut String, panel: &Panel, left: f64) {
         escape(&panel.y_label)
     );
     let _ = writeln!(svg, r#"<g clip-path="url(#clip{left})">"#);
+    // A half-transparent filled shape: the element and its four geometry attributes.
+    let mut filled = |tag: &str, names: [&str; 4], values: [f64; 4], fill: &str| {
+        let _ = write!(svg, "<{tag}");
+        for (n, v) in names.iter().zip(values) {
+            let _ = write!(svg, r#" {n}="{v}""#);
+        }
+        let _ = writeln!(svg, r#" fill="{fill}" opacity="0.5"/>"#);
+    };
     for r in &panel.rects {
-        let _ = writeln!(
-            svg,
-            r#"<rect x="{}" y="{}" width="{}" height="{}" fill="{}" opacity="0.5"/>"#,
-            px(r.min.0),
-            py(r.max.1),
-            px(r.max.0) - px(r.min.0),
-            py(r.min.1) - py(r.max.1),
-            r.fill
+        let (x, y) = (px(r.min.0), py(r.max.1));
+        let size = [px(r.max.0) - x, py(r.min.1) - y];
+        filled(
+            "rect",
+            ["x", "y", "width", "height"],
+            [x, y, size[0], size[1]],
+            &r.fill,
         );
     }
     for c in &panel.circles {
-        let _ = writeln!(
-            svg,
-            r#"<ellipse cx="{}" cy="{}" rx="{}" ry="{}" fill="{}" opacity="0.5"/>"#,
-            px(c.center.0),
-            py(c.center.1),
-            (px(c.center.0 + c.radius) - px(c.center.0)).abs(),
-            (py(c.center.1 + c.radius) - py(c.center.1)).abs(),
-            c.fill
+        let (x, y) = (px(c.center.0), py(c.center.1));
+        let radii = [
+            (px(c.center.0 + c.radius) - x).abs(),
+            (py(c.center.1 + c.radius) - y).abs(),
+        ];
+        filled(
+            "ellipse",
+            ["cx", "cy", "rx", "ry"],
+            [x, y, radii[0], radii[1]],
+            &c.fill,
         );
     }
     for s in &panel.series {

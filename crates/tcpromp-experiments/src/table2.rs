@@ -209,11 +209,7 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
     }
     let dir = &opts.out_dir;
     let mut outputs = crate::Outputs::new(dir);
-    let mut write = |name: &str, text: String| outputs.write(name, text);
-    write(
-        "table2.json",
-        serde_json::to_string_pretty(&rows).expect("plain numbers and strings") + "\n",
-    )?;
+    outputs.write_json("table2.json", &rows)?;
     let mut csv = String::from("bucket,method,similarity_mean,similarity_std,n\n");
     for r in &rows {
         let _ = writeln!(
@@ -222,7 +218,7 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
             r.bucket, r.method, r.similarity_mean, r.similarity_std, r.n
         );
     }
-    write("table2.csv", csv)?;
+    outputs.write("table2.csv", csv)?;
     let mut details = String::from(
         "mode,bucket,config,r,direction_change_deg,length_ratio,method,similarity,\
          start_x,start_y,start_z,end_x,end_y,end_z\n",
@@ -259,9 +255,9 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
             );
         }
     }
-    write("table2_configs.csv", details)?;
-    write("fig2b_templates.svg", figure_2b()?.to_svg())?;
-    write(
+    outputs.write("table2_configs.csv", details)?;
+    outputs.write("fig2b_templates.svg", figure_2b()?.to_svg())?;
+    outputs.write(
         "fig6a_dmp_vs_ours.svg",
         figure_6a(&demos, &configs, &generated).to_svg(),
     )?;
@@ -364,40 +360,29 @@ fn figure_2b() -> Result<Figure> {
     for (i, mode) in Mode::ALL.iter().enumerate() {
         let t = scenarios::template(*mode, &start, &end)?;
         for (panel, proj) in [(&mut top, xy as fn(&[Vector3<f64>]) -> _), (&mut side, xz)] {
-            panel.series.push(Series {
-                label: format!("template: {mode}"),
-                points: proj(&t.positions),
-                color: palette(i),
-                width: 2.5,
-                stroke: Stroke::Solid,
-            });
+            let label = format!("template: {mode}");
+            let line = Series::new(label, proj(&t.positions), palette(i), 2.5, Stroke::Solid);
+            panel.series.push(line);
         }
     }
     for (panel, proj) in [(&mut top, xy as fn(&[Vector3<f64>]) -> _), (&mut side, xz)] {
-        panel.series.push(Series {
-            label: "elementary trajectory".into(),
-            points: proj(&[start, end]),
-            color: "black".into(),
-            width: 1.5,
-            stroke: Stroke::Dashed,
-        });
-        panel.markers.push(Markers {
-            label: "start".into(),
-            points: proj(&[start]),
-            color: "black".into(),
-            shape: MarkerShape::Plus,
-        });
-        panel.markers.push(Markers {
-            label: "end".into(),
-            points: proj(&[end]),
-            color: "black".into(),
-            shape: MarkerShape::Circle,
-        });
+        let line = proj(&[start, end]);
+        let elementary = Series::new("elementary trajectory", line, "black", 1.5, Stroke::Dashed);
+        panel.series.push(elementary);
+        task_markers(panel, "", [proj(&[start]), proj(&[end])], "black");
     }
     Ok(Figure {
         title: "Figure 2b: template trajectories of the three modes (single-obstacle scene)".into(),
         panels: vec![top, side],
     })
+}
+
+/// A task's start (+) and end (○) markers, labelled `prefix` "start" and `prefix` "end".
+fn task_markers(panel: &mut Panel, prefix: &str, [start, end]: [Vec<(f64, f64)>; 2], color: &str) {
+    panel.markers.extend([
+        Markers::new(format!("{prefix}start"), start, color, MarkerShape::Plus),
+        Markers::new(format!("{prefix}end"), end, color, MarkerShape::Circle),
+    ]);
 }
 
 /// Figure 6a: for each mode one configuration of the 0.4–0.6 bucket, DMP (dashed) and ours (solid)
@@ -416,40 +401,34 @@ fn figure_6a(
         else {
             continue;
         };
+        let (ours, dmp) = (&generated[1][c].positions, &generated[0][c].positions);
+        let task = &configs[c].task;
         for (panel, proj) in [(&mut top, xy as fn(&[Vector3<f64>]) -> _), (&mut side, xz)] {
-            panel.series.push(Series {
-                label: "demonstration".into(),
-                points: proj(&demo.positions),
-                color: "#999".into(),
-                width: 1.2,
-                stroke: Stroke::Solid,
-            });
-            panel.series.push(Series {
-                label: format!("{mode}: ours"),
-                points: proj(&generated[1][c].positions),
-                color: palette(i),
-                width: 2.8,
-                stroke: Stroke::Solid,
-            });
-            panel.series.push(Series {
-                label: format!("{mode}: DMP"),
-                points: proj(&generated[0][c].positions),
-                color: palette(i),
-                width: 1.4,
-                stroke: Stroke::Dashed,
-            });
-            panel.markers.push(Markers {
-                label: "new start".into(),
-                points: proj(&[configs[c].task.start]),
-                color: palette(i),
-                shape: MarkerShape::Plus,
-            });
-            panel.markers.push(Markers {
-                label: "new end".into(),
-                points: proj(&[configs[c].task.end]),
-                color: palette(i),
-                shape: MarkerShape::Circle,
-            });
+            panel.series.extend([
+                Series::new(
+                    "demonstration",
+                    proj(&demo.positions),
+                    "#999",
+                    1.2,
+                    Stroke::Solid,
+                ),
+                Series::new(
+                    format!("{mode}: ours"),
+                    proj(ours),
+                    palette(i),
+                    2.8,
+                    Stroke::Solid,
+                ),
+                Series::new(
+                    format!("{mode}: DMP"),
+                    proj(dmp),
+                    palette(i),
+                    1.4,
+                    Stroke::Dashed,
+                ),
+            ]);
+            let points = [proj(&[task.start]), proj(&[task.end])];
+            task_markers(panel, "new ", points, &palette(i));
         }
     }
     Figure {

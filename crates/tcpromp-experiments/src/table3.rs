@@ -267,11 +267,7 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
     let (clean_rows, clean_via_rows, _) = evaluate(&clean_scenarios)?;
     let dir = &opts.out_dir;
     let mut outputs = crate::Outputs::new(dir);
-    let mut write = |name: &str, text: String| outputs.write(name, text);
-    write(
-        "table3.json",
-        serde_json::to_string_pretty(&rows).expect("plain numbers and strings") + "\n",
-    )?;
+    outputs.write_json("table3.json", &rows)?;
     let mut csv = String::from("scenario,method,smoothness_mean,smoothness_std,n\n");
     for r in &rows {
         let _ = writeln!(
@@ -280,23 +276,14 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
             r.scenario, r.method, r.smoothness_mean, r.smoothness_std, r.n
         );
     }
-    write("table3.csv", csv)?;
-    write(
-        "table3_via_errors.json",
-        serde_json::to_string_pretty(&via_rows).expect("plain numbers and strings") + "\n",
-    )?;
-    write(
+    outputs.write("table3.csv", csv)?;
+    outputs.write_json("table3_via_errors.json", &via_rows)?;
+    outputs.write(
         "fig6b_vmp_vs_ours.svg",
         figure_6b(&scenarios, &generated).to_svg(),
     )?;
-    write(
-        "table3_noise_free.json",
-        serde_json::to_string_pretty(&clean_rows).expect("plain numbers and strings") + "\n",
-    )?;
-    write(
-        "table3_noise_free_via_errors.json",
-        serde_json::to_string_pretty(&clean_via_rows).expect("plain numbers and strings") + "\n",
-    )?;
+    outputs.write_json("table3_noise_free.json", &clean_rows)?;
+    outputs.write_json("table3_noise_free_via_errors.json", &clean_via_rows)?;
 
     let mut text = summary_text(
         &format!("Table 3: smoothness (Eq. 6), mm per step³ (files hold m), T = {N_STEPS}"),

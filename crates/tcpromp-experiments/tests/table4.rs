@@ -41,13 +41,7 @@ fn all_numbers_finite(v: &serde_json::Value, path: &str) {
 #[test]
 fn quick_table4_writes_the_documented_rows() {
     let dir = tempfile::tempdir().unwrap();
-    let opts = ExperimentOptions {
-        out_dir: dir.path().to_path_buf(),
-        quick: true,
-        seed: 1,
-        configurations: None,
-        cpromp_configurations: None,
-    };
+    let opts = ExperimentOptions::quick(dir.path(), 1);
     // Progress through the library's observer: one report per problem, in order, 4 in all.
     let mut reports: Vec<(usize, usize, String)> = Vec::new();
     let mut observer = |p: &tcpromp::progress::Progress<'_>| {

@@ -9,11 +9,8 @@ use tcpromp_experiments::{ExperimentOptions, run};
 fn quick_run_gives_every_row_with_finite_fields() {
     let dir = tempfile::tempdir().unwrap();
     let opts = ExperimentOptions {
-        out_dir: dir.path().to_path_buf(),
-        quick: true,
-        seed: 7,
         configurations: Some(1),
-        cpromp_configurations: None,
+        ..ExperimentOptions::quick(dir.path(), 7)
     };
     let summary = run("table5", &opts).unwrap();
     let text = std::fs::read_to_string(dir.path().join("table5.json")).unwrap();

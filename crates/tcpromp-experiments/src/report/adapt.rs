@@ -204,57 +204,50 @@ fn section_41(doc: &Value, h: &mut String) {
          check. Total time = offline + online + checks, on this machine's 2 shared cores.</p>\
          <table class=\"side\"><tr><th>quantity</th><th class=\"paper\">paper</th><th>ours, uniform</th><th>ours, default</th></tr>",
     );
-    let rows: [(&str, &str, String, String); 7] = [
+    // Each quantity of the uniform run and of the default run.
+    let both = |f: &dyn Fn(&Value) -> String| (f(u), f(e));
+    let time = |key: &'static str| move |run: &Value| secs(&run[key]);
+    let false_accepts = |run: &Value| {
+        format!(
+            "{} / {}",
+            run["threshold_false_accepts"], run["threshold_accepts"]
+        )
+    };
+    let offline = secs(&s["offline_s"]);
+    let rows: [(&str, &str, (String, String)); 7] = [
         (
             "executions, successful",
             "100 / 100 (100 %)",
-            successes(u),
-            successes(e),
+            both(&successes),
         ),
         (
             "total time",
             "1.79664 s (optimisation and adaptation in parallel)",
-            secs(&u["total_s"]),
-            secs(&e["total_s"]),
+            both(&time("total_s")),
         ),
-        (
-            "offline (plan)",
-            "—",
-            secs(&s["offline_s"]),
-            secs(&s["offline_s"]),
-        ),
+        ("offline (plan)", "—", (offline.clone(), offline)),
         (
             "online per execution, median (no checks)",
             "—",
-            secs(&u["online_s_median"]),
-            secs(&e["online_s_median"]),
+            both(&time("online_s_median")),
         ),
         (
             "ground-truth checks per execution, median",
             "— (not done)",
-            secs(&u["check_s_median"]),
-            secs(&e["check_s_median"]),
+            both(&time("check_s_median")),
         ),
         (
             "modes executed (Figure 3b)",
             "above, left, right (counts not given)",
-            modes_used(u),
-            modes_used(e),
+            both(&modes_used),
         ),
         (
             "threshold false accepts / accepts (caught by the check)",
             "—",
-            format!(
-                "{} / {}",
-                u["threshold_false_accepts"], u["threshold_accepts"]
-            ),
-            format!(
-                "{} / {}",
-                e["threshold_false_accepts"], e["threshold_accepts"]
-            ),
+            both(&false_accepts),
         ),
     ];
-    for (q, p, a, b) in rows {
+    for (q, p, (a, b)) in rows {
         row(h, &[q.into(), p.into(), a, b], &[1]);
     }
     h.push_str("</table>");

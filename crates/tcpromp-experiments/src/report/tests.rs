@@ -50,13 +50,7 @@ fn summary(dir: &std::path::Path, files: &[&str]) -> ExperimentSummary {
 #[test]
 fn the_page_is_well_formed_and_refers_only_to_files_that_exist() {
     let dir = tempfile::tempdir().unwrap();
-    let opts = ExperimentOptions {
-        out_dir: dir.path().to_path_buf(),
-        quick: true,
-        seed: 1,
-        configurations: None,
-        cpromp_configurations: None,
-    };
+    let opts = ExperimentOptions::quick(dir.path(), 1);
     let rows = r#"[{"bucket": "0.0-0.2", "method": "ours", "similarity_mean": 0.99,
         "similarity_std": 0.01, "n": 4}]"#;
     std::fs::write(dir.path().join("table2.json"), rows).unwrap();
@@ -168,12 +162,6 @@ fn the_adaptation_section_shows_numbers_exclusions_and_failures() {
         assert!(h.contains(needle), "{needle} missing in {h}");
     }
     let dir = tempfile::tempdir().unwrap();
-    let opts = ExperimentOptions {
-        out_dir: dir.path().to_path_buf(),
-        quick: false,
-        seed: 1,
-        configurations: None,
-        cpromp_configurations: None,
-    };
+    let opts = ExperimentOptions::new(dir.path(), 1);
     check_page(&page(&h, &opts), dir.path()).unwrap();
 }

@@ -421,7 +421,7 @@ pub fn pose_has_free_configuration(
     scene: &tcpromp::scene::Scene,
     pose: &tcpromp::scene::TaskPose,
 ) -> tcpromp::Result<std::result::Result<(), String>> {
-    use rand::{Rng, SeedableRng};
+    use rand::SeedableRng;
     let chain = scene.chain()?;
     let geometry = tcpromp::geometry::RobotGeometry::xarm7(&chain)?;
     let p = pose.position;
@@ -450,13 +450,7 @@ pub fn pose_has_free_configuration(
     let limits = chain.limits().to_vec();
     let (mut converged, mut best) = (0usize, f64::NEG_INFINITY);
     for _ in 0..FEASIBILITY_PROBE_STARTS {
-        let guess: Vec<f64> = limits
-            .iter()
-            .map(|&(lo, hi)| {
-                let (lo, hi) = (lo.max(-std::f64::consts::PI), hi.min(std::f64::consts::PI));
-                lo + (hi - lo) * rng.random::<f64>()
-            })
-            .collect();
+        let guess = tcpromp::robot::random_start(&limits, &mut rng);
         let r = solver.solve(&target, &guess)?;
         if !r.converged() {
             continue;

@@ -136,13 +136,6 @@ pub fn mode_counts(trials: &[Trial]) -> Vec<ModeCounts> {
         .collect()
 }
 
-fn to_json<T: Serialize>(v: &T) -> Result<String> {
-    let mut s = serde_json::to_string_pretty(v)
-        .map_err(|e| tcpromp::Error::invalid("table5 JSON", e.to_string()))?;
-    s.push('\n');
-    Ok(s)
-}
-
 fn csv(rows: &[Table5Row]) -> String {
     let o = |v: Option<f64>| v.map(|x| format!("{x}")).unwrap_or_default();
     let mut s = String::from(
@@ -178,9 +171,9 @@ fn csv(rows: &[Table5Row]) -> String {
 /// I/O errors naming the file.
 pub fn write(dir: &Path, rows: &[Table5Row], trials: &[Trial]) -> Result<Vec<PathBuf>> {
     let mut out = Outputs::new(dir);
-    out.write("table5.json", to_json(&rows)?)?;
+    out.write_json("table5.json", &rows)?;
     out.write("table5.csv", csv(rows))?;
-    out.write("table5_trials.json", to_json(&trials)?)?;
-    out.write("table5_modes.json", to_json(&mode_counts(trials))?)?;
+    out.write_json("table5_trials.json", &trials)?;
+    out.write_json("table5_modes.json", &mode_counts(trials))?;
     Ok(out.into_files())
 }
