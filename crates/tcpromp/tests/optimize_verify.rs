@@ -273,7 +273,15 @@ fn a_promp_from_a_factor_is_positive_definite_where_its_covariance_does_not_fact
     let from_factor = |factor: DMatrix<f64>| {
         let names = vec!["a".into(), "b".into()];
         let basis = Basis::new(6, 0.7).unwrap();
-        ProMp::from_factor(basis, names, 20, DVector::zeros(12), factor, vec![0.0; 2], 0)
+        ProMp::from_factor(
+            basis,
+            names,
+            20,
+            DVector::zeros(12),
+            factor,
+            vec![0.0; 2],
+            0,
+        )
     };
     let mut bad = l.clone();
     bad[(3, 3)] = 0.0;
