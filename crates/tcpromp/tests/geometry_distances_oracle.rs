@@ -91,69 +91,77 @@ fn oracle_tolerance(c: &Capsule) -> f64 {
     SURFACE_SPACING + 0.5 * (c.b - c.a).norm() / AXIS_SAMPLES as f64 + 1e-9
 }
 
-#[test]
-fn finite_cylinder_matches_the_sampled_oracle() {
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
+/// An oriented box: centre within ±0.1 m, half extents 0.02–0.12 m, any rotation.
+fn random_cuboid(rng: &mut ChaCha8Rng) -> Cuboid {
+    Cuboid {
+        center: random_point(rng, 0.1),
+        half_extents: Vector3::new(
+            rng.random_range(0.02..0.12),
+            rng.random_range(0.02..0.12),
+            rng.random_range(0.02..0.12),
+        ),
+        rotation: UnitQuaternion::from_scaled_axis(random_point(rng, 2.0)),
+    }
+}
+
+/// Draws `ORACLE_CASES` seeded capsules, each with a shape from `draw`, and asserts that `ours`
+/// (the library's signed distance) is within `oracle_tolerance` of the sampled oracle built from
+/// the shape's surface samples and inside test, and that some case penetrates.
+fn assert_matches_sampled_oracle<S: std::fmt::Debug>(
+    what: &str,
+    seed: u64,
+    draw: impl Fn(&mut ChaCha8Rng) -> S,
+    surface: impl Fn(&S) -> Vec<Vector3<f64>>,
+    inside: impl Fn(&S, &Vector3<f64>) -> bool,
+    ours: impl Fn(&Capsule, &S) -> f64,
+) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut worst: f64 = 0.0;
     let mut penetrating = 0;
     for _ in 0..ORACLE_CASES {
         let c = random_capsule(&mut rng);
-        let cyl = random_cylinder(&mut rng);
-        let surface = cylinder_surface(&cyl, SURFACE_SPACING);
-        let inside = |p: &Vector3<f64>| {
-            (p.x - cyl.x).hypot(p.y - cyl.y) < cyl.radius && p.z > cyl.z_min && p.z < cyl.z_max
-        };
-        let o = oracle(&c, |p| sampled_sdf(p, &surface, inside(p)));
-        let ours = distance_capsule_cylinder(&c, &cyl);
+        let shape = draw(&mut rng);
+        let samples = surface(&shape);
+        let o = oracle(&c, |p| sampled_sdf(p, &samples, inside(&shape, p)));
+        let d = ours(&c, &shape);
         penetrating += usize::from(o < 0.0);
-        worst = worst.max((ours.distance - o).abs());
+        worst = worst.max((d - o).abs());
         assert!(
-            (ours.distance - o).abs() < oracle_tolerance(&c),
-            "{c:?} {cyl:?}: {} vs {o}",
-            ours.distance
+            (d - o).abs() < oracle_tolerance(&c),
+            "{c:?} {shape:?}: {d} vs {o}"
         );
     }
-    eprintln!(
-        "capsule-cylinder vs oracle: max |diff| = {worst:.3e} m, {penetrating} penetrating cases"
-    );
+    eprintln!("{what} vs oracle: max |diff| = {worst:.3e} m, {penetrating} penetrating cases");
     assert!(penetrating > 0, "no penetration case was drawn");
 }
 
 #[test]
+fn finite_cylinder_matches_the_sampled_oracle() {
+    assert_matches_sampled_oracle(
+        "capsule-cylinder",
+        7,
+        random_cylinder,
+        |cyl| cylinder_surface(cyl, SURFACE_SPACING),
+        |cyl, p| {
+            (p.x - cyl.x).hypot(p.y - cyl.y) < cyl.radius && p.z > cyl.z_min && p.z < cyl.z_max
+        },
+        |c, cyl| distance_capsule_cylinder(c, cyl).distance,
+    );
+}
+
+#[test]
 fn cuboid_matches_the_sampled_oracle() {
-    let mut rng = ChaCha8Rng::seed_from_u64(8);
-    let mut worst: f64 = 0.0;
-    let mut penetrating = 0;
-    for _ in 0..ORACLE_CASES {
-        let c = random_capsule(&mut rng);
-        let b = Cuboid {
-            center: random_point(&mut rng, 0.1),
-            half_extents: Vector3::new(
-                rng.random_range(0.02..0.12),
-                rng.random_range(0.02..0.12),
-                rng.random_range(0.02..0.12),
-            ),
-            rotation: UnitQuaternion::from_scaled_axis(random_point(&mut rng, 2.0)),
-        };
-        let surface = box_surface(&b, SURFACE_SPACING);
-        let inside = |p: &Vector3<f64>| {
+    assert_matches_sampled_oracle(
+        "capsule-cuboid",
+        8,
+        random_cuboid,
+        |b| box_surface(b, SURFACE_SPACING),
+        |b, p| {
             let l = b.rotation.inverse() * (p - b.center);
             (0..3).all(|k| l[k].abs() < b.half_extents[k])
-        };
-        let o = oracle(&c, |p| sampled_sdf(p, &surface, inside(p)));
-        let ours = distance_capsule_cuboid(&c, &b);
-        penetrating += usize::from(o < 0.0);
-        worst = worst.max((ours.distance - o).abs());
-        assert!(
-            (ours.distance - o).abs() < oracle_tolerance(&c),
-            "{c:?} {b:?}: {} vs {o}",
-            ours.distance
-        );
-    }
-    eprintln!(
-        "capsule-cuboid vs oracle: max |diff| = {worst:.3e} m, {penetrating} penetrating cases"
+        },
+        |c, b| distance_capsule_cuboid(c, b).distance,
     );
-    assert!(penetrating > 0, "no penetration case was drawn");
 }
 
 #[test]
@@ -271,6 +279,26 @@ fn refined_oracle(c: &Capsule, sdf: impl Fn(&Vector3<f64>) -> f64) -> f64 {
         - c.radius
 }
 
+/// Asserts that `ours` (capsule `c` against `shape`) is within `REFINED_TOL` of the refined
+/// oracle of the shape's point distance `sdf`; keeps the largest difference in `worst` and counts
+/// the penetrating cases.
+fn against_refined(
+    c: &Capsule,
+    shape: &impl std::fmt::Debug,
+    sdf: impl Fn(&Vector3<f64>) -> f64,
+    ours: f64,
+    worst: &mut f64,
+    penetrating: &mut usize,
+) {
+    let o = refined_oracle(c, sdf);
+    *penetrating += usize::from(o < 0.0);
+    *worst = worst.max((ours - o).abs());
+    assert!(
+        (ours - o).abs() < REFINED_TOL,
+        "{c:?} {shape:?}: {ours} vs {o}"
+    );
+}
+
 #[test]
 fn finite_cylinder_and_cuboid_match_the_refined_oracle() {
     let mut rng = ChaCha8Rng::seed_from_u64(10);
@@ -279,28 +307,13 @@ fn finite_cylinder_and_cuboid_match_the_refined_oracle() {
     for _ in 0..CASES {
         let c = random_capsule(&mut rng);
         let cyl = random_cylinder(&mut rng);
-        let o = refined_oracle(&c, |p| point_cylinder_sdf(p, &cyl));
-        penetrating += usize::from(o < 0.0);
         let ours = distance_capsule_cylinder(&c, &cyl).distance;
-        worst_cyl = worst_cyl.max((ours - o).abs());
-        assert!(
-            (ours - o).abs() < REFINED_TOL,
-            "{c:?} {cyl:?}: {ours} vs {o}"
-        );
-        let b = Cuboid {
-            center: random_point(&mut rng, 0.1),
-            half_extents: Vector3::new(
-                rng.random_range(0.02..0.12),
-                rng.random_range(0.02..0.12),
-                rng.random_range(0.02..0.12),
-            ),
-            rotation: UnitQuaternion::from_scaled_axis(random_point(&mut rng, 2.0)),
-        };
-        let o = refined_oracle(&c, |p| point_box_sdf(p, &b));
-        penetrating += usize::from(o < 0.0);
+        let sdf = |p: &Vector3<f64>| point_cylinder_sdf(p, &cyl);
+        against_refined(&c, &cyl, sdf, ours, &mut worst_cyl, &mut penetrating);
+        let b = random_cuboid(&mut rng);
         let ours = distance_capsule_cuboid(&c, &b).distance;
-        worst_box = worst_box.max((ours - o).abs());
-        assert!((ours - o).abs() < REFINED_TOL, "{c:?} {b:?}: {ours} vs {o}");
+        let sdf = |p: &Vector3<f64>| point_box_sdf(p, &b);
+        against_refined(&c, &b, sdf, ours, &mut worst_box, &mut penetrating);
     }
     // Capsules starting near the top or bottom rim, where neither closed form applies.
     for _ in 0..CASES {
@@ -322,14 +335,9 @@ fn finite_cylinder_and_cuboid_match_the_refined_oracle() {
             b: a + random_point(&mut rng, 0.2),
             radius: rng.random_range(0.005..0.05),
         };
-        let o = refined_oracle(&c, |p| point_cylinder_sdf(p, &cyl));
-        penetrating += usize::from(o < 0.0);
         let ours = distance_capsule_cylinder(&c, &cyl).distance;
-        worst_cyl = worst_cyl.max((ours - o).abs());
-        assert!(
-            (ours - o).abs() < REFINED_TOL,
-            "{c:?} {cyl:?}: {ours} vs {o}"
-        );
+        let sdf = |p: &Vector3<f64>| point_cylinder_sdf(p, &cyl);
+        against_refined(&c, &cyl, sdf, ours, &mut worst_cyl, &mut penetrating);
     }
     eprintln!(
         "vs refined oracle: cylinder max |diff| = {worst_cyl:.3e} m, cuboid {worst_box:.3e} m, {penetrating} penetrating of {}",
