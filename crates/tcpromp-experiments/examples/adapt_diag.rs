@@ -159,10 +159,12 @@ fn main() {
                 let r = ex.execute(e).unwrap();
                 let dt = t1.elapsed().as_secs_f64();
                 let mut line = format!(
-                    "   exec {e}: {} {:.1}ms online {:.2}ms",
+                    "   exec {e}: {} {:.1}ms online {:.2}ms minclr {}",
                     r.success,
                     dt * 1e3,
-                    r.online_s * 1e3
+                    r.online_s * 1e3,
+                    r.min_clearance_m
+                        .map_or("-".to_string(), |m| format!("{:.6}mm", m * 1e3))
                 );
                 for seg in &r.segments {
                     line.push_str(&format!(
