@@ -16,13 +16,13 @@
 //! `clear` is computed from the violation list in one place; NaN in any measure counts as a
 //! violation.
 
+mod dense;
 pub mod validity;
 
-use crate::geometry::{
-    ArmClearance, ClearanceModel, Obstacle, RobotGeometry, SelfClearance, Wall,
-    distance_capsule_wall,
-};
-use crate::robot::{Chain, Kinematics};
+pub use dense::SKIP_MARGIN_M;
+
+use crate::geometry::{ArmClearance, ClearanceModel, Obstacle, RobotGeometry, SelfClearance, Wall};
+use crate::robot::Chain;
 use crate::trajectory::JointTrajectory;
 use crate::{Error, Result};
 use nalgebra::Vector3;
@@ -297,113 +297,22 @@ pub fn check_trajectory(
 ) -> Result<CheckReport> {
     validate(scene, trajectory, settings)?;
     let chain = scene.chain;
-    let n_dofs = chain.n_dofs();
-    let n_steps = trajectory.n_steps();
     let all_links: Vec<usize> = (0..scene.geometry.links.len()).collect();
     let arm =
         ArmClearance::with_links(scene.geometry.clone(), scene.obstacles.to_vec(), all_links)?;
     let selfc = SelfClearance::new(scene.geometry.clone());
-    let start_at = Where {
-        step: 0,
-        sub_step: 0,
-        t: trajectory.times[0],
-    };
-    let mut obstacle_min = vec![(f64::INFINITY, start_at); arm.n_pairs()];
-    let mut self_min = vec![(f64::INFINITY, start_at); selfc.n_pairs()];
-    let mut limit_worst: Vec<Option<(f64, f64, Where)>> = vec![None; n_dofs];
-    // Wall crossings: per (wall, part) the largest depth; part 0 = tool, 1 + l = link l.
+    let dense::Sampled {
+        obstacle_min,
+        self_min,
+        limit_worst,
+        wall_worst,
+        first_tool,
+        last_tool,
+        n_samples,
+        n_kinematics: _,
+    } = dense::sample(scene, trajectory, settings, &arm, &selfc);
     let n_parts = 1 + scene.geometry.links.len();
-    let mut wall_worst: Vec<Option<(f64, Where)>> = vec![None; scene.walls.len() * n_parts];
-    let mut kin = Kinematics::new(chain);
-    let mut values = vec![0.0; arm.n_pairs()];
-    let mut self_values = vec![0.0; selfc.n_pairs()];
-    let mut bounds = vec![0.0; arm.n_pairs()];
-    let mut self_bounds = vec![0.0; selfc.n_pairs()];
-    let mut q = vec![0.0; n_dofs];
     let limits = chain.limits();
-    let mut first_tool = Vector3::zeros();
-    let mut last_tool = Vector3::zeros();
-    let mut n_samples = 0;
-    for step in 0..n_steps {
-        let subs = if step + 1 == n_steps {
-            1
-        } else {
-            settings.sub_steps
-        };
-        for sub in 0..subs {
-            let s = sub as f64 / settings.sub_steps as f64;
-            let row = trajectory.q.row(step);
-            for (k, qk) in q.iter_mut().enumerate() {
-                *qk = if step + 1 == n_steps {
-                    row[k]
-                } else {
-                    row[k] + s * (trajectory.q[(step + 1, k)] - row[k])
-                };
-            }
-            let t = if step + 1 == n_steps {
-                trajectory.times[step]
-            } else {
-                trajectory.times[step] + s * (trajectory.times[step + 1] - trajectory.times[step])
-            };
-            let at = Where {
-                step,
-                sub_step: sub,
-                t,
-            };
-            n_samples += 1;
-            for (k, &qk) in q.iter().enumerate() {
-                let (lo, hi) = limits[k];
-                let excess = (lo - qk).max(qk - hi);
-                if exceeds(excess, 0.0) && limit_worst[k].is_none_or(|(e, _, _)| excess > e) {
-                    limit_worst[k] = Some((excess, qk, at));
-                }
-            }
-            chain.fk_into(&q, &mut kin);
-            let tool = kin.tool().translation.vector;
-            if n_samples == 1 {
-                first_tool = tool;
-            }
-            last_tool = tool;
-            // Only values below the running minima matter: the rest may be skipped.
-            for (b, slot) in bounds.iter_mut().zip(&obstacle_min) {
-                *b = slot.0;
-            }
-            arm.clearances_below(&kin, &bounds, &mut values);
-            for (slot, &v) in obstacle_min.iter_mut().zip(&values) {
-                keep_min(slot, v, at);
-            }
-            for (b, slot) in self_bounds.iter_mut().zip(&self_min) {
-                *b = slot.0;
-            }
-            selfc.clearances_below(&kin, &self_bounds, &mut self_values);
-            for (slot, &v) in self_min.iter_mut().zip(&self_values) {
-                keep_min(slot, v, at);
-            }
-            for (w, wall) in scene.walls.iter().enumerate() {
-                let mut record = |part: usize, depth: f64| {
-                    let slot = &mut wall_worst[w * n_parts + part];
-                    if exceeds(depth, 0.0) && slot.is_none_or(|(d, _)| depth > d) {
-                        *slot = Some((depth, at));
-                    }
-                };
-                record(0, -wall.clearance_of_point(&tool));
-                if settings.wall_points == WallPoints::AllCapsules {
-                    for (l, link) in scene.geometry.links.iter().enumerate() {
-                        if !link.moves {
-                            continue;
-                        }
-                        let pose = &kin.frames[link.frame];
-                        for c in &link.capsules {
-                            record(
-                                1 + l,
-                                -distance_capsule_wall(&c.transformed(pose), wall).distance,
-                            );
-                        }
-                    }
-                }
-            }
-        }
-    }
     let mut violations = Vec::new();
     let obstacle_clearances: Vec<PairMinimum> = obstacle_min
         .iter()

@@ -74,6 +74,25 @@ fn bounding_sphere_gap(a: &Capsule, b: &Capsule) -> f64 {
     (ma - mb).norm() - 0.5 * ((a.b - a.a).norm() + (b.b - b.a).norm()) - a.radius - b.radius
 }
 
+/// The closest capsule pair of two links, or `None` when none is below `bound` (capsule pairs
+/// whose bounding spheres are farther apart are skipped).
+fn pair_below(ci: &[Capsule], cj: &[Capsule], bound: f64) -> Option<CapsulePairDistance> {
+    let mut best: Option<CapsulePairDistance> = None;
+    for a in ci {
+        for b in cj {
+            let limit = best.map_or(bound, |x| x.distance.min(bound));
+            if bounding_sphere_gap(a, b) >= limit {
+                continue;
+            }
+            let r = distance_capsule_capsule(a, b);
+            if r.distance < limit || best.is_none() && r.distance.is_nan() {
+                best = Some(r);
+            }
+        }
+    }
+    best
+}
+
 fn placeholder_capsule() -> Capsule {
     Capsule {
         a: Vector3::zeros(),
@@ -179,7 +198,73 @@ fn closest_below(caps: &[Capsule], obstacle: &Obstacle, bound: f64) -> Option<Ca
     best
 }
 
+/// The world capsules of every link of a geometry at one configuration, each link moved into
+/// the world on first use (the dense check's obstacle and self-collision pairs share them).
+#[derive(Debug, Clone)]
+pub struct PlacedCapsules {
+    caps: Vec<[Capsule; MAX_CAPSULES_PER_LINK]>,
+    n: Vec<usize>,
+    ready: Vec<bool>,
+}
+
+impl PlacedCapsules {
+    /// An empty buffer for `geometry`'s links.
+    pub fn new(geometry: &RobotGeometry) -> Self {
+        let n_links = geometry.links.len();
+        PlacedCapsules {
+            caps: vec![[placeholder_capsule(); MAX_CAPSULES_PER_LINK]; n_links],
+            n: vec![0; n_links],
+            ready: vec![false; n_links],
+        }
+    }
+
+    /// Forgets every placed link (call after the kinematics changed).
+    pub fn reset(&mut self) {
+        self.ready.iter_mut().for_each(|r| *r = false);
+    }
+
+    /// Link `l`'s capsules in the world at `kin` (moved once per [`Self::reset`]).
+    ///
+    /// # Panics
+    /// When `l` is not a link of the geometry the buffer was made for.
+    pub fn link(&mut self, geometry: &RobotGeometry, kin: &Kinematics, l: usize) -> &[Capsule] {
+        if !self.ready[l] {
+            self.n[l] = world_capsules(&geometry.links[l], kin, &mut self.caps[l]);
+            self.ready[l] = true;
+        }
+        &self.caps[l][..self.n[l]]
+    }
+}
+
 impl ArmClearance {
+    /// [`ArmClearance::clearances_below`] for the pairs `i` with `active[i]` only (the others'
+    /// `values` are left as they are), with the links' world capsules taken from (and put into)
+    /// `placed`, which must hold `kin`'s configuration or have been reset since.
+    pub fn clearances_below_where(
+        &self,
+        kin: &Kinematics,
+        placed: &mut PlacedCapsules,
+        active: &[bool],
+        bounds: &[f64],
+        values: &mut [f64],
+    ) {
+        let n_obs = self.obstacles.len();
+        for (slot, &l) in self.links.iter().enumerate() {
+            let pairs = slot * n_obs..(slot + 1) * n_obs;
+            if !active[pairs.clone()].iter().any(|&a| a) {
+                continue;
+            }
+            let caps = placed.link(&self.geometry, kin, l);
+            for (m, obstacle) in self.obstacles.iter().enumerate() {
+                let pair = slot * n_obs + m;
+                if active[pair] {
+                    values[pair] = closest_below(caps, obstacle, bounds[pair])
+                        .map_or(f64::INFINITY, |r| r.distance);
+                }
+            }
+        }
+    }
+
     /// Like [`ClearanceModel::clearances`] without gradients, for callers that only need values
     /// below per-pair bounds (e.g. a running minimum): `values[i]` is exact when it is below
     /// `bounds[i]`, and otherwise only known to be ≥ `bounds[i]` (it is then set to +∞). Skips
@@ -263,20 +348,31 @@ impl SelfClearance {
         let mut cj = [placeholder_capsule(); MAX_CAPSULES_PER_LINK];
         let ni = world_capsules(gi, kin, &mut ci);
         let nj = world_capsules(gj, kin, &mut cj);
-        let mut best: Option<CapsulePairDistance> = None;
-        for a in &ci[..ni] {
-            for b in &cj[..nj] {
-                let limit = best.map_or(bound, |x| x.distance.min(bound));
-                if bounding_sphere_gap(a, b) >= limit {
-                    continue;
-                }
-                let r = distance_capsule_capsule(a, b);
-                if r.distance < limit || best.is_none() && r.distance.is_nan() {
-                    best = Some(r);
-                }
+        pair_below(&ci[..ni], &cj[..nj], bound)
+    }
+
+    /// [`SelfClearance::clearances_below`] for the pairs `i` with `active[i]` only (the others'
+    /// `values` are left as they are), the links' world capsules shared through `placed` (see
+    /// [`ArmClearance::clearances_below_where`]).
+    pub fn clearances_below_where(
+        &self,
+        kin: &Kinematics,
+        placed: &mut PlacedCapsules,
+        active: &[bool],
+        bounds: &[f64],
+        values: &mut [f64],
+    ) {
+        let mut cj = [placeholder_capsule(); MAX_CAPSULES_PER_LINK];
+        for (i, &(li, lj)) in self.geometry.self_pairs.iter().enumerate() {
+            if !active[i] {
+                continue;
             }
+            let b = placed.link(&self.geometry, kin, lj);
+            let nj = b.len();
+            cj[..nj].copy_from_slice(b);
+            let a = placed.link(&self.geometry, kin, li);
+            values[i] = pair_below(a, &cj[..nj], bounds[i]).map_or(f64::INFINITY, |r| r.distance);
         }
-        best
     }
 
     /// Values only, exact where below `bounds[i]`, else +∞ (see

@@ -12,7 +12,8 @@
 //! fine-tune, solve IK at every inner step within the plan's band from its initial value carried
 //! by the previous step's null-space offset ([`CONTINUITY_DECAY`]; a step whose bounded IK fails
 //! falls back to the hardware limits, warm-started from the previous step, and does not count);
-//! the first and last steps are the shared boundary configurations. The mode of an attempt is
+//! the first and last steps are the shared boundary configurations; the IK of an attempt stops
+//! as soon as its success number can no longer reach the threshold. The mode of an attempt is
 //! chosen by [`ModeChoice`] (default: keep the previous segment's mode, cheapest first). An
 //! attempt whose success number reaches the threshold goes through the ground-truth check; a
 //! rejection there counts as a resample and as a false accept of the threshold. The joined
@@ -45,6 +46,8 @@ pub(crate) struct ModeRuntime {
     bands: Vec<Vec<(f64, f64)>>,
     initial: Vec<Vec<f64>>,
     feature: Vec<bool>,
+    /// Per step t: feature steps among the inner steps t..T−1 (what bounded IK can still add).
+    feature_ahead: Vec<usize>,
     threshold: usize,
     n_feature: usize,
     /// The plan's expected 1/η of the mode ([`ModePlan::expected_cost`]; +∞ when unknown).
@@ -66,6 +69,10 @@ impl ModeRuntime {
                 feature[t] = true;
             }
         }
+        let mut feature_ahead = vec![0; n + 1];
+        for t in (1..n.saturating_sub(1)).rev() {
+            feature_ahead[t] = feature_ahead[t + 1] + usize::from(feature[t]);
+        }
         if m.bounds.iter().any(|b| b.len() != n_dofs) {
             return Err(Error::invalid("plan bounds", "rows need n_dofs bands"));
         }
@@ -83,6 +90,7 @@ impl ModeRuntime {
                 .collect(),
             initial: m.initial_q.clone(),
             feature,
+            feature_ahead,
             threshold: m.threshold,
             n_feature: m.feature_steps.len(),
             cost: m.expected_cost.unwrap_or(f64::INFINITY),
@@ -94,9 +102,23 @@ impl ModeRuntime {
 /// keeps (the bounded IK of every online attempt and of the sweep; module documentation).
 pub const CONTINUITY_DECAY: f64 = 0.8;
 
+/// The outcome of [`bounded_ik`].
+pub(crate) struct BoundedIk {
+    /// Feature steps whose bounded IK converged (counted up to where the solve stopped).
+    pub(crate) success_number: usize,
+    /// The T × n_dofs solution; `None` when some step has no solution even within the hardware
+    /// limits, or when the solve gave up.
+    pub(crate) q: Option<DMatrix<f64>>,
+    /// The solve stopped early: even if every feature step still ahead converged, the success
+    /// number would stay below the `give_up_below` threshold.
+    pub(crate) gave_up: bool,
+}
+
 /// Bounded IK of one tool trajectory with a mode's bands and initial values; the first and last
-/// rows are `q_start` and `q_end`. Returns the success number and the T × n_dofs solution, or
-/// `None` when some step has no solution even within the hardware limits.
+/// rows are `q_start` and `q_end`. With `give_up_below = Some(threshold)` the solve stops as
+/// soon as the success number can no longer reach `threshold` (the online stage rejects such
+/// an attempt whatever its remaining steps give, so its outcome is the same); the offline sweep
+/// passes `None` and always solves every step.
 pub(crate) fn bounded_ik(
     solver: &mut IkSolver<'_>,
     hardware: &[(f64, f64)],
@@ -104,17 +126,17 @@ pub(crate) fn bounded_ik(
     mode: &ModeRuntime,
     q_start: &[f64],
     q_end: &[f64],
-) -> Result<(usize, Option<DMatrix<f64>>)> {
+    give_up_below: Option<usize>,
+) -> Result<BoundedIk> {
     let n = targets.len();
     let n_dofs = q_start.len();
-    if mode.bands.len() != n || mode.initial.len() != n {
+    if mode.bands.len() != n || mode.initial.len() != n || mode.feature_ahead.len() != n + 1 {
         return Err(Error::DimensionMismatch {
             what: "plan bands (steps)".into(),
             expected: n,
             found: mode.bands.len(),
         });
     }
-    let mut q = DMatrix::zeros(n, n_dofs);
     let within = |t: usize, qv: &[f64]| {
         mode.bands[t]
             .iter()
@@ -123,11 +145,24 @@ pub(crate) fn bounded_ik(
     };
     let mut success = 0;
     for (t, pinned) in [(0, q_start), (n - 1, q_end)] {
-        q.row_mut(t).copy_from_slice(pinned);
         if mode.feature[t] && within(t, pinned) {
             success += 1;
         }
     }
+    let out_of_reach = |success: usize, t: usize| {
+        give_up_below.is_some_and(|tau| success + mode.feature_ahead[t] < tau)
+    };
+    let gave_up = |success_number| BoundedIk {
+        success_number,
+        q: None,
+        gave_up: true,
+    };
+    if out_of_reach(success, 1) {
+        return Ok(gave_up(success));
+    }
+    let mut q = DMatrix::zeros(n, n_dofs);
+    q.row_mut(0).copy_from_slice(q_start);
+    q.row_mut(n - 1).copy_from_slice(q_end);
     let mut prev = q_start.to_vec();
     let mut guess = vec![0.0; n_dofs];
     for (t, target) in targets.iter().enumerate().take(n - 1).skip(1) {
@@ -147,17 +182,28 @@ pub(crate) fn bounded_ik(
             }
             r
         } else {
+            if out_of_reach(success, t + 1) {
+                return Ok(gave_up(success));
+            }
             solver.set_bounds(hardware)?;
             let r = solver.solve(target, &prev)?;
             if !r.converged() {
-                return Ok((success, None));
+                return Ok(BoundedIk {
+                    success_number: success,
+                    q: None,
+                    gave_up: false,
+                });
             }
             r
         };
         q.row_mut(t).copy_from_slice(&r.q);
         prev.copy_from_slice(&r.q);
     }
-    Ok((success, Some(q)))
+    Ok(BoundedIk {
+        success_number: success,
+        q: Some(q),
+        gave_up: false,
+    })
 }
 
 /// How the online stage picks the mode of each attempt.
@@ -205,7 +251,8 @@ pub struct ExecutionSegment {
     pub success_number: Option<usize>,
     /// Attempts before the accepted one (all attempts when none was accepted).
     pub resamples: usize,
-    /// Attempts below the threshold.
+    /// Attempts below the threshold (including those whose IK stopped as soon as the threshold
+    /// was out of reach, before a step without any joint solution could be met).
     pub below_threshold: usize,
     /// Attempts with no joint solution at some step.
     pub ik_failures: usize,
@@ -427,15 +474,21 @@ impl<'a> Executor<'a> {
                     &via,
                 )?;
                 let targets = ik_targets(&tool, &seg.orientations.0)?;
-                let (sn, q) = bounded_ik(
+                let solved = bounded_ik(
                     &mut solver,
                     &hardware,
                     &targets,
                     m,
                     &seg.q_start,
                     &seg.q_end,
+                    Some(m.threshold),
                 )?;
-                let Some(q) = q else {
+                let sn = solved.success_number;
+                if solved.gave_up {
+                    rep.below_threshold += 1;
+                    continue;
+                }
+                let Some(q) = solved.q else {
                     rep.ik_failures += 1;
                     continue;
                 };

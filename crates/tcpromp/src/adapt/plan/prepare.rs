@@ -284,14 +284,16 @@ pub(super) fn prepare_mode(
     let runtime = ModeRuntime::new(&m, n_dofs)?;
     for (tool, via) in tools.iter().zip(&grid) {
         let targets = ik_targets(tool, &job.orientations.0)?;
-        let (sn, q) = bounded_ik(
+        let solved = bounded_ik(
             &mut solver,
             hardware,
             &targets,
             &runtime,
             job.q_start,
             job.q_end,
+            None,
         )?;
+        let (sn, q) = (solved.success_number, solved.q);
         let (clear, min_clearance_m, violation, cost) = match &q {
             Some(q) => {
                 let c = seg_scene.check(&tool.times_s, q)?;
