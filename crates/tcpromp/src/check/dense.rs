@@ -380,10 +380,14 @@ fn sample_bounded(
     let mut d_link = vec![0.0; n_links];
     let mut moved = vec![false; n_links];
     let mut dq = vec![0.0; n_dofs];
+    let (mut cand_arm, mut cand_self) = (Vec::with_capacity(n_arm), Vec::with_capacity(n_self));
     // lb(s) > `limit` + margin: the sample cannot reach `limit`.
     let clear_of = |v0: f64, v1: f64, d: f64, s: f64, limit: f64| {
         (v0 - s * d).max(v1 - (1.0 - s) * d) > limit + SKIP_MARGIN_M
     };
+    // The same for every s of the interval: the larger of the two lines is at least their mean.
+    let interval_clear_of =
+        |v0: f64, v1: f64, d: f64, limit: f64| 0.5 * (v0 + v1 - d) > limit + SKIP_MARGIN_M;
     for step in 0..n_steps {
         let last = step + 1 == n_steps;
         if !last {
@@ -401,6 +405,35 @@ fn sample_bounded(
         }
         let d_tool: f64 = reach.tool_dofs.iter().map(|&k| dq[k] * reach.tool[k]).sum();
         let tool_moved = reach.tool_dofs.iter().any(|&k| dq[k] > 0.0);
+        // The pairs (and walls) that some sub-step of this interval may need: lb(s) is at
+        // least (v_i + v_{i+1} − D) / 2 for every s, and the minima only fall.
+        cand_arm.clear();
+        cand_self.clear();
+        let mut cand_walls = false;
+        if !last {
+            let (r0, r1) = (step * n_arm, (step + 1) * n_arm);
+            cand_arm.extend((0..n_arm).filter(|&p| {
+                let l = pair_link[p];
+                let limit = out.obstacle_min[p].0.min(row_min_arm[p]);
+                moved[l] && !interval_clear_of(rows_arm[r0 + p], rows_arm[r1 + p], d_link[l], limit)
+            }));
+            let (r0, r1) = (step * n_self, (step + 1) * n_self);
+            cand_self.extend((0..n_self).filter(|&i| {
+                let (a, b) = self_links[i];
+                let limit = out.self_min[i].0.min(row_min_self[i]);
+                let d = d_link[a] + d_link[b];
+                (moved[a] || moved[b])
+                    && !interval_clear_of(rows_self[r0 + i], rows_self[r1 + i], d, limit)
+            }));
+            cand_walls = tool_moved
+                && (0..n_walls).any(|w| {
+                    let (c0, c1) = (
+                        rows_wall[step * n_walls + w],
+                        rows_wall[(step + 1) * n_walls + w],
+                    );
+                    !interval_clear_of(c0, c1, d_tool, 0.0)
+                });
+        }
         for sub in 0..subs_of(trajectory, settings, step) {
             let at = sample_at(trajectory, settings, step, sub, &mut q);
             out.n_samples += 1;
@@ -429,30 +462,34 @@ fn sample_bounded(
                 );
                 continue;
             }
+            if cand_arm.is_empty() && cand_self.is_empty() && !cand_walls {
+                continue;
+            }
             let s = sub as f64 / settings.sub_steps as f64;
             let (r0, r1) = (step * n_arm, (step + 1) * n_arm);
             let mut any = false;
-            for p in 0..n_arm {
+            active_arm.iter_mut().for_each(|a| *a = false);
+            for &p in &cand_arm {
                 let l = pair_link[p];
                 let limit = out.obstacle_min[p].0.min(row_min_arm[p]);
-                active_arm[p] =
-                    moved[l] && !clear_of(rows_arm[r0 + p], rows_arm[r1 + p], d_link[l], s, limit);
+                active_arm[p] = !clear_of(rows_arm[r0 + p], rows_arm[r1 + p], d_link[l], s, limit);
                 any |= active_arm[p];
             }
             let (r0, r1) = (step * n_self, (step + 1) * n_self);
-            for (i, &(a, b)) in self_links.iter().enumerate() {
+            active_self.iter_mut().for_each(|a| *a = false);
+            for &i in &cand_self {
+                let (a, b) = self_links[i];
                 let limit = out.self_min[i].0.min(row_min_self[i]);
-                active_self[i] = (moved[a] || moved[b])
-                    && !clear_of(
-                        rows_self[r0 + i],
-                        rows_self[r1 + i],
-                        d_link[a] + d_link[b],
-                        s,
-                        limit,
-                    );
+                active_self[i] = !clear_of(
+                    rows_self[r0 + i],
+                    rows_self[r1 + i],
+                    d_link[a] + d_link[b],
+                    s,
+                    limit,
+                );
                 any |= active_self[i];
             }
-            let walls_active = tool_moved
+            let walls_active = cand_walls
                 && (0..n_walls).any(|w| {
                     !clear_of(
                         rows_wall[step * n_walls + w],
@@ -468,15 +505,17 @@ fn sample_bounded(
             chain.fk_into(&q, &mut kin);
             out.n_kinematics += 1;
             placed.reset();
-            for (b, slot) in bounds.iter_mut().zip(&out.obstacle_min) {
-                *b = slot.0;
+            // A value at or above its smallest row value (plus the margin) is never a new
+            // minimum either: it need not be exact.
+            for ((b, slot), r) in bounds.iter_mut().zip(&out.obstacle_min).zip(&row_min_arm) {
+                *b = slot.0.min(r + SKIP_MARGIN_M);
             }
             arm.clearances_below_where(&kin, &mut placed, &active_arm, &bounds, &mut values);
             for p in (0..n_arm).filter(|&p| active_arm[p]) {
                 keep_min(&mut out.obstacle_min[p], values[p], at);
             }
-            for (b, slot) in self_bounds.iter_mut().zip(&out.self_min) {
-                *b = slot.0;
+            for ((b, slot), r) in self_bounds.iter_mut().zip(&out.self_min).zip(&row_min_self) {
+                *b = slot.0.min(r + SKIP_MARGIN_M);
             }
             selfc.clearances_below_where(
                 &kin,
@@ -522,15 +561,17 @@ mod tests {
         let geometry = RobotGeometry::xarm7(&chain).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let (mut fast_kinematics, mut plain_kinematics) = (0, 0);
-        for case in 0..12 {
-            let n_steps = 6 + case % 5;
+        for case in 0..16 {
+            // Coarse and fine motions (a fine one skips most sub-steps, a coarse one few).
+            let n_steps = 6 + case % 5 + 4 * (case % 2);
+            let reach_rad = if case % 2 == 0 { 0.25 } else { 0.06 };
             let home = chain.home().to_vec();
             let mut rows = vec![home.clone()];
             for _ in 1..n_steps {
                 let prev = rows.last().unwrap().clone();
                 rows.push(
                     prev.iter()
-                        .map(|v| v + rng.random_range(-0.25..0.25))
+                        .map(|v| v + rng.random_range(-reach_rad..reach_rad))
                         .collect(),
                 );
             }
