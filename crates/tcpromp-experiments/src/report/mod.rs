@@ -103,7 +103,9 @@ fn table4_alg2_note(path: &std::path::Path) -> String {
          (offline plan, then online executions with the modes sampled uniformly), each through the \
          ground-truth check. single: the Table 4 problem's own scene; segments I–III: the \
          three-obstacle scene varied in the same ranges (not the same draw as the segment problems), \
-         segment k counted in the executions that reached it. The sampled column is the share of \
+         segment k counted in the executions that reached it; a configuration without a plan \
+         fails only the segment its reason names (the other segments count it as not reached), \
+         every segment only when the reason names none. The sampled column is the share of \
          trajectories sampled from the optimised ProMP that pass the check (ours alone; the paper \
          reports one success rate).",
         doc["executions_per_configuration"]
@@ -116,7 +118,7 @@ fn table4_alg2_note(path: &std::path::Path) -> String {
         if nr > 0 || np > 0 {
             let _ = write!(
                 h,
-                " {}: {nr} executions stopped at an earlier segment, {np} configuration(s) without a plan (their executions count as failures; reasons in table4_alg2.json).",
+                " {}: {nr} executions did not reach it (stopped at an earlier segment, or no plan because of another segment), {np} configuration(s) without a plan because of this segment (their executions count as failures here; reasons in table4_alg2.json).",
                 escape(r["scenario"].as_str().unwrap_or(""))
             );
         }

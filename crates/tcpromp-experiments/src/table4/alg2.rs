@@ -14,8 +14,12 @@
 //!   segment; executions that stopped at an earlier segment did not reach k and are counted as
 //!   `not_reached` (the rate is over the executions that reached it).
 //!
-//! A configuration whose offline stage finds no safe movement counts every execution as a
-//! failure, with the reason. Writes nothing itself: the runner puts the records in
+//! A configuration whose offline stage finds no safe movement (no plan) counts per segment as
+//! its executions would: the segment its reason names fails every execution
+//! ([`no_solution_segment`]: a start or boundary configuration that collides or is out of reach
+//! belongs to the segment that has to end or start there), the segments before and after it
+//! are counted as not reached (they have no plan either, so nothing of theirs was executed);
+//! only a reason that names no segment fails every segment row. Writes nothing itself: the runner puts the records in
 //! `table4_alg2.json` and the rates in `table4.json` (`alg2_success_rate`).
 
 use crate::Result;
@@ -23,6 +27,7 @@ use crate::adapt::{adapt_options, execute_many, plan_cached};
 use crate::problems::{self, BuildOptions};
 use crate::scenarios::{VariedScenario, varied_scene};
 use serde_json::{Value, json};
+use tcpromp::adapt::segments::{no_solution_segment, segments};
 use tcpromp::adapt::{AdaptScene, ModeChoice};
 use tcpromp::geometry::Obstacle;
 use tcpromp::scene::Scene;
@@ -39,11 +44,13 @@ pub struct Alg2Rate {
     pub successes: usize,
     /// Executions that reached the segment (all, for `single`).
     pub reached: usize,
-    /// Executions that stopped at an earlier segment.
+    /// Executions that did not reach the segment: stopped at an earlier one, or no plan because
+    /// of another segment.
     pub not_reached: usize,
     /// Configurations.
     pub configurations: usize,
-    /// Configurations without a plan (every mode excluded somewhere).
+    /// Configurations without a plan that this row counts as failed: the ones whose reason
+    /// names this segment, and those whose reason names none.
     pub no_plan: usize,
 }
 
@@ -81,16 +88,31 @@ pub fn single_scene(c: usize, seed: u64, build: &BuildOptions) -> Result<Scene> 
     Ok(scene)
 }
 
-/// Plans `scene` and runs `n` executions: per segment (successes, reached), and the record.
-fn run_one(
-    scene: &Scene,
-    n: usize,
-    seed: u64,
-    quick: bool,
-) -> Result<(Vec<(usize, usize)>, Value)> {
+/// How a configuration went: per segment (successes, reached), or no plan with the segment its
+/// reason names (`None`: it names none).
+enum Outcome {
+    Planned(Vec<(usize, usize)>),
+    NoPlan(Option<usize>),
+}
+
+/// Plans `scene` and runs `n` executions: the outcome, and the record.
+fn run_one(scene: &Scene, n: usize, seed: u64, quick: bool) -> Result<(Outcome, Value)> {
     let s = AdaptScene::from_scene(scene)?;
     match plan_cached(&s, &adapt_options(quick))?.0 {
-        Err(reason) => Ok((Vec::new(), json!({"scene": scene.name, "no_plan": reason}))),
+        Err(reason) => {
+            let n_segments = segments(
+                &s.footprints(),
+                &s.start.position,
+                &s.end.position,
+                &s.walls,
+            )
+            .map_or(0, |b| b.len());
+            let at = no_solution_segment(&reason, n_segments);
+            Ok((
+                Outcome::NoPlan(at),
+                json!({"scene": scene.name, "no_plan": reason, "no_plan_segment": at}),
+            ))
+        }
         Ok(p) => {
             let (r, _) = execute_many(&s, &p, n, seed, ModeChoice::Uniform)?;
             let accepted: Vec<usize> = serde_json::from_value(r["accepted_per_segment"].clone())
@@ -102,7 +124,7 @@ fn run_one(
                 .map(|(k, &a)| (a, if k == 0 { n } else { accepted[k - 1] }))
                 .collect();
             Ok((
-                per_segment,
+                Outcome::Planned(per_segment),
                 json!({"scene": scene.name, "offline_s": p.offline_s, "executions": r}),
             ))
         }
@@ -146,14 +168,17 @@ pub fn run(
         ] {
             let r = &mut rates[row];
             r.configurations += 1;
-            match per_segment.get(k) {
-                Some(&(ok, reached)) => {
+            match per_segment {
+                Outcome::Planned(per_segment) => {
+                    let (ok, reached) = per_segment.get(k).copied().unwrap_or((0, 0));
                     r.successes += ok;
                     r.reached += reached;
                     r.not_reached += n - reached;
                 }
-                None => {
-                    // No plan: every execution of the configuration fails.
+                // No plan because of another segment: nothing of this one was executed.
+                Outcome::NoPlan(Some(at)) if *at != k => r.not_reached += n,
+                // No plan because of this segment, or of none named: every execution fails.
+                Outcome::NoPlan(_) => {
                     r.no_plan += 1;
                     r.reached += n;
                 }

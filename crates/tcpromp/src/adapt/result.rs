@@ -6,7 +6,7 @@
 //! |---|---|
 //! | `success`, `reason` | the first execution's verdict (ground-truth check included) |
 //! | `segments[i]` | the plan's segment i and how the first execution went through it |
-//! | `timing` | offline (0 when the plan was reused), online and check times of the first execution, s |
+//! | `timing` | offline (0 when the plan was reused), online and check times of the first execution, s (`check_s` every check of it, `final_check_s` the dense check of the joined trajectory alone) |
 //! | `executions` | count, successes, medians and failures over all executions (seeds S, S+1, …) |
 
 use super::{Execution, Plan};
@@ -87,6 +87,7 @@ pub fn result_json(
             "plan_offline_s": plan.offline_s,
             "online_s": first.online_s,
             "check_s": first.check_s,
+            "final_check_s": first.final_check_s,
         },
         "threshold_accepts": first.threshold_accepts,
         "threshold_false_accepts": first.threshold_false_accepts,
@@ -96,6 +97,7 @@ pub fn result_json(
             "success_rate": successes as f64 / all.len().max(1) as f64,
             "online_s_median": median(all.iter().map(|e| e.online_s).collect()),
             "check_s_median": median(all.iter().map(|e| e.check_s).collect()),
+            "final_check_s_median": median(all.iter().filter(|e| e.trajectory.is_some()).map(|e| e.final_check_s).collect()),
             "threshold_accepts": accepts,
             "threshold_false_accepts": false_accepts,
             "threshold_false_accept_rate": if accepts > 0 { Some(false_accepts as f64 / accepts as f64) } else { None },

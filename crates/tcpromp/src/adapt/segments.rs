@@ -144,9 +144,53 @@ pub fn segments(
     Ok(out)
 }
 
+/// The segment that a "no safe movement" reason of [`crate::adapt::plan()`] is about, in a task
+/// of `n_segments` segments: a reason about the start pose is segment 0's, one about the end pose
+/// the last segment's, one about boundary k (between segments k − 1 and k) segment k − 1's (the
+/// first one that cannot be completed: it has to end there). `None` when the reason names no pose
+/// (e.g. no boundary between two obstacles) or the index is out of range.
+pub fn no_solution_segment(reason: &str, n_segments: usize) -> Option<usize> {
+    let k = if reason.contains("the start ") {
+        Some(0)
+    } else if reason.contains("the end ") {
+        n_segments.checked_sub(1)
+    } else {
+        reason.split("the boundary ").nth(1).and_then(|rest| {
+            let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+            digits.parse::<usize>().ok().and_then(|b| b.checked_sub(1))
+        })
+    };
+    k.filter(|&k| k < n_segments)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn no_solution_reasons_name_their_segment() {
+        let at = |what: &str| {
+            format!(
+                "the robot collides at the {what} pose (0.4, 0.1, 0.2) in every IK solution found"
+            )
+        };
+        assert_eq!(no_solution_segment(&at("start"), 3), Some(0));
+        assert_eq!(no_solution_segment(&at("end"), 3), Some(2));
+        assert_eq!(no_solution_segment(&at("boundary 2"), 3), Some(1));
+        assert_eq!(no_solution_segment(&at("boundary 1"), 3), Some(0));
+        assert_eq!(
+            no_solution_segment(
+                "the boundary 1 (0.4, 0.0, 0.3) is 2.0 mm inside obstacle 1",
+                3
+            ),
+            Some(0)
+        );
+        assert_eq!(no_solution_segment(&at("boundary 7"), 3), None);
+        assert_eq!(
+            no_solution_segment("no segment boundary between obstacles 0 and 1: ...", 3),
+            None
+        );
+    }
 
     fn can(x: f64, y: f64, top: f64) -> Cylinder {
         Cylinder {

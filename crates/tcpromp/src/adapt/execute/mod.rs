@@ -285,6 +285,9 @@ pub struct Execution {
     pub online_s: f64,
     /// Time of the ground-truth checks (s): per accepted attempt and the final one.
     pub check_s: f64,
+    /// Time of the final dense check of the joined trajectory alone (s; 0 when no trajectory
+    /// was joined).
+    pub final_check_s: f64,
     /// Attempts that reached the threshold (all segments).
     pub threshold_accepts: usize,
     /// Of those, the ones the ground-truth check rejected.
@@ -543,6 +546,7 @@ impl<'a> Executor<'a> {
             min_clearance_m: None,
             online_s: 0.0,
             check_s,
+            final_check_s: 0.0,
             threshold_accepts,
             threshold_false_accepts,
         };
@@ -565,7 +569,8 @@ impl<'a> Executor<'a> {
             &joined,
             &CheckSettings::default(),
         )?;
-        out.check_s += t0.elapsed().as_secs_f64();
+        out.final_check_s = t0.elapsed().as_secs_f64();
+        out.check_s += out.final_check_s;
         out.min_clearance_m = Some(
             check
                 .obstacle_clearances
