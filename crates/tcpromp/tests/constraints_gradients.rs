@@ -29,13 +29,7 @@ fn all_kinds(
     let tool = chain.tool_frame();
     let p = kin.tool().translation.vector;
     let p4 = kin.frames[4].translation.vector;
-    let ranges = (0..7)
-        .map(|k| JointRange {
-            dof: k,
-            lower: mu[k] - 1.5 * sigma[k],
-            upper: mu[k] + 2.5 * sigma[k],
-        })
-        .collect();
+    let ranges = common::joint_ranges(&mu[..7], &sigma[..7], 1.5, 2.5);
     // The waypoint threshold is set to the typical spread of the tool, so that F is mid-range.
     let spread = 0.5 * sigma.iter().sum::<f64>() * 0.3;
     let waypoints = vec![Waypoint {

@@ -1,11 +1,13 @@
 //! Feature-step detection over a ProMP's marginals and the Monte-Carlo check beside moment
 //! matching.
 
+mod common;
+
 use nalgebra::{DMatrix, Vector3};
 use std::sync::Arc;
 use tcpromp::constraints::sphere_clearance::{FrameSphere, SphereClearance};
 use tcpromp::constraints::{
-    ConstraintSet, Evaluation, JointRange, MomentSet, Repellers, StepConstraints, StepWaypoint,
+    ConstraintSet, Evaluation, MomentSet, Repellers, StepConstraints, StepWaypoint,
     TaskConstraints, Waypoint, evaluate_steps, monte_carlo,
 };
 use tcpromp::geometry::Sphere;
@@ -30,13 +32,7 @@ fn monte_carlo_agrees_with_the_exact_joint_range_and_is_seeded() {
     // Joint ranges need no moment matching: F is exact, so Monte-Carlo must agree within 5 SE.
     let chain = Arc::new(xarm7_gripper());
     let sigma = [0.05, 0.1, 0.02, 0.07, 0.05, 0.05, 0.3];
-    let ranges = (0..7)
-        .map(|k| JointRange {
-            dof: k,
-            lower: MU[k] - 1.0 * sigma[k],
-            upper: MU[k] + 1.7 * sigma[k],
-        })
-        .collect();
+    let ranges = common::joint_ranges(&MU, &sigma, 1.0, 1.7);
     let c = StepConstraints::new(chain, MomentSet::Corners, ranges, vec![], vec![], None).unwrap();
     let mut e = Evaluation::default();
     c.evaluate(&MU, &sigma, false, &mut e);

@@ -101,3 +101,22 @@ pub fn normalized_gaussian_basis(n_steps: usize, n_basis: usize) -> Vec<Vec<f64>
         })
         .collect()
 }
+
+/// One joint range per dof, from `below` σ under the mean to `above` σ over it (μ_k − below·σ_k,
+/// μ_k + above·σ_k): the asymmetric ranges the constraint tests put F mid-range with.
+pub fn joint_ranges(
+    mu: &[f64],
+    sigma: &[f64],
+    below: f64,
+    above: f64,
+) -> Vec<tcpromp::constraints::JointRange> {
+    mu.iter()
+        .zip(sigma)
+        .enumerate()
+        .map(|(dof, (m, s))| tcpromp::constraints::JointRange {
+            dof,
+            lower: m - below * s,
+            upper: m + above * s,
+        })
+        .collect()
+}
