@@ -21,8 +21,9 @@
 //! standard deviation 0.1) and on 1–2 interior via-points at steps U{25..75} placed
 //! N(0, 0.8²) off the line (standard deviation 0.1). Obstacles: radius U(0.3, 0.6), centre at a
 //! step U{20..80} of the conditioned mean path, offset d ~ U(−(r + 0.5), r + 0.5) along the
-//! path's normal (|d| < r: the mean path runs through it), at least r_i + r_j + 0.2 apart
-//! (redrawn up to 200 times).
+//! path's normal (|d| < r: the mean path runs through it), at least r_i + r_j + 0.2 apart, and
+//! its surface at least [`VIA_CLEARANCE`] from the conditioned mean at every via-point step, the
+//! start and end included (redrawn up to 200 times).
 
 use crate::{ExperimentOptions, ExperimentSummary, Outputs, Result};
 use nalgebra::{DMatrix, DVector};
@@ -42,6 +43,14 @@ pub const N_BASIS: usize = 10;
 pub const PRIOR_VARIANCE: f64 = 0.8;
 /// Per-step bound on the probability of being inside an obstacle.
 pub const VIOLATION_MAX: f64 = 1e-3;
+/// Least distance of an obstacle's surface from the conditioned mean at every via-point step:
+/// twice the via-points' observation standard deviation (0.1), so the demonstrated via-point
+/// region (its 2σ disc) is free. A via-point inside an obstacle contradicts the task: on
+/// `gen_s1_06` of the first generator (no such rule) the prior's range box μ⁰ ± 2σ⁰ at the
+/// via-point step lay entirely inside the obstacle, so no distribution meets the range and the
+/// per-step bound there (ours, ref. \[22\] and ref. \[22\]-official all failed the sampling
+/// verification).
+pub const VIA_CLEARANCE: f64 = 0.2;
 /// Instances of a full run.
 pub const DEFAULT_COUNT: usize = 30;
 /// Instances of a quick run.
@@ -143,6 +152,11 @@ pub fn generate(seed: u64, index: usize) -> ProblemFile {
         let clear = repellers.iter().all(|o| {
             let dist = ((o.center[0] - c[0]).powi(2) + (o.center[1] - c[1]).powi(2)).sqrt();
             dist >= o.radius + r + 0.2
+        }) && vias.iter().all(|(tv, _)| {
+            // The conditioned mean at a via-point step, with its 2σ observation disc, stays
+            // outside the obstacle (module header).
+            let q = path[*tv];
+            (q[0] - c[0]).hypot(q[1] - c[1]) >= r + VIA_CLEARANCE
         });
         if clear {
             repellers.push(RepellerSpec {
@@ -226,7 +240,11 @@ impl Targets {
     }
 }
 
-/// Runs ours, ref. \[22\] default and ref. \[22\] official on one problem, one after another.
+/// Runs ours, ref. \[22\] default and ref. \[22\] official on one problem, one after another,
+/// each with its sampling verification; then `time_repeats − 1` more rounds of the three
+/// optimisations alone (interleaved, so a load on the machine falls on all three alike), and
+/// each row's time is the median over the `time_repeats` runs (the results are deterministic;
+/// only the time varies).
 ///
 /// # Errors
 /// A method's error (inconsistent input, a result without Cholesky factor).
@@ -235,20 +253,56 @@ pub fn compare(
     instance: &str,
     n_samples: usize,
     seed: u64,
+    time_repeats: usize,
 ) -> Result<[Row; 3]> {
-    let ours = problem.run_ours(&Algorithm1Options::default(), n_samples, seed)?;
+    let opts = Algorithm1Options::default();
+    let ours = problem.run_ours(&opts, n_samples, seed)?;
     let mut with_range = problem.clone();
     with_range.range_constraints = true;
     let ref22 = cpromp::task_space::run(&with_range, &CpOptions::default(), n_samples, seed)?;
     let mut official = problem.clone();
     official.range_constraints = false;
     let ref22_off = cpromp::task_space::run(&official, &CpOptions::default(), n_samples, seed)?;
-    Ok([
+    let mut rows = [
         Row::of(instance, "ours", &ours),
         Row::of(instance, "ref22", &ref22),
         Row::of(instance, "ref22-official", &ref22_off),
-    ])
+    ];
+    let mut times: [Vec<f64>; 3] = rows.clone().map(|r| vec![r.time_s]);
+    for _ in 1..time_repeats.max(1) {
+        times[0].push(problem.solve_ours(&opts)?.time_s);
+        times[1].push(time_ref22(&with_range)?);
+        times[2].push(time_ref22(&official)?);
+    }
+    for (row, t) in rows.iter_mut().zip(&mut times) {
+        t.sort_by(f64::total_cmp);
+        row.time_s = t[t.len() / 2];
+    }
+    Ok(rows)
 }
+
+/// The timed region of `cpromp::task_space::run` (constraint sets and the optimisation, no
+/// sampling) once more, for the repeated timings of [`compare`].
+fn time_ref22(problem: &TaskSpaceProblem) -> Result<f64> {
+    let start = std::time::Instant::now();
+    let sets = cpromp::task_space::step_constraints(problem);
+    let noise = vec![0.0; problem.n_dims()];
+    let cp = cpromp::CpProblem {
+        basis: &problem.basis,
+        w_mean0: &problem.w_mean,
+        w_cov0: &problem.w_cov,
+        noise_var: &noise,
+        steps: sets
+            .iter()
+            .map(|s| s as &dyn cpromp::UtConstraints)
+            .collect(),
+    };
+    cpromp::optimize(&cp, &CpOptions::default())?;
+    Ok(start.elapsed().as_secs_f64())
+}
+
+/// Timed runs per method and instance in a full run (the median is reported); 1 in a quick run.
+pub const TIME_REPEATS: usize = 5;
 
 /// Writes the instances (`gen_XX.json`), `comparison.json` and `comparison.md` into the output
 /// folder and returns the table as the summary.
@@ -262,6 +316,7 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
         DEFAULT_COUNT
     });
     let n_samples = if opts.quick { 20_000 } else { 100_000 };
+    let repeats = if opts.quick { 1 } else { TIME_REPEATS };
     let mut out = Outputs::new(&opts.out_dir);
     let mut rows = Vec::new();
     let mut targets = Vec::new();
@@ -273,16 +328,17 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
             serde_json::to_string(&file).expect("serialisable") + "\n",
         )?;
         let problem = TaskSpaceProblem::new(file)?;
-        let r = compare(&problem, &name, n_samples, opts.seed)?;
+        let r = compare(&problem, &name, n_samples, opts.seed, repeats)?;
         targets.push((name, Targets::of(&r[0], &r[1])));
         rows.extend(r);
     }
-    let text = table(&rows, &targets, n_samples);
+    let text = table(&rows, &targets, n_samples, repeats);
     out.write(
         "comparison.json",
         serde_json::to_string_pretty(&serde_json::json!({
             "seed": opts.seed,
             "n_samples": n_samples,
+            "time_repeats": repeats,
             "rows": rows,
             "targets": targets,
         }))
@@ -298,7 +354,12 @@ pub fn run(opts: &ExperimentOptions) -> Result<ExperimentSummary> {
 
 /// The comparison as a Markdown table with the targets and a count of the instances meeting
 /// each.
-pub fn table(rows: &[Row], targets: &[(String, Targets)], n_samples: usize) -> String {
+pub fn table(
+    rows: &[Row],
+    targets: &[(String, Targets)],
+    n_samples: usize,
+    time_repeats: usize,
+) -> String {
     let mut s = String::from(
         "| instance | method | time (ms) | union violation | worst per-step violation | KL | claims feasible (estimate) | verified (sampling) |\n\
          |---|---|---:|---:|---:|---:|---|---|\n",
@@ -319,13 +380,34 @@ pub fn table(rows: &[Row], targets: &[(String, Targets)], n_samples: usize) -> S
     let n = targets.len();
     let count = |f: &dyn Fn(&Targets) -> bool| targets.iter().filter(|(_, t)| f(t)).count();
     s += &format!(
-        "\nMonte-Carlo with {n_samples} trajectories per result. Ours against ref. [22] (default \
+        "\nMonte-Carlo with {n_samples} trajectories per result; times are medians of \
+         {time_repeats} runs (optimisation only, the three methods interleaved). Ours against ref. [22] (default \
          setting), per instance: union violation ≤ max(2 × ref. [22]'s, 2e-3) on {} of {n}; \
          KL ≤ 2 × ref. [22]'s on {} of {n}; time ≤ ref. [22]'s on {} of {n}; all three on {} of {n}.\n",
         count(&|t| t.union),
         count(&|t| t.kl),
         count(&|t| t.time),
         count(&|t| t.union && t.kl && t.time),
+    );
+    let ours_ms: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.method == "ours")
+        .map(|r| r.time_s * 1e3)
+        .collect();
+    s += &format!(
+        "Ours ≤ 20 ms on {} of {}; sampling verification passed by ours on {}, ref. [22] on {}, \
+         ref. [22]-official on {}.\n",
+        ours_ms.iter().filter(|&&t| t <= 20.0).count(),
+        ours_ms.len(),
+        rows.iter()
+            .filter(|r| r.method == "ours" && r.verified)
+            .count(),
+        rows.iter()
+            .filter(|r| r.method == "ref22" && r.verified)
+            .count(),
+        rows.iter()
+            .filter(|r| r.method == "ref22-official" && r.verified)
+            .count(),
     );
     let fails: Vec<&str> = targets
         .iter()

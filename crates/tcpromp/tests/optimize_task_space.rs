@@ -275,7 +275,7 @@ fn further_passes_terminate_and_reduce_the_violating_steps() {
         match again.stop {
             PassStop::NoViolation => assert!(after.is_empty(), "{after:?}"),
             PassStop::Budget => assert_eq!(passes, budget + 1),
-            PassStop::NotPositiveDefinite | PassStop::Infeasible => {}
+            PassStop::NotPositiveDefinite | PassStop::Infeasible | PassStop::Stalled => {}
         }
         assert!(after.len() < before.len(), "{after:?} vs {before:?}");
     }

@@ -97,6 +97,10 @@ pub enum PassStop {
     /// constraints, so further passes would only shrink the other steps' variance (only
     /// problems whose [`PassProblem::stop_on_repeated_infeasible`] says so).
     Infeasible,
+    /// Task-space problems: several refits in a row did not improve on the best one (fewer
+    /// violating steps, else less KL), so the passes were running away; the result is the best
+    /// refit (`task_space::STALL_PATIENCE`).
+    Stalled,
 }
 
 /// The slack of the detection test: 0 in the first pass (`tol` = 0, the paper's F_j < α_j), else

@@ -29,10 +29,13 @@
 pub mod constraints;
 mod file;
 mod report;
+mod sides;
 mod solve;
+pub use solve::STALL_PATIENCE;
 
 pub use file::{MAX_MAGNITUDE, ProblemFile, RepellerSpec, WallSpec, WaypointSpec};
 pub use report::{MonteCarlo, TaskSpaceReport};
+pub use sides::{SideChoice, SideCost};
 pub use solve::OursSolution;
 
 /// Default bound on re-detection passes ([`TaskSpaceProblem::redetect_rounds`]); the passes stop
@@ -58,7 +61,9 @@ pub use constraints::{TaskConstraint, TaskMoments, TaskSpaceSet};
 use super::passes::{PassOptions, PassProblem, run_passes};
 use super::refit::{ParameterCount, RefitOptions, RefitProblem, RefitResult, refit};
 use super::verify::{self, ConstraintKind, KindRates, Verification, VerifyOptions};
-use super::{ALPHA, Algorithm1Options, Marginals, StepReport, StepStatus, optimize_step};
+use super::{
+    ALPHA, Algorithm1Options, Marginals, StepReport, StepStatus, optimize_step, passes, step,
+};
 use crate::constraints::{ConstraintSet, Evaluation};
 use crate::{Error, Result};
 use nalgebra::{DMatrix, DVector};
@@ -97,6 +102,10 @@ pub struct TaskSpaceProblem {
     /// remaining shortfall geometrically (6–60 passes on `problems/`); ω = 2 (the default)
     /// needs 2–11, at 3–11 % more KL and a lower union violation. 1 in the paper's reading.
     pub redetect_overrelaxation: f64,
+    /// Choose the sides of interacting obstacles by the cost of Optimisation 1
+    /// ([`TaskSpaceProblem::chosen_sides`]) instead of taking each from the prior's mean path
+    /// alone ([`TaskSpaceProblem::obstacle_sides`]). Default true; false in the paper's reading.
+    pub choose_sides: bool,
 }
 
 impl TaskSpaceProblem {
@@ -108,6 +117,7 @@ impl TaskSpaceProblem {
         self.redetect_rounds = 0;
         self.refit = RefitOptions::default();
         self.redetect_overrelaxation = 1.0;
+        self.choose_sides = false;
     }
 
     /// Number of task dimensions.
@@ -259,7 +269,18 @@ impl TaskSpaceProblem {
         sides: &[Vec<f64>],
         no_range: &[bool],
     ) -> Vec<(TaskSpaceSet, Vec<f64>)> {
-        let ranges = self.prior_ranges();
+        self.step_sets_with_ranges(at, sides, no_range, &self.prior_ranges())
+    }
+
+    /// As [`TaskSpaceProblem::step_sets_without_ranges`] with the prior's ranges given
+    /// ([`TaskSpaceProblem::prior_ranges`], computed once by the passes).
+    pub(crate) fn step_sets_with_ranges(
+        &self,
+        at: &Marginals,
+        sides: &[Vec<f64>],
+        no_range: &[bool],
+        ranges: &[Vec<(f64, f64)>],
+    ) -> Vec<(TaskSpaceSet, Vec<f64>)> {
         (0..self.n_steps())
             .map(|t| {
                 let mut cs = Vec::new();

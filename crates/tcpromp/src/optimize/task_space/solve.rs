@@ -21,12 +21,18 @@ impl TaskSpaceProblem {
     pub fn solve_ours(&self, opts: &Algorithm1Options) -> Result<OursSolution> {
         let start = std::time::Instant::now();
         let initial = self.marginals_of(&self.w_mean, &self.w_cov)?;
+        let side_choice = self.chosen_sides(&initial, opts);
+        let time_sides_s = start.elapsed().as_secs_f64();
         let mut passes = TaskPasses {
             problem: self,
-            sides: self.obstacle_sides(),
+            sides: side_choice.sides.clone(),
             no_range: vec![false; self.n_steps()],
             sets: Vec::new(),
             noise: vec![0.0; self.n_dims()],
+            passes_begun: 0,
+            ranges: self.prior_ranges(),
+            tol: opts.step.feasibility_tol,
+            guard: std::sync::Mutex::new(Guard::default()),
         };
         let out = run_passes(
             &mut passes,
@@ -39,8 +45,14 @@ impl TaskSpaceProblem {
             },
         )?;
         let no_range = passes.no_range;
-        let (reports, per_pass, stop, fit) = (out.reports, out.steps_per_pass, out.stop, out.refit);
+        let guard = passes.guard.into_inner().unwrap_or_else(|e| e.into_inner());
+        let (stop, fit) = match (guard.stalled, guard.best) {
+            (true, Some(best)) => (PassStop::Stalled, best.fit),
+            _ => (out.stop, out.refit),
+        };
         let time_optimization1_s = out.time_optimization1_s;
+        let (time_refit_s, time_detection_s) = (out.time_refit_s, out.time_detection_s);
+        let (reports, per_pass) = (out.reports, out.steps_per_pass);
         let time_s = start.elapsed().as_secs_f64();
         let mut feature_steps: Vec<usize> = reports.iter().map(|r| r.step).collect();
         feature_steps.sort_unstable();
@@ -54,6 +66,10 @@ impl TaskSpaceProblem {
             stop,
             refit: fit,
             time_optimization1_s,
+            time_refit_s,
+            time_detection_s,
+            time_sides_s,
+            sides: side_choice,
             time_s,
         })
     }
@@ -68,6 +84,40 @@ struct TaskPasses<'a> {
     no_range: Vec<bool>,
     sets: Vec<(TaskSpaceSet, Vec<f64>)>,
     noise: Vec<f64>,
+    /// Calls of `begin_pass` so far (1 during the first pass).
+    passes_begun: usize,
+    /// The prior's ranges ([`TaskSpaceProblem::prior_ranges`]).
+    ranges: Vec<Vec<(f64, f64)>>,
+    /// The detection tolerance of the later passes.
+    tol: f64,
+    /// The stall guard ([`STALL_PATIENCE`]).
+    guard: std::sync::Mutex<Guard>,
+}
+
+/// The passes stop ([`PassStop::Stalled`]) when this many refits in a row have not improved on
+/// the best one so far, measured by the total shortfall Σ_t Σ_j max(0, α_j − slack − F_j) at
+/// the refitted marginals (the later passes' detection threshold); the result is then the best
+/// refit, not the last. Converging passes lower it pass by pass with bumps of a pass or two;
+/// passes whose targets conflict (steps that cannot meet their constraints) run away instead:
+/// on the first generator's `gen_s1_03` the violating steps went 86, 86, 74, 80, 93, 92, …
+/// while the KL grew to 10⁸.
+pub const STALL_PATIENCE: usize = 5;
+
+/// The best refit of the passes so far and the stall count.
+#[derive(Default)]
+struct Guard {
+    /// The last refit (the one the next `marginals` call is about).
+    last_fit: Option<RefitResult>,
+    best: Option<Best>,
+    since_best: usize,
+    /// The step sets at the last refitted marginals, for the next `begin_pass`.
+    sets: Option<Vec<(TaskSpaceSet, Vec<f64>)>>,
+    stalled: bool,
+}
+
+struct Best {
+    fit: RefitResult,
+    shortfall: f64,
 }
 
 impl PassProblem for TaskPasses<'_> {
@@ -78,9 +128,13 @@ impl PassProblem for TaskPasses<'_> {
     }
 
     fn begin_pass(&mut self, initial: &Marginals) {
-        self.sets = self
-            .problem
-            .step_sets_without_ranges(initial, &self.sides, &self.no_range);
+        self.passes_begun += 1;
+        // The sets of the refitted marginals were built by `marginals` just before.
+        let cached = self.guard.get_mut().ok().and_then(|g| g.sets.take());
+        self.sets = cached.unwrap_or_else(|| {
+            self.problem
+                .step_sets_with_ranges(initial, &self.sides, &self.no_range, &self.ranges)
+        });
     }
 
     fn set(&self, t: usize) -> (&dyn ConstraintSet, &[f64]) {
@@ -92,8 +146,15 @@ impl PassProblem for TaskPasses<'_> {
     /// way around an obstacle) is optimised again without them, and keeps that result when it
     /// meets the rest; from then on the step has no range constraint, and the result says so
     /// (`range_dropped_steps`, not all feasible).
+    ///
+    /// Only in the first pass, where the step starts from the prior's own marginals, so the
+    /// conflict is the problem's. In a later pass a step can start far outside its range (the
+    /// refit moved it), and dropping the range there let the passes run away: on the first
+    /// generator's `gen_s1_03` and `gen_s1_06` every step lost its range within a few passes
+    /// and the weight-space KL reached 10⁶–10¹² ("no violation" by the remaining constraints).
+    /// A later pass's infeasible step stays infeasible, and the result says so.
     fn revise(&mut self, initial: &Marginals, new: &mut [StepReport], opts: &Algorithm1Options) {
-        if !self.problem.range_constraints {
+        if !self.problem.range_constraints || self.passes_begun > 1 {
             return;
         }
         let retry: Vec<usize> = new
@@ -142,13 +203,51 @@ impl PassProblem for TaskPasses<'_> {
             },
             &self.problem.refit,
         )?;
+        if let Ok(mut g) = self.guard.lock() {
+            g.last_fit = Some(fit.clone());
+        }
         Ok(((fit.w_mean.clone(), fit.w_cov.clone()), fit))
     }
 
+    /// Also the stall guard ([`STALL_PATIENCE`]): measures the refitted model's total shortfall
+    /// and ends the passes when the best refit is [`STALL_PATIENCE`] refits old.
     fn marginals(&self, model: &Self::Model) -> Option<Marginals> {
         // A refitted covariance without a Cholesky factor cannot start another pass.
         model.1.clone().cholesky()?;
-        self.problem.marginals_of(&model.0, &model.1).ok()
+        let m = self.problem.marginals_of(&model.0, &model.1).ok()?;
+        let sets =
+            self.problem
+                .step_sets_with_ranges(&m, &self.sides, &self.no_range, &self.ranges);
+        // Σ over steps and constraints of the shortfall below the detection's threshold.
+        let shortfall: f64 = (0..sets.len())
+            .map(|t| {
+                let (set, alpha) = (&sets[t].0, &sets[t].1);
+                step::probabilities(set, &m.mu_at(t), &m.sigma_at(t))
+                    .iter()
+                    .zip(alpha)
+                    .map(|(p, a)| {
+                        let p = if p.is_finite() { *p } else { 0.0 };
+                        (a - passes::redetect_slack(self.tol, *a) - p).max(0.0)
+                    })
+                    .sum::<f64>()
+            })
+            .sum();
+        let mut g = self.guard.lock().ok()?;
+        let better = g.best.as_ref().is_none_or(|b| shortfall < b.shortfall);
+        if better {
+            if let Some(fit) = g.last_fit.clone() {
+                g.best = Some(Best { fit, shortfall });
+            }
+            g.since_best = 0;
+        } else {
+            g.since_best += 1;
+            if g.since_best >= STALL_PATIENCE {
+                g.stalled = true;
+                return None;
+            }
+        }
+        g.sets = Some(sets);
+        Some(m)
     }
 }
 
@@ -170,8 +269,16 @@ pub struct OursSolution {
     pub refit: RefitResult,
     /// Parameter counts.
     pub parameters: ParameterCount,
-    /// Wall-clock time of Optimisation 1 alone (the per-step loops).
+    /// Wall-clock time of Optimisation 1 alone (the per-step loops of the passes).
     pub time_optimization1_s: f64,
+    /// Wall-clock time of the refits, summed over the passes.
+    pub time_refit_s: f64,
+    /// Wall-clock time of the detection tests, summed over the passes.
+    pub time_detection_s: f64,
+    /// Wall-clock time of the side choice ([`TaskSpaceProblem::chosen_sides`]).
+    pub time_sides_s: f64,
+    /// The obstacles' sides and how they were chosen.
+    pub sides: super::SideChoice,
     /// Wall-clock time of Optimisations 1 and 2.
     pub time_s: f64,
 }
