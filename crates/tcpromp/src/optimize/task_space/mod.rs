@@ -35,7 +35,7 @@ pub use solve::STALL_PATIENCE;
 
 pub use file::{MAX_MAGNITUDE, ProblemFile, RepellerSpec, WallSpec, WaypointSpec};
 pub use report::{MonteCarlo, TaskSpaceReport};
-pub use sides::{SideChoice, SideCost};
+pub use sides::{SQUEEZE_SIGMA_RATIO, SideChoice, SideCost};
 pub use solve::OursSolution;
 
 /// Default bound on re-detection passes ([`TaskSpaceProblem::redetect_rounds`]); the passes stop
@@ -202,7 +202,8 @@ impl TaskSpaceProblem {
     /// μ⁰_t* − c perpendicular to the path's direction there; when the path runs through the
     /// centre (that component below 10⁻⁹ of the radius), the direction rotated +90° in the plane
     /// of the first two dimensions (in 1-D: the sign of μ⁰_t* − c). All steps near an obstacle
-    /// pass it on this side ([`TaskMoments::Tangent`]), so the refit can follow them.
+    /// pass it on this side ([`TaskMoments::Tangent`]), so the refit can follow them; Algorithm 1
+    /// revises the sides of obstacles that squeeze the path ([`TaskSpaceProblem::chosen_sides`]).
     pub fn obstacle_sides(&self) -> Vec<Vec<f64>> {
         let m = self
             .marginals_of(&self.w_mean, &self.w_cov)

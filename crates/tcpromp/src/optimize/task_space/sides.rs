@@ -20,6 +20,14 @@
 use super::*;
 use rayon::prelude::*;
 
+/// A step between two obstacles is squeezed when its Optimisation 1 with the mean path's sides
+/// shrinks some σ_k below this share of the prior's (or fails); only then are the obstacles'
+/// sides scored ([`TaskSpaceProblem::chosen_sides`]). On `gen_s1_25` the gap steps keep 0.03–0.1
+/// of their σ; between the wide-apart obstacles of `problems/two_obstacles.json` and
+/// `three_obstacles.json` no step shrinks below it, and the scoring (9–10 ms on one core there)
+/// is skipped.
+pub const SQUEEZE_SIGMA_RATIO: f64 = 0.5;
+
 /// The cost of one side combination: Algorithm 1's first pass and its refit; steps that end
 /// `Infeasible` (or worse) first, then the refitted distribution's KL to the prior.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -56,7 +64,8 @@ impl TaskSpaceProblem {
     /// Starts from [`TaskSpaceProblem::obstacle_sides`]. An obstacle is a candidate when some
     /// step violates it and another obstacle at the marginals `initial` (the tangent estimates
     /// below α) with tangent normals that point against each other (n_i · n_j < 0: the step is
-    /// squeezed between them). The mean path's sides and, for each candidate, the same with that
+    /// squeezed between them) and that step's optimum with the mean path's sides keeps less than
+    /// [`SQUEEZE_SIGMA_RATIO`] of some σ_k (or fails). The mean path's sides and, for each candidate, the same with that
     /// one side reversed (−s_i) are scored by Algorithm 1's first pass and its refit: fewest
     /// steps that cannot meet their constraints, then least KL of the refit to the prior
     /// ([`SideCost`]); ties keep the mean path's sides. Without candidates, or when
@@ -81,7 +90,8 @@ impl TaskSpaceProblem {
             constraints::side_normal(&initial.mu_at(t), &r.center, r.radius, side)
         };
         let base_sets = self.step_sets_at(initial, &base);
-        let mut squeezed = vec![false; n_obs];
+        // (step, i, j): steps violating obstacles i and j whose tangent normals oppose.
+        let mut pairs: Vec<(usize, usize, usize)> = Vec::new();
         for (t, (set, _)) in base_sets.iter().enumerate() {
             let p = step::probabilities(set, &initial.mu_at(t), &initial.sigma_at(t));
             let active: Vec<usize> = repeller_indices(set)
@@ -94,10 +104,36 @@ impl TaskSpaceProblem {
                 for &j in &active[a + 1..] {
                     let (ni, nj) = (normal(t, i, &base[i]), normal(t, j, &base[j]));
                     if ni.iter().zip(&nj).map(|(x, y)| x * y).sum::<f64>() < 0.0 {
-                        squeezed[i] = true;
-                        squeezed[j] = true;
+                        pairs.push((t, i, j));
                     }
                 }
+            }
+        }
+        // A pair squeezes the path where the base optimum of such a step cannot keep its σ:
+        // some σ_k* < SQUEEZE_SIGMA_RATIO · σ_k⁰, or the step cannot meet its constraints.
+        let mut pair_steps: Vec<usize> = pairs.iter().map(|p| p.0).collect();
+        pair_steps.dedup();
+        let squeeze_run = |&t: &usize| -> bool {
+            let (set, alpha) = (&base_sets[t].0, &base_sets[t].1);
+            let s0 = initial.sigma_at(t);
+            let r = optimize_step(t, set, &initial.mu_at(t), &s0, alpha, &opts.step);
+            !matches!(r.status, StepStatus::Converged | StepStatus::MaxIters)
+                || r.sigma
+                    .iter()
+                    .zip(&s0)
+                    .any(|(s, s0)| *s < SQUEEZE_SIGMA_RATIO * s0)
+        };
+        let squeezes: Vec<bool> = if opts.sequential {
+            pair_steps.iter().map(squeeze_run).collect()
+        } else {
+            pair_steps.par_iter().map(squeeze_run).collect()
+        };
+        let mut squeezed = vec![false; n_obs];
+        for &(t, i, j) in &pairs {
+            let k = pair_steps.binary_search(&t).expect("listed");
+            if squeezes[k] {
+                squeezed[i] = true;
+                squeezed[j] = true;
             }
         }
         let candidates: Vec<usize> = (0..n_obs).filter(|&i| squeezed[i]).collect();
