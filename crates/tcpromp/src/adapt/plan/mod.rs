@@ -22,7 +22,8 @@
 //! boundaries are made again preferring [`BOUNDARY_CLEARANCE_M`] of obstacle clearance (a
 //! configuration that clears an obstacle by a millimetre leaves every trajectory into it
 //! colliding), and that plan is kept when fewer segments are left without a mode; the observer
-//! then sees [`AdaptEvent::RetryWiderBoundaries`] and every mode again.
+//! then sees [`AdaptEvent::RetryWiderBoundaries`] and every mode again (a (segment, mode) whose
+//! two boundary configurations did not change keeps its first plan: same inputs, same plan).
 //!
 //! | file | what |
 //! |---|---|
@@ -125,61 +126,75 @@ pub fn plan(
     let jobs: Vec<(usize, Mode)> = (0..bounds.len())
         .flat_map(|s| Mode::ALL.into_iter().map(move |m| (s, m)))
         .collect();
-    let prepare_all = |configs: &[Vec<f64>]| -> Vec<ModePlan> {
-        jobs.par_iter()
-            .map(|&(s, mode)| {
-                let b = &bounds[s];
-                let ctx = ModeJob {
-                    scene,
-                    footprints: &footprints,
-                    obstacle: b.obstacle,
-                    start: b.start,
-                    end: b.end,
-                    orientations: (poses[s].1, poses[s + 1].1),
-                    q_start: &configs[s],
-                    q_end: &configs[s + 1],
-                    opts,
-                };
-                // A numerical failure of one mode (a fit without a Cholesky factor, an Algorithm 1
-                // error) excludes that mode with the error as its reason; it is not the task's end.
-                let attempt = |scale: f64| {
-                    prepare_mode(&ctx, mode, demos.get(mode), scale).unwrap_or_else(|e| {
-                        let why = match e {
-                            Error::NoSolution(m) => m,
-                            other => format!("the ProMP fit failed: {other}"),
-                        };
-                        ModePlan::excluded(mode, format!("{}: {why}", mode.name()))
-                    })
-                };
-                let mut m = attempt(1.0);
-                // The paper's remedy when its grid holds no safe trajectory ("increasing the
-                // via-point number"): one retry with the grid's ranges doubled. Modes that cannot
-                // pass for geometric reasons (above out of reach) are not retried.
-                if m.excluded.is_some() && m.training.grid > 0 && WIDER_GRID_SCALE > 1.0 {
-                    let wider = attempt(WIDER_GRID_SCALE);
-                    if wider.excluded.is_none() {
-                        m = wider;
-                    } else if let Some(r) = &mut m.excluded {
-                        r.push_str(&format!(
-                            "; also with the grid's ranges ×{WIDER_GRID_SCALE}"
-                        ));
+    // `reuse`: the plans of the same jobs made with other boundary configurations; a job whose
+    // own two boundary configurations are unchanged gets its earlier plan back (the same inputs
+    // give the same plan).
+    let prepare_all =
+        |configs: &[Vec<f64>], reuse: Option<(&[Vec<f64>], &[ModePlan])>| -> Vec<ModePlan> {
+            jobs.par_iter()
+                .enumerate()
+                .map(|(j, &(s, mode))| {
+                    if let Some((old, plans)) = reuse {
+                        if old[s] == configs[s] && old[s + 1] == configs[s + 1] {
+                            observer.event(&AdaptEvent::ModeDone {
+                                segment: s,
+                                mode: &plans[j],
+                            });
+                            return plans[j].clone();
+                        }
                     }
-                }
-                observer.event(&AdaptEvent::ModeDone {
-                    segment: s,
-                    mode: &m,
-                });
-                m
-            })
-            .collect()
-    };
+                    let b = &bounds[s];
+                    let ctx = ModeJob {
+                        scene,
+                        footprints: &footprints,
+                        obstacle: b.obstacle,
+                        start: b.start,
+                        end: b.end,
+                        orientations: (poses[s].1, poses[s + 1].1),
+                        q_start: &configs[s],
+                        q_end: &configs[s + 1],
+                        opts,
+                    };
+                    // A numerical failure of one mode (a fit without a Cholesky factor, an Algorithm 1
+                    // error) excludes that mode with the error as its reason; it is not the task's end.
+                    let attempt = |scale: f64| {
+                        prepare_mode(&ctx, mode, demos.get(mode), scale).unwrap_or_else(|e| {
+                            let why = match e {
+                                Error::NoSolution(m) => m,
+                                other => format!("the ProMP fit failed: {other}"),
+                            };
+                            ModePlan::excluded(mode, format!("{}: {why}", mode.name()))
+                        })
+                    };
+                    let mut m = attempt(1.0);
+                    // The paper's remedy when its grid holds no safe trajectory ("increasing the
+                    // via-point number"): one retry with the grid's ranges doubled. Modes that cannot
+                    // pass for geometric reasons (above out of reach) are not retried.
+                    if m.excluded.is_some() && m.training.grid > 0 && WIDER_GRID_SCALE > 1.0 {
+                        let wider = attempt(WIDER_GRID_SCALE);
+                        if wider.excluded.is_none() {
+                            m = wider;
+                        } else if let Some(r) = &mut m.excluded {
+                            r.push_str(&format!(
+                                "; also with the grid's ranges ×{WIDER_GRID_SCALE}"
+                            ));
+                        }
+                    }
+                    observer.event(&AdaptEvent::ModeDone {
+                        segment: s,
+                        mode: &m,
+                    });
+                    m
+                })
+                .collect()
+        };
     let all_excluded = |done: &[ModePlan]| {
         done.chunks(Mode::ALL.len())
             .filter(|c| c.iter().all(|m| m.excluded.is_some()))
             .count()
     };
     let mut configs = boundary_configs(BoundaryPolicy::Near)?;
-    let mut done = prepare_all(&configs);
+    let mut done = prepare_all(&configs, None);
     // A segment with every mode excluded may owe it to a boundary configuration that clears an
     // obstacle by millimetres (every trajectory into it collides just before the boundary):
     // the boundaries are made again with the clearance preference, and that plan is kept when it
@@ -191,7 +206,7 @@ pub fn plan(
             observer.event(&AdaptEvent::RetryWiderBoundaries {
                 segments_without_mode: without_mode,
             });
-            let again = prepare_all(&wide);
+            let again = prepare_all(&wide, Some((&configs, &done)));
             if all_excluded(&again) < without_mode {
                 configs = wide;
                 done = again;
