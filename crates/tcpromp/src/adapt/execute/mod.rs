@@ -11,7 +11,8 @@
 //! Per segment and attempt: generalise the mode's template through the sampled via-point,
 //! fine-tune, solve IK at every inner step within the plan's band from its initial value carried
 //! by the previous step's null-space offset ([`CONTINUITY_DECAY`]; a step whose bounded IK fails
-//! falls back to the hardware limits, warm-started from the previous step, and does not count);
+//! falls back to the hardware limits, warm-started from the previous step, and does not count;
+//! each solve has [`ONLINE_IK_ITERATIONS`] iterations);
 //! the first and last steps are the shared boundary configurations; the IK of an attempt stops
 //! as soon as its success number can no longer reach the threshold. The mode of an attempt is
 //! chosen by [`ModeChoice`] (default: keep the previous segment's mode, cheapest first). An
@@ -97,6 +98,14 @@ impl ModeRuntime {
         })
     }
 }
+
+/// Iteration budget of one online bounded IK solve (and of its hardware-limit fallback). A
+/// warm-started solve that converges needs 1–3 iterations (three_obstacles, 100 executions:
+/// 7 844 of 7 847 converged banded solves within 8, the slowest 16), while one that cannot
+/// converge within the band spends 5–57 before it stalls, 85 % of all online IK iterations. The
+/// offline sweep keeps the full budget of 200, so an online success number is at most the
+/// sweep's for the same via-point (the threshold stays conservative).
+pub const ONLINE_IK_ITERATIONS: usize = 10;
 
 /// Share of the previous step's offset from its initial value that the next step's IK guess
 /// keeps (the bounded IK of every online attempt and of the sweep; module documentation).
@@ -409,7 +418,7 @@ impl<'a> Executor<'a> {
         let mut check_s = 0.0;
         let chain: &Chain = &self.scene.chain;
         let ik_opts = IkOptions {
-            max_iterations: 200,
+            max_iterations: ONLINE_IK_ITERATIONS,
             ..IkOptions::default()
         };
         let mut solver = IkSolver::new(chain, ik_opts)?;
