@@ -3,6 +3,11 @@
 //! steps of every pass, why the passes stopped, the sampling verdict and the range kept; then the
 //! means. The problems are those of `experiment table4` (full build, same seeds).
 //! `cargo run --release -p tcpromp-experiments --example table4_ours -- [n_conf] [first_conf] [seed] [scenario|all] [refit_max_iters] [refit_grad_tol]`
+//!
+//! Environment switches: `OMEGA=w` (the passes' over-relaxation ω), `COVARIANCE_FIT=block|conditioning`
+//! (the refit's covariance fit), `DIAG_STEPS` (every step report), `DIAG_FEASIBLE` (for a problem
+//! whose passes stop `Infeasible`: each unmet constraint and at how many demonstrations' own
+//! configurations it holds), `DIAG_PASSES`, `DIAG_INFEASIBLE`, `BENCH_REFIT`.
 use rayon::prelude::*;
 use tcpromp::optimize::Algorithm1Options;
 use tcpromp::optimize::refit::RefitOptions;
@@ -16,8 +21,19 @@ fn main() {
     let seed: u64 = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(7);
     let which = args.get(4).map_or("all", String::as_str);
     let build = BuildOptions::default();
-    let opts = Algorithm1Options::default();
+    let mut opts = Algorithm1Options::default();
     let mut refit_opts = RefitOptions::default();
+    // Experiment switches: OMEGA (the passes' over-relaxation), COVARIANCE_FIT (block|conditioning).
+    if let Some(w) = std::env::var("OMEGA").ok().and_then(|s| s.parse().ok()) {
+        opts.redetect.overrelaxation = w;
+    }
+    match std::env::var("COVARIANCE_FIT").as_deref() {
+        Ok("block") => refit_opts.covariance = tcpromp::optimize::refit::CovarianceFit::BlockLbfgs,
+        Ok("conditioning") => {
+            refit_opts.covariance = tcpromp::optimize::refit::CovarianceFit::Conditioning
+        }
+        _ => {}
+    }
     if let Some(it) = args.get(5).and_then(|s| s.parse().ok()) {
         refit_opts.lbfgs.max_iters = it;
     }
@@ -56,6 +72,29 @@ fn main() {
                     continue;
                 }
             };
+            if std::env::var("DIAG_STEPS").is_ok() {
+                for rep in &r.marginals.reports {
+                    println!(
+                        "  step {} {:?} evals {} rounds {} back {} inner {} kl {:.3} min F {:.4}",
+                        rep.step,
+                        rep.status,
+                        rep.evaluations,
+                        rep.outer_iterations,
+                        rep.rounds_taken_back,
+                        rep.inner_iterations,
+                        rep.kl,
+                        rep.probabilities
+                            .iter()
+                            .copied()
+                            .fold(f64::INFINITY, f64::min)
+                    );
+                }
+            }
+            if std::env::var("DIAG_FEASIBLE").is_ok()
+                && r.redetect_stop == tcpromp::optimize::passes::PassStop::Infeasible
+            {
+                diag_feasible(&p, &r);
+            }
             if std::env::var("DIAG_INFEASIBLE").is_ok() {
                 for rep in r
                     .marginals
@@ -191,4 +230,45 @@ fn bench_refit(p: &problems::Problem, opts: &Algorithm1Options, refit_opts: &Ref
         "  refit: min {:.2} ms, median {:.2} ms",
         times[0], times[10]
     );
+}
+
+/// For each step that ended `Infeasible` in the last pass: its unmet constraints, and at how many
+/// of the demonstrations' own configurations at that step (σ = 10⁻⁷ rad: the configuration
+/// itself) each of them holds, and the constraint's F at the prior.
+fn diag_feasible(p: &problems::Problem, r: &tcpromp::optimize::robot::PrompOptimization) {
+    use tcpromp::constraints::ConstraintSet;
+    use tcpromp::optimize::promp::initial_marginals;
+    let initial = initial_marginals(&p.promp).unwrap();
+    let sets = p.task.for_steps(&initial.mu, &initial.sigma).unwrap();
+    let last = r.steps_per_pass.last().copied().unwrap_or(0);
+    let reports = &r.marginals.reports[r.marginals.reports.len() - last..];
+    for rep in reports
+        .iter()
+        .filter(|r| r.status == tcpromp::optimize::StepStatus::Infeasible)
+    {
+        let t = rep.step;
+        let set = &sets[t];
+        for (j, (f, a)) in rep.probabilities.iter().zip(&rep.alpha).enumerate() {
+            if *f >= a - 1e-4 {
+                continue;
+            }
+            let held = p
+                .joint_trajectories
+                .iter()
+                .filter(|q| {
+                    let qt: Vec<f64> = q.row(t).iter().copied().collect();
+                    let probs =
+                        tcpromp::optimize::step::probabilities(set, &qt, &vec![1e-7; qt.len()]);
+                    probs[j] >= 0.5
+                })
+                .count();
+            println!(
+                "  feasibility: step {t} {} F {:.3e} (prior {:.3e}); holds at {held} of {} demonstrations' configurations",
+                set.label(j),
+                f,
+                rep.initial_probabilities[j],
+                p.joint_trajectories.len()
+            );
+        }
+    }
 }

@@ -202,6 +202,31 @@ pub(super) fn lower_factor(a: &DMatrix<f64>, what: &str) -> Result<DMatrix<f64>>
     Ok(l)
 }
 
+/// The residuals do not see every direction of C: floors the eigenvalues of C Cᵀ (the block in
+/// the prior's coordinates) at `max_shrink`, so Σ_kk* ⪰ max_shrink · Σ_kk⁰; returns C unchanged
+/// when none is below.
+pub(super) fn floor_eigenvalues(
+    c: DMatrix<f64>,
+    opts: &RefitOptions,
+    k: usize,
+) -> Result<DMatrix<f64>> {
+    let x = &c * c.transpose();
+    let eig = nalgebra::SymmetricEigen::new((&x + x.transpose()) * 0.5);
+    // NaN eigenvalues leave C as it is (as `min ≥ δ` does).
+    if eig.eigenvalues.min() >= opts.max_shrink || eig.eigenvalues.min().is_nan() {
+        return Ok(c);
+    }
+    let mut vs = eig.eigenvectors.clone();
+    for (mut col, lam) in vs.column_iter_mut().zip(eig.eigenvalues.iter()) {
+        col *= lam.max(opts.max_shrink).sqrt();
+    }
+    // The factor of V Vᵀ from V itself (QR), not from a Cholesky of the product.
+    lower_factor(
+        &vs,
+        &format!("the refitted block {k} of the weight covariance Σ_w*"),
+    )
+}
+
 /// Fits dof k's covariance block, given the lower-triangular factor `l` of its prior block.
 pub(super) fn fit_block(
     basis: &DMatrix<f64>,
@@ -235,21 +260,7 @@ pub(super) fn fit_block(
     let res = lbfgs::minimize(&fit, &x0, &opts.lbfgs);
     let mut c = DMatrix::zeros(n, n);
     unpack_cholesky(&res.x, n, &mut c);
-    // The residuals do not see every direction of C: floor the eigenvalues of C Cᵀ (the block in
-    // the prior's coordinates) at `max_shrink`, so Σ_kk* ⪰ max_shrink · Σ_kk⁰.
-    let x = &c * c.transpose();
-    let eig = nalgebra::SymmetricEigen::new((&x + x.transpose()) * 0.5);
-    if eig.eigenvalues.min() < opts.max_shrink {
-        let mut vs = eig.eigenvectors.clone();
-        for (mut col, lam) in vs.column_iter_mut().zip(eig.eigenvalues.iter()) {
-            col *= lam.max(opts.max_shrink).sqrt();
-        }
-        // The factor of V Vᵀ from V itself (QR), not from a Cholesky of the product.
-        c = lower_factor(
-            &vs,
-            &format!("the refitted block {k} of the weight covariance Σ_w*"),
-        )?;
-    }
+    let c = floor_eigenvalues(c, opts, k)?;
     Ok(BlockResult {
         lc: &l * c,
         l,

@@ -57,9 +57,11 @@ use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
 mod block;
+mod condition;
 
 use block::{fit_block, lower_factor, n_tri};
 pub use block::{pack_cholesky, pack_cholesky_gradient, unpack_cholesky};
+pub use condition::{CONDITION_MAX_SWEEPS, CONDITION_TOL};
 
 /// The data of one refit.
 pub struct RefitProblem<'a> {
@@ -75,9 +77,26 @@ pub struct RefitProblem<'a> {
     pub targets: &'a Marginals,
 }
 
+/// How each dof's covariance block is fitted to the target variances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CovarianceFit {
+    /// The block factor fit by L-BFGS (module header, "Covariance"): squared log-σ residuals
+    /// plus β·KL, a compromise that reaches about half of a single step's change.
+    #[default]
+    BlockLbfgs,
+    /// The KL-closest block whose marginal variances are at most the targets: the prior block
+    /// conditioned on one virtual observation per step whose target lowers its variance
+    /// (`condition.rs`). Exact at those steps; every other step's variance can only shrink.
+    Conditioning,
+}
+
 /// Budgets and weights of the covariance fit.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct RefitOptions {
+    /// Which covariance fit ([`CovarianceFit::BlockLbfgs`] by default).
+    #[serde(default)]
+    pub covariance: CovarianceFit,
     /// L-BFGS settings of each dof block's factor fit. On the robot segment problem (same
     /// targets) 100 iterations keep 0.7820 of the ranges, 300 keep 0.7831 (at 3× the time).
     pub lbfgs: LbfgsOptions,
@@ -110,6 +129,7 @@ pub struct RefitOptions {
 impl Default for RefitOptions {
     fn default() -> Self {
         Self {
+            covariance: CovarianceFit::BlockLbfgs,
             lbfgs: LbfgsOptions {
                 max_iters: 100,
                 memory: 10,
@@ -147,7 +167,8 @@ pub struct RefitResult {
     pub sigma_residual_rel_max_reachable: f64,
     /// Targets σ_{t,k}* below √(1 + κ) σ_n,k (or below the `max_shrink` bound), raised to it.
     pub targets_raised: usize,
-    /// L-BFGS iterations of the covariance fit (the most over the dofs).
+    /// L-BFGS iterations of the covariance fit, or Newton iterations of the exact fit (the most
+    /// over the dofs).
     pub iterations: usize,
     /// How the covariance fit ended (the worst over the dofs: MaxIters, then LineSearchFailed).
     pub status: LbfgsStatus,
@@ -311,12 +332,20 @@ pub fn refit_with_factor(
             .copy_from(&(w0 + delta));
     }
     // Covariance blocks, one dof per task.
+    let exact = match opts.covariance {
+        CovarianceFit::BlockLbfgs => false,
+        CovarianceFit::Conditioning => true,
+    };
     let blocks = block_factors
         .into_par_iter()
         .enumerate()
         .map(|(k, l)| {
             let sigma: Vec<f64> = problem.targets.sigma.column(k).iter().copied().collect();
-            fit_block(basis, l, problem.noise_var[k], &sigma, opts, k)
+            if exact {
+                condition::condition_block(basis, l, problem.noise_var[k], &sigma, opts, k)
+            } else {
+                fit_block(basis, l, problem.noise_var[k], &sigma, opts, k)
+            }
         })
         .collect::<Result<Vec<_>>>()?;
     // Σ_w* = A Σ_w⁰ Aᵀ = M Mᵀ with M = A L⁰ (L⁰ = chol Σ_w⁰), a Gram matrix, so rounding keeps it
