@@ -59,6 +59,11 @@ fn main() {
                     continue;
                 }
             };
+            if p.boundaries_remade {
+                println!(
+                    "{scenario} c{c}: boundary configurations remade (a link was inside an obstacle)"
+                );
+            }
             if std::env::var("BENCH_REFIT").is_ok() {
                 bench_refit(&p, &opts, &refit_opts);
             }

@@ -12,6 +12,12 @@
 //! repellers of links 1–7 and the gripper against every obstacle. Configurations vary the
 //! obstacle positions and the start and end points (seeded), as the paper did.
 //!
+//! Every trajectory shares the first one's start and end configurations. When one of them has
+//! some link inside an obstacle (seed 7: 10 of the 90 segment problems, link 6 each time), no
+//! ProMP through the 1 mm waypoint meets that step's repeller, so the set is remade from clear
+//! IK solutions of the same poses (the clear one nearest to the set's own, then one that clears
+//! by [`tcpromp::adapt::plan::BOUNDARY_CLEARANCE_M`]; [`Problem::boundaries_remade`]).
+//!
 //! | symbol | code | meaning |
 //! |---|---|---|
 //! | p_via | [`ProblemSpec::via_points`] | feature via-point set (m) |
@@ -135,6 +141,10 @@ pub struct Problem {
     pub tool_unsafe: usize,
     /// Kept trajectories on which some link 4–6 hits an obstacle (ground-truth check).
     pub danger_link_hits: usize,
+    /// Whether the first IK set's start or end configuration (shared by every trajectory) had
+    /// some link inside an obstacle, so the set was remade from clear boundary configurations
+    /// ([`clear_boundaries`], [`BOUNDARY_IK_STARTS`]).
+    pub boundaries_remade: bool,
     /// Largest IK position error over the kept trajectories (m).
     pub ik_max_position_error_m: f64,
     /// Largest IK rotation error over the kept trajectories (rad).
@@ -405,6 +415,29 @@ pub fn build(spec: ProblemSpec, opts: &BuildOptions) -> Result<Problem> {
         &names(&TOOL_LINKS),
         &names(&DANGER_LINKS),
     )?;
+    // A boundary configuration inside an obstacle (every trajectory shares it) makes the
+    // problem unsolvable: the waypoint pins the tool there, so no ProMP meets that step's
+    // repeller. Remake the set from clear boundary configurations when one is found.
+    let clearance = ArmClearance::new(geometry.clone(), obstacles.clone())?;
+    let mut boundaries_remade = false;
+    let mut set = set;
+    for (q_start, q_end) in clear_boundaries(&chain, &clearance, &spec, &set)? {
+        let remade = joint_set(
+            &mut solver,
+            &scene,
+            &tools,
+            &scenarios::tool_orientation(),
+            &q_start,
+            Some(&q_end),
+            &names(&TOOL_LINKS),
+            &names(&DANGER_LINKS),
+        )?;
+        if remade.joint_trajectories.len() >= 2 {
+            boundaries_remade = true;
+            set = remade;
+            break;
+        }
+    }
     let (ik_failures, tool_unsafe, danger_link_hits) =
         (set.ik_failures, set.tool_unsafe, set.danger_link_hits);
     let (max_pos, max_rot) = (set.ik_max_position_error_m, set.ik_max_rotation_error_rad);
@@ -460,6 +493,7 @@ pub fn build(spec: ProblemSpec, opts: &BuildOptions) -> Result<Problem> {
         .map(|r| r.step)
         .collect();
     Ok(Problem {
+        boundaries_remade,
         spec,
         chain,
         geometry,
@@ -477,6 +511,129 @@ pub fn build(spec: ProblemSpec, opts: &BuildOptions) -> Result<Problem> {
         feature_steps,
         danger_feature_steps,
     })
+}
+
+/// Seeded IK starts (uniform in the joint limits) tried for a clear boundary configuration
+/// when the IK set's own one has some link inside an obstacle.
+pub const BOUNDARY_IK_STARTS: usize = 256;
+
+/// Smallest signed clearance between any constrained link and any obstacle at `q` (m).
+fn min_obstacle_clearance(chain: &Chain, model: &ArmClearance, q: &[f64]) -> f64 {
+    let mut kin = tcpromp::robot::Kinematics::new(chain);
+    chain.fk_into(q, &mut kin);
+    let n_obs = model.obstacles().len();
+    (0..model.links().len() * n_obs)
+        .map(|i| model.closest(&kin, i / n_obs, i % n_obs).distance)
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Candidate start and end configurations for the IK set when its own (row 0 and the last row
+/// of the first trajectory, shared by all) put some link inside an obstacle, in the order to
+/// try them: for each colliding one the clear IK solutions of [`clear_configurations`] (the
+/// clear one nearest to the set's own, then the nearest that clears by
+/// [`tcpromp::adapt::plan::BOUNDARY_CLEARANCE_M`]), a clear one kept as it is. Empty when both
+/// are clear or when no clear solution is found (the problem then stays as it is, and its
+/// passes end `Infeasible`).
+fn clear_boundaries(
+    chain: &Chain,
+    model: &ArmClearance,
+    spec: &ProblemSpec,
+    set: &tcpromp::adapt::ik::JointSet,
+) -> Result<Vec<(Vec<f64>, Vec<f64>)>> {
+    let Some(first) = set.joint_trajectories.first() else {
+        return Ok(Vec::new());
+    };
+    let q_start: Vec<f64> = first.row(0).iter().copied().collect();
+    let q_end: Vec<f64> = first.row(first.nrows() - 1).iter().copied().collect();
+    let start_clear = min_obstacle_clearance(chain, model, &q_start) >= 0.0;
+    let end_clear = min_obstacle_clearance(chain, model, &q_end) >= 0.0;
+    if start_clear && end_clear {
+        return Ok(Vec::new());
+    }
+    let seed = (spec.configuration as u64).wrapping_mul(0x9e37_79b9);
+    let candidates = |clear: bool, q: Vec<f64>, p: &Vector3<f64>, tag: u64| {
+        if clear {
+            Ok(vec![q])
+        } else {
+            clear_configurations(chain, model, p, &q, tag)
+        }
+    };
+    let starts = candidates(start_clear, q_start, &spec.start, seed)?;
+    let ends = candidates(end_clear, q_end, &spec.end, seed ^ 1)?;
+    if starts.is_empty() || ends.is_empty() {
+        return Ok(Vec::new());
+    }
+    let n = starts.len().max(ends.len());
+    Ok((0..n)
+        .map(|i| {
+            (
+                starts[i.min(starts.len() - 1)].clone(),
+                ends[i.min(ends.len() - 1)].clone(),
+            )
+        })
+        .collect())
+}
+
+/// Configurations of the tool pose (`p`, the scenes' gripper-down orientation) without any link
+/// inside an obstacle, from the IK solutions from `near` and [`BOUNDARY_IK_STARTS`] seeded
+/// starts: the clear one nearest to `near` (the trajectories' IK stays on `near`'s branch),
+/// then, when it clears by less than [`tcpromp::adapt::plan::BOUNDARY_CLEARANCE_M`], the
+/// nearest one that does (or the widest). Empty when none is clear.
+fn clear_configurations(
+    chain: &Chain,
+    model: &ArmClearance,
+    p: &Vector3<f64>,
+    near: &[f64],
+    seed: u64,
+) -> Result<Vec<Vec<f64>>> {
+    let wanted = tcpromp::adapt::plan::BOUNDARY_CLEARANCE_M;
+    let mut solver = IkSolver::new(
+        chain,
+        IkOptions {
+            max_iterations: 200,
+            ..IkOptions::default()
+        },
+    )?;
+    let o = scenarios::tool_orientation();
+    let target = tcpromp::robot::IkTarget::pose_wxyz([p.x, p.y, p.z], [o.w, o.i, o.j, o.k])?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let limits = chain.limits().to_vec();
+    // (clearance, squared distance to `near`, q) of the clear solutions.
+    let mut clear: Vec<(f64, f64, Vec<f64>)> = Vec::new();
+    for i in 0..=BOUNDARY_IK_STARTS {
+        let start: Vec<f64> = if i == 0 {
+            near.to_vec()
+        } else {
+            limits
+                .iter()
+                .map(|&(lo, hi)| rng.random_range(lo..=hi))
+                .collect()
+        };
+        let r = solver.solve(&target, &start)?;
+        if !r.converged() {
+            continue;
+        }
+        let c = min_obstacle_clearance(chain, model, &r.q);
+        if c > 0.0 {
+            let d = r.q.iter().zip(near).map(|(a, b)| (a - b).powi(2)).sum();
+            clear.push((c, d, r.q));
+        }
+    }
+    clear.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let mut out = Vec::new();
+    if let Some((c, _, q)) = clear.first() {
+        out.push(q.clone());
+        if *c < wanted {
+            let wide = clear
+                .iter()
+                .find(|x| x.0 >= wanted)
+                .or_else(|| clear.iter().max_by(|a, b| a.0.total_cmp(&b.0)));
+            if let Some((_, _, q)) = wide {
+                out.push(q.clone());
+            }
+        }
+    }
+    Ok(out)
 }
 
 /// The problems of `scenario` for configurations `0..n_configurations`.

@@ -111,3 +111,26 @@ fn configurations_vary_and_are_reproducible() {
     );
     assert!(problems::spec("nowhere", 0, 5, &opts).is_err());
 }
+
+#[test]
+fn a_boundary_configuration_inside_an_obstacle_is_remade_clear() {
+    // segment_2, configuration 8, seed 7 (Table 4's own draw): the first IK set's start
+    // configuration, shared by every trajectory, had link 6 inside an obstacle, so the step-0
+    // repeller held at none of the demonstrations and Algorithm 1 ended `Infeasible` (exit 1).
+    let opts = BuildOptions::default();
+    let p = problems::build(problems::spec("segment_2", 8, 7, &opts).unwrap(), &opts).unwrap();
+    assert!(p.boundaries_remade);
+    assert!(p.joint_trajectories.len() >= 2);
+    for q in &p.joint_trajectories {
+        for row in [0, q.nrows() - 1] {
+            let still = nalgebra::DMatrix::from_fn(q.nrows(), q.ncols(), |_, k| q[(row, k)]);
+            let c = p.check(&still).unwrap();
+            for pm in &c.obstacle_clearances {
+                assert!(pm.min_clearance_m >= 0.0, "row {row}: {pm:?}");
+            }
+        }
+    }
+    // A problem whose boundaries are clear is built as before.
+    let p0 = problems::build(problems::spec("segment_2", 0, 7, &opts).unwrap(), &opts).unwrap();
+    assert!(!p0.boundaries_remade);
+}
