@@ -143,7 +143,7 @@ pub struct Problem {
     pub danger_link_hits: usize,
     /// Whether the first IK set's start or end configuration (shared by every trajectory) had
     /// some link inside an obstacle, so the set was remade from clear boundary configurations
-    /// ([`clear_boundaries`], [`BOUNDARY_IK_STARTS`]).
+    /// ([`BOUNDARY_IK_STARTS`] seeded IK starts per pose).
     pub boundaries_remade: bool,
     /// Largest IK position error over the kept trajectories (m).
     pub ik_max_position_error_m: f64,
