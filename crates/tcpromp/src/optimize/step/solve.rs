@@ -71,6 +71,189 @@ fn dual_newton_target(
     lambda.iter().zip(&delta).map(|(l, d)| l + d).collect()
 }
 
+/// The fixed data of one step's optimisation ([`optimize_step`]): sizes, α, D (the inverse KL
+/// Hessian at the prior), the per-constraint steps η_j and the options. The schedules' pieces
+/// are its methods: the dual model ([`StepContext::sensitivity`]), the DualNewton multiplier
+/// step ([`StepContext::newton_update`]), the paper's ([`StepContext::paper_update`]) and the
+/// feasibility test.
+struct StepContext<'a> {
+    n: usize,
+    m: usize,
+    alpha: &'a [f64],
+    inv_diag: Vec<f64>,
+    eta: Vec<f64>,
+    opts: &'a StepOptions,
+}
+
+/// The dual model at one evaluation ([`StepContext::sensitivity`]): the rows' D^½-norms,
+/// S = G H⁻¹ Gᵀ (row-major m × m), and the shortfall each dual step should close.
+type Sensitivity = (Vec<f64>, Vec<f64>, Vec<f64>);
+
+impl<'a> StepContext<'a> {
+    fn new(sigma0: &[f64], alpha: &'a [f64], opts: &'a StepOptions) -> Self {
+        let n = sigma0.len();
+        // D = (∇²KL at the prior)⁻¹ = diag(σ⁰², ½).
+        let inv_diag: Vec<f64> = sigma0
+            .iter()
+            .map(|s| s * s)
+            .chain(std::iter::repeat_n(0.5, n))
+            .collect();
+        let eta: Vec<f64> = alpha
+            .iter()
+            .map(|a| {
+                if opts.eta_per_allowance {
+                    opts.eta * (1.0 - crate::optimize::ALPHA) / (1.0 - a).max(1e-12)
+                } else {
+                    opts.eta
+                }
+            })
+            .collect();
+        Self {
+            n,
+            m: alpha.len(),
+            alpha,
+            inv_diag,
+            eta,
+            opts,
+        }
+    }
+
+    /// A fresh L-BFGS memory (preconditioned by D when the options say so).
+    fn fresh_memory(&self) -> LbfgsMemory {
+        if self.opts.precondition {
+            LbfgsMemory::preconditioned(self.inv_diag.clone())
+        } else {
+            LbfgsMemory::default()
+        }
+    }
+
+    /// Every F_j ≥ α_j − `feasibility_tol`.
+    fn feasible(&self, p: &[f64]) -> bool {
+        p.iter()
+            .zip(self.alpha)
+            .all(|(p, a)| *p >= a - self.opts.feasibility_tol)
+    }
+
+    /// The rows g_j (θ-gradients), their D^½-norms, and S = G H⁻¹ Gᵀ at the evaluation `eval`
+    /// (H⁻¹ from `memory`, D when it holds no pair or is `None`).
+    fn sensitivity(&self, eval: &Evaluation, memory: Option<&LbfgsMemory>) -> Sensitivity {
+        let (m, n) = (self.m, self.n);
+
+        let mut g = vec![0.0; m * 2 * n];
+        // The shortfall each dual step should close: on the probit scale, or F₀·(ln α − ln F)
+        // for a term in its log form (the row is then F₀·∇ln F).
+        let mut targets = vec![0.0; m];
+        for j in 0..m {
+            let (_, log) = term_row(
+                eval,
+                j,
+                n,
+                self.alpha[j],
+                &mut g[j * 2 * n..(j + 1) * 2 * n],
+            );
+            let p = eval.probabilities[j];
+            targets[j] = if log {
+                let lp = if eval.log_probabilities.is_empty() {
+                    p.ln()
+                } else {
+                    eval.log_probabilities[j]
+                };
+                LOG_FORM_BELOW * (self.alpha[j].ln() - lp)
+            } else {
+                probit_residual(self.alpha[j], p)
+            };
+        }
+        let norms: Vec<f64> = (0..m)
+            .map(|j| {
+                g[j * 2 * n..(j + 1) * 2 * n]
+                    .iter()
+                    .zip(&self.inv_diag)
+                    .map(|(gi, hi)| gi * gi * hi)
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .collect();
+        let mut hg = vec![0.0; m * 2 * n];
+        for j in (0..m).filter(|&j| norms[j] > NO_GRADIENT) {
+            let (row, out) = (
+                &g[j * 2 * n..(j + 1) * 2 * n],
+                &mut hg[j * 2 * n..(j + 1) * 2 * n],
+            );
+            match memory {
+                Some(mem) if !mem.is_empty() => mem.apply_inverse(row, out),
+                _ => out
+                    .iter_mut()
+                    .zip(row.iter().zip(&self.inv_diag))
+                    .for_each(|(o, (r, h))| *o = r * h),
+            }
+        }
+        let mut s = vec![0.0; m * m];
+        for i in (0..m).filter(|&i| norms[i] > NO_GRADIENT) {
+            for j in (0..m).filter(|&j| norms[j] > NO_GRADIENT) {
+                let gi = &g[i * 2 * n..(i + 1) * 2 * n];
+                let hj = &hg[j * 2 * n..(j + 1) * 2 * n];
+                s[i * m + j] = gi.iter().zip(hj).map(|(a, b)| a * b).sum();
+            }
+        }
+        // Symmetrise (the L-BFGS model is symmetric up to rounding).
+        for i in 0..m {
+            for j in 0..i {
+                let v = 0.5 * (s[i * m + j] + s[j * m + i]);
+                s[i * m + j] = v;
+                s[j * m + i] = v;
+            }
+        }
+        (norms, s, targets)
+    }
+
+    /// The next multipliers of the DualNewton schedule (module header, step 3; the trust
+    /// limits when `limit`), and whether a violated constraint has no gradient.
+    fn newton_update(
+        &self,
+        lambda: &[f64],
+        probs: &[f64],
+        norms: &[f64],
+        s: &[f64],
+        target: &[f64],
+        limit: bool,
+    ) -> (Vec<f64>, bool) {
+        let m = self.m;
+
+        let residual: Vec<f64> = self.alpha.iter().zip(probs).map(|(a, p)| a - p).collect();
+        let free: Vec<bool> = norms.iter().map(|g| *g > NO_GRADIENT).collect();
+        let mut next = dual_newton_target(s, target, lambda, &free, self.opts.lambda_floor);
+        let mut stuck = false;
+        for j in 0..m {
+            if free[j] {
+                // A decrease that moves ∇_θ L by more than `settle_tol` (it changes θ) is
+                // limited; one that does not (a constraint that no longer acts) is not.
+                let moves = (lambda[j] - next[j]) * norms[j] > self.opts.settle_tol;
+                if limit && moves {
+                    next[j] = next[j].max(lambda[j] / self.opts.max_ratio);
+                }
+                if limit {
+                    next[j] = next[j].min((lambda[j] * self.opts.max_ratio).max(self.opts.lambda0));
+                }
+            } else if residual[j] > self.opts.feasibility_tol {
+                stuck = true;
+                next[j] = lambda[j] * (self.eta[j] * residual[j]).exp();
+            } else {
+                next[j] = self.opts.lambda_floor;
+            }
+        }
+        (next, stuck)
+    }
+
+    /// The paper's multiplier update λ_j ← λ_j · exp(η_j (α_j − F_j)).
+    fn paper_update(&self, lambda: &[f64], probs: &[f64]) -> Vec<f64> {
+        lambda
+            .iter()
+            .zip(self.alpha.iter().zip(probs).zip(&self.eta))
+            .map(|(l, ((a, p), e))| l * (e * (a - p)).exp())
+            .collect()
+    }
+}
+
 /// Runs Optimisation 1 at one step with the schedule of `opts` (module header): rounds of L-BFGS on
 /// L(·, λ) followed by λ_j ← λ_j · exp(η_j (α_j − F_j(θ))), until the stopping test holds, a
 /// constraint proves hopeless, or the rounds or evaluations run out. Always returns (bounded work,
@@ -94,131 +277,13 @@ pub fn optimize_step(
         .copied()
         .chain(sigma0.iter().map(|s| s.ln()))
         .collect();
-    // D = (∇²KL at the prior)⁻¹ = diag(σ⁰², ½).
-    let inv_diag: Vec<f64> = sigma0
-        .iter()
-        .map(|s| s * s)
-        .chain(std::iter::repeat_n(0.5, n))
-        .collect();
+    let ctx = StepContext::new(sigma0, alpha, opts);
     let mut lag = Lagrangian::new(set, mu0, sigma0, alpha, &vec![opts.lambda0; m]);
-    let fresh_memory = || {
-        if opts.precondition {
-            LbfgsMemory::preconditioned(inv_diag.clone())
-        } else {
-            LbfgsMemory::default()
-        }
-    };
-    let mut memory = fresh_memory();
+    let mut memory = ctx.fresh_memory();
     let theta0 = theta.clone();
-    let eta: Vec<f64> = alpha
-        .iter()
-        .map(|a| {
-            if opts.eta_per_allowance {
-                opts.eta * (1.0 - crate::optimize::ALPHA) / (1.0 - a).max(1e-12)
-            } else {
-                opts.eta
-            }
-        })
-        .collect();
-    let feasible = |p: &[f64]| {
-        p.iter()
-            .zip(alpha)
-            .all(|(p, a)| *p >= a - opts.feasibility_tol)
-    };
-    // The rows g_j (θ-gradients), their D^½-norms, and S = G H⁻¹ Gᵀ at the cached evaluation.
-    let sensitivity = |eval: &Evaluation, memory: Option<&LbfgsMemory>| {
-        let mut g = vec![0.0; m * 2 * n];
-        // The shortfall each dual step should close: on the probit scale, or F₀·(ln α − ln F)
-        // for a term in its log form (the row is then F₀·∇ln F).
-        let mut targets = vec![0.0; m];
-        for j in 0..m {
-            let (_, log) = term_row(eval, j, n, alpha[j], &mut g[j * 2 * n..(j + 1) * 2 * n]);
-            let p = eval.probabilities[j];
-            targets[j] = if log {
-                let lp = if eval.log_probabilities.is_empty() {
-                    p.ln()
-                } else {
-                    eval.log_probabilities[j]
-                };
-                LOG_FORM_BELOW * (alpha[j].ln() - lp)
-            } else {
-                probit_residual(alpha[j], p)
-            };
-        }
-        let norms: Vec<f64> = (0..m)
-            .map(|j| {
-                g[j * 2 * n..(j + 1) * 2 * n]
-                    .iter()
-                    .zip(&inv_diag)
-                    .map(|(gi, hi)| gi * gi * hi)
-                    .sum::<f64>()
-                    .sqrt()
-            })
-            .collect();
-        let mut hg = vec![0.0; m * 2 * n];
-        for j in (0..m).filter(|&j| norms[j] > NO_GRADIENT) {
-            let (row, out) = (
-                &g[j * 2 * n..(j + 1) * 2 * n],
-                &mut hg[j * 2 * n..(j + 1) * 2 * n],
-            );
-            match memory {
-                Some(mem) if !mem.is_empty() => mem.apply_inverse(row, out),
-                _ => out
-                    .iter_mut()
-                    .zip(row.iter().zip(&inv_diag))
-                    .for_each(|(o, (r, h))| *o = r * h),
-            }
-        }
-        let mut s = vec![0.0; m * m];
-        for i in (0..m).filter(|&i| norms[i] > NO_GRADIENT) {
-            for j in (0..m).filter(|&j| norms[j] > NO_GRADIENT) {
-                let gi = &g[i * 2 * n..(i + 1) * 2 * n];
-                let hj = &hg[j * 2 * n..(j + 1) * 2 * n];
-                s[i * m + j] = gi.iter().zip(hj).map(|(a, b)| a * b).sum();
-            }
-        }
-        // Symmetrise (the L-BFGS model is symmetric up to rounding).
-        for i in 0..m {
-            for j in 0..i {
-                let v = 0.5 * (s[i * m + j] + s[j * m + i]);
-                s[i * m + j] = v;
-                s[j * m + i] = v;
-            }
-        }
-        (norms, s, targets)
-    };
-    // The next multipliers of the DualNewton schedule, and the violated constraints that have no
-    // gradient.
-    let newton_update =
-        |lambda: &[f64], probs: &[f64], norms: &[f64], s: &[f64], target: &[f64], limit: bool| {
-            let residual: Vec<f64> = alpha.iter().zip(probs).map(|(a, p)| a - p).collect();
-            let free: Vec<bool> = norms.iter().map(|g| *g > NO_GRADIENT).collect();
-            let mut next = dual_newton_target(s, target, lambda, &free, opts.lambda_floor);
-            let mut stuck = false;
-            for j in 0..m {
-                if free[j] {
-                    // A decrease that moves ∇_θ L by more than `settle_tol` (it changes θ) is
-                    // limited; one that does not (a constraint that no longer acts) is not.
-                    let moves = (lambda[j] - next[j]) * norms[j] > opts.settle_tol;
-                    if limit && moves {
-                        next[j] = next[j].max(lambda[j] / opts.max_ratio);
-                    }
-                    if limit {
-                        next[j] = next[j].min((lambda[j] * opts.max_ratio).max(opts.lambda0));
-                    }
-                } else if residual[j] > opts.feasibility_tol {
-                    stuck = true;
-                    next[j] = lambda[j] * (eta[j] * residual[j]).exp();
-                } else {
-                    next[j] = opts.lambda_floor;
-                }
-            }
-            (next, stuck)
-        };
-
     let (initial, initial_start) = lag.with_evaluation(&theta, |e| {
         let p = e.probabilities.clone();
-        let start = (newton && opts.lambda0_from_prior).then(|| sensitivity(e, None));
+        let start = (newton && opts.lambda0_from_prior).then(|| ctx.sensitivity(e, None));
         (p, start)
     });
     let mut probs = initial.clone();
@@ -231,7 +296,7 @@ pub fn optimize_step(
     let mut rounds_taken_back = 0;
     if let Some((norms, s, targets)) = initial_start {
         let zero = vec![opts.lambda_floor; m];
-        let (l0, _) = newton_update(&zero, &probs, &norms, &s, &targets, false);
+        let (l0, _) = ctx.newton_update(&zero, &probs, &norms, &s, &targets, false);
         lag.set_lambda(&l0);
     }
     // The last round that met every constraint (θ, its probabilities, its L-BFGS memory, and
@@ -277,7 +342,7 @@ pub fn optimize_step(
         let next = if newton {
             let mem = (opts.inner_solver == InnerSolver::Own).then_some(&memory);
             let (norms, s, targets, p) = lag.with_evaluation(&theta, |e| {
-                let (norms, s, targets) = sensitivity(e, mem);
+                let (norms, s, targets) = ctx.sensitivity(e, mem);
                 (norms, s, targets, e.probabilities.clone())
             });
             probs = p;
@@ -299,7 +364,7 @@ pub fn optimize_step(
                     rounds_taken_back += 1;
                     theta.clone_from(&theta0);
                     probs.clone_from(&initial);
-                    memory = fresh_memory();
+                    memory = ctx.fresh_memory();
                     lag.set_lambda(&vec![opts.lambda0; m]);
                     continue;
                 }
@@ -327,7 +392,7 @@ pub fn optimize_step(
                     continue;
                 }
             }
-            if feasible(&probs) {
+            if ctx.feasible(&probs) {
                 last_feasible = Some(FeasibleRound {
                     theta: theta.clone(),
                     probs: probs.clone(),
@@ -335,10 +400,10 @@ pub fn optimize_step(
                     lambda: lambda.clone(),
                 });
             }
-            let (next, stuck) = newton_update(&lambda, &probs, &norms, &s, &targets, true);
+            let (next, stuck) = ctx.newton_update(&lambda, &probs, &norms, &s, &targets, true);
             let settle: f64 = (0..m).map(|j| (next[j] - lambda[j]).abs() * norms[j]).sum();
             let inner_done = res.status != LbfgsStatus::MaxIters;
-            if feasible(&probs) && inner_done && settle <= opts.settle_tol {
+            if ctx.feasible(&probs) && inner_done && settle <= opts.settle_tol {
                 status = StepStatus::Converged;
                 break;
             }
@@ -353,20 +418,16 @@ pub fn optimize_step(
             let settled =
                 moved <= opts.theta_tol || (kl_now - kl_prev).abs() <= opts.kl_rel_tol * kl_now;
             kl_prev = kl_now;
-            if feasible(&probs) && settled && outer > 1 {
+            if ctx.feasible(&probs) && settled && outer > 1 {
                 status = StepStatus::Converged;
                 break;
             }
-            lambda
-                .iter()
-                .zip(alpha.iter().zip(&probs).zip(&eta))
-                .map(|(l, ((a, p), e))| l * (e * (a - p)).exp())
-                .collect()
+            ctx.paper_update(&lambda, &probs)
         };
         if next.iter().any(|l| *l > opts.lambda_max) || outer == opts.max_outer {
             // The report keeps the multipliers of the last inner solve.
             if next.iter().any(|l| *l > opts.lambda_max) {
-                stop_infeasible = !feasible(&probs);
+                stop_infeasible = !ctx.feasible(&probs);
             }
             break;
         }
@@ -375,7 +436,7 @@ pub fn optimize_step(
     if numerical_failure {
         status = StepStatus::NumericalFailure;
     } else if status != StepStatus::Converged {
-        status = if feasible(&probs) && !stop_infeasible {
+        status = if ctx.feasible(&probs) && !stop_infeasible {
             StepStatus::MaxIters
         } else {
             StepStatus::Infeasible
