@@ -7,6 +7,7 @@
 //! | r_j | `probit_residual` | the shortfall α_j − F_j linearised on the probit scale |
 //! | λ' | `dual_newton_target` | the dual Newton target over λ' ≥ floor |
 //! | S = G H⁻¹ Gᵀ | `s` | sensitivity ∂F/∂λ of the inner minimiser θ(λ) |
+//! | D, η_j, α_j | `StepContext` | the step's fixed data; the schedules' pieces are its methods |
 
 use super::lagrangian::term_row;
 use super::*;
