@@ -56,7 +56,9 @@ fn main() {
                             m.separable,
                             m.sweep.iter().filter(|p| p.clear).count(),
                             m.sweep.len(),
-                            m.optimization.sampling_verified,
+                            m.optimization
+                                .sampling_verified
+                                .map_or("not run".to_string(), |v| v.to_string()),
                             m.sweep
                                 .iter()
                                 .filter_map(|p| p.violation.clone())
@@ -70,7 +72,9 @@ fn main() {
                             m.separable,
                             m.sweep.iter().filter(|p| p.clear).count(),
                             m.sweep.len(),
-                            m.optimization.sampling_verified
+                            m.optimization
+                                .sampling_verified
+                                .map_or("not run".to_string(), |v| v.to_string())
                         )),
                     }
                 }

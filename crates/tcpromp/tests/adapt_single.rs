@@ -64,3 +64,36 @@ fn single_obstacle_end_to_end_is_clear_and_reproducible() {
     let c = ex2.execute(3).unwrap().trajectory.unwrap();
     assert_eq!(a.q, c.q);
 }
+
+#[test]
+fn the_modes_sampling_verification_is_opt_in_and_changes_nothing_but_its_record() {
+    let s = scene("single_obstacle.toml");
+    let demos = Demonstrations::synthetic(7, DEFAULT_N_STEPS).unwrap();
+    let fast = plan(&s, &demos, &quick(), &NoObserver).unwrap();
+    let verified_opts = AdaptOptions {
+        verify_modes: true,
+        ..quick()
+    };
+    let verified = plan(&s, &demos, &verified_opts, &NoObserver).unwrap();
+    let mut n_modes = 0;
+    for (a, b) in fast.segments[0].modes.iter().zip(&verified.segments[0].modes) {
+        assert_eq!(a.excluded, b.excluded);
+        if a.excluded.is_some() || a.optimization.refit_error.is_some() {
+            continue;
+        }
+        n_modes += 1;
+        // Not run by default: no verdict is recorded, not even a negative one.
+        assert_eq!(a.optimization.sampling_verified, None);
+        assert_eq!(a.optimization.sampled_obstacle_violation_rate, None);
+        // Run on request: a verdict and a rate in [0, 1], and the same bands, start values,
+        // sweep and threshold (the verification only reads the optimised ProMP).
+        assert!(b.optimization.sampling_verified.is_some());
+        let rate = b.optimization.sampled_obstacle_violation_rate.unwrap();
+        assert!((0.0..=1.0).contains(&rate));
+        assert_eq!(a.bounds, b.bounds);
+        assert_eq!(a.initial_q, b.initial_q);
+        assert_eq!(a.sweep, b.sweep);
+        assert_eq!(a.threshold, b.threshold);
+    }
+    assert!(n_modes >= 2, "only {n_modes} modes were optimised");
+}

@@ -64,6 +64,70 @@ pub struct PrompOptimization {
     pub verification: Verification,
 }
 
+/// Algorithm 1's result before the sampling verification ([`optimize_promp_unverified`]): the
+/// optimised ProMP and what the passes did, with no verdict on the ProMP. It cannot be taken for
+/// a verified result: [`Self::verify`] turns it into a [`PrompOptimization`]. For callers that
+/// use the optimised ProMP only as a prior and check what they execute themselves (Algorithm 2's
+/// bands and initial values, every execution through the ground-truth check).
+#[derive(Debug, Clone)]
+pub struct UnverifiedOptimization {
+    /// The optimised ProMP (μ_w*, Σ_w*).
+    pub promp: ProMp,
+    /// As [`PrompOptimization::marginals`].
+    pub marginals: MarginalsResult,
+    /// As [`PrompOptimization::refit`].
+    pub refit: RefitResult,
+    /// As [`PrompOptimization::steps_per_pass`].
+    pub steps_per_pass: Vec<usize>,
+    /// As [`PrompOptimization::redetect_stop`].
+    pub redetect_stop: PassStop,
+    /// As [`PrompOptimization::time_refit_s`].
+    pub time_refit_s: f64,
+    /// As [`PrompOptimization::time_detection_s`].
+    pub time_detection_s: f64,
+    /// As [`PrompOptimization::parameters`].
+    pub parameters: ParameterCount,
+    /// As [`PrompOptimization::range_kept`].
+    pub range_kept: f64,
+    /// As [`PrompOptimization::time_optimization1_s`].
+    pub time_optimization1_s: f64,
+    /// As [`PrompOptimization::time_s`].
+    pub time_s: f64,
+    /// The initial ProMP's marginals (the verification's constraints are built from them).
+    initial: Marginals,
+}
+
+impl UnverifiedOptimization {
+    /// Runs the sampling verification of the optimised ProMP with `verify_opts` against `task`'s
+    /// constraints built from the initial marginals (the same `task` the optimisation ran on).
+    ///
+    /// # Errors
+    /// Every error of [`verify_robot`] (fewer than [`super::verify::MIN_SAMPLES`] samples).
+    pub fn verify(
+        self,
+        task: &TaskConstraints,
+        verify_opts: &VerifyOptions,
+    ) -> Result<PrompOptimization> {
+        let t0 = std::time::Instant::now();
+        let verification = verify_robot(&self.promp, task, &self.initial, verify_opts)?;
+        Ok(PrompOptimization {
+            verification,
+            time_verification_s: t0.elapsed().as_secs_f64(),
+            promp: self.promp,
+            marginals: self.marginals,
+            refit: self.refit,
+            steps_per_pass: self.steps_per_pass,
+            redetect_stop: self.redetect_stop,
+            time_refit_s: self.time_refit_s,
+            time_detection_s: self.time_detection_s,
+            parameters: self.parameters,
+            range_kept: self.range_kept,
+            time_optimization1_s: self.time_optimization1_s,
+            time_s: self.time_s,
+        })
+    }
+}
+
 /// The report part of [`PrompOptimization`], for files.
 #[derive(Debug, Clone, Serialize)]
 pub struct PrompOptimizationReport<'a> {
@@ -178,6 +242,21 @@ pub fn optimize_promp_with(
     refit_opts: &RefitOptions,
     verify_opts: &VerifyOptions,
 ) -> Result<PrompOptimization> {
+    optimize_promp_unverified(promp, task, opts, refit_opts)?.verify(task, verify_opts)
+}
+
+/// Runs Algorithm 1 on `promp` under `task` without the sampling verification: the optimised
+/// ProMP is not called feasible by anything in the result ([`UnverifiedOptimization::verify`]
+/// gives the verdict).
+///
+/// # Errors
+/// As [`optimize_promp_with`], except the verification's.
+pub fn optimize_promp_unverified(
+    promp: &ProMp,
+    task: &TaskConstraints,
+    opts: &Algorithm1Options,
+    refit_opts: &RefitOptions,
+) -> Result<UnverifiedOptimization> {
     if task.chain.n_dofs() != promp.n_dofs() {
         return Err(Error::DimensionMismatch {
             what: "robot dofs vs ProMP dofs".into(),
@@ -222,14 +301,11 @@ pub fn optimize_promp_with(
     let time_s = start.elapsed().as_secs_f64();
     let optimized = out.model;
     let range_kept = range_kept(&initial, &initial_marginals(&optimized)?)?;
-    let t0 = std::time::Instant::now();
-    let verification = verify_robot(&optimized, task, &initial, verify_opts)?;
-    let time_verification_s = t0.elapsed().as_secs_f64();
     let mut feature_steps: Vec<usize> = out.reports.iter().map(|r| r.step).collect();
     feature_steps.sort_unstable();
     feature_steps.dedup();
-    Ok(PrompOptimization {
-        verification,
+    Ok(UnverifiedOptimization {
+        initial,
         parameters: ParameterCount::new(promp.n_dofs(), promp.n_basis(), out.reports.len()),
         promp: optimized,
         marginals: MarginalsResult {
@@ -245,7 +321,6 @@ pub fn optimize_promp_with(
         time_refit_s: out.time_refit_s,
         time_detection_s: out.time_detection_s,
         time_s,
-        time_verification_s,
     })
 }
 

@@ -8,7 +8,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// Version of the plan file format; a plan with another version is rejected on load.
-pub const PLAN_VERSION: u32 = 2;
+pub const PLAN_VERSION: u32 = 3;
 /// The `format` tag of a plan file.
 pub const PLAN_FORMAT: &str = "tcpromp-adapt-plan";
 
@@ -34,12 +34,13 @@ pub struct OptimizationSummary {
     /// moment-matched probabilities of Algorithm 1.
     pub estimated_all_feasible: bool,
     /// The sampling verdict on the refitted ProMP (`optimize::verify`): every chance constraint
-    /// at every step holds within 3 standard errors. Algorithm 2 does not need it (every
-    /// executed trajectory goes through the ground-truth check); it is recorded so that a plan
-    /// says what its ProMP is.
-    pub sampling_verified: bool,
+    /// at every step holds within 3 standard errors; `None` when it was not run
+    /// (`AdaptOptions::verify_modes` off, the default, or a failed refit). Algorithm 2 does not
+    /// need it (every executed trajectory goes through the ground-truth check); when run, it is
+    /// recorded so that a plan says what its ProMP is.
+    pub sampling_verified: Option<bool>,
     /// Share of sampled trajectories of the refitted ProMP that enter some obstacle (`None`
-    /// when the refit failed and there is no ProMP to sample).
+    /// when the verification was not run).
     pub sampled_obstacle_violation_rate: Option<f64>,
     /// Feature steps that ended infeasible or failed.
     pub infeasible_steps: Vec<usize>,
@@ -72,7 +73,7 @@ pub(super) fn summarize(
         .collect();
     OptimizationSummary {
         estimated_all_feasible: r.estimated_all_feasible(),
-        sampling_verified: verification.is_some_and(|v| v.passed),
+        sampling_verified: verification.map(|v| v.passed),
         sampled_obstacle_violation_rate: verification.map(|v| v.obstacle_union_violation_rate),
         infeasible_steps,
         range_kept,

@@ -16,7 +16,7 @@ use crate::demo::{Mode, Trajectory};
 use crate::generalize::Template;
 use crate::geometry::{ArmClearance, Cylinder, RobotGeometry};
 use crate::optimize::promp::initial_marginals;
-use crate::optimize::robot::{optimize_promp, range_kept};
+use crate::optimize::robot::{default_verify_options, optimize_promp_unverified, range_kept};
 use crate::optimize::{StepConstraints, optimize_marginals};
 use crate::promp::{Basis, FitOptions, ProMp};
 use crate::robot::{IkOptions, IkSolver};
@@ -195,19 +195,21 @@ pub(super) fn prepare_mode(
     // (a Σ_w* without a Cholesky factor), from Optimisation 1's per-step μ*_t, σ*_t directly (the
     // same Optimisation 1, repeated), with q_t⁰ = μ*_t, and the refit's error is recorded.
     let (mu, sigma, optimization, feature_steps) =
-        match optimize_promp(&promp, &task, &job.opts.algorithm1, &job.opts.refit) {
+        match optimize_promp_unverified(&promp, &task, &job.opts.algorithm1, &job.opts.refit) {
             Ok(opt) => {
                 let m = opt.promp.marginals_at(n_steps);
                 let mu = DMatrix::from_fn(n_steps, scene.chain.n_dofs(), |t, k| m.mu[t][k]);
                 let sigma = DMatrix::from_fn(n_steps, scene.chain.n_dofs(), |t, k| m.sigma[t][k]);
-                let summary = summarize(
-                    &opt.marginals,
-                    opt.range_kept,
-                    opt.time_s,
-                    None,
-                    Some(&opt.verification),
-                );
-                (mu, sigma, summary, opt.marginals.feature_steps)
+                let (range_kept, time_s) = (opt.range_kept, opt.time_s);
+                let (marginals, verification) = if job.opts.verify_modes {
+                    let v = opt.verify(&task, &default_verify_options())?;
+                    (v.marginals, Some(v.verification))
+                } else {
+                    (opt.marginals, None)
+                };
+                let summary =
+                    summarize(&marginals, range_kept, time_s, None, verification.as_ref());
+                (mu, sigma, summary, marginals.feature_steps)
             }
             Err(refit_error) => {
                 let clock1 = Instant::now();

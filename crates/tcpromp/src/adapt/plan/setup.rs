@@ -34,6 +34,11 @@ pub struct AdaptOptions {
     pub algorithm1: Algorithm1Options,
     /// Refit settings.
     pub refit: RefitOptions,
+    /// Run the sampling verification (`optimize::verify`, 10⁴ sampled trajectories) on each
+    /// mode's optimised ProMP and record its verdict in the plan. Off by default: Algorithm 2
+    /// uses that ProMP only for its bands and initial values and puts every executed trajectory
+    /// through the ground-truth check, and the verification was over half of the offline time.
+    pub verify_modes: bool,
 }
 
 impl Default for AdaptOptions {
@@ -48,6 +53,7 @@ impl Default for AdaptOptions {
             danger_links: XARM7_DANGER_LINKS.iter().map(|s| s.to_string()).collect(),
             algorithm1: Algorithm1Options::default(),
             refit: RefitOptions::default(),
+            verify_modes: false,
         }
     }
 }
