@@ -76,7 +76,11 @@ fn the_modes_sampling_verification_is_opt_in_and_changes_nothing_but_its_record(
     };
     let verified = plan(&s, &demos, &verified_opts, &NoObserver).unwrap();
     let mut n_modes = 0;
-    for (a, b) in fast.segments[0].modes.iter().zip(&verified.segments[0].modes) {
+    for (a, b) in fast.segments[0]
+        .modes
+        .iter()
+        .zip(&verified.segments[0].modes)
+    {
         assert_eq!(a.excluded, b.excluded);
         if a.excluded.is_some() || a.optimization.refit_error.is_some() {
             continue;

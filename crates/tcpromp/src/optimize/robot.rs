@@ -31,9 +31,13 @@ use crate::promp::ProMp;
 use crate::{Error, Result};
 use serde::Serialize;
 
-/// What Algorithm 1 produced for a ProMP.
+/// What Algorithm 1 produced for a ProMP, with its sampling verification.
+pub type PrompOptimization = RobotOptimization<Verification>;
+
+/// What Algorithm 1 produced for a ProMP; `V` is the verification's verdict
+/// ([`PrompOptimization`]) or [`NotVerified`] ([`UnverifiedOptimization`]).
 #[derive(Debug, Clone)]
-pub struct PrompOptimization {
+pub struct RobotOptimization<V> {
     /// The optimised ProMP (μ_w*, Σ_w*).
     pub promp: ProMp,
     /// Optimisation 1: the steps optimised in some pass (ascending), the per-step reports of
@@ -58,42 +62,24 @@ pub struct PrompOptimization {
     /// Wall-clock time of Optimisations 1 and 2 and the re-detection passes (s), the
     /// verification excluded.
     pub time_s: f64,
-    /// Wall-clock time of the sampling verification (s).
+    /// Wall-clock time of the sampling verification (s; 0 before it ran).
     pub time_verification_s: f64,
-    /// The sampling verification of the optimised ProMP: the verdict a success rests on.
-    pub verification: Verification,
+    /// The sampling verification of the optimised ProMP: the verdict a success rests on
+    /// ([`NotVerified`] until [`RobotOptimization::verify`] ran).
+    pub verification: V,
 }
 
 /// Algorithm 1's result before the sampling verification ([`optimize_promp_unverified`]): the
-/// optimised ProMP and what the passes did, with no verdict on the ProMP. It cannot be taken for
-/// a verified result: [`Self::verify`] turns it into a [`PrompOptimization`]. For callers that
-/// use the optimised ProMP only as a prior and check what they execute themselves (Algorithm 2's
-/// bands and initial values, every execution through the ground-truth check).
+/// optimised ProMP and what the passes did, with no verdict on the ProMP. Its type says so, and
+/// [`RobotOptimization::verify`] turns it into a [`PrompOptimization`]. For callers that use the
+/// optimised ProMP only as a prior and check what they execute themselves (Algorithm 2's bands
+/// and initial values, every execution through the ground-truth check).
+pub type UnverifiedOptimization = RobotOptimization<NotVerified>;
+
+/// The verification slot of an [`UnverifiedOptimization`]: nothing has been sampled yet; it keeps
+/// the initial marginals the verification's constraints are built from.
 #[derive(Debug, Clone)]
-pub struct UnverifiedOptimization {
-    /// The optimised ProMP (μ_w*, Σ_w*).
-    pub promp: ProMp,
-    /// As [`PrompOptimization::marginals`].
-    pub marginals: MarginalsResult,
-    /// As [`PrompOptimization::refit`].
-    pub refit: RefitResult,
-    /// As [`PrompOptimization::steps_per_pass`].
-    pub steps_per_pass: Vec<usize>,
-    /// As [`PrompOptimization::redetect_stop`].
-    pub redetect_stop: PassStop,
-    /// As [`PrompOptimization::time_refit_s`].
-    pub time_refit_s: f64,
-    /// As [`PrompOptimization::time_detection_s`].
-    pub time_detection_s: f64,
-    /// As [`PrompOptimization::parameters`].
-    pub parameters: ParameterCount,
-    /// As [`PrompOptimization::range_kept`].
-    pub range_kept: f64,
-    /// As [`PrompOptimization::time_optimization1_s`].
-    pub time_optimization1_s: f64,
-    /// As [`PrompOptimization::time_s`].
-    pub time_s: f64,
-    /// The initial ProMP's marginals (the verification's constraints are built from them).
+pub struct NotVerified {
     initial: Marginals,
 }
 
@@ -109,7 +95,8 @@ impl UnverifiedOptimization {
         verify_opts: &VerifyOptions,
     ) -> Result<PrompOptimization> {
         let t0 = std::time::Instant::now();
-        let verification = verify_robot(&self.promp, task, &self.initial, verify_opts)?;
+        let verification =
+            verify_robot(&self.promp, task, &self.verification.initial, verify_opts)?;
         Ok(PrompOptimization {
             verification,
             time_verification_s: t0.elapsed().as_secs_f64(),
@@ -305,7 +292,8 @@ pub fn optimize_promp_unverified(
     feature_steps.sort_unstable();
     feature_steps.dedup();
     Ok(UnverifiedOptimization {
-        initial,
+        verification: NotVerified { initial },
+        time_verification_s: 0.0,
         parameters: ParameterCount::new(promp.n_dofs(), promp.n_basis(), out.reports.len()),
         promp: optimized,
         marginals: MarginalsResult {
