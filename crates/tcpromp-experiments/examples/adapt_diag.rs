@@ -49,33 +49,25 @@ fn main() {
                             m.mode.name(),
                             &r[..if full { r.len() } else { r.len().min(160) }]
                         )),
-                        None if full => modes.push_str(&format!(
-                            " {}=ok(thr {} sep {} sweep {}/{} verified {}; failures: {})",
-                            m.mode.name(),
-                            m.threshold,
-                            m.separable,
-                            m.sweep.iter().filter(|p| p.clear).count(),
-                            m.sweep.len(),
-                            m.optimization
-                                .sampling_verified
-                                .map_or("not run".to_string(), |v| v.to_string()),
-                            m.sweep
-                                .iter()
-                                .filter_map(|p| p.violation.clone())
-                                .collect::<Vec<_>>()
-                                .join(" / ")
-                        )),
-                        None => modes.push_str(&format!(
-                            " {}=ok(thr {} sep {} sweep {}/{} verified {})",
-                            m.mode.name(),
-                            m.threshold,
-                            m.separable,
-                            m.sweep.iter().filter(|p| p.clear).count(),
-                            m.sweep.len(),
-                            m.optimization
-                                .sampling_verified
-                                .map_or("not run".to_string(), |v| v.to_string())
-                        )),
+                        None => {
+                            modes.push_str(&format!(
+                                " {}=ok(thr {} sep {} sweep {}/{} verified {}",
+                                m.mode.name(),
+                                m.threshold,
+                                m.separable,
+                                m.sweep.iter().filter(|p| p.clear).count(),
+                                m.sweep.len(),
+                                m.optimization
+                                    .sampling_verified
+                                    .map_or("not run".to_string(), |v| v.to_string()),
+                            ));
+                            if full {
+                                let failures: Vec<String> =
+                                    m.sweep.iter().filter_map(|p| p.violation.clone()).collect();
+                                modes.push_str(&format!("; failures: {}", failures.join(" / ")));
+                            }
+                            modes.push(')');
+                        }
                     }
                 }
             }
