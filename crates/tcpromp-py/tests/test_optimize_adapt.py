@@ -7,7 +7,8 @@ import pytest
 import tcpromp
 
 TIME_KEYS = {"offline_s", "plan_offline_s", "online_s", "check_s", "online_s_median",
-             "check_s_median", "time_s", "time_optimization1_s"}
+             "check_s_median", "final_check_s", "final_check_s_median", "time_s",
+             "time_optimization1_s"}
 
 
 def without_times(v):
