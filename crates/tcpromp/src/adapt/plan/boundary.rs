@@ -293,13 +293,7 @@ pub(super) fn boundary_configuration(
                 })
                 .collect()
         } else {
-            limits
-                .iter()
-                .map(|&(lo, hi)| {
-                    let (lo, hi) = (lo.max(-std::f64::consts::PI), hi.min(std::f64::consts::PI));
-                    lo + (hi - lo) * rng.random::<f64>()
-                })
-                .collect()
+            crate::robot::random_start(&limits, &mut rng)
         };
         let r = solver.solve(&target, &guess)?;
         if !r.converged() {
