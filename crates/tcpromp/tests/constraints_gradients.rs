@@ -256,18 +256,7 @@ fn gradient_shortcut_is_exact() {
     let chain = Arc::new(xarm7_gripper());
     let mu = [0.1, -0.3, 0.2, 1.0, -0.2, 0.6, 0.1];
     let sigma = [0.02; 7];
-    let model = SphereClearance {
-        parts: vec![FrameSphere {
-            frame: chain.tool_frame(),
-            center_local: Vector3::zeros(),
-            radius: 0.05,
-        }],
-        obstacles: vec![Sphere {
-            center: Vector3::new(5.0, 5.0, 5.0),
-            radius: 0.1,
-        }],
-        frame_names: chain.frame_names().to_vec(),
-    };
+    let model = common::tool_sphere_against(&chain, 0.05, Vector3::new(5.0, 5.0, 5.0), 0.1);
     let c = StepConstraints::new(
         chain.clone(),
         MomentSet::Corners,

@@ -5,12 +5,10 @@ mod common;
 
 use nalgebra::{DMatrix, Vector3};
 use std::sync::Arc;
-use tcpromp::constraints::sphere_clearance::{FrameSphere, SphereClearance};
 use tcpromp::constraints::{
     ConstraintSet, Evaluation, MomentSet, Repellers, StepConstraints, StepWaypoint,
     TaskConstraints, Waypoint, evaluate_steps, monte_carlo,
 };
-use tcpromp::geometry::Sphere;
 use tcpromp::promp::{FitOptions, ProMp};
 use tcpromp::robot::xarm7_gripper;
 
@@ -55,18 +53,12 @@ fn moment_matching_beside_monte_carlo_for_a_repeller_and_a_waypoint() {
     let tool = kin.tool().translation.vector;
     // A sphere obstacle 2 cm beyond the tool sphere's surface, and a waypoint 1.5 mm from the
     // mean tool position with a 5 mm tolerance.
-    let model = SphereClearance {
-        parts: vec![FrameSphere {
-            frame: chain.tool_frame(),
-            center_local: Vector3::zeros(),
-            radius: 0.05,
-        }],
-        obstacles: vec![Sphere {
-            center: tool + Vector3::new(0.05 + 0.02 + 0.05, 0.0, 0.0),
-            radius: 0.05,
-        }],
-        frame_names: chain.frame_names().to_vec(),
-    };
+    let model = common::tool_sphere_against(
+        &chain,
+        0.05,
+        tool + Vector3::new(0.05 + 0.02 + 0.05, 0.0, 0.0),
+        0.05,
+    );
     let waypoint = Waypoint {
         frame: chain.tool_frame(),
         target: tool + Vector3::new(0.0015, 0.0, 0.0),
@@ -182,18 +174,8 @@ fn feature_steps_are_the_steps_near_an_obstacle() {
     let p = ProMp::fit(&demos, names, &FitOptions::default()).unwrap();
     let m = p.marginals();
     let tool15 = chain.fk(&m.mu[15]).unwrap().tool().translation.vector;
-    let model = SphereClearance {
-        parts: vec![FrameSphere {
-            frame: chain.tool_frame(),
-            center_local: Vector3::zeros(),
-            radius: 0.03,
-        }],
-        obstacles: vec![Sphere {
-            center: tool15 + Vector3::new(0.0, 0.0, 0.035),
-            radius: 0.01,
-        }],
-        frame_names: chain.frame_names().to_vec(),
-    };
+    let model =
+        common::tool_sphere_against(&chain, 0.03, tool15 + Vector3::new(0.0, 0.0, 0.035), 0.01);
     let mut task = TaskConstraints::new(chain.clone());
     task.repellers = Some(Repellers::with_witnesses(Arc::new(model), 0.0));
     let tool0 = chain.fk(&m.mu[0]).unwrap().tool().translation.vector;

@@ -120,3 +120,26 @@ pub fn joint_ranges(
         })
         .collect()
 }
+
+/// One sphere of `tool_radius` at the tool frame's origin against one sphere obstacle: the
+/// smallest repeller model of the constraint tests.
+pub fn tool_sphere_against(
+    chain: &tcpromp::robot::Chain,
+    tool_radius: f64,
+    obstacle_center: nalgebra::Vector3<f64>,
+    obstacle_radius: f64,
+) -> tcpromp::constraints::sphere_clearance::SphereClearance {
+    use tcpromp::constraints::sphere_clearance::{FrameSphere, SphereClearance};
+    SphereClearance {
+        parts: vec![FrameSphere {
+            frame: chain.tool_frame(),
+            center_local: nalgebra::Vector3::zeros(),
+            radius: tool_radius,
+        }],
+        obstacles: vec![tcpromp::geometry::Sphere {
+            center: obstacle_center,
+            radius: obstacle_radius,
+        }],
+        frame_names: chain.frame_names().to_vec(),
+    }
+}
