@@ -19,6 +19,7 @@ use nalgebra::{DVector, Isometry3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
+use std::time::Instant;
 use tcpromp::check::validity::ValidityChecker;
 use tcpromp::check::{CheckReport, CheckScene, CheckSettings, check_trajectory};
 use tcpromp::geometry::{Obstacle, RobotGeometry, Wall};
@@ -270,6 +271,48 @@ pub struct PlanReport {
     pub validity_checks: u64,
     /// Details: the invalid endpoint's violation, the budget that ran out, tree sizes.
     pub message: String,
+}
+
+/// A planner's clock, started at the top of `plan`: every report it makes carries the planner's
+/// name and the time since then, so no return path can forget either.
+pub(crate) struct PlanClock {
+    planner: &'static str,
+    started: Instant,
+}
+
+impl PlanClock {
+    /// Starts the clock of `planner`.
+    pub(crate) fn start(planner: &'static str) -> Self {
+        PlanClock {
+            planner,
+            started: Instant::now(),
+        }
+    }
+
+    /// Seconds since the start.
+    pub(crate) fn elapsed_s(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
+    }
+
+    /// The report of a `plan` that returns now.
+    pub(crate) fn report(
+        &self,
+        status: PlanStatus,
+        trajectory: Option<JointTrajectory>,
+        iterations: usize,
+        validity_checks: u64,
+        message: String,
+    ) -> PlanReport {
+        PlanReport {
+            planner: self.planner.into(),
+            status,
+            trajectory,
+            planning_time_s: self.elapsed_s(),
+            iterations,
+            validity_checks,
+            message,
+        }
+    }
 }
 
 /// A motion planner: RRT-Connect, STOMP, or our method through an adapter.

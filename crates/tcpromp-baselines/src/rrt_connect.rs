@@ -27,11 +27,12 @@
 //! [`RrtConnectConfig::output_step_rad`] per joint (defaults: δ = 0.01 rad, output steps of
 //! 0.1 rad, 10 sub-steps, so m = 1).
 
-use crate::planner::{MotionPlanner, PlanReport, PlanStatus, PlanningProblem, time_parametrize};
+use crate::planner::{
+    MotionPlanner, PlanClock, PlanReport, PlanStatus, PlanningProblem, time_parametrize,
+};
 use crate::{Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::time::Instant;
 use tcpromp::check::validity::ValidityChecker;
 
 /// RRT-Connect settings.
@@ -338,7 +339,7 @@ impl MotionPlanner for RrtConnect {
     /// [`Error::InvalidInput`] for invalid settings; [`Error::Core`] for a problem whose
     /// configurations do not fit its chain.
     fn plan(&self, problem: &PlanningProblem, seed: u64) -> Result<PlanReport> {
-        let started = Instant::now();
+        let clock = PlanClock::start("rrt_connect");
         let config = &self.config;
         config.validate()?;
         let n_sub = problem.settings.sub_steps.max(1);
@@ -351,17 +352,8 @@ impl MotionPlanner for RrtConnect {
             trusted: Vec::new(),
             record: false,
         };
-        let report = |status, trajectory, iterations, checks, message: String| PlanReport {
-            planner: "rrt_connect".into(),
-            status,
-            trajectory,
-            planning_time_s: started.elapsed().as_secs_f64(),
-            iterations,
-            validity_checks: checks,
-            message,
-        };
         if let Some((status, message)) = problem.invalid_end(&mut search.checker) {
-            return Ok(report(status, None, 0, search.checker.n_checks(), message));
+            return Ok(clock.report(status, None, 0, search.checker.n_checks(), message));
         }
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let limits = problem.chain.limits().to_vec();
@@ -370,7 +362,7 @@ impl MotionPlanner for RrtConnect {
         // Whether `a` is the start tree.
         let mut a_is_start = true;
         let mut target = vec![0.0; limits.len()];
-        let out_of_time = || started.elapsed().as_secs_f64() > config.time_budget_s;
+        let out_of_time = || clock.elapsed_s() > config.time_budget_s;
         let mut joined = None;
         let mut iterations = 0;
         if config.try_direct_first && search.valid_between(&problem.q_start, &problem.q_goal) {
@@ -386,7 +378,7 @@ impl MotionPlanner for RrtConnect {
                     a.len(),
                     b.len()
                 );
-                return Ok(report(PlanStatus::Timeout, None, iterations, n, msg));
+                return Ok(clock.report(PlanStatus::Timeout, None, iterations, n, msg));
             }
             iterations += 1;
             for (t, &(lo, hi)) in target.iter_mut().zip(&limits) {
@@ -410,7 +402,7 @@ impl MotionPlanner for RrtConnect {
                 a.len(),
                 b.len()
             );
-            return Ok(report(PlanStatus::Failed, None, iterations, n, msg));
+            return Ok(clock.report(PlanStatus::Failed, None, iterations, n, msg));
         };
         let (start_tree, start_node, goal_tree, goal_node) = if a_is_start {
             (&a, i, &b, j)
@@ -467,12 +459,6 @@ impl MotionPlanner for RrtConnect {
             goal_tree.len(),
             path.len()
         );
-        Ok(report(
-            PlanStatus::Solved,
-            Some(trajectory),
-            iterations,
-            n,
-            msg,
-        ))
+        Ok(clock.report(PlanStatus::Solved, Some(trajectory), iterations, n, msg))
     }
 }

@@ -25,13 +25,12 @@
 //! iteration budget (Failed) or the time budget (Timeout); in the last two cases the last
 //! trajectory is still returned, for the check to judge.
 
-use crate::planner::{MotionPlanner, PlanReport, PlanStatus, PlanningProblem};
+use crate::planner::{MotionPlanner, PlanClock, PlanReport, PlanStatus, PlanningProblem};
 use crate::{Error, Result};
 use nalgebra::{DMatrix, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
-use std::time::Instant;
 use tcpromp::check::validity::ValidityChecker;
 use tcpromp::geometry::{ArmClearance, ClearanceModel, SelfClearance};
 use tcpromp::robot::Kinematics;
@@ -269,22 +268,13 @@ impl MotionPlanner for Stomp {
     /// [`Error::InvalidInput`] for invalid settings; [`Error::Core`] for configurations that do
     /// not fit the chain.
     fn plan(&self, problem: &PlanningProblem, seed: u64) -> Result<PlanReport> {
-        let started = Instant::now();
+        let clock = PlanClock::start("stomp");
         let config = &self.config;
         config.validate()?;
         let chain = &problem.chain;
         let mut checker: ValidityChecker = problem.checked_validity_checker()?;
-        let report = |status, trajectory, iterations, checks, message: String| PlanReport {
-            planner: "stomp".into(),
-            status,
-            trajectory,
-            planning_time_s: started.elapsed().as_secs_f64(),
-            iterations,
-            validity_checks: checks,
-            message,
-        };
         if let Some((status, message)) = problem.invalid_end(&mut checker) {
-            return Ok(report(status, None, 0, checker.n_checks(), message));
+            return Ok(clock.report(status, None, 0, checker.n_checks(), message));
         }
         let n_dofs = chain.n_dofs();
         let n_steps = config.n_steps;
@@ -357,7 +347,7 @@ impl MotionPlanner for Stomp {
             if iterations >= config.max_iterations {
                 break;
             }
-            if started.elapsed().as_secs_f64() > config.time_budget_s {
+            if clock.elapsed_s() > config.time_budget_s {
                 status = PlanStatus::Timeout;
                 break;
             }
@@ -439,7 +429,7 @@ impl MotionPlanner for Stomp {
                 config.max_iterations
             ),
         };
-        Ok(report(status, Some(trajectory), iterations, n, msg))
+        Ok(clock.report(status, Some(trajectory), iterations, n, msg))
     }
 }
 

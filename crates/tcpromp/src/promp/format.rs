@@ -163,16 +163,16 @@ impl ProMp {
             });
         }
         let factor = DMatrix::from_fn(n_w, n_w, |i, j| if j <= i { rows[i][j] } else { 0.0 });
-        ProMp::with_factor(
+        ProMp::from_factor(
             file.basis,
             file.dof_names,
             file.n_steps,
             DVector::from_vec(file.w_mean),
-            w_cov,
             factor,
             file.noise_var,
             file.n_demos,
         )
+        .and_then(|promp| promp.with_stored_cov(w_cov))
         .map_err(in_file)
     }
 

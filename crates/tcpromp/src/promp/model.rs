@@ -93,32 +93,7 @@ impl ProMp {
         noise_var: Vec<f64>,
         n_demos: usize,
     ) -> Result<Self> {
-        validate_parts(&basis, &dof_names, n_steps, &w_mean, &w_cov, &noise_var)?;
-        let scale = w_cov.amax().max(f64::MIN_POSITIVE);
-        let asym = (&w_cov - w_cov.transpose()).amax();
-        if asym > 1e-9 * scale {
-            return Err(Error::invalid(
-                "w_cov",
-                format!("not symmetric (largest |Σ_ij − Σ_ji| = {asym:e})"),
-            ));
-        }
-        let w_cov = (&w_cov + w_cov.transpose()) * 0.5;
-        let Some(chol) = w_cov.clone().cholesky() else {
-            return Err(Error::NotPositiveDefinite {
-                what: "w_cov".into(),
-                reason: "it has no Cholesky factor; fit with a larger cov_regularization".into(),
-            });
-        };
-        Ok(ProMp {
-            basis,
-            dof_names,
-            n_steps,
-            w_mean,
-            w_cov,
-            w_cov_factor: chol.unpack(),
-            noise_var,
-            n_demos,
-        })
+        Parts::new(basis, dof_names, n_steps, w_mean, noise_var, n_demos).with_matrix(w_cov)
     }
 
     /// A ProMP whose weight covariance is given by a Cholesky factor L (Σ_w = L Lᵀ), validated
@@ -137,79 +112,25 @@ impl ProMp {
         noise_var: Vec<f64>,
         n_demos: usize,
     ) -> Result<Self> {
-        validate_parts(
-            &basis,
-            &dof_names,
-            n_steps,
-            &w_mean,
-            &w_cov_factor,
-            &noise_var,
-        )?;
-        validate_factor(&w_cov_factor)?;
-        let w_cov = &w_cov_factor * w_cov_factor.transpose();
-        let w_cov = (&w_cov + w_cov.transpose()) * 0.5;
-        Ok(ProMp {
-            basis,
-            dof_names,
-            n_steps,
-            w_mean,
-            w_cov,
-            w_cov_factor,
-            noise_var,
-            n_demos,
-        })
+        Parts::new(basis, dof_names, n_steps, w_mean, noise_var, n_demos).with_factor(w_cov_factor)
     }
 
-    /// A ProMP with both Σ_w and its factor L as stored in a file: L is validated as in
-    /// [`ProMp::from_factor`] and Σ_w kept as given (so save → load is exact), after checking
-    /// that it is symmetric and equals L Lᵀ to 10⁻⁹ of its largest entry.
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn with_factor(
-        basis: Basis,
-        dof_names: Vec<String>,
-        n_steps: usize,
-        w_mean: DVector<f64>,
-        w_cov: DMatrix<f64>,
-        w_cov_factor: DMatrix<f64>,
-        noise_var: Vec<f64>,
-        n_demos: usize,
-    ) -> Result<Self> {
-        validate_parts(&basis, &dof_names, n_steps, &w_mean, &w_cov, &noise_var)?;
-        if w_cov_factor.shape() != w_cov.shape() {
-            return Err(Error::DimensionMismatch {
-                what: "w_cov factor (rows × columns)".into(),
-                expected: w_cov.len(),
-                found: w_cov_factor.len(),
-            });
-        }
-        crate::error::ensure_finite("w_cov factor", w_cov_factor.as_slice())?;
-        validate_factor(&w_cov_factor)?;
+    /// This ProMP (built [`ProMp::from_factor`]) with Σ_w as stored in a file next to its factor,
+    /// kept as given (so save → load is exact) after checking that it is symmetric and equals
+    /// L Lᵀ to 10⁻⁹ of its largest entry.
+    pub(crate) fn with_stored_cov(self, w_cov: DMatrix<f64>) -> Result<Self> {
+        let (basis, names, noise) = (&self.basis, &self.dof_names, &self.noise_var);
+        validate_parts(basis, names, self.n_steps, &self.w_mean, &w_cov, noise)?;
+        let w_cov = symmetrised(w_cov)?;
         let scale = w_cov.amax().max(f64::MIN_POSITIVE);
-        let asym = (&w_cov - w_cov.transpose()).amax();
-        if asym > 1e-9 * scale {
-            return Err(Error::invalid(
-                "w_cov",
-                format!("not symmetric (largest |Σ_ij − Σ_ji| = {asym:e})"),
-            ));
-        }
-        let diff = (&w_cov_factor * w_cov_factor.transpose() - &w_cov).amax();
+        let diff = (&self.w_cov - &w_cov).amax();
         if diff > 1e-9 * scale {
             return Err(Error::invalid(
                 "w_cov",
                 format!("differs from the factor's L Lᵀ by {diff:e}; remove one of them"),
             ));
         }
-        let w_cov = (&w_cov + w_cov.transpose()) * 0.5;
-        Ok(ProMp {
-            basis,
-            dof_names,
-            n_steps,
-            w_mean,
-            w_cov,
-            w_cov_factor,
-            noise_var,
-            n_demos,
-        })
+        Ok(ProMp { w_cov, ..self })
     }
 
     /// The basis.
@@ -434,4 +355,88 @@ impl ProMp {
             self.n_demos,
         )
     }
+}
+
+/// Everything of a ProMP but Σ_w and its factor, as a constructor received it.
+struct Parts {
+    basis: Basis,
+    dof_names: Vec<String>,
+    n_steps: usize,
+    w_mean: DVector<f64>,
+    noise_var: Vec<f64>,
+    n_demos: usize,
+}
+
+impl Parts {
+    fn new(
+        basis: Basis,
+        dof_names: Vec<String>,
+        n_steps: usize,
+        w_mean: DVector<f64>,
+        noise_var: Vec<f64>,
+        n_demos: usize,
+    ) -> Self {
+        Parts {
+            basis,
+            dof_names,
+            n_steps,
+            w_mean,
+            noise_var,
+            n_demos,
+        }
+    }
+
+    /// Validates the parts against `cov` (Σ_w or its factor: the sizes, finite values).
+    fn validate(&self, cov: &DMatrix<f64>) -> Result<()> {
+        let (basis, names, noise) = (&self.basis, &self.dof_names, &self.noise_var);
+        validate_parts(basis, names, self.n_steps, &self.w_mean, cov, noise)
+    }
+
+    /// The ProMP with Σ_w = `w_cov` (checked symmetric, then symmetrised and factorised).
+    fn with_matrix(self, w_cov: DMatrix<f64>) -> Result<ProMp> {
+        self.validate(&w_cov)?;
+        let w_cov = symmetrised(w_cov)?;
+        let Some(chol) = w_cov.clone().cholesky() else {
+            return Err(Error::NotPositiveDefinite {
+                what: "w_cov".into(),
+                reason: "it has no Cholesky factor; fit with a larger cov_regularization".into(),
+            });
+        };
+        Ok(self.assemble(w_cov, chol.unpack()))
+    }
+
+    /// The ProMP with Σ_w = L Lᵀ for the factor L (checked lower-triangular, diagonal > 0).
+    fn with_factor(self, factor: DMatrix<f64>) -> Result<ProMp> {
+        self.validate(&factor)?;
+        validate_factor(&factor)?;
+        let w_cov = &factor * factor.transpose();
+        let w_cov = (&w_cov + w_cov.transpose()) * 0.5;
+        Ok(self.assemble(w_cov, factor))
+    }
+
+    fn assemble(self, w_cov: DMatrix<f64>, w_cov_factor: DMatrix<f64>) -> ProMp {
+        ProMp {
+            basis: self.basis,
+            dof_names: self.dof_names,
+            n_steps: self.n_steps,
+            w_mean: self.w_mean,
+            w_cov,
+            w_cov_factor,
+            noise_var: self.noise_var,
+            n_demos: self.n_demos,
+        }
+    }
+}
+
+/// `w_cov` made exactly symmetric, after checking it is so to 10⁻⁹ of its largest entry.
+fn symmetrised(w_cov: DMatrix<f64>) -> Result<DMatrix<f64>> {
+    let scale = w_cov.amax().max(f64::MIN_POSITIVE);
+    let asym = (&w_cov - w_cov.transpose()).amax();
+    if asym > 1e-9 * scale {
+        return Err(Error::invalid(
+            "w_cov",
+            format!("not symmetric (largest |Σ_ij − Σ_ji| = {asym:e})"),
+        ));
+    }
+    Ok((&w_cov + w_cov.transpose()) * 0.5)
 }
