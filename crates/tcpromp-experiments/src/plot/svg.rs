@@ -1,156 +1,15 @@
-//! Minimal hand-written SVG line plots for the experiment figures (axes, ticks, labels, legend).
+//! Drawing a [`Figure`] as SVG: the data ranges and "nice" ticks of each panel, the legends, and
+//! the elements (paths, markers, rectangles, circles, text), in pixels.
 //!
-//! Written by hand rather than with plotters: the workspace builds plotters with the SVG backend
-//! only, without a font backend, and its text layout needs fonts. This module only takes plain
-//! records (points, labels, colours) and never reaches into the numerical code.
+//! | symbol | code | meaning |
+//! |---|---|---|
+//! | W × H | `PANEL_W`, `PANEL_H` | one panel's size (px), margins included |
+//! | m_l, m_r, m_t, m_b | `MARGIN_L`, `MARGIN_R`, `MARGIN_T`, `MARGIN_B` | the plot area's margins inside a panel (px) |
+//! | h_row | `LEGEND_ROW` | height of one legend row (px) |
+//! | Δ | `tick_step` | the tick step: 1, 2 or 5 × 10^k, about five ticks a span |
 
+use super::{Figure, MarkerShape, Panel, Stroke};
 use std::fmt::Write;
-
-/// How a series is stroked.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Stroke {
-    /// A solid line.
-    Solid,
-    /// A dashed line.
-    Dashed,
-    /// A dotted line.
-    Dotted,
-}
-
-fn dash_attribute(stroke: Stroke) -> &'static str {
-    match stroke {
-        Stroke::Solid => "",
-        Stroke::Dashed => r#" stroke-dasharray="6,4""#,
-        Stroke::Dotted => r#" stroke-dasharray="1.5,3" stroke-linecap="round""#,
-    }
-}
-
-/// A point marker.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum MarkerShape {
-    /// A plus sign (the paper's start symbol).
-    Plus,
-    /// An open circle (the paper's end symbol).
-    Circle,
-    /// A filled dot (via-points).
-    Dot,
-}
-
-/// One polyline.
-#[derive(Debug, Clone)]
-pub struct Series {
-    /// Legend text; an empty label keeps the series out of the legend.
-    pub label: String,
-    /// Points (x, y) in data units.
-    pub points: Vec<(f64, f64)>,
-    /// CSS colour.
-    pub color: String,
-    /// Line width, px.
-    pub width: f64,
-    /// Solid or dashed.
-    pub stroke: Stroke,
-}
-
-/// A group of markers.
-#[derive(Debug, Clone)]
-pub struct Markers {
-    /// Legend text; empty keeps it out of the legend.
-    pub label: String,
-    /// Points (x, y) in data units.
-    pub points: Vec<(f64, f64)>,
-    /// CSS colour.
-    pub color: String,
-    /// Shape.
-    pub shape: MarkerShape,
-}
-
-impl Series {
-    /// A polyline through `points`.
-    pub fn new(
-        label: impl Into<String>,
-        points: Vec<(f64, f64)>,
-        color: impl Into<String>,
-        width: f64,
-        stroke: Stroke,
-    ) -> Self {
-        Series {
-            label: label.into(),
-            points,
-            color: color.into(),
-            width,
-            stroke,
-        }
-    }
-}
-
-impl Markers {
-    /// A `shape` marker at every point.
-    pub fn new(
-        label: impl Into<String>,
-        points: Vec<(f64, f64)>,
-        color: impl Into<String>,
-        shape: MarkerShape,
-    ) -> Self {
-        Markers {
-            label: label.into(),
-            points,
-            color: color.into(),
-            shape,
-        }
-    }
-}
-
-/// An axis-aligned rectangle (e.g. an obstacle seen from the side).
-#[derive(Debug, Clone)]
-pub struct Rect {
-    /// Lower-left corner, data units.
-    pub min: (f64, f64),
-    /// Upper-right corner, data units.
-    pub max: (f64, f64),
-    /// CSS fill colour.
-    pub fill: String,
-}
-
-/// A circle in data units (an obstacle seen from above; drawn round only with equal aspect).
-#[derive(Debug, Clone)]
-pub struct Circle {
-    /// Centre.
-    pub center: (f64, f64),
-    /// Radius, data units.
-    pub radius: f64,
-    /// CSS fill colour.
-    pub fill: String,
-}
-
-/// One plot panel.
-#[derive(Debug, Clone, Default)]
-pub struct Panel {
-    /// Title above the panel.
-    pub title: String,
-    /// Horizontal axis label.
-    pub x_label: String,
-    /// Vertical axis label.
-    pub y_label: String,
-    /// Same scale on both axes (for spatial plots).
-    pub equal_aspect: bool,
-    /// Lines.
-    pub series: Vec<Series>,
-    /// Markers.
-    pub markers: Vec<Markers>,
-    /// Rectangles, drawn first.
-    pub rects: Vec<Rect>,
-    /// Circles, drawn first.
-    pub circles: Vec<Circle>,
-}
-
-/// A figure: panels side by side and one legend below them.
-#[derive(Debug, Clone, Default)]
-pub struct Figure {
-    /// Title at the top.
-    pub title: String,
-    /// Panels, left to right.
-    pub panels: Vec<Panel>,
-}
 
 const PANEL_W: f64 = 420.0;
 const PANEL_H: f64 = 350.0;
@@ -160,13 +19,12 @@ const MARGIN_T: f64 = 58.0;
 const MARGIN_B: f64 = 48.0;
 const LEGEND_ROW: f64 = 18.0;
 
-/// A categorical colour (Tableau 10) for index `i`.
-pub fn palette(i: usize) -> String {
-    const C: [&str; 10] = [
-        "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
-        "#bcbd22", "#17becf",
-    ];
-    C[i % C.len()].to_string()
+fn dash_attribute(stroke: Stroke) -> &'static str {
+    match stroke {
+        Stroke::Solid => "",
+        Stroke::Dashed => r#" stroke-dasharray="6,4""#,
+        Stroke::Dotted => r#" stroke-dasharray="1.5,3" stroke-linecap="round""#,
+    }
 }
 
 fn escape(s: &str) -> String {
@@ -535,6 +393,7 @@ fn draw_panel(svg: &mut String, panel: &Panel, left: f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plot::{Series, palette};
 
     #[test]
     fn svg_has_axes_labels_and_legend() {
