@@ -80,6 +80,27 @@ pub struct CheckScene<'a> {
     pub end: Vector3<f64>,
 }
 
+#[cfg(test)]
+impl<'a> CheckScene<'a> {
+    /// A check scene whose start and end are the origin, for the tests that judge clearances,
+    /// limits and walls only.
+    pub(crate) fn without_ends(
+        chain: &'a Chain,
+        geometry: &'a RobotGeometry,
+        obstacles: &'a [Obstacle],
+        walls: &'a [Wall],
+    ) -> Self {
+        CheckScene {
+            chain,
+            geometry,
+            obstacles,
+            walls,
+            start: Vector3::zeros(),
+            end: Vector3::zeros(),
+        }
+    }
+}
+
 impl<'a> CheckScene<'a> {
     /// The check scene of a resolved [`Scene`](crate::scene::Scene): its obstacles, walls, and
     /// start and end tool positions, with the given chain and geometry.

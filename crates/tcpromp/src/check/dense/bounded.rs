@@ -427,14 +427,7 @@ mod tests {
                 }),
             ];
             let walls = vec![Wall::new(Vector3::z(), r(0.3, 0.8)).unwrap()];
-            let scene = CheckScene {
-                chain: &chain,
-                geometry: &geometry,
-                obstacles: &obstacles,
-                walls: &walls,
-                start: Vector3::zeros(),
-                end: Vector3::zeros(),
-            };
+            let scene = CheckScene::without_ends(&chain, &geometry, &obstacles, &walls);
             let settings = CheckSettings::default();
             let all: Vec<usize> = (0..geometry.links.len()).collect();
             let arm = ArmClearance::with_links(geometry.clone(), obstacles.clone(), all).unwrap();

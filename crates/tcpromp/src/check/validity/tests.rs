@@ -49,14 +49,7 @@ fn same_verdict_as_the_ground_truth_check_on_random_configurations() {
     let chain = xarm7_gripper();
     let geometry = RobotGeometry::xarm7(&chain).unwrap();
     let (obstacles, walls) = scene_parts();
-    let scene = CheckScene {
-        chain: &chain,
-        geometry: &geometry,
-        obstacles: &obstacles,
-        walls: &walls,
-        start: Vector3::zeros(),
-        end: Vector3::zeros(),
-    };
+    let scene = CheckScene::without_ends(&chain, &geometry, &obstacles, &walls);
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     for (settings, n) in [
         (CheckSettings::default(), 600),
@@ -102,14 +95,7 @@ fn a_motion_through_an_obstacle_is_rejected_and_a_free_one_accepted() {
     let chain = xarm7_gripper();
     let geometry = RobotGeometry::xarm7(&chain).unwrap();
     let settings = CheckSettings::default();
-    let free_scene = CheckScene {
-        chain: &chain,
-        geometry: &geometry,
-        obstacles: &[],
-        walls: &[],
-        start: Vector3::zeros(),
-        end: Vector3::zeros(),
-    };
+    let free_scene = CheckScene::without_ends(&chain, &geometry, &[], &[]);
     let a = crate::robot::XARM7_HOME.to_vec();
     let mut b = a.clone();
     b[0] += 1.0;
@@ -142,14 +128,7 @@ fn base_in_an_obstacle_makes_everything_invalid() {
     let obstacles = [Obstacle::Sphere(
         Sphere::new(Vector3::new(0.0, 0.0, 0.05), 0.02).unwrap(),
     )];
-    let scene = CheckScene {
-        chain: &chain,
-        geometry: &geometry,
-        obstacles: &obstacles,
-        walls: &[],
-        start: Vector3::zeros(),
-        end: Vector3::zeros(),
-    };
+    let scene = CheckScene::without_ends(&chain, &geometry, &obstacles, &[]);
     let mut c = ValidityChecker::new(&scene, &CheckSettings::default()).unwrap();
     assert!(c.static_violation().is_some());
     assert!(!c.is_valid(&crate::robot::XARM7_HOME));
