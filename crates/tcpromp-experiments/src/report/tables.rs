@@ -70,10 +70,36 @@ pub(super) fn display_name(key: &str) -> &str {
 
 /// One quantity of a side-by-side table: its heading (words and unit), the index of the paper's
 /// value in a [`PaperTable`] row, and how the measured value is read from one of our JSON rows.
+///
+/// [`PaperTable`]: super::paper::PaperTable
 struct Quantity {
     heading: &'static str,
     paper: usize,
-    measured: fn(&serde_json::Value) -> String,
+    read: Read,
+}
+
+/// How a measured value is read from one of our JSON rows.
+#[derive(Clone, Copy)]
+enum Read {
+    /// [`mean_std`] of the fields (mean, std; "" for none), times the scale, with the digits.
+    MeanStd(&'static str, &'static str, f64, usize),
+    /// [`percent`] of the field.
+    Percent(&'static str),
+    /// Table 4's Algorithm-2 success rate and its number of executions (absent for ref. \[22\]).
+    Alg2Success,
+}
+
+impl Read {
+    fn measured(self, r: &serde_json::Value) -> String {
+        match self {
+            Read::MeanStd(mean, std, scale, digits) => mean_std(r, mean, std, scale, digits),
+            Read::Percent(key) => percent(r, key),
+            Read::Alg2Success => match r["alg2_success_rate"].as_f64() {
+                Some(v) => format!("{:.2} ({} executions)", 100.0 * v, r["alg2_executions"]),
+                None => "— (not run for ref. [22])".into(),
+            },
+        }
+    }
 }
 
 /// "mean ± std" of the JSON fields `{key}_mean` / `{key}_std`, times `scale`, with `digits`.
@@ -91,119 +117,54 @@ fn percent(r: &serde_json::Value, key: &str) -> String {
         .map_or("—".into(), |v| format!("{:.2}", 100.0 * v))
 }
 
-/// The quantities of each table, in the paper's column order.
+const fn q(heading: &'static str, paper: usize, read: Read) -> Quantity {
+    Quantity {
+        heading,
+        paper,
+        read,
+    }
+}
+
+use Read::{Alg2Success, MeanStd, Percent};
+
+/// The quantities of each table, in the paper's column order: (heading, index of the paper's
+/// value, how ours is read).
+#[rustfmt::skip]
+const TABLE2: &[Quantity] = &[
+    q("similarity to the demonstration (Eq. 5; 1 = same shape)", 2, MeanStd("similarity_mean", "similarity_std", 1.0, 4)),
+];
+#[rustfmt::skip]
+const TABLE3: &[Quantity] = &[
+    q("smoothness (Eq. 6; 0 = smoothest)", 2, MeanStd("smoothness_mean", "smoothness_std", 1.0, 4)),
+];
+#[rustfmt::skip]
+const TABLE4: &[Quantity] = &[
+    q("optimised parameters (count)", 2, MeanStd("optimized_parameters", "optimized_parameters_std", 1.0, 0)),
+    q("optimisation time (s)", 3, MeanStd("optimization_time_s_mean", "optimization_time_s_std", 1.0, 3)),
+    q("success rate, Algorithm 2 executions (%; the paper's measure; each through the ground-truth check)", 4, Alg2Success),
+    q("success rate, sampled from the optimised ProMP (%; clear by the ground-truth check)", 4, Percent("success_rate")),
+    q("range kept (%; the paper's \"distribution loss\")", 5, MeanStd("range_kept_mean", "range_kept_std", 100.0, 2)),
+];
+#[rustfmt::skip]
+const TABLE5: &[Quantity] = &[
+    q("pose errors ΔP (rad)", 2, MeanStd("pose_change_mean", "pose_change_std", 1.0, 3)),
+    q("tool path length L (m)", 3, MeanStd("path_length_m_mean", "path_length_m_std", 1.0, 3)),
+    q("energy efficiency η (%)", 4, MeanStd("energy_efficiency_mean", "energy_efficiency_std", 100.0, 2)),
+    q("success rate (%; clear by the ground-truth check)", 5, Percent("success_rate")),
+    q("offline time (s, mean)", 6, MeanStd("offline_time_s_mean", "", 1.0, 3)),
+    q("online time (s, mean)", 7, MeanStd("online_time_s_mean", "", 1.0, 4)),
+];
+
+/// The key column's heading and the quantities of `experiment`'s table.
 fn quantities(experiment: &str) -> (&'static str, &'static [Quantity]) {
     match experiment {
         "table2" => (
             "offset r of the new start and end (× start–end distance)",
-            &[Quantity {
-                heading: "similarity to the demonstration (Eq. 5; 1 = same shape)",
-                paper: 2,
-                measured: |r| mean_std(r, "similarity_mean", "similarity_std", 1.0, 4),
-            }],
+            TABLE2,
         ),
-        "table3" => (
-            "scenario",
-            &[Quantity {
-                heading: "smoothness (Eq. 6; 0 = smoothest)",
-                paper: 2,
-                measured: |r| mean_std(r, "smoothness_mean", "smoothness_std", 1.0, 4),
-            }],
-        ),
-        "table4" => (
-            "scenario",
-            &[
-                Quantity {
-                    heading: "optimised parameters (count)",
-                    paper: 2,
-                    measured: |r| {
-                        mean_std(
-                            r,
-                            "optimized_parameters",
-                            "optimized_parameters_std",
-                            1.0,
-                            0,
-                        )
-                    },
-                },
-                Quantity {
-                    heading: "optimisation time (s)",
-                    paper: 3,
-                    measured: |r| {
-                        mean_std(
-                            r,
-                            "optimization_time_s_mean",
-                            "optimization_time_s_std",
-                            1.0,
-                            3,
-                        )
-                    },
-                },
-                Quantity {
-                    heading: "success rate, Algorithm 2 executions (%; the paper's measure; each through the ground-truth check)",
-                    paper: 4,
-                    measured: |r| match r["alg2_success_rate"].as_f64() {
-                        Some(v) => {
-                            format!("{:.2} ({} executions)", 100.0 * v, r["alg2_executions"])
-                        }
-                        None => "— (not run for ref. [22])".into(),
-                    },
-                },
-                Quantity {
-                    heading: "success rate, sampled from the optimised ProMP (%; clear by the ground-truth check)",
-                    paper: 4,
-                    measured: |r| percent(r, "success_rate"),
-                },
-                Quantity {
-                    heading: "range kept (%; the paper's \"distribution loss\")",
-                    paper: 5,
-                    measured: |r| mean_std(r, "range_kept_mean", "range_kept_std", 100.0, 2),
-                },
-            ],
-        ),
-        "table5" => (
-            "scenario",
-            &[
-                Quantity {
-                    heading: "pose errors ΔP (rad)",
-                    paper: 2,
-                    measured: |r| mean_std(r, "pose_change_mean", "pose_change_std", 1.0, 3),
-                },
-                Quantity {
-                    heading: "tool path length L (m)",
-                    paper: 3,
-                    measured: |r| mean_std(r, "path_length_m_mean", "path_length_m_std", 1.0, 3),
-                },
-                Quantity {
-                    heading: "energy efficiency η (%)",
-                    paper: 4,
-                    measured: |r| {
-                        mean_std(
-                            r,
-                            "energy_efficiency_mean",
-                            "energy_efficiency_std",
-                            100.0,
-                            2,
-                        )
-                    },
-                },
-                Quantity {
-                    heading: "success rate (%; clear by the ground-truth check)",
-                    paper: 5,
-                    measured: |r| percent(r, "success_rate"),
-                },
-                Quantity {
-                    heading: "offline time (s, mean)",
-                    paper: 6,
-                    measured: |r| mean_std(r, "offline_time_s_mean", "", 1.0, 3),
-                },
-                Quantity {
-                    heading: "online time (s, mean)",
-                    paper: 7,
-                    measured: |r| mean_std(r, "online_time_s_mean", "", 1.0, 4),
-                },
-            ],
-        ),
+        "table3" => ("scenario", TABLE3),
+        "table4" => ("scenario", TABLE4),
+        "table5" => ("scenario", TABLE5),
         _ => ("", &[]),
     }
 }
@@ -246,7 +207,7 @@ pub(super) fn side_by_side(experiment: &str, measured: &[serde_json::Value]) -> 
             let _ = write!(
                 h,
                 "<td class=\"paper\">{paper_value}</td><td>{}</td>",
-                escape(&(q.measured)(r))
+                escape(&q.read.measured(r))
             );
         }
         let _ = write!(h, "<td>{}</td></tr>", r["n"]);
