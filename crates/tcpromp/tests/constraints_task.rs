@@ -259,7 +259,12 @@ fn monte_carlo_reports_equal_the_step_by_step_estimates_and_report_progress() {
         let direct = monte_carlo(&c, &m.mu[t], &m.sigma[t], 2_000, 9 + t as u64).unwrap();
         assert_eq!(r.monte_carlo.as_ref().unwrap(), &direct);
     }
-    // The waypoint step has a constraint to estimate; its estimate is a probability.
-    let p4 = &reports[1].monte_carlo.as_ref().unwrap();
-    assert!(!p4.is_empty() && p4.iter().all(|p| (0.0..=1.0).contains(p)));
+    // One estimate per constraint of the step, the waypoint's among them.
+    let r4 = &reports[1];
+    assert_eq!(r4.monte_carlo.as_ref().unwrap().len(), r4.labels.len());
+    assert!(
+        r4.labels.iter().any(|l| l.starts_with("waypoint")),
+        "{:?}",
+        r4.labels
+    );
 }
