@@ -2,6 +2,8 @@
 //! (through an obstacle, between two clear steps, beyond a joint limit, through a wall, missing the
 //! end by 2 mm), plus bad input.
 
+mod common;
+
 use nalgebra::{DMatrix, Vector3};
 use tcpromp::check::{CheckScene, CheckSettings, WallPoints, check_trajectory};
 use tcpromp::geometry::{Cylinder, Obstacle, RobotGeometry, Sphere, Wall};
@@ -292,19 +294,9 @@ fn reported_minima_equal_a_plain_sample_by_sample_minimum() {
 mod clear_means_nothing_violated {
     use super::*;
     use proptest::prelude::*;
-    use proptest::test_runner::{Config, RngSeed};
-
-    fn config() -> Config {
-        Config {
-            cases: 24,
-            rng_seed: RngSeed::Fixed(7),
-            failure_persistence: None,
-            ..Config::default()
-        }
-    }
 
     proptest! {
-        #![proptest_config(config())]
+        #![proptest_config(common::proptest_config_seeded(24, 7))]
 
         /// Whatever the scene, `clear` holds exactly when every reported measure is within its
         /// bound, and each violated measure has a message.

@@ -2,9 +2,10 @@
 //! capsule distance, self-collision) against central finite differences, over random
 //! configurations inside the joint limits (proptest, fixed seed, few cases).
 
+mod common;
+
 use nalgebra::{UnitQuaternion, Vector3};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngSeed};
 use tcpromp::geometry::{
     ArmClearance, ClearanceModel, Cuboid, Cylinder, Obstacle, RobotGeometry, SelfClearance, Sphere,
 };
@@ -57,15 +58,6 @@ fn check(model: &dyn ClearanceModel, q: &[f64]) -> Result<(), TestCaseError> {
     Ok(())
 }
 
-fn config() -> Config {
-    Config {
-        cases: 24,
-        rng_seed: RngSeed::Fixed(20261212),
-        failure_persistence: None,
-        ..Config::default()
-    }
-}
-
 fn q_strategy() -> impl Strategy<Value = Vec<f64>> {
     xarm7_gripper()
         .limits()
@@ -75,7 +67,7 @@ fn q_strategy() -> impl Strategy<Value = Vec<f64>> {
 }
 
 proptest! {
-    #![proptest_config(config())]
+    #![proptest_config(common::proptest_config_seeded(24, 20261212))]
 
     #[test]
     fn obstacle_clearance_gradients_match_central_differences(q in q_strategy()) {

@@ -76,11 +76,18 @@ pub fn shared_path(relative: &str) -> Option<PathBuf> {
 }
 
 /// The proptest settings of every property test: `cases` cases from one fixed seed, so a run
-/// is the same on every machine and a failure reproduces (no new seed per run).
+/// is the same on every machine and a failure reproduces (no new seed per run; no failure file).
 pub fn proptest_config(cases: u32) -> proptest::test_runner::Config {
+    proptest_config_seeded(cases, 20_261_216)
+}
+
+/// [`proptest_config`] from another fixed seed (the tests whose cases were drawn from their own).
+/// No failure file is written: with a fixed seed, a failure reproduces from the seed alone.
+pub fn proptest_config_seeded(cases: u32, seed: u64) -> proptest::test_runner::Config {
     proptest::test_runner::Config {
         cases,
-        rng_seed: proptest::test_runner::RngSeed::Fixed(20_261_216),
+        rng_seed: proptest::test_runner::RngSeed::Fixed(seed),
+        failure_persistence: None,
         ..proptest::test_runner::Config::default()
     }
 }
