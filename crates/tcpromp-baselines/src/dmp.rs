@@ -62,6 +62,25 @@ impl Default for DmpConfig {
     }
 }
 
+/// The demonstration's times from 0 (s), after checking what DMPs and VMPs both need to learn:
+/// at least 3 steps and 2 basis functions (`basis` names them: "basis functions", "kernels").
+pub(crate) fn times_from_zero(
+    demonstration: &Trajectory,
+    method: &str,
+    n_basis: usize,
+    basis: &str,
+) -> Result<Vec<f64>> {
+    let n = demonstration.len();
+    if n < 3 || n_basis < 2 {
+        return Err(Error::invalid(
+            format!("{method} input"),
+            format!("{n} steps and {n_basis} {basis}; at least 3 and 2 are needed"),
+        ));
+    }
+    let t0 = demonstration.times_s[0];
+    Ok(demonstration.times_s.iter().map(|t| t - t0).collect())
+}
+
 /// A DMP learned from one 3-D demonstration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dmp {
@@ -90,18 +109,8 @@ impl Dmp {
     /// # Errors
     /// [`Error::InvalidInput`] for fewer than 3 steps or fewer than 2 basis functions.
     pub fn learn(demonstration: &Trajectory, config: DmpConfig) -> Result<Self> {
-        let n = demonstration.len();
-        if n < 3 || config.n_basis < 2 {
-            return Err(Error::invalid(
-                "DMP input",
-                format!(
-                    "{n} steps and {} basis functions; at least 3 and 2 are needed",
-                    config.n_basis
-                ),
-            ));
-        }
-        let t0 = demonstration.times_s[0];
-        let times: Vec<f64> = demonstration.times_s.iter().map(|t| t - t0).collect();
+        let times = times_from_zero(demonstration, "DMP", config.n_basis, "basis functions")?;
+        let n = times.len();
         let tau = times[n - 1];
         let centres: Vec<f64> = (0..config.n_basis)
             .map(|i| (-config.alpha_z * i as f64 / (config.n_basis - 1) as f64).exp())

@@ -63,19 +63,10 @@ impl Vmp {
     /// [`Error::InvalidInput`] for fewer than 3 steps or 2 kernels; [`Error::NotPositiveDefinite`]
     /// when the regression is singular (λ = 0 with too few samples).
     pub fn learn(demonstration: &Trajectory, config: VmpConfig) -> Result<Self> {
-        let n = demonstration.len();
-        if n < 3 || config.n_kernels < 2 {
-            return Err(Error::invalid(
-                "VMP input",
-                format!(
-                    "{n} steps and {} kernels; at least 3 and 2 are needed",
-                    config.n_kernels
-                ),
-            ));
-        }
-        let t0 = demonstration.times_s[0];
+        let times_s =
+            crate::dmp::times_from_zero(demonstration, "VMP", config.n_kernels, "kernels")?;
+        let n = times_s.len();
         let tau = demonstration.duration_s();
-        let times_s: Vec<f64> = demonstration.times_s.iter().map(|t| t - t0).collect();
         let centres: Vec<f64> = (0..config.n_kernels)
             .map(|i| i as f64 / (config.n_kernels - 1) as f64)
             .collect();
