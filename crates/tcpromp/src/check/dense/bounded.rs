@@ -25,10 +25,10 @@
 //! forward kinematics. Joint limits are tested at every sample. Chains with a prismatic dof, and
 //! walls applied to every capsule ([`super::WallPoints::AllCapsules`]), take the plain path.
 
-use super::{PairScan, Sampled, empty, keep_min, record_limits, record_walls, sample_at, subs_of};
+use super::{PairScan, Posed, Sampled, empty, keep_min, record_limits, sample_at, subs_of};
 use crate::check::{CheckScene, CheckSettings, Where};
-use crate::geometry::{ArmClearance, ClearanceModel, PlacedCapsules, RobotGeometry, SelfClearance};
-use crate::robot::{Chain, JointKind, Kinematics};
+use crate::geometry::{ArmClearance, ClearanceModel, RobotGeometry, SelfClearance};
+use crate::robot::{Chain, JointKind};
 use crate::trajectory::JointTrajectory;
 use nalgebra::Vector3;
 
@@ -194,6 +194,19 @@ impl PairRows {
     }
 }
 
+impl Posed<'_> {
+    /// Both pair sets' exact values at step row `step` (the posed one).
+    fn rows(&mut self, arm_rows: &mut PairRows, self_rows: &mut PairRows, step: usize) {
+        let (kin, placed, arm, selfc) = (&self.kin, &mut self.placed, self.arm, self.selfc);
+        arm_rows.compute_row(step, |active, bounds, values| {
+            arm.clearances_below_where(kin, placed, active, bounds, values)
+        });
+        self_rows.compute_row(step, |active, bounds, values| {
+            selfc.clearances_below_where(kin, placed, active, bounds, values)
+        });
+    }
+}
+
 /// lb(s) > `limit` + margin: the sample at s cannot reach `limit`.
 fn clear_of(v0: f64, v1: f64, d: f64, s: f64, limit: f64) -> bool {
     (v0 - s * d).max(v1 - (1.0 - s) * d) > limit + SKIP_MARGIN_M
@@ -217,10 +230,8 @@ pub(super) fn sample_bounded(
     let n_steps = trajectory.n_steps();
     let n_dofs = chain.n_dofs();
     let n_walls = scene.walls.len();
-    let n_parts = 1 + scene.geometry.links.len();
     let mut out = empty(scene, trajectory, arm, selfc);
-    let mut kin = Kinematics::new(chain);
-    let mut placed = PlacedCapsules::new(scene.geometry);
+    let mut posed = Posed::new(scene, arm, selfc);
     let mut q = vec![0.0; n_dofs];
     let arm_links = (0..arm.n_pairs()).map(|p| (arm.pair(p).0, None));
     let mut arm_pairs = PairRows::new(n_steps, arm_links.collect());
@@ -231,16 +242,8 @@ pub(super) fn sample_bounded(
     let mut rows_tool = vec![Vector3::zeros(); n_steps];
     for step in 0..n_steps {
         sample_at(trajectory, settings, step, 0, &mut q);
-        chain.fk_into(&q, &mut kin);
-        out.n_kinematics += 1;
-        placed.reset();
-        arm_pairs.compute_row(step, |active, bounds, values| {
-            arm.clearances_below_where(&kin, &mut placed, active, bounds, values)
-        });
-        self_pairs.compute_row(step, |active, bounds, values| {
-            selfc.clearances_below_where(&kin, &mut placed, active, bounds, values)
-        });
-        let tool = kin.tool().translation.vector;
+        let tool = posed.pose(chain, &q, &mut out);
+        posed.rows(&mut arm_pairs, &mut self_pairs, step);
         rows_tool[step] = tool;
         for (w, wall) in scene.walls.iter().enumerate() {
             rows_wall[step * n_walls + w] = wall.clearance_of_point(&tool);
@@ -317,15 +320,7 @@ pub(super) fn sample_bounded(
                 {
                     keep_min(slot, v, at);
                 }
-                record_walls(
-                    scene,
-                    settings,
-                    &kin,
-                    &tool,
-                    at,
-                    n_parts,
-                    &mut out.wall_worst,
-                );
+                out.record_walls(scene, settings, &posed.kin, &tool, at);
                 continue;
             }
             if arm_pairs.candidates.is_empty() && self_pairs.candidates.is_empty() && !cand_walls {
@@ -342,30 +337,10 @@ pub(super) fn sample_bounded(
             if !any_arm && !any_self && !walls_active {
                 continue;
             }
-            chain.fk_into(&q, &mut kin);
-            out.n_kinematics += 1;
-            placed.reset();
-            arm_pairs
-                .scan
-                .scan(&mut out.obstacle_min, at, |active, bounds, values| {
-                    arm.clearances_below_where(&kin, &mut placed, active, bounds, values)
-                });
-            self_pairs
-                .scan
-                .scan(&mut out.self_min, at, |active, bounds, values| {
-                    selfc.clearances_below_where(&kin, &mut placed, active, bounds, values)
-                });
+            let tool = posed.pose(chain, &q, &mut out);
+            posed.scan(&mut arm_pairs.scan, &mut self_pairs.scan, &mut out, at);
             if walls_active {
-                let tool = kin.tool().translation.vector;
-                record_walls(
-                    scene,
-                    settings,
-                    &kin,
-                    &tool,
-                    at,
-                    n_parts,
-                    &mut out.wall_worst,
-                );
+                out.record_walls(scene, settings, &posed.kin, &tool, at);
             }
         }
     }

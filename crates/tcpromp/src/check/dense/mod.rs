@@ -125,40 +125,86 @@ pub(super) fn subs_of(
     }
 }
 
-/// Records the wall depths of the tool point (and, for [`WallPoints::AllCapsules`], of every
-/// moving link's capsules) at one sample.
-#[allow(clippy::too_many_arguments)]
-pub(super) fn record_walls(
-    scene: &CheckScene,
-    settings: &CheckSettings,
-    kin: &Kinematics,
-    tool: &Vector3<f64>,
-    at: Where,
-    n_parts: usize,
-    wall_worst: &mut [Option<(f64, Where)>],
-) {
-    for (w, wall) in scene.walls.iter().enumerate() {
-        let mut record = |part: usize, depth: f64| {
-            let slot = &mut wall_worst[w * n_parts + part];
-            if exceeds(depth, 0.0) && slot.is_none_or(|(d, _)| depth > d) {
-                *slot = Some((depth, at));
-            }
-        };
-        record(0, -wall.clearance_of_point(tool));
-        if settings.wall_points == WallPoints::AllCapsules {
-            for (l, link) in scene.geometry.links.iter().enumerate() {
-                if !link.moves {
-                    continue;
+impl Sampled {
+    /// Records the wall depths of the tool point (and, for [`WallPoints::AllCapsules`], of every
+    /// moving link's capsules, placed by `kin`) at the sample `at`.
+    fn record_walls(
+        &mut self,
+        scene: &CheckScene,
+        settings: &CheckSettings,
+        kin: &Kinematics,
+        tool: &Vector3<f64>,
+        at: Where,
+    ) {
+        let n_parts = 1 + scene.geometry.links.len();
+        for (w, wall) in scene.walls.iter().enumerate() {
+            let mut record = |part: usize, depth: f64| {
+                let slot = &mut self.wall_worst[w * n_parts + part];
+                if exceeds(depth, 0.0) && slot.is_none_or(|(d, _)| depth > d) {
+                    *slot = Some((depth, at));
                 }
-                let pose = &kin.frames[link.frame];
-                for c in &link.capsules {
-                    record(
-                        1 + l,
-                        -distance_capsule_wall(&c.transformed(pose), wall).distance,
-                    );
+            };
+            record(0, -wall.clearance_of_point(tool));
+            if settings.wall_points == WallPoints::AllCapsules {
+                for (l, link) in scene.geometry.links.iter().enumerate() {
+                    if !link.moves {
+                        continue;
+                    }
+                    let pose = &kin.frames[link.frame];
+                    for c in &link.capsules {
+                        record(
+                            1 + l,
+                            -distance_capsule_wall(&c.transformed(pose), wall).distance,
+                        );
+                    }
                 }
             }
         }
+    }
+}
+
+/// One sample's pose and the two pair sets measured at it: forward kinematics into `kin`, the
+/// links' world capsules shared by both sets through `placed`.
+struct Posed<'a> {
+    kin: Kinematics,
+    placed: PlacedCapsules,
+    arm: &'a ArmClearance,
+    selfc: &'a SelfClearance,
+}
+
+impl<'a> Posed<'a> {
+    fn new(scene: &CheckScene, arm: &'a ArmClearance, selfc: &'a SelfClearance) -> Self {
+        Posed {
+            kin: Kinematics::new(scene.chain),
+            placed: PlacedCapsules::new(scene.geometry),
+            arm,
+            selfc,
+        }
+    }
+
+    /// Puts `q` through forward kinematics (counted in `out`); returns the tool position.
+    fn pose(&mut self, chain: &Chain, q: &[f64], out: &mut Sampled) -> Vector3<f64> {
+        chain.fk_into(q, &mut self.kin);
+        out.n_kinematics += 1;
+        self.placed.reset();
+        self.kin.tool().translation.vector
+    }
+
+    /// Both pair sets' scans at the sample `at` (the posed one).
+    fn scan(
+        &mut self,
+        arm_scan: &mut PairScan,
+        self_scan: &mut PairScan,
+        out: &mut Sampled,
+        at: Where,
+    ) {
+        let (kin, placed, arm, selfc) = (&self.kin, &mut self.placed, self.arm, self.selfc);
+        arm_scan.scan(&mut out.obstacle_min, at, |active, bounds, values| {
+            arm.clearances_below_where(kin, placed, active, bounds, values)
+        });
+        self_scan.scan(&mut out.self_min, at, |active, bounds, values| {
+            selfc.clearances_below_where(kin, placed, active, bounds, values)
+        });
     }
 }
 
@@ -226,9 +272,7 @@ pub(super) fn sample_every(
 ) -> Sampled {
     let chain = scene.chain;
     let mut out = empty(scene, trajectory, arm, selfc);
-    let n_parts = 1 + scene.geometry.links.len();
-    let mut kin = Kinematics::new(chain);
-    let mut placed = PlacedCapsules::new(scene.geometry);
+    let mut posed = Posed::new(scene, arm, selfc);
     let mut arm_pairs = PairScan::new(arm.n_pairs());
     let mut self_pairs = PairScan::new(selfc.n_pairs());
     let mut q = vec![0.0; chain.n_dofs()];
@@ -237,30 +281,14 @@ pub(super) fn sample_every(
             let at = sample_at(trajectory, settings, step, sub, &mut q);
             out.n_samples += 1;
             record_limits(chain, &q, at, &mut out.limit_worst);
-            chain.fk_into(&q, &mut kin);
-            out.n_kinematics += 1;
-            placed.reset();
-            let tool = kin.tool().translation.vector;
+            let tool = posed.pose(chain, &q, &mut out);
             if out.n_samples == 1 {
                 out.first_tool = tool;
             }
             out.last_tool = tool;
             // Only values below the running minima matter: the rest may be skipped.
-            arm_pairs.scan(&mut out.obstacle_min, at, |active, bounds, values| {
-                arm.clearances_below_where(&kin, &mut placed, active, bounds, values)
-            });
-            self_pairs.scan(&mut out.self_min, at, |active, bounds, values| {
-                selfc.clearances_below_where(&kin, &mut placed, active, bounds, values)
-            });
-            record_walls(
-                scene,
-                settings,
-                &kin,
-                &tool,
-                at,
-                n_parts,
-                &mut out.wall_worst,
-            );
+            posed.scan(&mut arm_pairs, &mut self_pairs, &mut out, at);
+            out.record_walls(scene, settings, &posed.kin, &tool, at);
         }
     }
     out
