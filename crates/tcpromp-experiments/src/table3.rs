@@ -371,27 +371,20 @@ fn figure_6b(scenarios: &[Scenario], generated: &[Vec<Vec<Trajectory>>]) -> Figu
             };
             for p in targets {
                 let proj = |v: &Vector3<f64>| if p % 2 == 0 { (v.x, v.y) } else { (v.x, v.z) };
-                panels[p].series.push(Series {
-                    label: format!("{label}: ours (paper k)"),
-                    points: generated[s][1][case].positions.iter().map(proj).collect(),
-                    color: color.clone(),
-                    width: 2.8,
-                    stroke: Stroke::Solid,
-                });
-                panels[p].series.push(Series {
-                    label: format!("{label}: ours (exact)"),
-                    points: generated[s][2][case].positions.iter().map(proj).collect(),
-                    color: color.clone(),
-                    width: 2.2,
-                    stroke: Stroke::Dotted,
-                });
-                panels[p].series.push(Series {
-                    label: format!("{label}: VMP"),
-                    points: generated[s][0][case].positions.iter().map(proj).collect(),
-                    color: color.clone(),
-                    width: 1.4,
-                    stroke: Stroke::Dashed,
-                });
+                // (method index in `generated`, its name, line width, stroke), in drawing order.
+                for (m, method, width, stroke) in [
+                    (1, "ours (paper k)", 2.8, Stroke::Solid),
+                    (2, "ours (exact)", 2.2, Stroke::Dotted),
+                    (0, "VMP", 1.4, Stroke::Dashed),
+                ] {
+                    panels[p].series.push(Series {
+                        label: format!("{label}: {method}"),
+                        points: generated[s][m][case].positions.iter().map(proj).collect(),
+                        color: color.clone(),
+                        width,
+                        stroke,
+                    });
+                }
                 panels[p].markers.push(Markers {
                     label: "via-point".into(),
                     points: sc.cases[case]
