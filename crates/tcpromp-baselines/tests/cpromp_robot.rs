@@ -4,16 +4,22 @@
 use tcpromp::robot::Kinematics;
 use tcpromp_baselines::cpromp::{self, CpOptions, CpProblem, UtConstraints, UtKind};
 use tcpromp_baselines::cpromp_robot::{REPELLER_OFFSET_M, RobotUt};
-use tcpromp_experiments::problems::{self, BuildOptions};
-/// Central differences of every map against its analytic gradient, at the initial mean of
-/// a segment problem's steps (repellers, walls, waypoints and limits all present).
-#[test]
-fn map_gradients_match_central_differences() {
+use tcpromp_experiments::problems::{self, BuildOptions, Problem};
+
+/// Configuration 0 of a segment's Table 4 problem, with 6 grid heights (a small problem).
+fn segment_problem(segment: &str) -> Problem {
     let opts = BuildOptions {
         segment_heights: 6,
         ..BuildOptions::default()
     };
-    let p = problems::build(problems::spec("segment_1", 0, 1, &opts).unwrap(), &opts).unwrap();
+    problems::build(problems::spec(segment, 0, 1, &opts).unwrap(), &opts).unwrap()
+}
+
+/// Central differences of every map against its analytic gradient, at the initial mean of
+/// a segment problem's steps (repellers, walls, waypoints and limits all present).
+#[test]
+fn map_gradients_match_central_differences() {
+    let p = segment_problem("segment_1");
     let m = p.promp.marginals();
     let h = 1e-6;
     for t in [0, 12, 29] {
@@ -47,11 +53,7 @@ fn map_gradients_match_central_differences() {
 /// at the start and at a point off it, with multipliers that differ per constraint.
 #[test]
 fn fast_loss_matches_the_reference_path_on_a_segment() {
-    let opts = BuildOptions {
-        segment_heights: 6,
-        ..BuildOptions::default()
-    };
-    let p = problems::build(problems::spec("segment_1", 0, 1, &opts).unwrap(), &opts).unwrap();
+    let p = segment_problem("segment_1");
     let m = p.promp.marginals();
     let sets: Vec<RobotUt> = (0..p.promp.n_steps())
         .map(|t| RobotUt::new(&p.task, t, &m.mu[t], &m.sigma[t]))
@@ -114,11 +116,7 @@ fn fast_loss_matches_the_reference_path_on_a_segment() {
 
 #[test]
 fn repeller_map_is_below_r_squared_exactly_when_overlapping() {
-    let opts = BuildOptions {
-        segment_heights: 6,
-        ..BuildOptions::default()
-    };
-    let p = problems::build(problems::spec("segment_2", 0, 1, &opts).unwrap(), &opts).unwrap();
+    let p = segment_problem("segment_2");
     let m = p.promp.marginals();
     let ut = RobotUt::new(&p.task, 15, &m.mu[15], &m.sigma[15]);
     let r2 = REPELLER_OFFSET_M * REPELLER_OFFSET_M;
