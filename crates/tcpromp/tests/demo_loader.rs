@@ -45,6 +45,13 @@ fn expect_error(text: &str, line: usize, needle: &str) {
     assert!(err.contains(needle), "expected {needle:?} in {err}");
 }
 
+/// `expect_error` on the 12-row file whose row `index` is replaced by `row`.
+fn expect_row_error(index: usize, row: &str, line: usize, needle: &str) {
+    let mut l = rows(12);
+    l[index] = row.into();
+    expect_error(&file(&l), line, needle);
+}
+
 #[test]
 fn a_valid_file_loads_with_comments_and_blank_lines() {
     let mut lines = rows(12);
@@ -64,28 +71,18 @@ fn header_errors() {
 
 #[test]
 fn column_count_number_and_finiteness_errors_name_the_line() {
-    let mut l = rows(12);
-    l[4] = "0.4,0.3,0.0,0.1,0,1,0".into();
-    expect_error(&file(&l), 6, "7 columns");
-    let mut l = rows(12);
-    l[2] = "0.2,abc,0.0,0.1,0,1,0,0".into();
-    expect_error(&file(&l), 4, "column x");
-    let mut l = rows(12);
-    l[7] = "0.7,0.3,NaN,0.1,0,1,0,0".into();
-    expect_error(&file(&l), 9, "not finite");
-    let mut l = rows(12);
-    l[8] = "0.8,0.3,0.0,inf,0,1,0,0".into();
-    expect_error(&file(&l), 10, "not finite");
+    expect_row_error(4, "0.4,0.3,0.0,0.1,0,1,0", 6, "7 columns");
+    expect_row_error(2, "0.2,abc,0.0,0.1,0,1,0,0", 4, "column x");
+    expect_row_error(7, "0.7,0.3,NaN,0.1,0,1,0,0", 9, "not finite");
+    expect_row_error(8, "0.8,0.3,0.0,inf,0,1,0,0", 10, "not finite");
 }
 
 #[test]
 fn time_must_strictly_increase() {
-    let mut l = rows(12);
-    l[5] = "0.4,0.4,0.0,0.1,0,1,0,0".into(); // equal to the previous time
-    expect_error(&file(&l), 7, "strictly increase");
-    let mut l = rows(12);
-    l[6] = "0.1,0.4,0.0,0.1,0,1,0,0".into(); // earlier
-    expect_error(&file(&l), 8, "not after 0.5 s on line 7");
+    // equal to the previous time
+    expect_row_error(5, "0.4,0.4,0.0,0.1,0,1,0,0", 7, "strictly increase");
+    // earlier
+    expect_row_error(6, "0.1,0.4,0.0,0.1,0,1,0,0", 8, "not after 0.5 s on line 7");
 }
 
 #[test]
@@ -101,12 +98,8 @@ fn quaternion_norm_is_checked_then_normalised() {
     let tr = parse_csv(&file(&l), "demo.csv").unwrap();
     let q = tr.orientations.unwrap()[3];
     assert!((q.quaternion().norm() - 1.0).abs() < 1e-15);
-    let mut l = rows(12);
-    l[3] = "0.3,0.3,0.0,0.1,0,1.002,0,0".into();
-    expect_error(&file(&l), 5, "norm 1.002");
-    let mut l = rows(12);
-    l[3] = "0.3,0.3,0.0,0.1,0,0,0,0".into();
-    expect_error(&file(&l), 5, "norm 0.000000");
+    expect_row_error(3, "0.3,0.3,0.0,0.1,0,1.002,0,0", 5, "norm 1.002");
+    expect_row_error(3, "0.3,0.3,0.0,0.1,0,0,0,0", 5, "norm 0.000000");
 }
 
 #[test]
