@@ -141,14 +141,21 @@ pub trait PassProblem: Sync {
     fn begin_pass(&mut self, initial: &Marginals);
     /// The constraint set of step `t` in the current pass and each constraint's α_j.
     fn set(&self, t: usize) -> (&dyn ConstraintSet, &[f64]);
-    /// A chance to replace some of the pass's step results before the refit targets are built
-    /// (the task-space problems retry a step without its range constraints); default: none.
+    /// A chance to replace, drop or add some of the pass's step results before the refit
+    /// targets are built (the task-space problems choose the obstacles' sides from the first
+    /// pass and retry a step without its range constraints); default: none.
     fn revise(
         &mut self,
         _initial: &Marginals,
-        _reports: &mut [StepReport],
+        _reports: &mut Vec<StepReport>,
         _opts: &Algorithm1Options,
     ) {
+    }
+    /// The violating steps of `m` (ascending) when the problem knows them already (the
+    /// task-space problems evaluate every step in [`PassProblem::marginals`]); default: `None`,
+    /// the passes test every step's [`PassProblem::set`] ([`violating`]).
+    fn violating_steps(&self, _m: &Marginals, _tol: f64) -> Option<Vec<usize>> {
+        None
     }
     /// Optimisation 2 from `model` to `targets`.
     ///
@@ -217,7 +224,6 @@ pub fn run_passes<P: PassProblem>(
     time_detection_s += t0.elapsed().as_secs_f64();
     loop {
         let t0 = std::time::Instant::now();
-        per_pass.push(todo.len());
         let p = &*problem;
         let run = |&t: &usize| {
             let (set, alpha) = p.set(t);
@@ -236,6 +242,7 @@ pub fn run_passes<P: PassProblem>(
             todo.par_iter().map(run).collect()
         };
         problem.revise(&initial, &mut new, opts);
+        per_pass.push(new.len());
         let infeasible: Vec<(usize, f64)> = new
             .iter()
             .filter(|r| r.status == StepStatus::Infeasible)
@@ -344,6 +351,9 @@ fn worst_shortfall(r: &StepReport) -> f64 {
 
 /// The violating steps of `m` (ascending).
 fn detect<P: PassProblem>(problem: &P, m: &Marginals, n_steps: usize, tol: f64) -> Vec<usize> {
+    if let Some(steps) = problem.violating_steps(m, tol) {
+        return steps;
+    }
     (0..n_steps)
         .into_par_iter()
         .filter(|&t| {

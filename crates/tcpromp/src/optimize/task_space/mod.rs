@@ -35,7 +35,7 @@ pub use solve::STALL_PATIENCE;
 
 pub use file::{MAX_MAGNITUDE, ProblemFile, RepellerSpec, WallSpec, WaypointSpec};
 pub use report::{MonteCarlo, TaskSpaceReport};
-pub use sides::{SQUEEZE_SIGMA_RATIO, SideChoice, SideCost};
+pub use sides::{SQUEEZE_SIGMA_RATIO, SideChoice, SideCost, SideScoring};
 pub use solve::OursSolution;
 
 /// Default bound on re-detection passes ([`TaskSpaceProblem::redetect_rounds`]); the passes stop

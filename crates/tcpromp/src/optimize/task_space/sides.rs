@@ -59,29 +59,43 @@ pub struct SideChoice {
 }
 
 impl TaskSpaceProblem {
-    /// The sides of the obstacles for Algorithm 1 ([`TaskMoments::Tangent`]).
+    /// The sides of the obstacles for Algorithm 1 ([`TaskMoments::Tangent`]), chosen from
+    /// Algorithm 1's own first pass: `base_sets` are the step sets at `initial` with the mean
+    /// path's sides ([`TaskSpaceProblem::obstacle_sides`]) and `base_reports` that pass's
+    /// results (every step violating at `initial`, ascending), so the scoring repeats neither
+    /// the pass nor, when the mean path's sides win, its refit.
     ///
-    /// Starts from [`TaskSpaceProblem::obstacle_sides`]. An obstacle is a candidate when some
-    /// step violates it and another obstacle at the marginals `initial` (the tangent estimates
-    /// below α) with tangent normals that point against each other (n_i · n_j < 0: the step is
-    /// squeezed between them) and that step's optimum with the mean path's sides keeps less than
-    /// [`SQUEEZE_SIGMA_RATIO`] of some σ_k (or fails). The mean path's sides and, for each candidate, the same with that
-    /// one side reversed (−s_i) are scored by Algorithm 1's first pass and its refit: fewest
-    /// steps that cannot meet their constraints, then least KL of the refit to the prior
-    /// ([`SideCost`]); ties keep the mean path's sides. Without candidates, or when
-    /// [`TaskSpaceProblem::choose_sides`] is false or the estimate is not the tangent one, every
-    /// obstacle keeps the mean path's side.
-    pub fn chosen_sides(&self, initial: &Marginals, opts: &Algorithm1Options) -> SideChoice {
+    /// An obstacle is a candidate when some step violates it and another obstacle at the
+    /// marginals `initial` (the tangent estimates below α) with tangent normals that point
+    /// against each other (n_i · n_j < 0: the step is squeezed between them) and that step's
+    /// first-pass optimum keeps less than [`SQUEEZE_SIGMA_RATIO`] of some σ_k (or fails). The
+    /// mean path's sides and, for each candidate, the same with that one side reversed (−s_i)
+    /// are scored by the first pass and its refit: fewest steps that cannot meet their
+    /// constraints, then least KL of the refit to the prior ([`SideCost`]); ties keep the mean
+    /// path's sides. A reversed combination re-optimises only the steps whose set it changes.
+    /// Without candidates, or when [`TaskSpaceProblem::choose_sides`] is false or the estimate
+    /// is not the tangent one, every obstacle keeps the mean path's side.
+    pub fn chosen_sides(
+        &self,
+        initial: &Marginals,
+        base_sets: &[(TaskSpaceSet, Vec<f64>)],
+        base_reports: &[StepReport],
+        opts: &Algorithm1Options,
+    ) -> SideScoring {
         let base = self.obstacle_sides();
         let n_obs = base.len();
-        let mut choice = SideChoice {
-            sides: base.clone(),
-            flipped: Vec::new(),
-            candidates: Vec::new(),
-            costs: Vec::new(),
+        let mut out = SideScoring {
+            choice: SideChoice {
+                sides: base.clone(),
+                flipped: Vec::new(),
+                candidates: Vec::new(),
+                costs: Vec::new(),
+            },
+            reports: None,
+            refit: None,
         };
         if !self.choose_sides || self.moment_set != TaskMoments::Tangent || n_obs < 2 {
-            return choice;
+            return out;
         }
         let alpha_rep = self.repeller_alpha();
         let n_steps = self.n_steps();
@@ -89,11 +103,30 @@ impl TaskSpaceProblem {
             let r = &self.file.repellers[i];
             constraints::side_normal(&initial.mu_at(t), &r.center, r.radius, side)
         };
-        let base_sets = self.step_sets_at(initial, &base);
-        // (step, i, j): steps violating obstacles i and j whose tangent normals oppose.
-        let mut pairs: Vec<(usize, usize, usize)> = Vec::new();
+        let base_of = |t: usize| -> Option<&StepReport> {
+            base_reports
+                .binary_search_by_key(&t, |r| r.step)
+                .ok()
+                .map(|i| &base_reports[i])
+        };
+        let failed =
+            |r: &StepReport| !matches!(r.status, StepStatus::Converged | StepStatus::MaxIters);
+        // Obstacles i and j squeeze the path at a step that violates both with opposing tangent
+        // normals and whose first-pass optimum cannot keep its σ: some σ_k* below
+        // SQUEEZE_SIGMA_RATIO · σ_k⁰, or the step cannot meet its constraints.
+        let mut squeezed = vec![false; n_obs];
         for (t, (set, _)) in base_sets.iter().enumerate() {
-            let p = step::probabilities(set, &initial.mu_at(t), &initial.sigma_at(t));
+            let Some(r) = base_of(t) else { continue };
+            let s0 = initial.sigma_at(t);
+            let squeezes = failed(r)
+                || r.sigma
+                    .iter()
+                    .zip(&s0)
+                    .any(|(s, s0)| *s < SQUEEZE_SIGMA_RATIO * s0);
+            if !squeezes {
+                continue;
+            }
+            let p = &r.initial_probabilities;
             let active: Vec<usize> = repeller_indices(set)
                 .into_iter()
                 .enumerate()
@@ -104,41 +137,15 @@ impl TaskSpaceProblem {
                 for &j in &active[a + 1..] {
                     let (ni, nj) = (normal(t, i, &base[i]), normal(t, j, &base[j]));
                     if ni.iter().zip(&nj).map(|(x, y)| x * y).sum::<f64>() < 0.0 {
-                        pairs.push((t, i, j));
+                        squeezed[i] = true;
+                        squeezed[j] = true;
                     }
                 }
             }
         }
-        // A pair squeezes the path where the base optimum of such a step cannot keep its σ:
-        // some σ_k* < SQUEEZE_SIGMA_RATIO · σ_k⁰, or the step cannot meet its constraints.
-        let mut pair_steps: Vec<usize> = pairs.iter().map(|p| p.0).collect();
-        pair_steps.dedup();
-        let squeeze_run = |&t: &usize| -> bool {
-            let (set, alpha) = (&base_sets[t].0, &base_sets[t].1);
-            let s0 = initial.sigma_at(t);
-            let r = optimize_step(t, set, &initial.mu_at(t), &s0, alpha, &opts.step);
-            !matches!(r.status, StepStatus::Converged | StepStatus::MaxIters)
-                || r.sigma
-                    .iter()
-                    .zip(&s0)
-                    .any(|(s, s0)| *s < SQUEEZE_SIGMA_RATIO * s0)
-        };
-        let squeezes: Vec<bool> = if opts.sequential {
-            pair_steps.iter().map(squeeze_run).collect()
-        } else {
-            pair_steps.par_iter().map(squeeze_run).collect()
-        };
-        let mut squeezed = vec![false; n_obs];
-        for &(t, i, j) in &pairs {
-            let k = pair_steps.binary_search(&t).expect("listed");
-            if squeezes[k] {
-                squeezed[i] = true;
-                squeezed[j] = true;
-            }
-        }
         let candidates: Vec<usize> = (0..n_obs).filter(|&i| squeezed[i]).collect();
         if candidates.is_empty() {
-            return choice;
+            return out;
         }
         // Combination 0: the mean path's sides; combination b + 1: candidate b reversed.
         let combos: Vec<Vec<Vec<f64>>> = std::iter::once(base.clone())
@@ -148,29 +155,41 @@ impl TaskSpaceProblem {
                 sides
             }))
             .collect();
-        let sets: Vec<Vec<(TaskSpaceSet, Vec<f64>)>> = std::iter::once(base_sets)
-            .chain(combos[1..].iter().map(|s| self.step_sets_at(initial, s)))
+        let sets: Vec<Vec<(TaskSpaceSet, Vec<f64>)>> = combos[1..]
+            .iter()
+            .map(|s| self.step_sets_at(initial, s))
             .collect();
         // A step's set differs from the base one only where a reversed candidate's tangent
-        // normal depends on its side (the mean inside the obstacle or behind it): each
-        // distinct set is optimised once.
+        // normal depends on its side (the mean inside the obstacle or behind it): only those
+        // steps are optimised again.
         let jobs: Vec<(usize, usize)> = (0..n_steps)
             .flat_map(|t| {
-                let differs: Vec<usize> = candidates
+                let base = &base;
+                let combos = &combos;
+                candidates
                     .iter()
                     .enumerate()
-                    .filter(|&(b, &i)| {
+                    .filter(move |&(b, &i)| {
                         let (a, z) = (normal(t, i, &base[i]), normal(t, i, &combos[b + 1][i]));
                         a.iter().zip(&z).any(|(x, y)| (x - y).abs() > 1e-12)
                     })
-                    .map(|(b, _)| b + 1)
-                    .collect();
-                std::iter::once((t, 0)).chain(differs.into_iter().map(move |c| (t, c)))
+                    .map(move |(b, _)| (t, b + 1))
             })
             .collect();
+        let base_failed = base_reports.iter().filter(|r| failed(r)).count();
+        // A reversed combination is abandoned as soon as it has more infeasible steps than the
+        // base (it cannot win, and infeasible steps are the costly ones: they run out their
+        // budget).
+        let failures: Vec<std::sync::atomic::AtomicUsize> = (0..combos.len())
+            .map(|_| std::sync::atomic::AtomicUsize::new(0))
+            .collect();
+        use std::sync::atomic::Ordering::Relaxed;
         let run = |&(t, c): &(usize, usize)| -> Option<StepReport> {
-            let (set, alpha) = (&sets[c][t].0, &sets[c][t].1);
-            passes::violating(set, alpha, initial, t, 0.0).then(|| {
+            if failures[c].load(Relaxed) > base_failed {
+                return None;
+            }
+            let (set, alpha) = (&sets[c - 1][t].0, &sets[c - 1][t].1);
+            let r = passes::violating(set, alpha, initial, t, 0.0).then(|| {
                 optimize_step(
                     t,
                     set,
@@ -179,80 +198,53 @@ impl TaskSpaceProblem {
                     alpha,
                     &opts.step,
                 )
-            })
-        };
-        let failed = |r: &Option<StepReport>| {
-            r.as_ref()
-                .is_some_and(|r| !matches!(r.status, StepStatus::Converged | StepStatus::MaxIters))
-        };
-        // The base jobs first; a reversed combination is abandoned as soon as it has more
-        // infeasible steps than the base (it cannot win, and infeasible steps are the costly
-        // ones: they run out their budget).
-        let (base_jobs, other_jobs): (Vec<usize>, Vec<usize>) =
-            (0..jobs.len()).partition(|&i| jobs[i].1 == 0);
-        let map = |idx: &[usize], f: &(dyn Fn(usize) -> Option<StepReport> + Sync)| {
-            if opts.sequential {
-                idx.iter().map(|&i| f(i)).collect::<Vec<_>>()
-            } else {
-                idx.par_iter().map(|&i| f(i)).collect()
-            }
-        };
-        let base_results = map(&base_jobs, &|i| run(&jobs[i]));
-        let base_failed = base_results.iter().filter(|r| failed(r)).count();
-        let failures: Vec<std::sync::atomic::AtomicUsize> = (0..combos.len())
-            .map(|_| std::sync::atomic::AtomicUsize::new(0))
-            .collect();
-        use std::sync::atomic::Ordering::Relaxed;
-        let other_results = map(&other_jobs, &|i| {
-            let c = jobs[i].1;
-            if failures[c].load(Relaxed) > base_failed {
-                return None;
-            }
-            let r = run(&jobs[i]);
-            if failed(&r) {
+            });
+            if r.as_ref().is_some_and(failed) {
                 failures[c].fetch_add(1, Relaxed);
             }
             r
-        });
-        let mut results: Vec<Option<StepReport>> = vec![None; jobs.len()];
-        for (i, r) in base_jobs.iter().zip(base_results) {
-            results[*i] = r;
-        }
-        for (i, r) in other_jobs.iter().zip(other_results) {
-            results[*i] = r;
-        }
-        // The result of step t in combination c: its own job, else the base one.
-        let result_of = |t: usize, c: usize| -> Option<&StepReport> {
-            let own = jobs.binary_search(&(t, c)).ok();
-            let i = own.unwrap_or_else(|| {
-                jobs.binary_search(&(t, 0))
-                    .expect("every step has a base job")
-            });
-            results[i].as_ref()
         };
-        let mut best = 0;
+        let results: Vec<Option<StepReport>> = if opts.sequential {
+            jobs.iter().map(run).collect()
+        } else {
+            jobs.par_iter().map(run).collect()
+        };
+        type Scored = (
+            SideCost,
+            usize,
+            Vec<StepReport>,
+            Marginals,
+            Option<RefitResult>,
+        );
+        let mut best: Option<Scored> = None;
         for (c, failed_steps) in failures.iter().enumerate() {
-            let failed_steps = failed_steps.load(Relaxed);
-            if failed_steps > base_failed {
-                choice.costs.push(SideCost {
-                    infeasible_steps: failed_steps,
-                    refit_kl: f64::INFINITY,
-                });
-                continue;
-            }
+            let reports: Vec<StepReport> = if c == 0 {
+                base_reports.to_vec()
+            } else {
+                let failed_steps = failed_steps.load(Relaxed);
+                if failed_steps > base_failed {
+                    out.choice.costs.push(SideCost {
+                        infeasible_steps: failed_steps,
+                        refit_kl: f64::INFINITY,
+                    });
+                    continue;
+                }
+                // Step t in combination c: its own job where its set differs, else the base.
+                (0..n_steps)
+                    .filter_map(|t| match jobs.binary_search(&(t, c)) {
+                        Ok(i) => results[i].clone(),
+                        Err(_) => base_of(t).cloned(),
+                    })
+                    .collect()
+            };
             let mut targets = initial.clone();
-            let mut infeasible_steps = 0;
-            for r in (0..n_steps).filter_map(|t| result_of(t, c)) {
-                infeasible_steps += usize::from(!matches!(
-                    r.status,
-                    StepStatus::Converged | StepStatus::MaxIters
-                ));
+            for r in &reports {
                 for k in 0..self.n_dims() {
                     targets.mu[(r.step, k)] = r.mu[k];
                     targets.sigma[(r.step, k)] = r.sigma[k];
                 }
             }
-            let refit_kl = refit(
+            let fit = refit(
                 &RefitProblem {
                     basis: &self.basis,
                     w_mean0: &self.w_mean,
@@ -262,29 +254,52 @@ impl TaskSpaceProblem {
                 },
                 &self.refit,
             )
-            .ok()
-            .and_then(|fit| {
-                crate::optimize::kl::kl_gaussian(&fit.w_mean, &fit.w_cov, &self.w_mean, &self.w_cov)
+            .ok();
+            let refit_kl = fit
+                .as_ref()
+                .and_then(|fit| {
+                    crate::optimize::kl::kl_gaussian(
+                        &fit.w_mean,
+                        &fit.w_cov,
+                        &self.w_mean,
+                        &self.w_cov,
+                    )
                     .ok()
-            })
-            .filter(|kl| kl.is_finite())
-            .unwrap_or(f64::INFINITY);
+                })
+                .filter(|kl| kl.is_finite())
+                .unwrap_or(f64::INFINITY);
             let cost = SideCost {
-                infeasible_steps,
+                infeasible_steps: reports.iter().filter(|r| failed(r)).count(),
                 refit_kl,
             };
-            if cost.better_than(&choice.costs.get(best).copied().unwrap_or(cost)) || c == 0 {
-                best = c;
+            out.choice.costs.push(cost);
+            if best.as_ref().is_none_or(|b| cost.better_than(&b.0)) {
+                best = Some((cost, c, reports, targets, fit));
             }
-            choice.costs.push(cost);
         }
-        choice.sides = combos[best].clone();
-        if best > 0 {
-            choice.flipped = vec![candidates[best - 1]];
+        if let Some((_, c, reports, targets, fit)) = best {
+            if c > 0 {
+                out.choice.sides = combos[c].clone();
+                out.choice.flipped = vec![candidates[c - 1]];
+                out.reports = Some(reports);
+            }
+            out.refit = fit.map(|fit| (targets, fit));
         }
-        choice.candidates = candidates;
-        choice
+        out.choice.candidates = candidates;
+        out
     }
+}
+
+/// What [`TaskSpaceProblem::chosen_sides`] produced for the passes: the choice, the winning
+/// combination's first-pass results when they are not the base ones, and the refit of the
+/// winner's first-pass targets (which the first pass would otherwise repeat).
+pub struct SideScoring {
+    /// The decision.
+    pub choice: SideChoice,
+    /// The first pass's results with the chosen sides, when a reversed side won.
+    pub reports: Option<Vec<StepReport>>,
+    /// The winner's first-pass refit targets and refit.
+    pub refit: Option<(Marginals, RefitResult)>,
 }
 
 /// The constraint index of each repeller of a step's set, in obstacle order.

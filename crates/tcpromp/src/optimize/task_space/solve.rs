@@ -2,6 +2,7 @@
 //! sets and the weight-space refit.
 
 use super::*;
+use rayon::prelude::*;
 
 impl TaskSpaceProblem {
     /// Runs Algorithm 1: Optimisation 1 on the feature steps (those where some F_j < α_j at the
@@ -21,11 +22,11 @@ impl TaskSpaceProblem {
     pub fn solve_ours(&self, opts: &Algorithm1Options) -> Result<OursSolution> {
         let start = std::time::Instant::now();
         let initial = self.marginals_of(&self.w_mean, &self.w_cov)?;
-        let side_choice = self.chosen_sides(&initial, opts);
-        let time_sides_s = start.elapsed().as_secs_f64();
         let mut passes = TaskPasses {
             problem: self,
-            sides: side_choice.sides.clone(),
+            sides: self.obstacle_sides(),
+            side_choice: None,
+            time_sides_s: 0.0,
             no_range: vec![false; self.n_steps()],
             sets: Vec::new(),
             noise: vec![0.0; self.n_dims()],
@@ -45,6 +46,13 @@ impl TaskSpaceProblem {
             },
         )?;
         let no_range = passes.no_range;
+        let time_sides_s = passes.time_sides_s;
+        let side_choice = passes.side_choice.unwrap_or_else(|| SideChoice {
+            sides: passes.sides.clone(),
+            flipped: Vec::new(),
+            candidates: Vec::new(),
+            costs: Vec::new(),
+        });
         let guard = passes.guard.into_inner().unwrap_or_else(|e| e.into_inner());
         let (stop, fit) = match (guard.stalled, guard.best) {
             (true, Some(best)) => (PassStop::Stalled, best.fit),
@@ -80,6 +88,10 @@ impl TaskSpaceProblem {
 struct TaskPasses<'a> {
     problem: &'a TaskSpaceProblem,
     sides: Vec<Vec<f64>>,
+    /// The side choice, made in the first pass's [`PassProblem::revise`].
+    side_choice: Option<SideChoice>,
+    /// Wall-clock time of the side choice (s).
+    time_sides_s: f64,
     /// Steps whose range constraints were dropped (kept from then on).
     no_range: Vec<bool>,
     sets: Vec<(TaskSpaceSet, Vec<f64>)>,
@@ -112,6 +124,11 @@ struct Guard {
     since_best: usize,
     /// The step sets at the last refitted marginals, for the next `begin_pass`.
     sets: Option<Vec<(TaskSpaceSet, Vec<f64>)>>,
+    /// The violating steps of the last refitted marginals (detection threshold `tol`), for
+    /// the next detection.
+    violating: Option<(Marginals, Vec<usize>)>,
+    /// The side scoring's refit of the first pass's targets, which the first refit reuses.
+    first_refit: Option<(Marginals, RefitResult)>,
     stalled: bool,
 }
 
@@ -153,7 +170,23 @@ impl PassProblem for TaskPasses<'_> {
     /// generator's `gen_s1_03` and `gen_s1_06` every step lost its range within a few passes
     /// and the weight-space KL reached 10⁶–10¹² ("no violation" by the remaining constraints).
     /// A later pass's infeasible step stays infeasible, and the result says so.
-    fn revise(&mut self, initial: &Marginals, new: &mut [StepReport], opts: &Algorithm1Options) {
+    ///
+    /// Before that, in the first pass, the obstacles' sides are chosen from the pass's own
+    /// results ([`TaskSpaceProblem::chosen_sides`]); a reversed side that wins replaces them.
+    fn revise(&mut self, initial: &Marginals, new: &mut Vec<StepReport>, opts: &Algorithm1Options) {
+        if self.passes_begun == 1 && self.side_choice.is_none() {
+            let t0 = std::time::Instant::now();
+            let scoring = self.problem.chosen_sides(initial, &self.sets, new, opts);
+            if let Some(reports) = scoring.reports {
+                *new = reports;
+            }
+            self.sides = scoring.choice.sides.clone();
+            self.side_choice = Some(scoring.choice);
+            if let Ok(g) = self.guard.get_mut() {
+                g.first_refit = scoring.refit;
+            }
+            self.time_sides_s = t0.elapsed().as_secs_f64();
+        }
         if !self.problem.range_constraints || self.passes_begun > 1 {
             return;
         }
@@ -193,6 +226,19 @@ impl PassProblem for TaskPasses<'_> {
         model: &Self::Model,
         targets: &Marginals,
     ) -> Result<(Self::Model, RefitResult)> {
+        // The side scoring refitted the first pass's targets already.
+        let shared = self.guard.lock().ok().and_then(|mut g| {
+            g.first_refit
+                .take()
+                .filter(|(t, _)| same_marginals(t, targets))
+                .map(|(_, fit)| fit)
+        });
+        if let Some(fit) = shared {
+            if let Ok(mut g) = self.guard.lock() {
+                g.last_fit = Some(fit.clone());
+            }
+            return Ok(((fit.w_mean.clone(), fit.w_cov.clone()), fit));
+        }
         let fit = refit(
             &RefitProblem {
                 basis: &self.problem.basis,
@@ -218,20 +264,25 @@ impl PassProblem for TaskPasses<'_> {
         let sets =
             self.problem
                 .step_sets_with_ranges(&m, &self.sides, &self.no_range, &self.ranges);
-        // Σ over steps and constraints of the shortfall below the detection's threshold.
-        let shortfall: f64 = (0..sets.len())
+        // Σ over steps and constraints of the shortfall below the detection's threshold, and
+        // the steps with some shortfall (the next detection, [`passes::violating`]).
+        let per_step: Vec<(f64, bool)> = (0..sets.len())
+            .into_par_iter()
             .map(|t| {
                 let (set, alpha) = (&sets[t].0, &sets[t].1);
-                step::probabilities(set, &m.mu_at(t), &m.sigma_at(t))
-                    .iter()
-                    .zip(alpha)
-                    .map(|(p, a)| {
-                        let p = if p.is_finite() { *p } else { 0.0 };
-                        (a - passes::redetect_slack(self.tol, *a) - p).max(0.0)
-                    })
-                    .sum::<f64>()
+                let p = step::probabilities(set, &m.mu_at(t), &m.sigma_at(t));
+                let mut short = 0.0;
+                let mut violates = false;
+                for (p, a) in p.iter().zip(alpha) {
+                    let threshold = a - passes::redetect_slack(self.tol, *a);
+                    violates |= *p < threshold || !p.is_finite();
+                    short += (threshold - if p.is_finite() { *p } else { 0.0 }).max(0.0);
+                }
+                (short, violates)
             })
-            .sum();
+            .collect();
+        let shortfall: f64 = per_step.iter().map(|s| s.0).sum();
+        let violating: Vec<usize> = (0..per_step.len()).filter(|&t| per_step[t].1).collect();
         let mut g = self.guard.lock().ok()?;
         let better = g.best.as_ref().is_none_or(|b| shortfall < b.shortfall);
         if better {
@@ -247,8 +298,31 @@ impl PassProblem for TaskPasses<'_> {
             }
         }
         g.sets = Some(sets);
+        g.violating = Some((m.clone(), violating));
         Some(m)
     }
+
+    fn violating_steps(&self, m: &Marginals, tol: f64) -> Option<Vec<usize>> {
+        if tol != self.tol {
+            return None;
+        }
+        let mut g = self.guard.lock().ok()?;
+        g.violating
+            .take()
+            .filter(|(at, _)| at == m)
+            .map(|(_, steps)| steps)
+    }
+}
+
+/// Whether two sets of marginals agree to rounding (relative 10⁻¹²).
+fn same_marginals(a: &Marginals, b: &Marginals) -> bool {
+    let close = |x: &DMatrix<f64>, y: &DMatrix<f64>| {
+        x.shape() == y.shape()
+            && x.iter()
+                .zip(y.iter())
+                .all(|(p, q)| (p - q).abs() <= 1e-12 * p.abs().max(q.abs()).max(1e-300))
+    };
+    close(&a.mu, &b.mu) && close(&a.sigma, &b.sigma)
 }
 
 /// What Algorithm 1 produced on a task-space problem.
