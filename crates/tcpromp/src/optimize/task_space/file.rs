@@ -249,6 +249,7 @@ impl TaskSpaceProblem {
             redetect_rounds: DEFAULT_REDETECT_ROUNDS,
             refit: task_space_refit(),
             redetect_overrelaxation: 2.0,
+            target_margins: DEFAULT_TARGET_MARGINS,
             choose_sides: true,
         })
     }

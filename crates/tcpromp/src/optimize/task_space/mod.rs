@@ -43,6 +43,14 @@ pub use solve::OursSolution;
 pub use super::passes::DEFAULT_REDETECT_ROUNDS;
 pub use super::passes::PassStop;
 
+/// Default [`TaskSpaceProblem::target_margins`]: c = 8 in the first pass, 3 in the later ones.
+/// Measured on the 36 instances of `problems/` and its generated seed 1, (first, later): (0, 0)
+/// 439 passes in all, ours' KL 0.78 of ref. \[22\]'s on average; (0, 2) 280, 0.81; (0, 4) 229,
+/// 0.85; (2, 2) 274, 0.80; (8, 2) 267, 0.78; (3, 3) 246, 0.81; (8, 3) 235, 0.80 — every union
+/// and KL target met in each. A first-pass margin lowers the KL (it leaves less for the later
+/// passes to correct); a later-pass margin saves passes at some KL.
+pub const DEFAULT_TARGET_MARGINS: (f64, f64) = (8.0, 3.0);
+
 /// The refit settings of task-space problems: β = 1 (the block fit's KL to the prior weighs as
 /// much as the squared log-σ residuals) and the precision-weighted mean fit with γ = 10
 /// ([`RefitOptions::mean_prior_weight`]). With 101 steps over 10 basis functions per dimension
@@ -102,6 +110,15 @@ pub struct TaskSpaceProblem {
     /// remaining shortfall geometrically (6–60 passes on `problems/`); ω = 2 (the default)
     /// needs 2–11, at 3–11 % more KL and a lower union violation. 1 in the paper's reading.
     pub redetect_overrelaxation: f64,
+    /// The target margins c of the first and of the later passes: a pass's Optimisation 1 aims
+    /// at α_j' = min(α_j + c · slack_j, (1 + α_j)/2) (slack_j the later passes' detection
+    /// allowance, [`super::passes::redetect_slack`]: 10⁻⁴ for the repellers at α = 0.999,
+    /// 5·10⁻⁴ at α = 0.95) while the detection keeps α_j. The refit reaches only part of a
+    /// step's change, so a step optimised to α_j exactly lands a little short and is optimised
+    /// again, by less each pass (the passes' tail: 4–8 steps a pass for 10 passes on
+    /// `problems/obstacle_wall_waypoints.json`). Default [`DEFAULT_TARGET_MARGINS`]; (0, 0) in
+    /// the paper's reading.
+    pub target_margins: (f64, f64),
     /// Choose the sides of interacting obstacles by the cost of Optimisation 1
     /// ([`TaskSpaceProblem::chosen_sides`]) instead of taking each from the prior's mean path
     /// alone ([`TaskSpaceProblem::obstacle_sides`]). Default true; false in the paper's reading.
@@ -117,6 +134,7 @@ impl TaskSpaceProblem {
         self.redetect_rounds = 0;
         self.refit = RefitOptions::default();
         self.redetect_overrelaxation = 1.0;
+        self.target_margins = (0.0, 0.0);
         self.choose_sides = false;
     }
 

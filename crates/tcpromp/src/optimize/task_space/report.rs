@@ -192,6 +192,7 @@ impl TaskSpaceProblem {
             "passes_stop": s.stop,
             "redetect_rounds": self.redetect_rounds,
             "redetect_overrelaxation": self.redetect_overrelaxation,
+            "target_margins": self.target_margins,
             "kl_steps_sum": s.reports.iter().map(|r| r.kl).sum::<f64>(),
             "parameters": s.parameters,
             "refit": {

@@ -74,12 +74,14 @@ impl TaskSpaceProblem {
     /// constraints, then least KL of the refit to the prior ([`SideCost`]); ties keep the mean
     /// path's sides. A reversed combination re-optimises only the steps whose set it changes.
     /// Without candidates, or when [`TaskSpaceProblem::choose_sides`] is false or the estimate
-    /// is not the tangent one, every obstacle keeps the mean path's side.
+    /// is not the tangent one, every obstacle keeps the mean path's side. The reversed
+    /// combinations' steps aim at the first pass's α_j' (target margin `margin`).
     pub fn chosen_sides(
         &self,
         initial: &Marginals,
         base_sets: &[(TaskSpaceSet, Vec<f64>)],
         base_reports: &[StepReport],
+        margin: f64,
         opts: &Algorithm1Options,
     ) -> SideScoring {
         let base = self.obstacle_sides();
@@ -195,7 +197,7 @@ impl TaskSpaceProblem {
                     set,
                     &initial.mu_at(t),
                     &initial.sigma_at(t),
-                    alpha,
+                    &super::solve::target_alpha(alpha, margin, opts.step.feasibility_tol),
                     &opts.step,
                 )
             });

@@ -29,6 +29,8 @@ impl TaskSpaceProblem {
             time_sides_s: 0.0,
             no_range: vec![false; self.n_steps()],
             sets: Vec::new(),
+            alpha: Vec::new(),
+            margins: self.target_margins,
             noise: vec![0.0; self.n_dims()],
             passes_begun: 0,
             ranges: self.prior_ranges(),
@@ -94,7 +96,12 @@ struct TaskPasses<'a> {
     time_sides_s: f64,
     /// Steps whose range constraints were dropped (kept from then on).
     no_range: Vec<bool>,
+    /// The pass's step sets, each with the α_j' its Optimisation 1 aims at ([`target_alpha`]).
     sets: Vec<(TaskSpaceSet, Vec<f64>)>,
+    /// The constraints' own α_j of every step (the detection's).
+    alpha: Vec<Vec<f64>>,
+    /// The target margins c of the first and the later passes ([`target_alpha`]).
+    margins: (f64, f64),
     noise: Vec<f64>,
     /// Calls of `begin_pass` so far (1 during the first pass).
     passes_begun: usize,
@@ -152,6 +159,16 @@ impl PassProblem for TaskPasses<'_> {
             self.problem
                 .step_sets_with_ranges(initial, &self.sides, &self.no_range, &self.ranges)
         });
+        let c = self.margin();
+        self.alpha = self
+            .sets
+            .iter_mut()
+            .map(|(_, a)| {
+                let own = a.clone();
+                *a = target_alpha(&own, c, self.tol);
+                own
+            })
+            .collect();
     }
 
     fn set(&self, t: usize) -> (&dyn ConstraintSet, &[f64]) {
@@ -176,7 +193,9 @@ impl PassProblem for TaskPasses<'_> {
     fn revise(&mut self, initial: &Marginals, new: &mut Vec<StepReport>, opts: &Algorithm1Options) {
         if self.passes_begun == 1 && self.side_choice.is_none() {
             let t0 = std::time::Instant::now();
-            let scoring = self.problem.chosen_sides(initial, &self.sets, new, opts);
+            let scoring = self
+                .problem
+                .chosen_sides(initial, &self.sets, new, self.margin(), opts);
             if let Some(reports) = scoring.reports {
                 *new = reports;
             }
@@ -211,7 +230,7 @@ impl PassProblem for TaskPasses<'_> {
                 &loose[t].0,
                 &initial.mu_at(t),
                 &initial.sigma_at(t),
-                &loose[t].1,
+                &target_alpha(&loose[t].1, self.margin(), self.tol),
                 &opts.step,
             );
             if matches!(r.status, StepStatus::Converged | StepStatus::MaxIters) {
@@ -239,6 +258,7 @@ impl PassProblem for TaskPasses<'_> {
             }
             return Ok(((fit.w_mean.clone(), fit.w_cov.clone()), fit));
         }
+
         let fit = refit(
             &RefitProblem {
                 basis: &self.problem.basis,
@@ -302,16 +322,47 @@ impl PassProblem for TaskPasses<'_> {
         Some(m)
     }
 
+    /// The steps the stall guard found violating ([`PassProblem::marginals`]), else the test
+    /// of every step against its constraints' own α_j (not the targets α_j').
     fn violating_steps(&self, m: &Marginals, tol: f64) -> Option<Vec<usize>> {
-        if tol != self.tol {
-            return None;
+        let cached = self.guard.lock().ok().and_then(|mut g| {
+            g.violating
+                .take()
+                .filter(|(at, _)| tol == self.tol && at == m)
+                .map(|(_, steps)| steps)
+        });
+        if cached.is_some() {
+            return cached;
         }
-        let mut g = self.guard.lock().ok()?;
-        g.violating
-            .take()
-            .filter(|(at, _)| at == m)
-            .map(|(_, steps)| steps)
+        Some(
+            (0..self.sets.len())
+                .into_par_iter()
+                .filter(|&t| passes::violating(&self.sets[t].0, &self.alpha[t], m, t, tol))
+                .collect(),
+        )
     }
+}
+
+impl TaskPasses<'_> {
+    /// The target margin c of the current pass.
+    fn margin(&self) -> f64 {
+        if self.passes_begun <= 1 {
+            self.margins.0
+        } else {
+            self.margins.1
+        }
+    }
+}
+
+/// The confidence α_j' = min(α_j + c · slack_j, (1 + α_j)/2) that a pass's Optimisation 1 aims
+/// at, slack_j = [`passes::redetect_slack`] of the later passes' detection (`tol` > 0): the
+/// refit reaches only part of a step's change, so a step optimised to α_j exactly lands a
+/// little short of it and is optimised again in the next pass, by a smaller and smaller amount.
+pub(crate) fn target_alpha(alpha: &[f64], c: f64, tol: f64) -> Vec<f64> {
+    alpha
+        .iter()
+        .map(|&a| (a + c * passes::redetect_slack(tol, a)).min(0.5 * (1.0 + a)))
+        .collect()
 }
 
 /// Whether two sets of marginals agree to rounding (relative 10⁻¹²).
