@@ -354,7 +354,13 @@ impl ConstraintSet for TaskSpaceSet {
             };
             let (p, dp_de, dp_dv) = probability_from_moments(c, e, v);
             out.probabilities[j] = p.clamp(0.0, 1.0);
-            let (lp, dlp_de, dlp_dv) = log_probability_from_moments(c, e, v);
+            // ln P and its gradient from P itself where P is far from underflow (the same
+            // numbers as the log form's, which also starts from P there); below, the log form.
+            let (lp, dlp_de, dlp_dv) = if p >= LOG_FROM_P_MIN && v > DEGENERATE_VAR {
+                (p.ln(), dp_de / p, dp_dv / p)
+            } else {
+                log_probability_from_moments(c, e, v)
+            };
             out.log_probabilities[j] = lp.min(0.0);
             if with_gradient {
                 for k in 0..n {
@@ -367,6 +373,11 @@ impl ConstraintSet for TaskSpaceSet {
         }
     }
 }
+
+/// Above this P the log form (ln P, ∂ln P = ∂P / P) is taken from P and its gradient, which
+/// keep their full relative precision there (Φ through erfc, the Gamma CDF through its series
+/// or continued fraction); below it [`log_probability_from_moments`] evaluates ln P directly.
+const LOG_FROM_P_MIN: f64 = 1e-12;
 
 /// (P, ∂P/∂E, ∂P/∂V) of constraint `c` from the mean E and variance V of its value.
 fn probability_from_moments(c: &TaskConstraint, e: f64, v: f64) -> (f64, f64, f64) {
