@@ -250,6 +250,7 @@ impl TaskSpaceProblem {
             refit: task_space_refit(),
             redetect_overrelaxation: 2.0,
             target_margins: DEFAULT_TARGET_MARGINS,
+            reach_extrapolation_max: DEFAULT_REACH_EXTRAPOLATION_MAX,
             choose_sides: true,
         })
     }

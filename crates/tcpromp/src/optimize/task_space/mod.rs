@@ -51,6 +51,14 @@ pub use super::passes::PassStop;
 /// passes to correct); a later-pass margin saves passes at some KL.
 pub const DEFAULT_TARGET_MARGINS: (f64, f64) = (8.0, 3.0);
 
+/// Default [`TaskSpaceProblem::reach_extrapolation_max`]. With the target margins, on
+/// `problems/` and its generated seed 1 (36 instances): 1 (off) 235 passes in all, 1.25 198,
+/// 1.5 161, 1.75 147, 2 143; ours' KL against ref. \[22\]'s (max, mean) 1.80 / 0.80 up to 1.5,
+/// then 2.12 / 0.83 at 1.75 and 2.83 / 0.85 at 2 (one instance over the KL target each). On
+/// seed 2 with the six shipped (unseen when it was chosen) 1.5 took 198 passes against 280, the
+/// KL unchanged.
+pub const DEFAULT_REACH_EXTRAPOLATION_MAX: f64 = 1.5;
+
 /// The refit settings of task-space problems: β = 1 (the block fit's KL to the prior weighs as
 /// much as the squared log-σ residuals) and the precision-weighted mean fit with γ = 10
 /// ([`RefitOptions::mean_prior_weight`]). With 101 steps over 10 basis functions per dimension
@@ -119,6 +127,14 @@ pub struct TaskSpaceProblem {
     /// `problems/obstacle_wall_waypoints.json`). Default [`DEFAULT_TARGET_MARGINS`]; (0, 0) in
     /// the paper's reading.
     pub target_margins: (f64, f64),
+    /// Per-step extrapolation of the later passes' refit targets, at most this factor: a step
+    /// optimised again whose previous refit reached only the share r of its target change
+    /// (measured at its marginal: μ in units of σ, σ in log scale) gets its target moved
+    /// min(max(1/(r ω), 1), this) times as far as ω alone would. The refit reaches some steps
+    /// (the waypoints' ends, the ranges at a bend) far less than the half that ω = 2 assumes,
+    /// and those steps made the passes' tail. Default [`DEFAULT_REACH_EXTRAPOLATION_MAX`];
+    /// 1 (off) in the paper's reading.
+    pub reach_extrapolation_max: f64,
     /// Choose the sides of interacting obstacles by the cost of Optimisation 1
     /// ([`TaskSpaceProblem::chosen_sides`]) instead of taking each from the prior's mean path
     /// alone ([`TaskSpaceProblem::obstacle_sides`]). Default true; false in the paper's reading.
@@ -135,6 +151,7 @@ impl TaskSpaceProblem {
         self.refit = RefitOptions::default();
         self.redetect_overrelaxation = 1.0;
         self.target_margins = (0.0, 0.0);
+        self.reach_extrapolation_max = 1.0;
         self.choose_sides = false;
     }
 

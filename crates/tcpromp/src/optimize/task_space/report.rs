@@ -193,6 +193,7 @@ impl TaskSpaceProblem {
             "redetect_rounds": self.redetect_rounds,
             "redetect_overrelaxation": self.redetect_overrelaxation,
             "target_margins": self.target_margins,
+            "reach_extrapolation_max": self.reach_extrapolation_max,
             "kl_steps_sum": s.reports.iter().map(|r| r.kl).sum::<f64>(),
             "parameters": s.parameters,
             "refit": {

@@ -31,6 +31,8 @@ impl TaskSpaceProblem {
             sets: Vec::new(),
             alpha: Vec::new(),
             margins: self.target_margins,
+            pass_initial: None,
+            reach_max: self.reach_extrapolation_max,
             noise: vec![0.0; self.n_dims()],
             passes_begun: 0,
             ranges: self.prior_ranges(),
@@ -102,6 +104,10 @@ struct TaskPasses<'a> {
     alpha: Vec<Vec<f64>>,
     /// The target margins c of the first and the later passes ([`target_alpha`]).
     margins: (f64, f64),
+    /// The marginals the current pass started from.
+    pass_initial: Option<Marginals>,
+    /// [`TaskSpaceProblem::reach_extrapolation_max`].
+    reach_max: f64,
     noise: Vec<f64>,
     /// Calls of `begin_pass` so far (1 during the first pass).
     passes_begun: usize,
@@ -136,6 +142,8 @@ struct Guard {
     violating: Option<(Marginals, Vec<usize>)>,
     /// The side scoring's refit of the first pass's targets, which the first refit reuses.
     first_refit: Option<(Marginals, RefitResult)>,
+    /// The share of its target change that the last refit reached at each targeted step.
+    reach: Vec<Option<f64>>,
     stalled: bool,
 }
 
@@ -159,6 +167,7 @@ impl PassProblem for TaskPasses<'_> {
             self.problem
                 .step_sets_with_ranges(initial, &self.sides, &self.no_range, &self.ranges)
         });
+        self.pass_initial = Some(initial.clone());
         let c = self.margin();
         self.alpha = self
             .sets
@@ -259,6 +268,39 @@ impl PassProblem for TaskPasses<'_> {
             return Ok(((fit.w_mean.clone(), fit.w_cov.clone()), fit));
         }
 
+        // A step optimised again whose last refit reached the share r of its target change
+        // gets its target moved f = clamp(1/(r ω), 1, reach_max) times as far (ω the passes'
+        // own over-relaxation, already in `targets`), so that the refit lands nearer its optimum.
+        let omega = self.problem.redetect_overrelaxation.max(1.0);
+        let boosted;
+        let targets = match (
+            &self.pass_initial,
+            self.reach_max > 1.0 && self.passes_begun > 1,
+        ) {
+            (Some(init), true) => {
+                let reach = self
+                    .guard
+                    .lock()
+                    .map(|g| g.reach.clone())
+                    .unwrap_or_default();
+                let mut b = targets.clone();
+                for (t, r) in reach.iter().enumerate() {
+                    let Some(r) = *r else { continue };
+                    if !changed(init, targets, t) || r <= 0.0 {
+                        continue;
+                    }
+                    let f = (1.0 / (r * omega)).clamp(1.0, self.reach_max);
+                    for k in 0..init.n_dofs() {
+                        let (m0, s0) = (init.mu[(t, k)], init.sigma[(t, k)]);
+                        b.mu[(t, k)] = m0 + f * (targets.mu[(t, k)] - m0);
+                        b.sigma[(t, k)] = s0 * (f * (targets.sigma[(t, k)] / s0).ln()).exp();
+                    }
+                }
+                boosted = b;
+                &boosted
+            }
+            _ => targets,
+        };
         let fit = refit(
             &RefitProblem {
                 basis: &self.problem.basis,
@@ -269,8 +311,26 @@ impl PassProblem for TaskPasses<'_> {
             },
             &self.problem.refit,
         )?;
+        let reach = match (&self.pass_initial, self.reach_max > 1.0) {
+            (Some(init), true) => {
+                self.problem
+                    .marginals_of(&fit.w_mean, &fit.w_cov)
+                    .ok()
+                    .map(|m| {
+                        (0..init.mu.nrows())
+                            .map(|t| {
+                                changed(init, targets, t).then(|| reach_of(init, targets, &m, t))
+                            })
+                            .collect()
+                    })
+            }
+            _ => None,
+        };
         if let Ok(mut g) = self.guard.lock() {
             g.last_fit = Some(fit.clone());
+            if let Some(reach) = reach {
+                g.reach = reach;
+            }
         }
         Ok(((fit.w_mean.clone(), fit.w_cov.clone()), fit))
     }
@@ -363,6 +423,29 @@ pub(crate) fn target_alpha(alpha: &[f64], c: f64, tol: f64) -> Vec<f64> {
         .iter()
         .map(|&a| (a + c * passes::redetect_slack(tol, a)).min(0.5 * (1.0 + a)))
         .collect()
+}
+
+/// Whether step `t`'s target differs from its pass-initial marginal.
+fn changed(init: &Marginals, targets: &Marginals, t: usize) -> bool {
+    (0..init.n_dofs()).any(|k| {
+        init.mu[(t, k)] != targets.mu[(t, k)] || init.sigma[(t, k)] != targets.sigma[(t, k)]
+    })
+}
+
+/// The share of step `t`'s target change that the refitted marginals `m` reached: the
+/// projection of (m − init) on (target − init), μ in units of the initial σ, σ in log scale.
+fn reach_of(init: &Marginals, targets: &Marginals, m: &Marginals, t: usize) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for k in 0..init.n_dofs() {
+        let s0 = init.sigma[(t, k)];
+        let dm = (targets.mu[(t, k)] - init.mu[(t, k)]) / s0;
+        let am = (m.mu[(t, k)] - init.mu[(t, k)]) / s0;
+        let ds = (targets.sigma[(t, k)] / s0).ln();
+        let as_ = (m.sigma[(t, k)] / s0).ln();
+        num += dm * am + ds * as_;
+        den += dm * dm + ds * ds;
+    }
+    if den > 0.0 { num / den } else { 1.0 }
 }
 
 /// Whether two sets of marginals agree to rounding (relative 10⁻¹²).
