@@ -388,7 +388,7 @@ impl PassProblem for TaskPasses<'_> {
         let cached = self.guard.lock().ok().and_then(|mut g| {
             g.violating
                 .take()
-                .filter(|(at, _)| tol == self.tol && at == m)
+                .filter(|(at, _)| tol.to_bits() == self.tol.to_bits() && at == m)
                 .map(|(_, steps)| steps)
         });
         if cached.is_some() {
@@ -428,7 +428,9 @@ pub(crate) fn target_alpha(alpha: &[f64], c: f64, tol: f64) -> Vec<f64> {
 /// Whether step `t`'s target differs from its pass-initial marginal.
 fn changed(init: &Marginals, targets: &Marginals, t: usize) -> bool {
     (0..init.n_dofs()).any(|k| {
-        init.mu[(t, k)] != targets.mu[(t, k)] || init.sigma[(t, k)] != targets.sigma[(t, k)]
+        // Exactly: the passes copy the initial marginals of the steps they do not target.
+        init.mu[(t, k)].to_bits() != targets.mu[(t, k)].to_bits()
+            || init.sigma[(t, k)].to_bits() != targets.sigma[(t, k)].to_bits()
     })
 }
 
