@@ -249,6 +249,8 @@ impl TaskSpaceProblem {
             redetect_rounds: DEFAULT_REDETECT_ROUNDS,
             refit: task_space_refit(),
             redetect_overrelaxation: 2.0,
+            target_margins: DEFAULT_TARGET_MARGINS,
+            reach_extrapolation_max: DEFAULT_REACH_EXTRAPOLATION_MAX,
             choose_sides: true,
         })
     }
