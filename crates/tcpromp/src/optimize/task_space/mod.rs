@@ -124,8 +124,9 @@ pub struct TaskSpaceProblem {
     /// 5·10⁻⁴ at α = 0.95) while the detection keeps α_j. The refit reaches only part of a
     /// step's change, so a step optimised to α_j exactly lands a little short and is optimised
     /// again, by less each pass (the passes' tail: 4–8 steps a pass for 10 passes on
-    /// `problems/obstacle_wall_waypoints.json`). Default [`DEFAULT_TARGET_MARGINS`]; (0, 0) in
-    /// the paper's reading.
+    /// `problems/obstacle_wall_waypoints.json`). The step reports' `alpha` are these α_j'; the
+    /// detection, the reports' own figures and the sampling verification use α_j. Default
+    /// [`DEFAULT_TARGET_MARGINS`]; (0, 0) in the paper's reading.
     pub target_margins: (f64, f64),
     /// Per-step extrapolation of the later passes' refit targets, at most this factor: a step
     /// optimised again whose previous refit reached only the share r of its target change
