@@ -485,7 +485,8 @@ pub struct OursSolution {
     pub time_refit_s: f64,
     /// Wall-clock time of the detection tests, summed over the passes.
     pub time_detection_s: f64,
-    /// Wall-clock time of the side choice ([`TaskSpaceProblem::chosen_sides`]).
+    /// Wall-clock time of the side choice ([`TaskSpaceProblem::chosen_sides`]); it runs inside
+    /// the first pass, so it is part of `time_optimization1_s`.
     pub time_sides_s: f64,
     /// The obstacles' sides and how they were chosen.
     pub sides: super::SideChoice,
