@@ -277,3 +277,47 @@ fn further_passes_terminate_and_reduce_the_violating_steps() {
         single.feature_steps
     );
 }
+
+/// The passes' tail on a shipped problem (one obstacle, a wall, waypoints at both ends): the
+/// target margins and the per-step reach extrapolation end the passes sooner than without them,
+/// every step aims at or past its own α (and not past (1 + α)/2), and the result of both
+/// settings passes the sampling verification.
+#[test]
+fn target_margins_and_reach_extrapolation_shorten_the_passes() {
+    let text = include_str!("../../../problems/obstacle_wall_waypoints.json");
+    let p = TaskSpaceProblem::parse(text, "obstacle_wall_waypoints.json").unwrap();
+    let mut off = p.clone();
+    off.target_margins = (0.0, 0.0);
+    off.reach_extrapolation_max = 1.0;
+    let opts = Algorithm1Options::default();
+    let (with, without) = (p.solve_ours(&opts).unwrap(), off.solve_ours(&opts).unwrap());
+    eprintln!(
+        "passes with {:?}, without {:?}",
+        with.steps_per_pass, without.steps_per_pass
+    );
+    assert_eq!(with.stop, PassStop::NoViolation);
+    assert_eq!(without.stop, PassStop::NoViolation);
+    assert!(with.steps_per_pass.len() < without.steps_per_pass.len());
+    let sets = p.step_sets();
+    for r in with
+        .reports
+        .iter()
+        .filter(|r| !with.range_dropped_steps.contains(&r.step))
+    {
+        assert_eq!(r.alpha.len(), sets[r.step].1.len());
+        for (target, own) in r.alpha.iter().zip(&sets[r.step].1) {
+            assert!(
+                *target >= *own && *target <= 0.5 * (1.0 + own),
+                "{target} vs {own}"
+            );
+        }
+    }
+    let vo = tcpromp::optimize::verify::VerifyOptions {
+        n_samples: tol::N_REPORT,
+        ..Default::default()
+    };
+    for s in [&with, &without] {
+        let v = p.verify(&s.refit.w_mean, &s.refit.w_cov, &vo).unwrap();
+        assert!(v.passed, "{:?}", s.steps_per_pass);
+    }
+}
