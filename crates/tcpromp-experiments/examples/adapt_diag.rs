@@ -2,6 +2,7 @@
 //! exclusions, and per execution the modes, ΔP per segment and the failure reason.
 //! `cargo run --release -p tcpromp-experiments --example adapt_diag -- [scenario] [n_conf] [n_exec] [seed]`
 use std::time::Instant;
+use tcpromp::adapt::plan::boundary::min_obstacle_clearance;
 use tcpromp::adapt::{AdaptOptions, AdaptScene, Demonstrations, Executor, NoObserver, plan};
 use tcpromp_experiments::scenarios::{VariedScenario, varied_draw};
 
@@ -85,14 +86,7 @@ fn main() {
                         s.obstacles.clone(),
                     )
                     .unwrap();
-                    let clearance = |q: &[f64]| {
-                        let mut kin = tcpromp::robot::Kinematics::new(&s.chain);
-                        s.chain.fk_into(q, &mut kin);
-                        let n_obs = arm.obstacles().len();
-                        (0..arm.links().len() * n_obs)
-                            .map(|i| arm.closest(&kin, i / n_obs, i % n_obs).distance)
-                            .fold(f64::INFINITY, f64::min)
-                    };
+                    let clearance = |q: &[f64]| min_obstacle_clearance(&s.chain, &arm, q);
                     println!(
                         "   seg{} boundary clearance start {:.1} mm end {:.1} mm, q_end {:?}",
                         seg.index,
@@ -295,13 +289,7 @@ fn probe_end_pose(s: &AdaptScene) {
         if validity.is_valid(&r.q) {
             valid += 1;
         }
-        let mut kin = tcpromp::robot::Kinematics::new(&s.chain);
-        s.chain.fk_into(&r.q, &mut kin);
-        let n_obs = arm.obstacles().len();
-        let c = (0..arm.links().len() * n_obs)
-            .map(|i| arm.closest(&kin, i / n_obs, i % n_obs).distance)
-            .fold(f64::INFINITY, f64::min);
-        best = f64::max(best, c);
+        best = f64::max(best, min_obstacle_clearance(&s.chain, &arm, &r.q));
     }
     println!(
         "   probe of the end pose: 4000 starts, {converged} converged, {valid} valid, best obstacle clearance {:.1} mm",

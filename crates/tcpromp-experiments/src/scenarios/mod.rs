@@ -445,7 +445,6 @@ pub fn pose_has_free_configuration(
     let mut validity =
         tcpromp::check::validity::ValidityChecker::new(&check_scene, &Default::default())?;
     let arm = tcpromp::geometry::ArmClearance::new(geometry.clone(), scene.obstacles.clone())?;
-    let mut kin = tcpromp::robot::Kinematics::new(&chain);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed_f1ee);
     let limits = chain.limits().to_vec();
     let (mut converged, mut best) = (0usize, f64::NEG_INFINITY);
@@ -459,12 +458,9 @@ pub fn pose_has_free_configuration(
         if validity.is_valid(&r.q) {
             return Ok(Ok(()));
         }
-        chain.fk_into(&r.q, &mut kin);
-        let n_obs = arm.obstacles().len();
-        let c = (0..arm.links().len() * n_obs)
-            .map(|i| arm.closest(&kin, i / n_obs, i % n_obs).distance)
-            .fold(f64::INFINITY, f64::min);
-        best = best.max(c);
+        best = best.max(tcpromp::adapt::plan::boundary::min_obstacle_clearance(
+            &chain, &arm, &r.q,
+        ));
     }
     Ok(Err(format!(
         "({:.3}, {:.3}, {:.3}) has no collision-free configuration: {converged} of \

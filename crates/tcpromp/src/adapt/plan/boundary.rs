@@ -1,11 +1,20 @@
 //! Segment boundary configurations: warm-started IK along the tool line, a seeded search for a
-//! collision-free solution, and a null-space ascent of the obstacle clearance.
+//! collision-free solution, and a null-space ascent of the obstacle clearance. The search
+//! ([`boundary_configuration`]) also makes the shared start and end configurations of the
+//! Table 4 problem builder (`tcpromp-experiments`' `problems`), so both stages pick boundary
+//! postures by one rule.
+//!
+//! | symbol | code | meaning |
+//! |---|---|---|
+//! | c(q) | [`min_obstacle_clearance`] | smallest signed clearance, any moving link to any obstacle (m) |
+//! | c_wanted | [`BOUNDARY_CLEARANCE_M`] | clearance a boundary configuration should have (m) |
+//! | policy | [`BoundaryPolicy`] | how a configuration is chosen among the clear IK solutions |
 
 use super::AdaptScene;
 use crate::Result;
 use crate::check::{CheckScene, CheckSettings, check_trajectory};
 use crate::geometry::{ArmClearance, Capsule, Obstacle, distance_capsule_obstacle};
-use crate::robot::{Chain, IkOptions, IkSolver, IkTarget};
+use crate::robot::{Chain, IkOptions, IkSolver, IkTarget, Kinematics};
 use crate::trajectory::JointTrajectory;
 use nalgebra::{DMatrix, UnitQuaternion, Vector3};
 
@@ -114,6 +123,17 @@ const BOUNDARY_ASCENT_MIN_STEP_RAD: f64 = 0.002;
 /// ascent, and the widest is kept when none reaches it.
 pub const BOUNDARY_CLEARANCE_M: f64 = 0.02;
 
+/// Smallest signed clearance over every (moving link, obstacle) pair of `model` at the joint
+/// configuration `q` (m; negative inside an obstacle, +∞ without obstacles).
+pub fn min_obstacle_clearance(chain: &Chain, model: &ArmClearance, q: &[f64]) -> f64 {
+    let mut kin = Kinematics::new(chain);
+    chain.fk_into(q, &mut kin);
+    let n_obs = model.obstacles().len();
+    (0..model.links().len() * n_obs)
+        .map(|i| model.closest(&kin, i / n_obs, i % n_obs).distance)
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// Where a clearance ascent ended.
 struct Ascent {
     q: Vec<f64>,
@@ -128,21 +148,16 @@ struct ObstacleClearance<'a> {
 }
 
 impl<'a> ObstacleClearance<'a> {
-    fn new(scene: &'a AdaptScene) -> Result<Self> {
+    fn new(scene: &CheckScene<'a>) -> Result<Self> {
         Ok(ObstacleClearance {
-            chain: &scene.chain,
-            model: ArmClearance::new(scene.geometry.clone(), scene.obstacles.clone())?,
+            chain: scene.chain,
+            model: ArmClearance::new(scene.geometry.clone(), scene.obstacles.to_vec())?,
         })
     }
 
     /// Smallest clearance over every (moving link, obstacle) pair (m).
     fn min(&self, q: &[f64]) -> f64 {
-        let mut kin = crate::robot::Kinematics::new(self.chain);
-        self.chain.fk_into(q, &mut kin);
-        let n_obs = self.model.obstacles().len();
-        (0..self.model.links().len() * n_obs)
-            .map(|i| self.model.closest(&kin, i / n_obs, i % n_obs).distance)
-            .fold(f64::INFINITY, f64::min)
+        min_obstacle_clearance(self.chain, &self.model, q)
     }
 
     /// Gradient ascent of [`ObstacleClearance::min`] (central differences), each step followed
@@ -202,13 +217,19 @@ impl<'a> ObstacleClearance<'a> {
 
 /// How a boundary configuration is chosen among the clear IK solutions of its pose.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum BoundaryPolicy {
+pub enum BoundaryPolicy {
     /// Any clearance > 0 is enough: the warm-started solution when clear, else the clear one
     /// nearest to the warm start (the arm stays on one IK branch along the task).
     Near,
     /// At least [`BOUNDARY_CLEARANCE_M`] when some solution (or ascent) reaches it, nearest to
     /// the warm start among those; else the widest.
     Wide,
+    /// The warm start's own branch first: the null-space clearance ascent from the
+    /// warm-started solution, kept when it reaches [`BOUNDARY_CLEARANCE_M`] and passes the
+    /// check (the posture moves only as far as the clearance needs, so trajectories warm-started
+    /// from the old posture stay on its branch); otherwise as [`BoundaryPolicy::Wide`], the
+    /// ascent's end among the candidates. The Table 4 problem builder's policy.
+    Widen,
 }
 
 /// IK of a boundary pose: the warm-started solution when it is clear of every obstacle
@@ -220,9 +241,13 @@ pub(super) enum BoundaryPolicy {
 /// ones: the clear solution nearest to the warm start among those with at least the policy's
 /// clearance, else the one with the largest clearance. The ascents run only when no solution
 /// found has the policy's clearance. `Err(reason)` when no
-/// clear solution is found.
-pub(super) fn boundary_configuration(
-    scene: &AdaptScene,
+/// clear solution is found. `scene` gives the robot, obstacles and walls (its start and end are
+/// not used: the pose is `p`, `o`).
+///
+/// # Errors
+/// Those of IK and of the check (bad poses or initial values).
+pub fn boundary_configuration(
+    scene: &CheckScene<'_>,
     what: &str,
     p: &Vector3<f64>,
     o: &UnitQuaternion<f64>,
@@ -232,24 +257,21 @@ pub(super) fn boundary_configuration(
     use rand::{Rng, SeedableRng};
     let wanted = match policy {
         BoundaryPolicy::Near => 0.0,
-        BoundaryPolicy::Wide => BOUNDARY_CLEARANCE_M,
+        BoundaryPolicy::Wide | BoundaryPolicy::Widen => BOUNDARY_CLEARANCE_M,
     };
     let opts = IkOptions {
         max_iterations: 200,
         ..IkOptions::default()
     };
-    let mut solver = IkSolver::new(&scene.chain, opts)?;
+    let mut solver = IkSolver::new(scene.chain, opts)?;
     let target = IkTarget::pose_wxyz(xyz(p), wxyz(o))?;
     let check = |q: &[f64]| -> Result<crate::check::CheckReport> {
         let qm = DMatrix::from_fn(2, q.len(), |_, k| q[k]);
         check_trajectory(
             &CheckScene {
-                chain: &scene.chain,
-                geometry: &scene.geometry,
-                obstacles: &scene.obstacles,
-                walls: &scene.walls,
                 start: *p,
                 end: *p,
+                ..*scene
             },
             &JointTrajectory::new(vec![0.0, 1.0], qm)?,
             &CheckSettings::default(),
@@ -264,6 +286,8 @@ pub(super) fn boundary_configuration(
     let mut first_violation = None;
     let first = solver.solve(&target, initial)?;
     let mut any_converged = first.converged();
+    let mut best_ascent = f64::NEG_INFINITY;
+    let mut n_ascents = 0;
     if first.converged() {
         let c = check(&first.q)?;
         let m = clearance.min(&first.q);
@@ -276,11 +300,20 @@ pub(super) fn boundary_configuration(
             first_violation = c.violations.first().cloned();
             colliding.push((m, first.q.clone()));
         }
+        if policy == BoundaryPolicy::Widen {
+            let a = clearance.ascend(&mut solver, &target, &first.q)?;
+            n_ascents += 1;
+            best_ascent = a.clearance_m;
+            if a.clearance_m > 0.0 && check(&a.q)?.clear {
+                if a.clearance_m >= wanted {
+                    return Ok(Ok(a.q));
+                }
+                clear.push((a.clearance_m, distance(&a.q), a.q));
+            }
+        }
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x000a_da97);
     let limits = scene.chain.limits().to_vec();
-    let mut best_ascent = f64::NEG_INFINITY;
-    let mut n_ascents = 0;
     let mut near_rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x000a_da98);
     for c in 0..BOUNDARY_IK_CANDIDATES + BOUNDARY_NEAR_CANDIDATES {
         let guess: Vec<f64> = if c >= BOUNDARY_IK_CANDIDATES {
@@ -316,7 +349,7 @@ pub(super) fn boundary_configuration(
         // (its branch), the thin clear solutions nearest to the warm start and the
         // least-colliding ones.
         let mut starts: Vec<Vec<f64>> = Vec::new();
-        if first.converged() {
+        if first.converged() && policy != BoundaryPolicy::Widen {
             starts.push(first.q.clone());
         }
         let mut thin: Vec<&(f64, f64, Vec<f64>)> = clear.iter().collect();
@@ -329,7 +362,7 @@ pub(super) fn boundary_configuration(
                 .take(BOUNDARY_ASCENT_STARTS)
                 .map(|c| c.1.clone()),
         );
-        n_ascents = starts.len();
+        n_ascents += starts.len();
         for q0 in &starts {
             let a = clearance.ascend(&mut solver, &target, q0)?;
             best_ascent = best_ascent.max(a.clearance_m);

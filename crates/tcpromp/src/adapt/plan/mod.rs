@@ -29,10 +29,10 @@
 //! |---|---|
 //! | `setup` | options, demonstrations, the scene, the observer |
 //! | `file` | the plan records and the plan file (versioned JSON, validation) |
-//! | `boundary` | segment boundary configurations (IK, collision-free search, clearance ascent) |
+//! | [`boundary`] | segment boundary configurations (IK, collision-free search, clearance ascent); also the Table 4 builder's |
 //! | `prepare` | one (segment, mode): training set, ProMP, Algorithm 1, bands, sweep, threshold |
 
-mod boundary;
+pub mod boundary;
 mod file;
 mod prepare;
 mod setup;
@@ -116,7 +116,15 @@ pub fn plan(
                     tracked_warm_start(scene, (p0, o0), (p, o), prev)?
                 }
             };
-            match boundary_configuration(scene, &what, p, o, &initial, policy)? {
+            let check_scene = crate::check::CheckScene {
+                chain: &scene.chain,
+                geometry: &scene.geometry,
+                obstacles: &scene.obstacles,
+                walls: &scene.walls,
+                start,
+                end,
+            };
+            match boundary_configuration(&check_scene, &what, p, o, &initial, policy)? {
                 Ok(q) => configs.push(q),
                 Err(reason) => return Err(Error::NoSolution(reason)),
             }
