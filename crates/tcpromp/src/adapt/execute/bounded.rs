@@ -28,6 +28,8 @@ pub(crate) struct ModeRuntime {
     /// Per step t: feature steps among the inner steps t..T−1 (what bounded IK can still add).
     pub(super) feature_ahead: Vec<usize>,
     pub(super) threshold: usize,
+    /// Whether the threshold separated the sweep's successes from its failures.
+    pub(super) separable: bool,
     pub(super) n_feature: usize,
     /// The plan's expected 1/η of the mode ([`ModePlan::expected_cost`]; +∞ when unknown).
     pub(super) cost: f64,
@@ -71,6 +73,7 @@ impl ModeRuntime {
             feature,
             feature_ahead,
             threshold: m.threshold,
+            separable: m.separable,
             n_feature: m.feature_steps.len(),
             cost: m.expected_cost.unwrap_or(f64::INFINITY),
         })

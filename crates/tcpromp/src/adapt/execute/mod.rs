@@ -17,7 +17,9 @@
 //! as soon as its success number can no longer reach the threshold. The mode of an attempt is
 //! chosen by [`ModeChoice`] (default: keep the previous segment's mode, cheapest first). An
 //! attempt whose success number reaches the threshold goes through the ground-truth check; a
-//! rejection there counts as a resample and as a false accept of the threshold. The joined
+//! rejection there counts as a resample and as a false accept of the threshold. A mode whose
+//! threshold did not separate the sweep applies threshold 0 once more than half of the resample
+//! budget is spent (`applied_threshold`: the check alone decides). The joined
 //! trajectory is checked densely end to end before it is returned as a success.
 
 use super::fine_tune::tool_trajectory;
@@ -64,6 +66,23 @@ pub struct Executor<'a> {
     pub mode_choice: ModeChoice,
     /// Per mode (above, left, right): in how many segments it is usable.
     usable_in: [usize; 3],
+}
+
+/// The threshold an attempt applies: the mode's own, except for a mode whose threshold did not
+/// separate the sweep's successes from its failures once more than half of the resample budget
+/// is spent without an accepted attempt: then 0, and the ground-truth check alone decides. A
+/// threshold that the sweep could not separate is a poor predictor on a marginal mode (seed 7,
+/// hazardous configuration 3, segment 1: one of 64 swept via-points passed the check, at
+/// success number 6; every online attempt that reached 6 failed the check, while attempts
+/// below it could pass), and after half the budget the cost of checking every attempt is
+/// smaller than that of failing the execution. Attempts in the first half, and every attempt
+/// of a separable mode, are as before.
+fn applied_threshold(m: &ModeRuntime, attempt: usize, max_resamples: usize) -> usize {
+    if !m.separable && attempt > max_resamples / 2 {
+        0
+    } else {
+        m.threshold
+    }
 }
 
 fn mode_index(m: Mode) -> usize {
@@ -225,6 +244,7 @@ impl<'a> Executor<'a> {
                     &via,
                 )?;
                 let targets = ik_targets(&tool, &seg.orientations.0)?;
+                let threshold = applied_threshold(m, attempt, self.max_resamples);
                 let solved = bounded_ik(
                     &mut solver,
                     &hardware,
@@ -232,7 +252,7 @@ impl<'a> Executor<'a> {
                     m,
                     &seg.q_start,
                     &seg.q_end,
-                    Some(m.threshold),
+                    Some(threshold),
                 )?;
                 let sn = solved.success_number;
                 if solved.gave_up {
@@ -243,7 +263,7 @@ impl<'a> Executor<'a> {
                     rep.ik_failures += 1;
                     continue;
                 };
-                if sn < m.threshold {
+                if sn < threshold {
                     rep.below_threshold += 1;
                     continue;
                 }
@@ -258,7 +278,7 @@ impl<'a> Executor<'a> {
                 rep.mode = Some(m.mode);
                 rep.via_point = Some([via.x, via.y, via.z]);
                 rep.feature_steps = m.n_feature;
-                rep.threshold = Some(m.threshold);
+                rep.threshold = Some(threshold);
                 rep.success_number = Some(sn);
                 rep.resamples = attempt;
                 accepted = Some((tool.times_s, q));

@@ -50,7 +50,8 @@ pub struct ExecutionSegment {
     pub via_point: Option<[f64; 3]>,
     /// Feature steps of the accepted mode.
     pub feature_steps: usize,
-    /// Its threshold.
+    /// The threshold the accepted attempt applied (the mode's own, or 0 for a non-separable
+    /// mode after half the resample budget).
     pub threshold: Option<usize>,
     /// The accepted attempt's success number.
     pub success_number: Option<usize>,
