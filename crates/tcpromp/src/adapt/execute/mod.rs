@@ -77,11 +77,16 @@ pub struct Executor<'a> {
 /// below it could pass), and after half the budget the cost of checking every attempt is
 /// smaller than that of failing the execution. Attempts in the first half, and every attempt
 /// of a separable mode, are as before.
-fn applied_threshold(m: &ModeRuntime, attempt: usize, max_resamples: usize) -> usize {
-    if !m.separable && attempt > max_resamples / 2 {
+fn applied_threshold(
+    threshold: usize,
+    separable: bool,
+    attempt: usize,
+    max_resamples: usize,
+) -> usize {
+    if !separable && attempt > max_resamples / 2 {
         0
     } else {
-        m.threshold
+        threshold
     }
 }
 
@@ -244,7 +249,8 @@ impl<'a> Executor<'a> {
                     &via,
                 )?;
                 let targets = ik_targets(&tool, &seg.orientations.0)?;
-                let threshold = applied_threshold(m, attempt, self.max_resamples);
+                let threshold =
+                    applied_threshold(m.threshold, m.separable, attempt, self.max_resamples);
                 let solved = bounded_ik(
                     &mut solver,
                     &hardware,

@@ -1,4 +1,4 @@
-//! Tests of the online stage's mode order.
+//! Tests of the online stage's mode order and applied threshold.
 
 use super::*;
 
@@ -23,4 +23,15 @@ fn efficient_order_keeps_the_previous_mode_then_the_widely_usable_then_the_cheap
     // Unknown cost (+∞) goes last among equals.
     let unknown = [(Mode::Left, f64::INFINITY), (Mode::Right, 4.0)];
     assert_eq!(efficient_order(&unknown, &[0, 1, 1], None), vec![1, 0]);
+}
+
+#[test]
+fn an_inseparable_threshold_is_dropped_only_after_half_the_budget() {
+    // Budget 100 resamples (attempts 0..=100): the mode's own threshold up to attempt 50.
+    assert_eq!(applied_threshold(6, false, 0, 100), 6);
+    assert_eq!(applied_threshold(6, false, 50, 100), 6);
+    assert_eq!(applied_threshold(6, false, 51, 100), 0);
+    assert_eq!(applied_threshold(6, false, 100, 100), 0);
+    // A separable threshold is never dropped.
+    assert_eq!(applied_threshold(6, true, 100, 100), 6);
 }
