@@ -29,7 +29,7 @@
 //! | file | what |
 //! |---|---|
 //! | `mod` | the problem, its build (IK set, ProMP, constraints, feature steps), the ground-truth check |
-//! | [`spec`](mod@spec) | scene configurations, templates, via-point sets, tool trajectories |
+//! | [`configuration`] | scene configurations, templates, via-point sets, tool trajectories |
 //! | [`boundary`] | the shared start and end configurations, widened when thin |
 
 use crate::Result;
@@ -47,9 +47,9 @@ use tcpromp::promp::{Basis, FitOptions, ProMp};
 use tcpromp::robot::{Chain, IkOptions, IkSolver, XARM7_HOME, xarm7_gripper};
 
 pub mod boundary;
-pub mod spec;
+pub mod configuration;
 
-pub use spec::{single_mode, spec, tool_trajectories};
+pub use configuration::{single_mode, spec, tool_trajectories};
 pub use tcpromp::adapt::{
     ABOVE_MARGIN_M, FINE_TUNE_EXTRA_M, FINE_TUNE_ROUNDS, TOOL_SPHERE_RADIUS_M,
 };

@@ -22,7 +22,7 @@ pub enum ModeChoice {
     /// [`MODE_BLOCK_ATTEMPTS`] attempts, in the order (1) the mode the previous segment
     /// executed, when it is usable here; (2) the others by how many segments can use them (more
     /// first: a mode every segment offers lets the whole movement keep one side), then by their
-    /// expected cost ([`ModePlan::expected_cost`], lower first). Via-points are
+    /// expected cost ([`ModePlan::expected_cost`](crate::adapt::plan::ModePlan::expected_cost), lower first). Via-points are
     /// still sampled from the mode's Gaussian, and the order wraps around until the resample
     /// budget is spent.
     #[default]

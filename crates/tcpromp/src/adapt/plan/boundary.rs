@@ -235,8 +235,8 @@ pub enum BoundaryPolicy {
 /// IK of a boundary pose: the warm-started solution when it is clear of every obstacle
 /// (whole-arm check) by at least the policy's clearance (0 for [`BoundaryPolicy::Near`],
 /// [`BOUNDARY_CLEARANCE_M`] for [`BoundaryPolicy::Wide`]); otherwise, of the warm-started
-/// solution, [`BOUNDARY_IK_CANDIDATES`] uniform and [`BOUNDARY_NEAR_CANDIDATES`] near seeded
-/// starts and the ends of null-space clearance ascents ([`ObstacleClearance::ascend`]) from the
+/// solution, `BOUNDARY_IK_CANDIDATES` (64) uniform and `BOUNDARY_NEAR_CANDIDATES` (32) near seeded
+/// starts and the ends of null-space clearance ascents (`ObstacleClearance::ascend`) from the
 /// warm-started solution, the thin clear ones nearest to the warm start and the least-colliding
 /// ones: the clear solution nearest to the warm start among those with at least the policy's
 /// clearance, else the one with the largest clearance. The ascents run only when no solution
