@@ -17,291 +17,32 @@
 //! as soon as its success number can no longer reach the threshold. The mode of an attempt is
 //! chosen by [`ModeChoice`] (default: keep the previous segment's mode, cheapest first). An
 //! attempt whose success number reaches the threshold goes through the ground-truth check; a
-//! rejection there counts as a resample and as a false accept of the threshold. The joined
+//! rejection there counts as a resample and as a false accept of the threshold. A mode whose
+//! threshold did not separate the sweep applies threshold 0 once more than half of the resample
+//! budget is spent (`applied_threshold`: the check alone decides). The joined
 //! trajectory is checked densely end to end before it is returned as a success.
 
 use super::fine_tune::tool_trajectory;
 use super::ik::{SegmentScene, ik_targets};
-use super::plan::{AdaptScene, ModePlan, Plan};
-use crate::check::{CheckReport, CheckScene, CheckSettings, check_trajectory};
+use super::plan::{AdaptScene, Plan};
+use crate::check::{CheckScene, CheckSettings, check_trajectory};
 use crate::demo::Mode;
-use crate::generalize::Template;
 use crate::geometry::Cylinder;
-use crate::robot::{Chain, IkOptions, IkSolver, IkTarget};
+use crate::robot::{Chain, IkOptions, IkSolver};
 use crate::trajectory::JointTrajectory;
 use crate::{Error, Result};
 use nalgebra::{DMatrix, Isometry3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
-use serde::Serialize;
 use std::time::Instant;
 
-/// A usable mode, ready for execution.
-pub(crate) struct ModeRuntime {
-    pub(crate) mode: Mode,
-    template: Option<Template>,
-    via_step: usize,
-    mean: Vector3<f64>,
-    std: Vector3<f64>,
-    bands: Vec<Vec<(f64, f64)>>,
-    initial: Vec<Vec<f64>>,
-    feature: Vec<bool>,
-    /// Per step t: feature steps among the inner steps t..T−1 (what bounded IK can still add).
-    feature_ahead: Vec<usize>,
-    threshold: usize,
-    n_feature: usize,
-    /// The plan's expected 1/η of the mode ([`ModePlan::expected_cost`]; +∞ when unknown).
-    cost: f64,
-}
+mod bounded;
+mod records;
 
-impl ModeRuntime {
-    /// The runtime form of a (non-excluded) mode plan.
-    pub(crate) fn new(m: &ModePlan, n_dofs: usize) -> Result<Self> {
-        let n = m.times_s.len();
-        let template = if m.template_positions.is_empty() {
-            None
-        } else {
-            Some(Template::from_trajectory(&m.template()?)?)
-        };
-        let mut feature = vec![false; n];
-        for &t in &m.feature_steps {
-            if t < n {
-                feature[t] = true;
-            }
-        }
-        let mut feature_ahead = vec![0; n + 1];
-        for t in (1..n.saturating_sub(1)).rev() {
-            feature_ahead[t] = feature_ahead[t + 1] + usize::from(feature[t]);
-        }
-        if m.bounds.iter().any(|b| b.len() != n_dofs) {
-            return Err(Error::invalid("plan bounds", "rows need n_dofs bands"));
-        }
-        let v = |a: [f64; 3]| Vector3::new(a[0], a[1], a[2]);
-        Ok(ModeRuntime {
-            mode: m.mode,
-            template,
-            via_step: m.via_step,
-            mean: v(m.via_mean),
-            std: v(m.via_std),
-            bands: m
-                .bounds
-                .iter()
-                .map(|r| r.iter().map(|b| (b[0], b[1])).collect())
-                .collect(),
-            initial: m.initial_q.clone(),
-            feature,
-            feature_ahead,
-            threshold: m.threshold,
-            n_feature: m.feature_steps.len(),
-            cost: m.expected_cost.unwrap_or(f64::INFINITY),
-        })
-    }
-}
-
-/// Iteration budget of one online bounded IK solve (and of its hardware-limit fallback). A
-/// warm-started solve that converges needs 1–3 iterations (three_obstacles, 100 executions:
-/// 7 844 of 7 847 converged banded solves within 8, the slowest 16), while one that cannot
-/// converge within the band spends 5–57 before it stalls, 85 % of all online IK iterations. The
-/// offline sweep keeps the full budget of 200, so an online success number is at most the
-/// sweep's for the same via-point (the threshold stays conservative).
-pub const ONLINE_IK_ITERATIONS: usize = 10;
-
-/// Share of the previous step's offset from its initial value that the next step's IK guess
-/// keeps (the bounded IK of every online attempt and of the sweep; module documentation).
-pub const CONTINUITY_DECAY: f64 = 0.8;
-
-/// The outcome of [`bounded_ik`].
-pub(crate) struct BoundedIk {
-    /// Feature steps whose bounded IK converged (counted up to where the solve stopped).
-    pub(crate) success_number: usize,
-    /// The T × n_dofs solution; `None` when some step has no solution even within the hardware
-    /// limits, or when the solve gave up.
-    pub(crate) q: Option<DMatrix<f64>>,
-    /// The solve stopped early: even if every feature step still ahead converged, the success
-    /// number would stay below the `give_up_below` threshold.
-    pub(crate) gave_up: bool,
-}
-
-/// Bounded IK of one tool trajectory with a mode's bands and initial values; the first and last
-/// rows are `q_start` and `q_end`. With `give_up_below = Some(threshold)` the solve stops as
-/// soon as the success number can no longer reach `threshold` (the online stage rejects such
-/// an attempt whatever its remaining steps give, so its outcome is the same); the offline sweep
-/// passes `None` and always solves every step.
-pub(crate) fn bounded_ik(
-    solver: &mut IkSolver<'_>,
-    hardware: &[(f64, f64)],
-    targets: &[IkTarget],
-    mode: &ModeRuntime,
-    q_start: &[f64],
-    q_end: &[f64],
-    give_up_below: Option<usize>,
-) -> Result<BoundedIk> {
-    let n = targets.len();
-    let n_dofs = q_start.len();
-    if mode.bands.len() != n || mode.initial.len() != n || mode.feature_ahead.len() != n + 1 {
-        return Err(Error::DimensionMismatch {
-            what: "plan bands (steps)".into(),
-            expected: n,
-            found: mode.bands.len(),
-        });
-    }
-    let within = |t: usize, qv: &[f64]| {
-        mode.bands[t]
-            .iter()
-            .zip(qv)
-            .all(|(&(lo, hi), &v)| v >= lo - 1e-12 && v <= hi + 1e-12)
-    };
-    let mut success = 0;
-    for (t, pinned) in [(0, q_start), (n - 1, q_end)] {
-        if mode.feature[t] && within(t, pinned) {
-            success += 1;
-        }
-    }
-    let out_of_reach = |success: usize, t: usize| {
-        give_up_below.is_some_and(|tau| success + mode.feature_ahead[t] < tau)
-    };
-    let gave_up = |success_number| BoundedIk {
-        success_number,
-        q: None,
-        gave_up: true,
-    };
-    if out_of_reach(success, 1) {
-        return Ok(gave_up(success));
-    }
-    let mut q = DMatrix::zeros(n, n_dofs);
-    q.row_mut(0).copy_from_slice(q_start);
-    q.row_mut(n - 1).copy_from_slice(q_end);
-    let mut prev = q_start.to_vec();
-    let mut guess = vec![0.0; n_dofs];
-    for (t, target) in targets.iter().enumerate().take(n - 1).skip(1) {
-        solver.set_bounds(&mode.bands[t])?;
-        // The initial value q⁰_t plus the previous step's offset from q⁰_{t−1}, shrunk by
-        // CONTINUITY_DECAY: the solution stays on the previous step's side of the null space
-        // (no jump where the pinned boundary configuration is not the plan's q⁰), and the
-        // offset fades towards the plan's initial values along the segment.
-        for k in 0..n_dofs {
-            let offset = prev[k] - mode.initial[t - 1][k];
-            guess[k] = mode.initial[t][k] + CONTINUITY_DECAY * offset;
-        }
-        let r = solver.solve(target, &guess)?;
-        let r = if r.converged() {
-            if mode.feature[t] {
-                success += 1;
-            }
-            r
-        } else {
-            if out_of_reach(success, t + 1) {
-                return Ok(gave_up(success));
-            }
-            solver.set_bounds(hardware)?;
-            let r = solver.solve(target, &prev)?;
-            if !r.converged() {
-                return Ok(BoundedIk {
-                    success_number: success,
-                    q: None,
-                    gave_up: false,
-                });
-            }
-            r
-        };
-        q.row_mut(t).copy_from_slice(&r.q);
-        prev.copy_from_slice(&r.q);
-    }
-    Ok(BoundedIk {
-        success_number: success,
-        q: Some(q),
-        gave_up: false,
-    })
-}
-
-/// How the online stage picks the mode of each attempt.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ModeChoice {
-    /// The paper's reading: every attempt samples a non-excluded mode uniformly, independently
-    /// per segment.
-    Uniform,
-    /// Mode consistency and cost (default): the modes of a segment are tried in blocks of
-    /// [`MODE_BLOCK_ATTEMPTS`] attempts, in the order (1) the mode the previous segment
-    /// executed, when it is usable here; (2) the others by how many segments can use them (more
-    /// first: a mode every segment offers lets the whole movement keep one side), then by their
-    /// expected cost ([`ModePlan::expected_cost`], lower first). Via-points are
-    /// still sampled from the mode's Gaussian, and the order wraps around until the resample
-    /// budget is spent.
-    #[default]
-    Efficient,
-}
-
-/// Attempts given to one mode in a row under [`ModeChoice::Efficient`] before the next mode.
-pub const MODE_BLOCK_ATTEMPTS: usize = 8;
-
-/// A mode excluded from a segment, with its reason.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Exclusion {
-    /// The mode.
-    pub mode: Mode,
-    /// Why.
-    pub reason: String,
-}
-
-/// How one segment of one execution went.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ExecutionSegment {
-    /// The accepted mode (`None`: no attempt was accepted).
-    pub mode: Option<Mode>,
-    /// The accepted sampled via-point (m).
-    pub via_point: Option<[f64; 3]>,
-    /// Feature steps of the accepted mode.
-    pub feature_steps: usize,
-    /// Its threshold.
-    pub threshold: Option<usize>,
-    /// The accepted attempt's success number.
-    pub success_number: Option<usize>,
-    /// Attempts before the accepted one (all attempts when none was accepted).
-    pub resamples: usize,
-    /// Attempts below the threshold (including those whose IK stopped as soon as the threshold
-    /// was out of reach, before a step without any joint solution could be met).
-    pub below_threshold: usize,
-    /// Attempts with no joint solution at some step.
-    pub ik_failures: usize,
-    /// Attempts that reached the threshold.
-    pub threshold_accepts: usize,
-    /// Of those, the ones the ground-truth check rejected.
-    pub threshold_false_accepts: usize,
-    /// Modes the plan excludes for this segment.
-    pub excluded_modes: Vec<Exclusion>,
-}
-
-/// One execution: the joined trajectory, its check, and how each segment went.
-#[derive(Debug, Clone, Serialize)]
-pub struct Execution {
-    /// True only when every segment was accepted and the joined trajectory passed the dense
-    /// ground-truth check.
-    pub success: bool,
-    /// Why not, when not.
-    pub reason: Option<String>,
-    /// Per segment.
-    pub segments: Vec<ExecutionSegment>,
-    /// The joined joint trajectory (present when every segment was accepted).
-    #[serde(skip)]
-    pub trajectory: Option<JointTrajectory>,
-    /// The ground-truth check of the joined trajectory.
-    pub check: Option<CheckReport>,
-    /// Smallest obstacle clearance of the joined trajectory on the dense check (m).
-    pub min_clearance_m: Option<f64>,
-    /// Online time without the ground-truth checks (s).
-    pub online_s: f64,
-    /// Time of the ground-truth checks (s): per accepted attempt and the final one.
-    pub check_s: f64,
-    /// Time of the final dense check of the joined trajectory alone (s; 0 when no trajectory
-    /// was joined).
-    pub final_check_s: f64,
-    /// Attempts that reached the threshold (all segments).
-    pub threshold_accepts: usize,
-    /// Of those, the ones the ground-truth check rejected.
-    pub threshold_false_accepts: usize,
-}
+pub use bounded::{CONTINUITY_DECAY, ONLINE_IK_ITERATIONS};
+pub(crate) use bounded::{ModeRuntime, bounded_ik};
+pub use records::{Exclusion, Execution, ExecutionSegment, MODE_BLOCK_ATTEMPTS, ModeChoice};
 
 struct SegmentRuntime {
     start: Vector3<f64>,
@@ -325,6 +66,28 @@ pub struct Executor<'a> {
     pub mode_choice: ModeChoice,
     /// Per mode (above, left, right): in how many segments it is usable.
     usable_in: [usize; 3],
+}
+
+/// The threshold an attempt applies: the mode's own, except for a mode whose threshold did not
+/// separate the sweep's successes from its failures once more than half of the resample budget
+/// is spent without an accepted attempt: then 0, and the ground-truth check alone decides. A
+/// threshold that the sweep could not separate is a poor predictor on a marginal mode (seed 7,
+/// hazardous configuration 3, segment 1: one of 64 swept via-points passed the check, at
+/// success number 6; every online attempt that reached 6 failed the check, while attempts
+/// below it could pass), and after half the budget the cost of checking every attempt is
+/// smaller than that of failing the execution. Attempts in the first half, and every attempt
+/// of a separable mode, are as before.
+fn applied_threshold(
+    threshold: usize,
+    separable: bool,
+    attempt: usize,
+    max_resamples: usize,
+) -> usize {
+    if !separable && attempt > max_resamples / 2 {
+        0
+    } else {
+        threshold
+    }
 }
 
 fn mode_index(m: Mode) -> usize {
@@ -486,6 +249,8 @@ impl<'a> Executor<'a> {
                     &via,
                 )?;
                 let targets = ik_targets(&tool, &seg.orientations.0)?;
+                let threshold =
+                    applied_threshold(m.threshold, m.separable, attempt, self.max_resamples);
                 let solved = bounded_ik(
                     &mut solver,
                     &hardware,
@@ -493,7 +258,7 @@ impl<'a> Executor<'a> {
                     m,
                     &seg.q_start,
                     &seg.q_end,
-                    Some(m.threshold),
+                    Some(threshold),
                 )?;
                 let sn = solved.success_number;
                 if solved.gave_up {
@@ -504,7 +269,7 @@ impl<'a> Executor<'a> {
                     rep.ik_failures += 1;
                     continue;
                 };
-                if sn < m.threshold {
+                if sn < threshold {
                     rep.below_threshold += 1;
                     continue;
                 }
@@ -519,7 +284,7 @@ impl<'a> Executor<'a> {
                 rep.mode = Some(m.mode);
                 rep.via_point = Some([via.x, via.y, via.z]);
                 rep.feature_steps = m.n_feature;
-                rep.threshold = Some(m.threshold);
+                rep.threshold = Some(threshold);
                 rep.success_number = Some(sn);
                 rep.resamples = attempt;
                 accepted = Some((tool.times_s, q));
