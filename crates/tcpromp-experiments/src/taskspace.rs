@@ -1,6 +1,7 @@
 //! `experiment taskspace`: seeded instances of ref. \[22\]'s 2-D obstacle environment (Frank et
 //! al. 2021) and the comparison of Algorithm 1 with ref. \[22\] on them, in its default setting
-//! (with the joint-range constraint μ⁰ ± 2σ⁰ both methods carry) and its official one (without).
+//! (with the joint-range constraint μ⁰ ± 2σ⁰ both methods carry) and its official one (without,
+//! and with the official code's unscented transform, `CpOptions::official_code`).
 //!
 //! The environment (issue 10 item 2): 101 steps, 10 normalised Gaussian basis functions per
 //! dimension (centres i/9, width 1/9, as `problems/make_problems.py`), a prior N(μ_w, 0.8 I)
@@ -262,7 +263,8 @@ pub fn compare(
     let ref22 = cpromp::task_space::run(&with_range, &CpOptions::default(), n_samples, seed)?;
     let mut official = problem.clone();
     official.range_constraints = false;
-    let ref22_off = cpromp::task_space::run(&official, &CpOptions::default(), n_samples, seed)?;
+    let ref22_off =
+        cpromp::task_space::run(&official, &CpOptions::official_code(), n_samples, seed)?;
     let mut rows = [
         Row::of(instance, "ours", &ours),
         Row::of(instance, "ref22", &ref22),
@@ -271,8 +273,8 @@ pub fn compare(
     let mut times: [Vec<f64>; 3] = rows.clone().map(|r| vec![r.time_s]);
     for _ in 1..time_repeats.max(1) {
         times[0].push(problem.solve_ours(&opts)?.time_s);
-        times[1].push(time_ref22(&with_range)?);
-        times[2].push(time_ref22(&official)?);
+        times[1].push(time_ref22(&with_range, &CpOptions::default())?);
+        times[2].push(time_ref22(&official, &CpOptions::official_code())?);
     }
     for (row, t) in rows.iter_mut().zip(&mut times) {
         t.sort_by(f64::total_cmp);
@@ -283,7 +285,7 @@ pub fn compare(
 
 /// The timed region of `cpromp::task_space::run` (constraint sets and the optimisation, no
 /// sampling) once more, for the repeated timings of [`compare`].
-fn time_ref22(problem: &TaskSpaceProblem) -> Result<f64> {
+fn time_ref22(problem: &TaskSpaceProblem, opts: &CpOptions) -> Result<f64> {
     let start = std::time::Instant::now();
     let sets = cpromp::task_space::step_constraints(problem);
     let noise = vec![0.0; problem.n_dims()];
@@ -297,7 +299,7 @@ fn time_ref22(problem: &TaskSpaceProblem) -> Result<f64> {
             .map(|s| s as &dyn cpromp::UtConstraints)
             .collect(),
     };
-    cpromp::optimize(&cp, &CpOptions::default())?;
+    cpromp::optimize(&cp, opts)?;
     Ok(start.elapsed().as_secs_f64())
 }
 

@@ -2,7 +2,7 @@
 //! Σ λ g through the unscented transform of every step's marginal (the fast path of [`super`]'s
 //! header; `reference.rs` is its oracle).
 
-use super::unscented::{UtWeights, g_of_moments};
+use super::unscented::{MarginalRoot, UtWeights, g_of_moments};
 use super::{CpOptions, CpProblem, UtConstraints, UtKind, prior, validate};
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
@@ -43,8 +43,7 @@ impl StepInfo {
 /// The loss of ref. \[22\] over x = (m, packed L) for fixed multipliers.
 pub(super) struct Loss<'a> {
     pub(super) problem: &'a CpProblem<'a>,
-    /// The options (read again only by the reference path).
-    #[cfg_attr(not(any(test, feature = "oracle")), allow(dead_code))]
+    /// The options (the UT scheme; the reference path reads them all).
     pub(super) opts: &'a CpOptions,
     pub(super) lambda: &'a [Vec<f64>],
     /// V⁰⁻¹ and ln det V⁰.
@@ -90,7 +89,8 @@ impl<'a> Loss<'a> {
             log_det0,
             n_w,
             info: problem.steps.iter().map(|c| StepInfo::new(*c)).collect(),
-            weights: kappas.map(|k| UtWeights::new(d, opts.ut_alpha, opts.ut_beta, k)),
+            weights: kappas
+                .map(|k| UtWeights::new(d, opts.ut_alpha, opts.ut_beta, k, opts.ut_scheme)),
             pool: std::sync::Mutex::new(Vec::new()),
         }
     }
@@ -265,23 +265,12 @@ impl<'a> Loss<'a> {
             }
             sigma[(k, k)] += self.problem.noise_var[k];
         }
-        let s = sigma.cholesky()?.l();
-        let out = self.step(t, &mu, &s, &self.lambda[t], with_gradient);
+        let root = MarginalRoot::new(&sigma, self.opts.ut_scheme)?;
+        let out = self.step(t, &mu, &root.s, &self.lambda[t], with_gradient);
         if !with_gradient {
             return Some((out, None));
         }
-        // Cholesky backward: Σ̄ = S⁻ᵀ Φ(Sᵀ S̄) S⁻¹, Φ = lower triangle with half diagonal.
-        let mut p = s.transpose() * &out.d_s;
-        for i in 0..d {
-            for j in (i + 1)..d {
-                p[(i, j)] = 0.0;
-            }
-            p[(i, i)] *= 0.5;
-        }
-        let s_inv = s
-            .solve_lower_triangular(&DMatrix::identity(d, d))
-            .unwrap_or_else(|| DMatrix::zeros(d, d));
-        let sig_bar = s_inv.transpose() * p * &s_inv;
+        let sig_bar = root.backward(&out.d_s);
         let sym = (&sig_bar + sig_bar.transpose()) * 0.5;
         // Σ = A Aᵀ: ∂/∂A = 2 Σ̄_sym A, i.e. column k of (∂/∂A)ᵀ = 2 Σ_l Aᵀ[:, l] Σ̄_lk, of which
         // only the first (k+1)·K entries are kept (the rest meet L's zero upper triangle).

@@ -7,9 +7,12 @@
 //! KL(N(m, V) ‖ N(m⁰, V⁰)) + Σ_t Σ_c λ_ct g_ct(m, L), minimised by L-BFGS (≤ 500 iterations),
 //! then λ_ct ← λ_ct · exp(lr · g_ct), for at most 10 rounds (λ⁰ = 20, lr = 1). Each step's marginal
 //! N(Ψ_t m, Ψ_t V Ψ_tᵀ + Σ_n) passes through the constraint's map by the unscented transform
-//! (2n+1 sigma points, α = 0.1, β = 2, κ = −1; κ = 0 for distances). Gradients are analytic,
-//! through the UT, the Cholesky factor of each marginal (Murray 2016's backward rule) and the
-//! Gamma/normal CDFs; they are checked against central differences in the tests.
+//! (2n+1 sigma points, α = 0.1, β = 2, κ = −1; κ = 0 for distances), by default the textbook
+//! scaled UT over each marginal's Cholesky factor; [`CpOptions::official_code`] instead places
+//! and weighs the points as the official code does ([`UtScheme`]). Gradients are analytic,
+//! through the UT, the square root of each marginal (Murray 2016's backward rule for the
+//! Cholesky factor; the Sylvester equation for the symmetric root) and the Gamma/normal CDFs;
+//! they are checked against central differences in the tests.
 //!
 //! One loss evaluation, as computed (the first, straightforward path is kept in `reference.rs`
 //! as the tests' oracle; both give the same loss and gradient up to rounding): every sigma point
@@ -93,6 +96,46 @@ pub trait UtConstraints: Sync {
     }
 }
 
+/// How the unscented transform places and weighs its 2n+1 sigma points (module table of
+/// `unscented.rs`). Both reproduce the mean and covariance of a linear map exactly; for the
+/// squared distances of repellers and waypoints they give different variances, hence different
+/// Gamma fits, constraint values and optima.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum UtScheme {
+    /// The scaled UT as usually written (Wan and van der Merwe):
+    /// λ_ut = α²(n + κ) − n, points along the Cholesky factor's columns. With α = 0.1, κ = 0,
+    /// n = 2 the points sit at ±0.14 σ with weights 25 and −99 at the centre.
+    #[default]
+    Textbook,
+    /// What ref. \[22\]'s published code computes (`opt_pmp_utils/unscented_transform.py`,
+    /// commit 410a915): λ_ut = (α² + κ)·n and points along the columns of the symmetric
+    /// square root (`tf.linalg.sqrtm`). With α = 0.1, κ = 0, n = 2 the points sit at
+    /// ±1.42 σ with positive weights; for walls (κ = −1) its weights are the textbook ones at
+    /// κ = 0.
+    OfficialCode,
+}
+
+/// When ref. \[22\]'s rounds (L-BFGS, then the multiplier update) stop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum CpStopRule {
+    /// After the first round whose constraint values g_ct are all ≤ 0, or after
+    /// [`CpOptions::max_rounds`] rounds.
+    #[default]
+    AllFeasible,
+    /// As the official code's `CProMP.fit`: after a round whose L-BFGS converged, when the
+    /// multiplier update raised the loss by less than [`OFFICIAL_F_IMPROVED_TOL`]
+    /// (Σ (λ′ − λ) g) and Σ λ′ g < [`OFFICIAL_CONST_TOL`]; otherwise after
+    /// [`CpOptions::max_rounds`] rounds. Feasible steps lower λ by e^g, which raises the loss by
+    /// ≈ λ g² each: with obstacles alone (α_c = 10⁻³) that is ~10⁻⁵ per step and the first
+    /// round ends it; walls and waypoints (α_c = 0.05) add ~0.05 per step, and every round runs.
+    OfficialCode,
+}
+
+/// The official code's `f_improved_tolerance` (`2d_env_vipmp_obsAv.py`).
+pub const OFFICIAL_F_IMPROVED_TOL: f64 = 1e-2;
+/// The official code's `const_tolerance` (`CProMP.fit`'s default).
+pub const OFFICIAL_CONST_TOL: f64 = 1e-6;
+
 /// Settings of ref. \[22\]'s optimisation (its published defaults).
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct CpOptions {
@@ -115,6 +158,29 @@ pub struct CpOptions {
     pub ut_kappa: f64,
     /// UT κ for distances (0).
     pub ut_kappa_distance: f64,
+    /// Sigma-point placement and weights ([`UtScheme::Textbook`]).
+    #[serde(default)]
+    pub ut_scheme: UtScheme,
+    /// When the rounds stop ([`CpStopRule::AllFeasible`]).
+    #[serde(default)]
+    pub stop: CpStopRule,
+}
+
+impl CpOptions {
+    /// Ref. \[22\] as its published code runs it (`quant_experiment/2d_env_vipmp_obsAv.py` on
+    /// `opt_pmp_utils/cpmp.py`): the defaults (λ⁰ = 20, lr = 1, ≤ 500 L-BFGS iterations a
+    /// round) with the code's unscented transform ([`UtScheme::OfficialCode`]). Used with the range constraint dropped (`--no-range`),
+    /// the setting that matches the official code's optimum (`problems/official_comparison.md`).
+    /// Its loop runs up to 11 rounds (`lam_iters > max_iters` is tested after the 10th update)
+    /// and stops by [`CpStopRule::OfficialCode`].
+    pub fn official_code() -> Self {
+        Self {
+            max_rounds: 11,
+            ut_scheme: UtScheme::OfficialCode,
+            stop: CpStopRule::OfficialCode,
+            ..Self::default()
+        }
+    }
 }
 
 impl Default for CpOptions {
@@ -133,6 +199,8 @@ impl Default for CpOptions {
             ut_beta: 2.0,
             ut_kappa: -1.0,
             ut_kappa_distance: 0.0,
+            ut_scheme: UtScheme::Textbook,
+            stop: CpStopRule::AllFeasible,
         }
     }
 }

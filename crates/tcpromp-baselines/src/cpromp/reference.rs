@@ -5,13 +5,14 @@
 
 use super::UtKind;
 use super::loss::{Loss, StepOut};
-use super::unscented::{UtWeights, g_of_moments};
+use super::unscented::{MarginalRoot, UtWeights, g_of_moments};
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use tcpromp::optimize::refit::{pack_cholesky_gradient, unpack_cholesky};
 
-/// A step's UT result with its A_t = Ψ_t L and S_t = chol Σ_t (None: Σ_t not positive definite).
-type StepWork = (StepOut, DMatrix<f64>, DMatrix<f64>);
+/// A step's UT result with its A_t = Ψ_t L and the root S_t of Σ_t (None: Σ_t not positive
+/// definite).
+type StepWork = (StepOut, DMatrix<f64>, MarginalRoot);
 
 impl Loss<'_> {
     /// Marginal of step t: μ_t, A_t = Ψ_t L (d × n_w), Σ_t = A Aᵀ + Σ_n.
@@ -66,7 +67,13 @@ impl Loss<'_> {
                 UtKind::Wall => self.opts.ut_kappa,
                 _ => self.opts.ut_kappa_distance,
             };
-            let w = UtWeights::new(d, self.opts.ut_alpha, self.opts.ut_beta, kappa);
+            let w = UtWeights::new(
+                d,
+                self.opts.ut_alpha,
+                self.opts.ut_beta,
+                kappa,
+                self.opts.ut_scheme,
+            );
             for i in 0..n_pts {
                 x.copy_from(mu);
                 if i > 0 {
@@ -127,9 +134,9 @@ impl Loss<'_> {
             .into_par_iter()
             .map(|t| {
                 let (mu, a, sigma) = self.marginal_reference(t, &m, &l);
-                let s = sigma.cholesky()?.l();
-                let out = self.step_reference(t, &mu, &s, &self.lambda[t], with_gradient);
-                Some((out, a, s))
+                let root = MarginalRoot::new(&sigma, self.opts.ut_scheme)?;
+                let out = self.step_reference(t, &mu, &root.s, &self.lambda[t], with_gradient);
+                Some((out, a, root))
             })
             .collect();
         let mut loss = kl;
@@ -151,25 +158,13 @@ impl Loss<'_> {
                 g_l[(i, i)] -= 1.0 / l[(i, i)];
             }
             for (t, o) in outs.into_iter().enumerate() {
-                let (out, a, s) = o.expect("checked above");
+                let (out, a, root) = o.expect("checked above");
                 let phi = self.problem.basis.row(t);
                 for k in 0..d {
                     let mut rows = g_m.rows_mut(k * k_b, k_b);
                     rows.axpy(out.d_mu[k], &phi.transpose(), 1.0);
                 }
-                // Cholesky backward: Σ̄ = S⁻ᵀ Φ(Sᵀ S̄) S⁻¹, Φ = lower triangle with half diagonal.
-                let mut p = s.transpose() * &out.d_s;
-                for i in 0..d {
-                    for j in (i + 1)..d {
-                        p[(i, j)] = 0.0;
-                    }
-                    p[(i, i)] *= 0.5;
-                }
-                let s_inv = s
-                    .clone()
-                    .solve_lower_triangular(&DMatrix::identity(d, d))
-                    .unwrap_or_else(|| DMatrix::zeros(d, d));
-                let sig_bar = s_inv.transpose() * p * &s_inv;
+                let sig_bar = root.backward(&out.d_s);
                 let sym = (&sig_bar + sig_bar.transpose()) * 0.5;
                 // Σ = A Aᵀ: ∂/∂A = 2 Σ̄_sym A; A = Ψ_t L: ∂/∂L[block k] += φᵀ (∂/∂A)[k, :]
                 let g_a = sym * &a * 2.0;

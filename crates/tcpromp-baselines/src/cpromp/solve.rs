@@ -2,10 +2,13 @@
 //! multiplicative multiplier update, for at most the configured rounds.
 
 use super::loss::Loss;
-use super::{CpOptions, CpProblem, CpResult, CpStatus, prior, validate};
+use super::{
+    CpOptions, CpProblem, CpResult, CpStatus, CpStopRule, OFFICIAL_CONST_TOL,
+    OFFICIAL_F_IMPROVED_TOL, prior, validate,
+};
 use nalgebra::{DMatrix, DVector};
 use tcpromp::optimize::kl::kl_gaussian;
-use tcpromp::optimize::lbfgs;
+use tcpromp::optimize::lbfgs::{self, LbfgsStatus};
 use tcpromp::optimize::refit::{pack_cholesky, unpack_cholesky};
 
 /// Runs ref. \[22\]'s constrained-ProMP optimisation from the initial ProMP.
@@ -44,13 +47,31 @@ pub fn optimize(problem: &CpProblem<'_>, opts: &CpOptions) -> crate::Result<CpRe
         let (_, gs) = loss.evaluate(&x, None);
         evaluations += 1;
         g = gs;
+        // The loss's rise by the update, Σ (λ′ − λ) g, and Σ λ′ g (the official stop rule).
+        let (mut rise, mut weighted) = (0.0, 0.0);
         for (lt, gt) in lambda.iter_mut().zip(&g) {
             for (l, gv) in lt.iter_mut().zip(gt) {
-                *l *= (opts.lr * gv).exp();
+                let new = *l * (opts.lr * gv).exp();
+                rise += (new - *l) * gv;
+                weighted += new * gv;
+                *l = new;
             }
         }
-        if g.iter().flatten().all(|v| *v <= 0.0) {
-            status = CpStatus::Feasible;
+        let feasible = g.iter().flatten().all(|v| *v <= 0.0);
+        status = if feasible {
+            CpStatus::Feasible
+        } else {
+            CpStatus::Infeasible
+        };
+        let stop = match opts.stop {
+            CpStopRule::AllFeasible => feasible,
+            CpStopRule::OfficialCode => {
+                res.status == LbfgsStatus::Converged
+                    && rise < OFFICIAL_F_IMPROVED_TOL
+                    && weighted < OFFICIAL_CONST_TOL
+            }
+        };
+        if stop {
             break;
         }
     }

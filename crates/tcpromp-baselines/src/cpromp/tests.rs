@@ -2,7 +2,7 @@
 //! against `reference.rs`, and the optimiser on small problems.
 
 use super::loss::Loss;
-use super::unscented::UtWeights;
+use super::unscented::{MarginalRoot, UtWeights};
 use super::*;
 use tcpromp::optimize::lbfgs::Objective;
 use tcpromp::optimize::refit::pack_cholesky;
@@ -68,39 +68,42 @@ fn loss_gradient_matches_central_differences() {
         noise_var: &[1e-3, 2e-3],
         steps,
     };
-    let opts = CpOptions::default();
-    let lambda: Vec<Vec<f64>> = (0..5).map(|t| vec![20.0 + t as f64, 3.0, 7.0]).collect();
-    let chol0 = v0.clone().cholesky().unwrap();
-    let loss = Loss::new(
-        &problem,
-        &opts,
-        &lambda,
-        chol0.inverse(),
-        2.0 * chol0.l().diagonal().iter().map(|v| v.ln()).sum::<f64>(),
-    );
-    let mut l = chol0.l() * 0.8;
-    l[(3, 1)] += 0.1;
-    let x: Vec<f64> = m0
-        .iter()
-        .map(|v| v + 0.05)
-        .chain(pack_cholesky(&l))
-        .collect();
-    let mut g = vec![0.0; x.len()];
-    loss.value_and_gradient(&x, &mut g);
-    let mut tmp = vec![0.0; x.len()];
-    let h = 1e-6;
-    for i in 0..x.len() {
-        let mut xp = x.clone();
-        xp[i] += h;
-        let fp = loss.value_and_gradient(&xp, &mut tmp);
-        xp[i] -= 2.0 * h;
-        let fm = loss.value_and_gradient(&xp, &mut tmp);
-        let fd = (fp - fm) / (2.0 * h);
-        assert!(
-            (fd - g[i]).abs() < 1e-5 * (1.0 + g[i].abs()),
-            "x_{i}: {} vs {fd}",
-            g[i]
+    // The textbook UT over Cholesky factors, and the official code's over symmetric roots.
+    for opts in [CpOptions::default(), CpOptions::official_code()] {
+        let lambda: Vec<Vec<f64>> = (0..5).map(|t| vec![20.0 + t as f64, 3.0, 7.0]).collect();
+        let chol0 = v0.clone().cholesky().unwrap();
+        let loss = Loss::new(
+            &problem,
+            &opts,
+            &lambda,
+            chol0.inverse(),
+            2.0 * chol0.l().diagonal().iter().map(|v| v.ln()).sum::<f64>(),
         );
+        let mut l = chol0.l() * 0.8;
+        l[(3, 1)] += 0.1;
+        let x: Vec<f64> = m0
+            .iter()
+            .map(|v| v + 0.05)
+            .chain(pack_cholesky(&l))
+            .collect();
+        let mut g = vec![0.0; x.len()];
+        loss.value_and_gradient(&x, &mut g);
+        let mut tmp = vec![0.0; x.len()];
+        let h = 1e-6;
+        for i in 0..x.len() {
+            let mut xp = x.clone();
+            xp[i] += h;
+            let fp = loss.value_and_gradient(&xp, &mut tmp);
+            xp[i] -= 2.0 * h;
+            let fm = loss.value_and_gradient(&xp, &mut tmp);
+            let fd = (fp - fm) / (2.0 * h);
+            assert!(
+                (fd - g[i]).abs() < 1e-5 * (1.0 + g[i].abs()),
+                "{:?} x_{i}: {} vs {fd}",
+                opts.ut_scheme,
+                g[i]
+            );
+        }
     }
 }
 
@@ -223,11 +226,127 @@ fn fast_loss_matches_the_reference_path() {
 
 #[test]
 fn ut_weights_sum_to_one_and_reproduce_a_linear_map() {
-    for (n, kappa) in [(2, -1.0), (2, 0.0), (7, -1.0)] {
-        let w = UtWeights::new(n, 0.1, 2.0, kappa);
-        let total = w.wm0 + 2.0 * n as f64 * w.wi;
-        assert!((total - 1.0).abs() < 1e-9, "n {n}: {total}");
-        // Variance of a linear map y = x_0 with S = I: Σ W_c (±spread)² = 2 W_i spread² = 1.
-        assert!((2.0 * w.wi * w.spread * w.spread - 1.0).abs() < 1e-9);
+    for scheme in [UtScheme::Textbook, UtScheme::OfficialCode] {
+        for (n, kappa) in [(2, -1.0), (2, 0.0), (7, -1.0)] {
+            let w = UtWeights::new(n, 0.1, 2.0, kappa, scheme);
+            let total = w.wm0 + 2.0 * n as f64 * w.wi;
+            assert!((total - 1.0).abs() < 1e-9, "{scheme:?} n {n}: {total}");
+            // Variance of a linear map y = x_0 with S = I: Σ W_c (±spread)² = 2 W_i spread² = 1.
+            assert!((2.0 * w.wi * w.spread * w.spread - 1.0).abs() < 1e-9);
+        }
     }
+    // The official code's λ_ut = (α² + κ)·n: n = 2, κ = 0 spreads the points √2.02 σ out, with
+    // the centre's mean weight 0.02 / 2.02; the textbook λ_ut = α²(n + κ) − n spreads √0.02 σ.
+    let off = UtWeights::new(2, 0.1, 2.0, 0.0, UtScheme::OfficialCode);
+    assert!((off.spread - 2.02f64.sqrt()).abs() < 1e-12);
+    assert!((off.wm0 - 0.02 / 2.02).abs() < 1e-12);
+    let text = UtWeights::new(2, 0.1, 2.0, 0.0, UtScheme::Textbook);
+    assert!((text.spread - 0.02f64.sqrt()).abs() < 1e-12);
+    assert!((text.wm0 + 99.0).abs() < 1e-9);
+}
+
+/// The symmetric root is symmetric and squares to Σ; its backward rule matches central
+/// differences of a scalar function of the root.
+#[test]
+fn symmetric_root_and_its_backward_rule() {
+    let sigma = DMatrix::from_row_slice(3, 3, &[0.5, 0.1, -0.05, 0.1, 0.3, 0.02, -0.05, 0.02, 0.2]);
+    let root = MarginalRoot::new(&sigma, UtScheme::OfficialCode).unwrap();
+    assert!((&root.s - root.s.transpose()).amax() < 1e-14);
+    assert!((&root.s * &root.s - &sigma).amax() < 1e-13);
+    // f(S) = Σ_ij W_ij S_ij, so S̄ = W; ∂f/∂Σ_kl (symmetric perturbation of k,l) by differences.
+    let w = DMatrix::from_fn(3, 3, |i, j| 0.3 + i as f64 - 0.7 * j as f64);
+    let f = |s: &DMatrix<f64>| {
+        MarginalRoot::new(s, UtScheme::OfficialCode)
+            .unwrap()
+            .s
+            .component_mul(&w)
+            .sum()
+    };
+    let bar = root.backward(&w);
+    let sym = (&bar + bar.transpose()) * 0.5;
+    let h = 1e-6;
+    for k in 0..3 {
+        for l in 0..=k {
+            let mut e = DMatrix::zeros(3, 3);
+            e[(k, l)] = h;
+            e[(l, k)] = h;
+            let fd = (f(&(&sigma + &e)) - f(&(&sigma - &e))) / (2.0 * h);
+            let an = if k == l {
+                sym[(k, k)]
+            } else {
+                2.0 * sym[(k, l)]
+            };
+            assert!(
+                (fd - an).abs() < 1e-6 * (1.0 + an.abs()),
+                "({k},{l}): {an} vs {fd}"
+            );
+        }
+    }
+    let not_pd = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
+    assert!(MarginalRoot::new(&not_pd, UtScheme::OfficialCode).is_none());
+}
+
+/// x_0 ≤ 0.6, α_c = 5 % (a wall in 2-D).
+struct WallX0;
+
+impl UtConstraints for WallX0 {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn n_constraints(&self) -> usize {
+        1
+    }
+    fn kind(&self, _j: usize) -> UtKind {
+        UtKind::Wall
+    }
+    fn alpha_c(&self, _j: usize) -> f64 {
+        0.05
+    }
+    fn label(&self, _j: usize) -> String {
+        "wall".into()
+    }
+    fn value(&self, _j: usize, x: &[f64], g: &mut [f64]) -> f64 {
+        g.copy_from_slice(&[1.0, 0.0]);
+        x[0] - 0.6
+    }
+}
+
+/// The official stop rule: with a wall (α_c = 0.05) every feasible step's multiplier update
+/// raises the loss by ≈ λ g² ≈ 0.05, so the official code runs all 11 rounds where the default
+/// rule stops at the first feasible one; the result stays feasible.
+#[test]
+fn official_stop_rule_runs_every_round_with_a_wall() {
+    let (n_steps, k_b) = (10, 4);
+    let basis = DMatrix::from_fn(n_steps, k_b, |t, i| {
+        let z = t as f64 / (n_steps - 1) as f64 - i as f64 / (k_b - 1) as f64;
+        (-4.5 * z * z).exp()
+    });
+    let m0 = DVector::from_fn(2 * k_b, |i, _| {
+        if i < k_b {
+            i as f64 / (k_b - 1) as f64
+        } else {
+            0.0
+        }
+    });
+    let v0 = DMatrix::identity(2 * k_b, 2 * k_b) * 0.04;
+    let problem = CpProblem {
+        basis: &basis,
+        w_mean0: &m0,
+        w_cov0: &v0,
+        noise_var: &[0.0, 0.0],
+        steps: vec![&WallX0 as &dyn UtConstraints; n_steps],
+    };
+    let default = optimize(&problem, &CpOptions::default()).unwrap();
+    let official = optimize(&problem, &CpOptions::official_code()).unwrap();
+    assert_eq!(default.status, CpStatus::Feasible, "{:?}", default.g);
+    assert!(default.rounds < 11, "{}", default.rounds);
+    assert_eq!(official.rounds, 11);
+    assert_eq!(official.status, CpStatus::Feasible, "{:?}", official.g);
+    // Lower multipliers on feasible steps: the official result pays less KL.
+    assert!(
+        official.kl < default.kl,
+        "{} vs {}",
+        official.kl,
+        default.kl
+    );
 }

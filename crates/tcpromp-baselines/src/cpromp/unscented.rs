@@ -1,7 +1,15 @@
-//! The unscented transform's weights and the constraint value g from its moments (E, V):
-//! Gaussian for walls, Gamma for repellers and waypoints (module table of [`super`]).
+//! The unscented transform's weights, the square root of a step's marginal that spreads its
+//! sigma points (with the backward rule of each), and the constraint value g from the UT
+//! moments (E, V): Gaussian for walls, Gamma for repellers and waypoints (module table of
+//! [`super`]).
+//!
+//! | scheme | λ_ut | square root S (Σ = S Sᵀ) |
+//! |---|---|---|
+//! | [`UtScheme::Textbook`] | α²(n + κ) − n | Cholesky factor |
+//! | [`UtScheme::OfficialCode`] | (α² + κ)·n | symmetric root Σ^½ (`tf.linalg.sqrtm`) |
 
-use super::UtKind;
+use super::{UtKind, UtScheme};
+use nalgebra::{DMatrix, DVector};
 use tcpromp::constraints::cdf::{normal_cdf, normal_pdf};
 use tcpromp::optimize::task_space::constraints::gamma_p_with_derivatives;
 
@@ -16,15 +24,85 @@ pub(super) struct UtWeights {
 }
 
 impl UtWeights {
-    pub(super) fn new(n: usize, alpha: f64, beta: f64, kappa: f64) -> Self {
+    pub(super) fn new(n: usize, alpha: f64, beta: f64, kappa: f64, scheme: UtScheme) -> Self {
         let n = n as f64;
-        let c = alpha * alpha * (n + kappa);
-        let lambda = c - n;
+        let lambda = match scheme {
+            UtScheme::Textbook => alpha * alpha * (n + kappa) - n,
+            UtScheme::OfficialCode => (alpha * alpha + kappa) * n,
+        };
+        let c = n + lambda;
         Self {
             spread: c.sqrt(),
             wm0: lambda / c,
             wc0: lambda / c + 1.0 - alpha * alpha + beta,
             wi: 1.0 / (2.0 * c),
+        }
+    }
+}
+
+/// The square root S of a step's marginal Σ whose columns spread the sigma points, and what
+/// its backward rule needs.
+pub(super) struct MarginalRoot {
+    /// S with Σ = S Sᵀ.
+    pub(super) s: DMatrix<f64>,
+    /// For the symmetric root: Σ's eigenvectors Q and the roots √λ_i of its eigenvalues.
+    eigen: Option<(DMatrix<f64>, DVector<f64>)>,
+}
+
+impl MarginalRoot {
+    /// S of `sigma` by `scheme`; None when Σ is not positive definite.
+    pub(super) fn new(sigma: &DMatrix<f64>, scheme: UtScheme) -> Option<Self> {
+        match scheme {
+            UtScheme::Textbook => Some(Self {
+                s: sigma.clone().cholesky()?.l(),
+                eigen: None,
+            }),
+            UtScheme::OfficialCode => {
+                let e = sigma.clone().symmetric_eigen();
+                if !e.eigenvalues.iter().all(|v| v.is_finite() && *v > 0.0) {
+                    return None;
+                }
+                let r = e.eigenvalues.map(f64::sqrt);
+                let q = e.eigenvectors;
+                let s = &q * DMatrix::from_diagonal(&r) * q.transpose();
+                Some(Self {
+                    s,
+                    eigen: Some((q, r)),
+                })
+            }
+        }
+    }
+
+    /// Σ̄ = ∂loss/∂Σ from S̄ = ∂loss/∂S (not yet symmetrised). Cholesky: Murray 2016,
+    /// Σ̄ = S⁻ᵀ Φ(Sᵀ S̄) S⁻¹ with Φ the lower triangle and half diagonal. Symmetric root:
+    /// S dS + dS S = dΣ gives, in Σ's eigenbasis, Σ̄ = Q [(Qᵀ S̄ Q)_ij / (√λ_i + √λ_j)] Qᵀ.
+    pub(super) fn backward(&self, d_s: &DMatrix<f64>) -> DMatrix<f64> {
+        let d = self.s.nrows();
+        match &self.eigen {
+            None => {
+                let mut p = self.s.transpose() * d_s;
+                for i in 0..d {
+                    for j in (i + 1)..d {
+                        p[(i, j)] = 0.0;
+                    }
+                    p[(i, i)] *= 0.5;
+                }
+                let s_inv = self
+                    .s
+                    .clone()
+                    .solve_lower_triangular(&DMatrix::identity(d, d))
+                    .unwrap_or_else(|| DMatrix::zeros(d, d));
+                s_inv.transpose() * p * &s_inv
+            }
+            Some((q, r)) => {
+                let mut b = q.transpose() * d_s * q;
+                for i in 0..d {
+                    for j in 0..d {
+                        b[(i, j)] /= r[i] + r[j];
+                    }
+                }
+                q * b * q.transpose()
+            }
         }
     }
 }

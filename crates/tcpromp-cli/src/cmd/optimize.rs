@@ -98,7 +98,8 @@ pub struct Args {
     #[arg(long)]
     pub paper: bool,
     /// --problem: no joint-range constraint μ⁰ ± 2σ⁰ (for either method; for --method cpromp
-    /// this is the official ref. [22] setting).
+    /// this is the official ref. [22] setting, which also takes the official code's unscented
+    /// transform, `CpOptions::official_code`).
     #[arg(long)]
     pub no_range: bool,
 }
@@ -203,7 +204,11 @@ pub fn run(args: &Args) -> Result<Outcome> {
         }
         Method::Cpromp => cpromp::task_space::run(
             &problem,
-            &CpOptions::default(),
+            &if args.no_range {
+                CpOptions::official_code()
+            } else {
+                CpOptions::default()
+            },
             verify.n_samples,
             verify.seed,
         )?,
