@@ -4,7 +4,8 @@
 //! means. The problems are those of `experiment table4` (full build, same seeds).
 //! `cargo run --release -p tcpromp-experiments --example table4_ours -- [n_conf] [first_conf] [seed] [scenario|all] [refit_max_iters] [refit_grad_tol]`
 //!
-//! Environment switches: `OMEGA=w` (the passes' over-relaxation ω), `COVARIANCE_FIT=block|conditioning`
+//! Environment switches: `OMEGA=w` (the passes' over-relaxation ω), `LINE_SEARCH_EVALS=n`
+//! (the robot path's line-search budget; 80 is the task-space default), `COVARIANCE_FIT=block|conditioning`
 //! (the refit's covariance fit), `DIAG_STEPS` (every step report), `DIAG_FEASIBLE` (for a problem
 //! whose passes stop `Infeasible`: each unmet constraint and at how many demonstrations' own
 //! configurations it holds), `DIAG_PASSES`, `DIAG_INFEASIBLE`, `BENCH_REFIT`.
@@ -26,6 +27,12 @@ fn main() {
     // Experiment switches: OMEGA (the passes' over-relaxation), COVARIANCE_FIT (block|conditioning).
     if let Some(w) = std::env::var("OMEGA").ok().and_then(|s| s.parse().ok()) {
         opts.redetect.overrelaxation = w;
+    }
+    if let Some(n) = std::env::var("LINE_SEARCH_EVALS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        opts.robot_line_search_evaluations = n;
     }
     match std::env::var("COVARIANCE_FIT").as_deref() {
         Ok("block") => refit_opts.covariance = tcpromp::optimize::refit::CovarianceFit::BlockLbfgs,

@@ -122,7 +122,7 @@ impl<'a> StepConstraints<'a> {
 }
 
 /// Settings of Optimisation 1.
-#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Algorithm1Options {
     /// Settings of each step's two loops.
     pub step: StepOptions,
@@ -133,6 +133,35 @@ pub struct Algorithm1Options {
     /// [`optimize_marginals`] is always the single pass.
     #[serde(default)]
     pub redetect: passes::PassOptions,
+    /// Bound on the evaluations of one line search on the robot path ([`robot::optimize_promp`]:
+    /// it replaces `step.line_search_evaluations` there), [`ROBOT_LINE_SEARCH_EVALUATIONS`] by
+    /// default. The task-space problems use `step.line_search_evaluations`.
+    #[serde(default = "robot_line_search_evaluations")]
+    pub robot_line_search_evaluations: usize,
+}
+
+/// Default of [`Algorithm1Options::robot_line_search_evaluations`]. The robot's capsule
+/// repellers are nonsmooth (a pair's closest points jump between features); on Table 4 ninety
+/// per cent of the line searches take one evaluation and 98 % at most three, while the few that
+/// zoom into a kink take 20–81 and end with a step below 10⁻⁸ or none, and those few hold more
+/// than half of Optimisation 1's evaluations (BENCHMARKS.md, session 8 section).
+pub const ROBOT_LINE_SEARCH_EVALUATIONS: usize = 8;
+
+fn robot_line_search_evaluations() -> usize {
+    ROBOT_LINE_SEARCH_EVALUATIONS
+}
+
+impl Default for Algorithm1Options {
+    /// [`StepOptions::default`], in parallel, the default passes,
+    /// [`ROBOT_LINE_SEARCH_EVALUATIONS`] on the robot path.
+    fn default() -> Self {
+        Self {
+            step: StepOptions::default(),
+            sequential: false,
+            redetect: passes::PassOptions::default(),
+            robot_line_search_evaluations: ROBOT_LINE_SEARCH_EVALUATIONS,
+        }
+    }
 }
 
 /// The outcome of Optimisation 1 over all steps.

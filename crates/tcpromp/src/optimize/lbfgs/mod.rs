@@ -91,6 +91,10 @@ const C1: f64 = 1e-4;
 const C2: f64 = 0.9;
 const MAX_LINE_SEARCH_EVALS: usize = 40;
 
+/// Default bound on the evaluations of one line search ([`minimize_warm_with`]): 40 to bracket,
+/// then the zoom up to 80 in all.
+pub const LINE_SEARCH_EVALUATIONS: usize = 2 * MAX_LINE_SEARCH_EVALS;
+
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
@@ -213,6 +217,23 @@ pub fn minimize_warm(
     opts: &LbfgsOptions,
     memory: &mut LbfgsMemory,
 ) -> LbfgsResult {
+    minimize_warm_with(f, x0, opts, memory, LINE_SEARCH_EVALUATIONS)
+}
+
+/// [`minimize_warm`] with at most `max_line_search_evaluations` evaluations per line search
+/// (at least 1; [`LINE_SEARCH_EVALUATIONS`] in [`minimize_warm`]). A search that runs out
+/// accepts the best point of its bracket that met the sufficient decrease, if any (one more
+/// evaluation, for its gradient), else it fails ([`LbfgsStatus::LineSearchFailed`]). On a
+/// nonsmooth objective a strong-Wolfe zoom can shrink its bracket towards a kink for the whole
+/// budget and end with a step of 10⁻¹¹ or none; a small budget ends such a search early.
+pub fn minimize_warm_with(
+    f: &dyn Objective,
+    x0: &[f64],
+    opts: &LbfgsOptions,
+    memory: &mut LbfgsMemory,
+    max_line_search_evaluations: usize,
+) -> LbfgsResult {
+    let budget = max_line_search_evaluations.max(1);
     let n = f.dim();
     let mut x = x0.to_vec();
     let mut g = vec![0.0; n];
@@ -269,7 +290,7 @@ pub fn minimize_warm(
             d.iter_mut().for_each(|di| *di = -*di);
             slope = dot(&g, &d);
         }
-        let ls = line_search(f, &x, fx, &g, &d, slope, &mut x_new, &mut g_new);
+        let ls = line_search(f, &x, fx, &d, slope, budget, &mut x_new, &mut g_new);
         evaluations += ls.evaluations;
         let Some((step, f_new)) = ls.accepted else {
             return LbfgsResult {
@@ -318,16 +339,17 @@ struct LineSearch {
     evaluations: usize,
 }
 
-/// Strong-Wolfe line search (Nocedal & Wright Alg. 3.5 with a bisection/interpolation zoom).
-/// On success `x_new`, `g_new` hold the accepted point and its gradient.
+/// Strong-Wolfe line search (Nocedal & Wright Alg. 3.5 with a bisection/interpolation zoom), at
+/// most `budget` evaluations before the fallback to the bracket's best point. On success
+/// `x_new`, `g_new` hold the accepted point and its gradient.
 #[allow(clippy::too_many_arguments)]
 fn line_search(
     f: &dyn Objective,
     x: &[f64],
     f0: f64,
-    g0: &[f64],
     d: &[f64],
     slope0: f64,
+    budget: usize,
     x_new: &mut [f64],
     g_new: &mut [f64],
 ) -> LineSearch {
@@ -346,11 +368,12 @@ fn line_search(
             (f64::INFINITY, f64::NAN)
         }
     };
-    let _ = g0;
+    // The strong curvature condition on the slope s(a) = ∇f(x + a d)ᵀd.
+    let curvature_met = |s: f64| s.abs() <= -C2 * slope0;
     let (mut a_prev, mut f_prev, mut s_prev) = (0.0, f0, slope0);
     let mut a = 1.0;
     let mut bracket: Option<(f64, f64, f64, f64, f64, f64)> = None;
-    for i in 0..MAX_LINE_SEARCH_EVALS {
+    for i in 0..MAX_LINE_SEARCH_EVALS.min(budget) {
         let (fa, sa) = eval(a, x_new, g_new);
         if !fa.is_finite() {
             // Outside the domain: shrink and retry.
@@ -361,7 +384,7 @@ fn line_search(
             bracket = Some((a_prev, f_prev, s_prev, a, fa, sa));
             break;
         }
-        if sa.abs() <= -C2 * slope0 {
+        if curvature_met(sa) {
             return LineSearch {
                 accepted: Some((a, fa)),
                 evaluations: evaluations.get(),
@@ -382,7 +405,7 @@ fn line_search(
             evaluations: evaluations.get(),
         };
     };
-    while evaluations.get() < 2 * MAX_LINE_SEARCH_EVALS {
+    while evaluations.get() < budget {
         // Minimiser of the quadratic through (lo, f_lo, s_lo) and (hi, f_hi), safeguarded.
         let width = hi - lo;
         let denom = 2.0 * (f_hi - f_lo - s_lo * width);
@@ -404,7 +427,7 @@ fn line_search(
             hi = a;
             f_hi = if fa.is_finite() { fa } else { f64::MAX };
         } else {
-            if sa.abs() <= -C2 * slope0 {
+            if curvature_met(sa) {
                 return LineSearch {
                     accepted: Some((a, fa)),
                     evaluations: evaluations.get(),
@@ -477,6 +500,48 @@ mod tests {
             &LbfgsOptions::default(),
         );
         assert!(r.x.iter().all(|v| (v - 1.0).abs() < 1e-4), "{r:?}");
+    }
+
+    /// |x₀| + 0.01 x₁²: a kink at x₀ = 0.
+    struct Kink;
+
+    impl Objective for Kink {
+        fn dim(&self) -> usize {
+            2
+        }
+        fn value_and_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
+            g[0] = x[0].signum();
+            g[1] = 0.02 * x[1];
+            x[0].abs() + 0.01 * x[1] * x[1]
+        }
+    }
+
+    #[test]
+    fn a_line_search_budget_bounds_the_zoom_into_a_kink() {
+        let opts = LbfgsOptions {
+            max_iters: 30,
+            ..LbfgsOptions::default()
+        };
+        let x0 = [0.3, 1.0];
+        let f0 = Kink.value_and_gradient(&x0, &mut [0.0; 2]);
+        let run = |budget: usize| {
+            minimize_warm_with(&Kink, &x0, &opts, &mut LbfgsMemory::default(), budget)
+        };
+        let full = run(LINE_SEARCH_EVALUATIONS);
+        let capped = run(8);
+        // Each line search of the capped run (the iterations and a last, failed one) takes at
+        // most 8 evaluations plus the fallback's one.
+        assert!(
+            capped.evaluations <= 1 + 9 * (capped.iterations + 1),
+            "{capped:?}"
+        );
+        // The strong-Wolfe zoom into the kink costs the full budget far more.
+        assert!(
+            full.evaluations > 2 * capped.evaluations,
+            "{full:?} vs {capped:?}"
+        );
+        // Both descend.
+        assert!(full.value < f0 && capped.value < f0, "{full:?} {capped:?}");
     }
 
     #[test]

@@ -227,7 +227,9 @@ pub(super) fn floor_eigenvalues(
     )
 }
 
-/// Fits dof k's covariance block, given the lower-triangular factor `l` of its prior block.
+/// Fits dof k's covariance block, given the lower-triangular factor `l` of its prior block, by
+/// the fit `opts.covariance` names: the L-BFGS factor fit ([`lbfgs_factor`]) or the
+/// conditioning ([`super::condition::condition_factor`]); then the eigenvalue floor.
 pub(super) fn fit_block(
     basis: &DMatrix<f64>,
     l: DMatrix<f64>,
@@ -237,6 +239,30 @@ pub(super) fn fit_block(
     k: usize,
 ) -> Result<BlockResult> {
     let b = basis * &l;
+    let (c, iterations, status, raised) = match opts.covariance {
+        CovarianceFit::BlockLbfgs => lbfgs_factor(b, noise, sigma_target, opts),
+        CovarianceFit::Conditioning => {
+            super::condition::condition_factor(&b, noise, sigma_target, opts, k)?
+        }
+    };
+    let c = floor_eigenvalues(c, opts, k)?;
+    Ok(BlockResult {
+        lc: &l * c,
+        l,
+        iterations,
+        status,
+        raised,
+    })
+}
+
+/// The factor C of the L-BFGS block fit (module header of [`super`], "Covariance") on the
+/// whitened basis `b`, with its iterations, status and number of raised targets.
+fn lbfgs_factor(
+    b: DMatrix<f64>,
+    noise: f64,
+    sigma_target: &[f64],
+    opts: &RefitOptions,
+) -> (DMatrix<f64>, usize, LbfgsStatus, usize) {
     let mut raised = 0;
     let target = DVector::from_fn(sigma_target.len(), |t, _| {
         let prior_var = b.row(t).norm_squared();
@@ -249,7 +275,7 @@ pub(super) fn fit_block(
             s2
         }
     });
-    let n = l.nrows();
+    let n = b.ncols();
     let fit = BlockFit {
         b,
         noise,
@@ -260,14 +286,7 @@ pub(super) fn fit_block(
     let res = lbfgs::minimize(&fit, &x0, &opts.lbfgs);
     let mut c = DMatrix::zeros(n, n);
     unpack_cholesky(&res.x, n, &mut c);
-    let c = floor_eigenvalues(c, opts, k)?;
-    Ok(BlockResult {
-        lc: &l * c,
-        l,
-        iterations: res.iterations,
-        status: res.status,
-        raised,
-    })
+    (c, res.iterations, res.status, raised)
 }
 
 #[cfg(test)]

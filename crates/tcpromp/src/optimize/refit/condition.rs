@@ -28,7 +28,6 @@
 //! | S | `s` | noise-free covariance of the steps, `n_steps × n_steps` |
 //! | U, C = U⁻¹ | `u`, `c` | Uᵀ U = I + Bᵀ W B, C Cᵀ the block in the prior's coordinates |
 
-use super::block::{BlockResult, floor_eigenvalues};
 use super::*;
 
 /// Relative tolerance of the coordinate ascent: every step with w_t > 0 has |S_tt/τ_t − 1| and
@@ -159,30 +158,9 @@ pub(super) fn condition_factor(
     Ok((c, sweeps, status, raised))
 }
 
-/// Fits dof k's covariance block by virtual conditioning (module header), given the
-/// lower-triangular factor `l` of its prior block.
-pub(super) fn condition_block(
-    basis: &DMatrix<f64>,
-    l: DMatrix<f64>,
-    noise: f64,
-    sigma_target: &[f64],
-    opts: &RefitOptions,
-    k: usize,
-) -> Result<BlockResult> {
-    let b = basis * &l;
-    let (c, sweeps, status, raised) = condition_factor(&b, noise, sigma_target, opts, k)?;
-    let c = floor_eigenvalues(c, opts, k)?;
-    Ok(BlockResult {
-        lc: &l * c,
-        l,
-        iterations: sweeps,
-        status,
-        raised,
-    })
-}
-
 #[cfg(test)]
 mod tests {
+    use super::super::block::fit_block;
     use super::*;
 
     #[test]
@@ -204,8 +182,11 @@ mod tests {
         for (t, f) in [(4, 0.4), (5, 0.7), (6, 0.5)] {
             target[t] *= f;
         }
-        let opts = RefitOptions::default();
-        let r = condition_block(&basis, l.clone(), noise, &target, &opts, 0).unwrap();
+        let opts = RefitOptions {
+            covariance: CovarianceFit::Conditioning,
+            ..RefitOptions::default()
+        };
+        let r = fit_block(&basis, l.clone(), noise, &target, &opts, 0).unwrap();
         assert_eq!(r.status, LbfgsStatus::Converged, "{} sweeps", r.iterations);
         let cov = &r.lc * r.lc.transpose();
         let sigma =
@@ -232,7 +213,7 @@ mod tests {
             assert!((i + 1..14).all(|j| r.lc[(i, j)].abs() == 0.0));
         }
         // Unchanged targets: the prior itself, without a sweep.
-        let same = condition_block(&basis, l.clone(), noise, &prior, &opts, 0).unwrap();
+        let same = fit_block(&basis, l.clone(), noise, &prior, &opts, 0).unwrap();
         assert_eq!(same.iterations, 0);
         assert!((&same.lc - &l).amax() < 1e-12 * l.amax());
     }

@@ -332,20 +332,12 @@ pub fn refit_with_factor(
             .copy_from(&(w0 + delta));
     }
     // Covariance blocks, one dof per task.
-    let exact = match opts.covariance {
-        CovarianceFit::BlockLbfgs => false,
-        CovarianceFit::Conditioning => true,
-    };
     let blocks = block_factors
         .into_par_iter()
         .enumerate()
         .map(|(k, l)| {
             let sigma: Vec<f64> = problem.targets.sigma.column(k).iter().copied().collect();
-            if exact {
-                condition::condition_block(basis, l, problem.noise_var[k], &sigma, opts, k)
-            } else {
-                fit_block(basis, l, problem.noise_var[k], &sigma, opts, k)
-            }
+            fit_block(basis, l, problem.noise_var[k], &sigma, opts, k)
         })
         .collect::<Result<Vec<_>>>()?;
     // Σ_w* = A Σ_w⁰ Aᵀ = M Mᵀ with M = A L⁰ (L⁰ = chol Σ_w⁰), a Gram matrix, so rounding keeps it

@@ -169,6 +169,15 @@ pub struct StepOptions {
     pub lbfgs: LbfgsOptions,
     /// Which L-BFGS implementation to use.
     pub inner_solver: InnerSolver,
+    /// Bound on the evaluations of one line search of the own L-BFGS ([`InnerSolver::Own`],
+    /// [`lbfgs::minimize_warm_with`]); [`lbfgs::LINE_SEARCH_EVALUATIONS`] by default. The robot
+    /// path replaces it by [`crate::optimize::Algorithm1Options::robot_line_search_evaluations`].
+    #[serde(default = "default_line_search_evaluations")]
+    pub line_search_evaluations: usize,
+}
+
+fn default_line_search_evaluations() -> usize {
+    lbfgs::LINE_SEARCH_EVALUATIONS
 }
 
 impl Default for StepOptions {
@@ -197,6 +206,7 @@ impl Default for StepOptions {
                 ..LbfgsOptions::default()
             },
             inner_solver: InnerSolver::Own,
+            line_search_evaluations: lbfgs::LINE_SEARCH_EVALUATIONS,
         }
     }
 }

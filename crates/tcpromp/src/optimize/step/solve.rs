@@ -256,6 +256,371 @@ impl<'a> StepContext<'a> {
 }
 
 /// Runs Optimisation 1 at one step with the schedule of `opts` (module header): rounds of L-BFGS on
+/// Why the rounds of one step ended; [`Rounds::report`] turns it into the [`StepStatus`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum End {
+    /// The schedule's stopping test held.
+    Converged,
+    /// The objective was not finite at the prior, or the first inner solve failed there.
+    NumericalFailure,
+    /// A violated constraint has no gradient (no local move raises it).
+    NoGradient,
+    /// A multiplier passed `lambda_max`.
+    MultiplierBound,
+    /// The rounds or the evaluations ran out, or an inner solve left the finite domain.
+    Budget,
+}
+
+/// What one round ([`Rounds::next_iteration`]) decided.
+enum Round {
+    /// Go on with these multipliers.
+    Next(Vec<f64>),
+    /// The round was discarded and the state reset (a poor start estimate, a step taken back);
+    /// go on with the multipliers the reset set.
+    Retry,
+    /// Stop.
+    Stop(End),
+}
+
+/// Where one step's optimisation started: θ⁰, F at the prior, and (DualNewton start estimate)
+/// which constraints had a gradient there.
+struct Start {
+    theta: Vec<f64>,
+    probs: Vec<f64>,
+    /// The multipliers came from the dual Newton step at the prior (`lambda0_from_prior`).
+    estimated: bool,
+    has_gradient: Vec<bool>,
+}
+
+/// The state of one step's Optimisation 1 between rounds, in argmin's init / next-iteration
+/// shape ([`Rounds::init`], [`Rounds::next_iteration`]); each schedule piece and stopping rule is
+/// a named method.
+struct Rounds<'a> {
+    ctx: StepContext<'a>,
+    lag: Lagrangian<'a>,
+    start: Start,
+    theta: Vec<f64>,
+    probs: Vec<f64>,
+    memory: LbfgsMemory,
+    /// The last round that met every constraint: a DualNewton step that throws the solution
+    /// far out of feasibility from there is taken back and halved in log λ.
+    last_feasible: Option<FeasibleRound>,
+    /// After a step taken back: the multipliers of the feasible round θ returned to.
+    taken_back: Option<Vec<f64>>,
+    outer: usize,
+    inner_iterations: usize,
+    rounds_taken_back: usize,
+    /// [`Schedule::Paper`]: the KL after the previous round.
+    kl_prev: f64,
+}
+
+impl<'a> Rounds<'a> {
+    /// θ⁰ = (μ⁰, log σ⁰), one evaluation at the prior, and the start multipliers: the dual Newton
+    /// step from λ = 0 (DualNewton with `lambda0_from_prior`), else `lambda0` on every constraint.
+    fn init(
+        set: &'a dyn ConstraintSet,
+        mu0: &'a [f64],
+        sigma0: &'a [f64],
+        alpha: &'a [f64],
+        opts: &'a StepOptions,
+    ) -> Self {
+        let m = set.n_constraints();
+        let newton = opts.schedule == Schedule::DualNewton;
+        let theta: Vec<f64> = mu0
+            .iter()
+            .copied()
+            .chain(sigma0.iter().map(|s| s.ln()))
+            .collect();
+        let ctx = StepContext::new(sigma0, alpha, opts);
+        let mut lag = Lagrangian::new(set, mu0, sigma0, alpha, &vec![opts.lambda0; m]);
+        let memory = ctx.fresh_memory();
+        let (probs, estimate) = lag.with_evaluation(&theta, |e| {
+            let p = e.probabilities.clone();
+            let estimate = (newton && opts.lambda0_from_prior).then(|| ctx.sensitivity(e, None));
+            (p, estimate)
+        });
+        let has_gradient = estimate.as_ref().map_or(vec![true; m], |(norms, _, _)| {
+            norms.iter().map(|g| *g > NO_GRADIENT).collect()
+        });
+        let estimated = estimate.is_some();
+        if let Some((norms, s, targets)) = estimate {
+            let zero = vec![opts.lambda_floor; m];
+            let (l0, _) = ctx.newton_update(&zero, &probs, &norms, &s, &targets, false);
+            lag.set_lambda(&l0);
+        }
+        Self {
+            ctx,
+            lag,
+            start: Start {
+                theta: theta.clone(),
+                probs: probs.clone(),
+                estimated,
+                has_gradient,
+            },
+            theta,
+            probs,
+            memory,
+            last_feasible: None,
+            taken_back: None,
+            outer: 0,
+            inner_iterations: 0,
+            rounds_taken_back: 0,
+            kl_prev: 0.0,
+        }
+    }
+
+    /// Stopping rule before a round: the prior's evaluation is not finite
+    /// ([`End::NumericalFailure`]), or the rounds or the evaluations ran out ([`End::Budget`]).
+    fn before_round(&self) -> Option<End> {
+        if self.outer == 0 && self.start.probs.iter().any(|p| !p.is_finite()) {
+            return Some(End::NumericalFailure);
+        }
+        (self.outer >= self.ctx.opts.max_outer || self.evaluations_left() == 0)
+            .then_some(End::Budget)
+    }
+
+    fn evaluations_left(&self) -> usize {
+        self.ctx
+            .opts
+            .max_evaluations
+            .saturating_sub(self.lag.evaluations())
+    }
+
+    /// One round: the inner solve of L(·, λ), then the schedule's multiplier step and its
+    /// stopping rules.
+    fn next_iteration(&mut self) -> Round {
+        self.outer += 1;
+        let res = self.inner_solve();
+        self.inner_iterations += res.iterations;
+        self.taken_back = None;
+        if !(res.value.is_finite() && res.x.iter().all(|v| v.is_finite())) {
+            let failed_at_prior = res.status == LbfgsStatus::LineSearchFailed && self.outer == 1;
+            return Round::Stop(if failed_at_prior {
+                End::NumericalFailure
+            } else {
+                End::Budget
+            });
+        }
+        let moved = self
+            .theta
+            .iter()
+            .zip(&res.x)
+            .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
+        self.theta = res.x;
+        let lambda = self.lag.lambda().to_vec();
+        let inner_done = res.status != LbfgsStatus::MaxIters;
+        let next = match self.ctx.opts.schedule {
+            Schedule::DualNewton => match self.dual_newton_round(&lambda, inner_done) {
+                Ok(next) => next,
+                Err(round) => return round,
+            },
+            Schedule::Paper => match self.paper_round(&lambda, moved) {
+                Ok(next) => next,
+                Err(round) => return round,
+            },
+        };
+        self.after_update(next)
+    }
+
+    /// L-BFGS on L(·, λ) from θ, its iterations cut to the evaluations left (a strong-Wolfe
+    /// search takes at least one evaluation per iteration).
+    fn inner_solve(&mut self) -> lbfgs::LbfgsResult {
+        let opts = self.ctx.opts;
+        let inner_opts = LbfgsOptions {
+            max_iters: opts.lbfgs.max_iters.min(self.evaluations_left()),
+            ..opts.lbfgs.clone()
+        };
+        match opts.inner_solver {
+            InnerSolver::Own => lbfgs::minimize_warm_with(
+                &self.lag,
+                &self.theta,
+                &inner_opts,
+                &mut self.memory,
+                opts.line_search_evaluations,
+            ),
+            InnerSolver::Argmin => lbfgs::minimize_argmin(&self.lag, &self.theta, &inner_opts),
+        }
+    }
+
+    /// The DualNewton schedule after an inner solve: the dual model at θ, then (in this order)
+    /// the poor-start restart, the take-back, the record of a feasible round, the multiplier
+    /// step and its stopping rules. `Err` is a round that ends here.
+    fn dual_newton_round(
+        &mut self,
+        lambda: &[f64],
+        inner_done: bool,
+    ) -> std::result::Result<Vec<f64>, Round> {
+        let ctx = &self.ctx;
+        let mem = (ctx.opts.inner_solver == InnerSolver::Own).then_some(&self.memory);
+        let (norms, s, targets, p) = self.lag.with_evaluation(&self.theta, |e| {
+            let (norms, s, targets) = ctx.sensitivity(e, mem);
+            (norms, s, targets, e.probabilities.clone())
+        });
+        self.probs = p;
+        if self.poor_start_estimate() {
+            self.restart_from_prior();
+            return Err(Round::Retry);
+        }
+        if self.runaway() && self.take_back(lambda) {
+            return Err(Round::Retry);
+        }
+        if self.ctx.feasible(&self.probs) {
+            self.last_feasible = Some(FeasibleRound {
+                theta: self.theta.clone(),
+                probs: self.probs.clone(),
+                memory: self.memory.clone(),
+                lambda: lambda.to_vec(),
+            });
+        }
+        let (next, stuck) = self
+            .ctx
+            .newton_update(lambda, &self.probs, &norms, &s, &targets, true);
+        if self.dual_settled(lambda, &next, &norms, inner_done) {
+            return Err(Round::Stop(End::Converged));
+        }
+        if stuck {
+            return Err(Round::Stop(End::NoGradient));
+        }
+        Ok(next)
+    }
+
+    /// Stopping rule (DualNewton start): the start estimate is a linearisation at the prior;
+    /// it was poor when the first round left a constraint that was violated there (and had a
+    /// gradient) with more than half its shortfall.
+    fn poor_start_estimate(&self) -> bool {
+        if self.outer != 1 || !self.start.estimated {
+            return false;
+        }
+        let (alpha, tol) = (self.ctx.alpha, self.ctx.opts.feasibility_tol);
+        (0..self.ctx.m).any(|j| {
+            let r0 = alpha[j] - self.start.probs[j];
+            self.start.has_gradient[j] && r0 > tol && alpha[j] - self.probs[j] > 0.5 * r0
+        })
+    }
+
+    /// Starts over from the prior with the paper's λ⁰ on every constraint.
+    fn restart_from_prior(&mut self) {
+        self.rounds_taken_back += 1;
+        self.theta.clone_from(&self.start.theta);
+        self.probs.clone_from(&self.start.probs);
+        self.memory = self.ctx.fresh_memory();
+        self.lag
+            .set_lambda(&vec![self.ctx.opts.lambda0; self.ctx.m]);
+    }
+
+    /// Some F_j short by more than `backtrack_violation` · (1 − α_j).
+    fn runaway(&self) -> bool {
+        let violation = self
+            .ctx
+            .alpha
+            .iter()
+            .zip(&self.probs)
+            .fold(0.0f64, |v, (a, p)| v.max((a - p) / (1.0 - a)));
+        violation > self.ctx.opts.backtrack_violation
+    }
+
+    /// Back to the last feasible round, half the step in log λ (false when there is none).
+    fn take_back(&mut self, lambda: &[f64]) -> bool {
+        let Some(feasible) = &self.last_feasible else {
+            return false;
+        };
+        let half: Vec<f64> = feasible
+            .lambda
+            .iter()
+            .zip(lambda)
+            .map(|(a, b)| (a * b).sqrt())
+            .collect();
+        self.theta.clone_from(&feasible.theta);
+        self.probs.clone_from(&feasible.probs);
+        self.memory = feasible.memory.clone();
+        self.taken_back = Some(feasible.lambda.clone());
+        self.lag.set_lambda(&half);
+        self.rounds_taken_back += 1;
+        true
+    }
+
+    /// Stopping rule (DualNewton): the inner solve converged, every constraint is met, and the
+    /// multiplier step would no longer move θ (Σ_j |λ'_j − λ_j| ‖D^½ g_j‖₂ ≤ `settle_tol`).
+    fn dual_settled(&self, lambda: &[f64], next: &[f64], norms: &[f64], inner_done: bool) -> bool {
+        let settle: f64 = (0..self.ctx.m)
+            .map(|j| (next[j] - lambda[j]).abs() * norms[j])
+            .sum();
+        self.ctx.feasible(&self.probs) && inner_done && settle <= self.ctx.opts.settle_tol
+    }
+
+    /// The paper's schedule after an inner solve: its stopping rule (every constraint met and θ
+    /// settled, after the first round), else the update λ_j · exp(η_j (α_j − F_j)).
+    fn paper_round(&mut self, lambda: &[f64], moved: f64) -> std::result::Result<Vec<f64>, Round> {
+        self.probs = self
+            .lag
+            .with_evaluation(&self.theta, |e| e.probabilities.clone());
+        let opts = self.ctx.opts;
+        let kl_now = self.lag.kl(&self.theta);
+        let settled =
+            moved <= opts.theta_tol || (kl_now - self.kl_prev).abs() <= opts.kl_rel_tol * kl_now;
+        self.kl_prev = kl_now;
+        if self.ctx.feasible(&self.probs) && settled && self.outer > 1 {
+            return Err(Round::Stop(End::Converged));
+        }
+        Ok(self.ctx.paper_update(lambda, &self.probs))
+    }
+
+    /// Stopping rules after a multiplier step: a multiplier past `lambda_max`, or the last
+    /// round (the report keeps the multipliers of the last inner solve).
+    fn after_update(&self, next: Vec<f64>) -> Round {
+        if next.iter().any(|l| *l > self.ctx.opts.lambda_max) {
+            Round::Stop(End::MultiplierBound)
+        } else if self.outer == self.ctx.opts.max_outer {
+            Round::Stop(End::Budget)
+        } else {
+            Round::Next(next)
+        }
+    }
+
+    /// The step's report for the rounds' `end`.
+    fn report(self, step: usize, set: &dyn ConstraintSet, end: End) -> StepReport {
+        let feasible = self.ctx.feasible(&self.probs);
+        let status = match end {
+            End::Converged => StepStatus::Converged,
+            End::NumericalFailure => StepStatus::NumericalFailure,
+            End::NoGradient => StepStatus::Infeasible,
+            End::MultiplierBound | End::Budget if feasible => StepStatus::MaxIters,
+            End::MultiplierBound | End::Budget => StepStatus::Infeasible,
+        };
+        let (n, m, alpha) = (self.ctx.n, self.ctx.m, self.ctx.alpha);
+        // After a step taken back, θ is that of the feasible round, and so are its multipliers.
+        let lambda = self
+            .taken_back
+            .unwrap_or_else(|| self.lag.lambda().to_vec());
+        let theta = self.theta;
+        let sigma: Vec<f64> = theta[n..].iter().map(|s| s.exp()).collect();
+        let kl = self.lag.kl(&theta);
+        let duality_gap = lambda
+            .iter()
+            .zip(self.probs.iter().zip(alpha))
+            .map(|(l, (p, a))| l * (p - a))
+            .sum();
+        StepReport {
+            step,
+            status,
+            duality_gap,
+            outer_iterations: self.outer,
+            rounds_taken_back: self.rounds_taken_back,
+            inner_iterations: self.inner_iterations,
+            evaluations: self.lag.evaluations(),
+            labels: (0..m).map(|j| set.label(j)).collect(),
+            alpha: alpha.to_vec(),
+            initial_probabilities: self.start.probs,
+            probabilities: self.probs,
+            lambda,
+            kl,
+            mu: theta[..n].to_vec(),
+            sigma,
+        }
+    }
+}
+
+/// Runs Optimisation 1 at one step with the schedule of `opts` (module header): rounds of L-BFGS on
 /// L(·, λ) followed by λ_j ← λ_j · exp(η_j (α_j − F_j(θ))), until the stopping test holds, a
 /// constraint proves hopeless, or the rounds or evaluations run out. Always returns (bounded work,
 /// never panics on well-sized input).
@@ -270,203 +635,16 @@ pub fn optimize_step(
     alpha: &[f64],
     opts: &StepOptions,
 ) -> StepReport {
-    let n = set.n_dofs();
-    let m = set.n_constraints();
-    let newton = opts.schedule == Schedule::DualNewton;
-    let mut theta: Vec<f64> = mu0
-        .iter()
-        .copied()
-        .chain(sigma0.iter().map(|s| s.ln()))
-        .collect();
-    let ctx = StepContext::new(sigma0, alpha, opts);
-    let mut lag = Lagrangian::new(set, mu0, sigma0, alpha, &vec![opts.lambda0; m]);
-    let mut memory = ctx.fresh_memory();
-    let theta0 = theta.clone();
-    let (initial, initial_start) = lag.with_evaluation(&theta, |e| {
-        let p = e.probabilities.clone();
-        let start = (newton && opts.lambda0_from_prior).then(|| ctx.sensitivity(e, None));
-        (p, start)
-    });
-    let mut probs = initial.clone();
-    let prior_estimate = initial_start.is_some();
-    let prior_has_gradient: Vec<bool> = initial_start
-        .as_ref()
-        .map_or(vec![true; m], |(norms, _, _)| {
-            norms.iter().map(|g| *g > NO_GRADIENT).collect()
-        });
-    let mut rounds_taken_back = 0;
-    if let Some((norms, s, targets)) = initial_start {
-        let zero = vec![opts.lambda_floor; m];
-        let (l0, _) = ctx.newton_update(&zero, &probs, &norms, &s, &targets, false);
-        lag.set_lambda(&l0);
-    }
-    // The last round that met every constraint (θ, its probabilities, its L-BFGS memory, and
-    // its λ): a DualNewton step that throws the solution far out of feasibility from there is
-    // taken back and halved in log λ.
-    let mut last_feasible: Option<FeasibleRound> = None;
-    let mut taken_back: Option<Vec<f64>> = None;
-    let mut inner_iterations = 0;
-    let mut status = StepStatus::MaxIters;
-    let mut outer = 0;
-    let mut kl_prev = 0.0;
-    let mut numerical_failure = initial.iter().any(|p| !p.is_finite());
-    let mut stop_infeasible = false;
-    while !numerical_failure && outer < opts.max_outer {
-        let left = opts.max_evaluations.saturating_sub(lag.evaluations());
-        if left == 0 {
-            break;
+    let mut rounds = Rounds::init(set, mu0, sigma0, alpha, opts);
+    let end = loop {
+        if let Some(end) = rounds.before_round() {
+            break end;
         }
-        outer += 1;
-        let inner_opts = LbfgsOptions {
-            // A strong-Wolfe search takes at least one evaluation per iteration.
-            max_iters: opts.lbfgs.max_iters.min(left),
-            ..opts.lbfgs.clone()
-        };
-        let res = match opts.inner_solver {
-            InnerSolver::Own => lbfgs::minimize_warm(&lag, &theta, &inner_opts, &mut memory),
-            InnerSolver::Argmin => lbfgs::minimize_argmin(&lag, &theta, &inner_opts),
-        };
-        inner_iterations += res.iterations;
-        taken_back = None;
-        if !(res.value.is_finite() && res.x.iter().all(|v| v.is_finite())) {
-            if res.status == LbfgsStatus::LineSearchFailed && outer == 1 {
-                numerical_failure = true;
-            }
-            break;
+        match rounds.next_iteration() {
+            Round::Next(lambda) => rounds.lag.set_lambda(&lambda),
+            Round::Retry => {}
+            Round::Stop(end) => break end,
         }
-        let moved = theta
-            .iter()
-            .zip(&res.x)
-            .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
-        theta = res.x;
-        let lambda = lag.lambda().to_vec();
-        let next = if newton {
-            let mem = (opts.inner_solver == InnerSolver::Own).then_some(&memory);
-            let (norms, s, targets, p) = lag.with_evaluation(&theta, |e| {
-                let (norms, s, targets) = ctx.sensitivity(e, mem);
-                (norms, s, targets, e.probabilities.clone())
-            });
-            probs = p;
-            let violation = alpha
-                .iter()
-                .zip(&probs)
-                .fold(0.0f64, |v, (a, p)| v.max((a - p) / (1.0 - a)));
-            // The start estimate is a linearisation at the prior; when the first round left a
-            // constraint that was violated there with more than half its shortfall, start over
-            // from the prior with the paper's λ⁰.
-            if outer == 1 && prior_estimate {
-                let poor = (0..m).any(|j| {
-                    let r0 = alpha[j] - initial[j];
-                    prior_has_gradient[j]
-                        && r0 > opts.feasibility_tol
-                        && alpha[j] - probs[j] > 0.5 * r0
-                });
-                if poor {
-                    rounds_taken_back += 1;
-                    theta.clone_from(&theta0);
-                    probs.clone_from(&initial);
-                    memory = ctx.fresh_memory();
-                    lag.set_lambda(&vec![opts.lambda0; m]);
-                    continue;
-                }
-            }
-            if violation > opts.backtrack_violation {
-                if let Some(FeasibleRound {
-                    theta: theta_f,
-                    probs: probs_f,
-                    memory: memory_f,
-                    lambda: lambda_f,
-                }) = &last_feasible
-                {
-                    // Back to the feasible round, half the step in log λ.
-                    let half: Vec<f64> = lambda_f
-                        .iter()
-                        .zip(&lambda)
-                        .map(|(a, b)| (a * b).sqrt())
-                        .collect();
-                    theta.clone_from(theta_f);
-                    probs.clone_from(probs_f);
-                    memory = memory_f.clone();
-                    lag.set_lambda(&half);
-                    taken_back = Some(lambda_f.clone());
-                    rounds_taken_back += 1;
-                    continue;
-                }
-            }
-            if ctx.feasible(&probs) {
-                last_feasible = Some(FeasibleRound {
-                    theta: theta.clone(),
-                    probs: probs.clone(),
-                    memory: memory.clone(),
-                    lambda: lambda.clone(),
-                });
-            }
-            let (next, stuck) = ctx.newton_update(&lambda, &probs, &norms, &s, &targets, true);
-            let settle: f64 = (0..m).map(|j| (next[j] - lambda[j]).abs() * norms[j]).sum();
-            let inner_done = res.status != LbfgsStatus::MaxIters;
-            if ctx.feasible(&probs) && inner_done && settle <= opts.settle_tol {
-                status = StepStatus::Converged;
-                break;
-            }
-            if stuck {
-                stop_infeasible = true;
-                break;
-            }
-            next
-        } else {
-            probs = lag.with_evaluation(&theta, |e| e.probabilities.clone());
-            let kl_now = lag.kl(&theta);
-            let settled =
-                moved <= opts.theta_tol || (kl_now - kl_prev).abs() <= opts.kl_rel_tol * kl_now;
-            kl_prev = kl_now;
-            if ctx.feasible(&probs) && settled && outer > 1 {
-                status = StepStatus::Converged;
-                break;
-            }
-            ctx.paper_update(&lambda, &probs)
-        };
-        if next.iter().any(|l| *l > opts.lambda_max) || outer == opts.max_outer {
-            // The report keeps the multipliers of the last inner solve.
-            if next.iter().any(|l| *l > opts.lambda_max) {
-                stop_infeasible = !ctx.feasible(&probs);
-            }
-            break;
-        }
-        lag.set_lambda(&next);
-    }
-    if numerical_failure {
-        status = StepStatus::NumericalFailure;
-    } else if status != StepStatus::Converged {
-        status = if ctx.feasible(&probs) && !stop_infeasible {
-            StepStatus::MaxIters
-        } else {
-            StepStatus::Infeasible
-        };
-    }
-    // After a step taken back, θ is that of the feasible round, and so are its multipliers.
-    let lambda = taken_back.unwrap_or_else(|| lag.lambda().to_vec());
-    let sigma: Vec<f64> = theta[n..].iter().map(|s| s.exp()).collect();
-    let kl = lag.kl(&theta);
-    let duality_gap = lambda
-        .iter()
-        .zip(probs.iter().zip(alpha))
-        .map(|(l, (p, a))| l * (p - a))
-        .sum();
-    StepReport {
-        step,
-        status,
-        duality_gap,
-        outer_iterations: outer,
-        rounds_taken_back,
-        inner_iterations,
-        evaluations: lag.evaluations(),
-        labels: (0..m).map(|j| set.label(j)).collect(),
-        alpha: alpha.to_vec(),
-        initial_probabilities: initial,
-        probabilities: probs,
-        lambda,
-        kl,
-        mu: theta[..n].to_vec(),
-        sigma,
-    }
+    };
+    rounds.report(step, set, end)
 }
