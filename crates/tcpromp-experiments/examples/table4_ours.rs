@@ -5,7 +5,8 @@
 //! `cargo run --release -p tcpromp-experiments --example table4_ours -- [n_conf] [first_conf] [seed] [scenario|all] [refit_max_iters] [refit_grad_tol]`
 //!
 //! Environment switches: `OMEGA=w` (the passes' over-relaxation ω), `LINE_SEARCH_EVALS=n`
-//! (the robot path's line-search budget; 80 is the task-space default), `COVARIANCE_FIT=block|conditioning`
+//! (the robot path's line-search budget; 80 is the task-space default), `MAX_EVALS=n` (each
+//! step's evaluation budget), `COVARIANCE_FIT=block|conditioning`
 //! (the refit's covariance fit), `DIAG_STEPS` (every step report), `DIAG_FEASIBLE` (for a problem
 //! whose passes stop `Infeasible`: each unmet constraint and at how many demonstrations' own
 //! configurations it holds), `DIAG_PASSES`, `DIAG_INFEASIBLE`, `BENCH_REFIT`.
@@ -27,6 +28,9 @@ fn main() {
     // Experiment switches: OMEGA (the passes' over-relaxation), COVARIANCE_FIT (block|conditioning).
     if let Some(w) = std::env::var("OMEGA").ok().and_then(|s| s.parse().ok()) {
         opts.redetect.overrelaxation = w;
+    }
+    if let Some(n) = std::env::var("MAX_EVALS").ok().and_then(|s| s.parse().ok()) {
+        opts.step.max_evaluations = n;
     }
     if let Some(n) = std::env::var("LINE_SEARCH_EVALS")
         .ok()
