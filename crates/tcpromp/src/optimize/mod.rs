@@ -141,10 +141,13 @@ pub struct Algorithm1Options {
 }
 
 /// Default of [`Algorithm1Options::robot_line_search_evaluations`]. The robot's capsule
-/// repellers are nonsmooth (a pair's closest points jump between features); on Table 4 ninety
-/// per cent of the line searches take one evaluation and 98 % at most three, while the few that
-/// zoom into a kink take 20–81 and end with a step below 10⁻⁸ or none, and those few hold more
-/// than half of Optimisation 1's evaluations (BENCHMARKS.md, session 8 section).
+/// repellers are nonsmooth (a pair's closest points jump between features). On Table 4's
+/// `single` c0 with the strong-Wolfe budget of 80, 80 % of Optimisation 1's line searches took one
+/// evaluation and 91 % at most three, while the 7 % that took 8–81 (zooming into a kink: 19 of
+/// those 42 ended with a step below 10⁻⁶ or none) made 79 % of the line searches' evaluations.
+/// Over all 120 Table 4 problems a budget of 8 cut Optimisation 1's evaluations by 9 % at the
+/// same 116 sampling verdicts and a range kept of 0.893 (0.892 before); 4 cut them by 19 % but
+/// two more problems failed their verification (BENCHMARKS.md, session 8 section).
 pub const ROBOT_LINE_SEARCH_EVALUATIONS: usize = 8;
 
 fn robot_line_search_evaluations() -> usize {
