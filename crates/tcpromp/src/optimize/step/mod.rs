@@ -87,6 +87,7 @@ use statrs::function::erf::erfc_inv;
 use std::cell::RefCell;
 
 mod lagrangian;
+mod rounds;
 mod solve;
 
 pub use lagrangian::{LOG_FORM_BELOW, Lagrangian, probabilities};

@@ -8,20 +8,23 @@
 //! | λ' | `dual_newton_target` | the dual Newton target over λ' ≥ floor |
 //! | S = G H⁻¹ Gᵀ | `s` | sensitivity ∂F/∂λ of the inner minimiser θ(λ) |
 //! | D, η_j, α_j | `StepContext` | the step's fixed data; the schedules' pieces are its methods |
+//!
+//! The round loop's state and its stopping rules are in `rounds.rs` (`Rounds`).
 
 use super::lagrangian::term_row;
+use super::rounds::{Round, Rounds};
 use super::*;
 
 /// A DualNewton round that met every constraint, kept to take back a later step.
-struct FeasibleRound {
-    theta: Vec<f64>,
-    probs: Vec<f64>,
-    memory: LbfgsMemory,
-    lambda: Vec<f64>,
+pub(super) struct FeasibleRound {
+    pub(super) theta: Vec<f64>,
+    pub(super) probs: Vec<f64>,
+    pub(super) memory: LbfgsMemory,
+    pub(super) lambda: Vec<f64>,
 }
 
 /// Below this ‖D^½ g_j‖₂ a constraint has no gradient: its multiplier does not move θ.
-const NO_GRADIENT: f64 = 1e-9;
+pub(super) const NO_GRADIENT: f64 = 1e-9;
 /// Sweeps of projected Gauss–Seidel on the dual model.
 const QP_SWEEPS: usize = 200;
 
@@ -77,21 +80,21 @@ fn dual_newton_target(
 /// are its methods: the dual model ([`StepContext::sensitivity`]), the DualNewton multiplier
 /// step ([`StepContext::newton_update`]), the paper's ([`StepContext::paper_update`]) and the
 /// feasibility test.
-struct StepContext<'a> {
-    n: usize,
-    m: usize,
-    alpha: &'a [f64],
+pub(super) struct StepContext<'a> {
+    pub(super) n: usize,
+    pub(super) m: usize,
+    pub(super) alpha: &'a [f64],
     inv_diag: Vec<f64>,
     eta: Vec<f64>,
-    opts: &'a StepOptions,
+    pub(super) opts: &'a StepOptions,
 }
 
 /// The dual model at one evaluation ([`StepContext::sensitivity`]): the rows' D^½-norms,
 /// S = G H⁻¹ Gᵀ (row-major m × m), and the shortfall each dual step should close.
-type Sensitivity = (Vec<f64>, Vec<f64>, Vec<f64>);
+pub(super) type Sensitivity = (Vec<f64>, Vec<f64>, Vec<f64>);
 
 impl<'a> StepContext<'a> {
-    fn new(sigma0: &[f64], alpha: &'a [f64], opts: &'a StepOptions) -> Self {
+    pub(super) fn new(sigma0: &[f64], alpha: &'a [f64], opts: &'a StepOptions) -> Self {
         let n = sigma0.len();
         // D = (∇²KL at the prior)⁻¹ = diag(σ⁰², ½).
         let inv_diag: Vec<f64> = sigma0
@@ -120,7 +123,7 @@ impl<'a> StepContext<'a> {
     }
 
     /// A fresh L-BFGS memory (preconditioned by D when the options say so).
-    fn fresh_memory(&self) -> LbfgsMemory {
+    pub(super) fn fresh_memory(&self) -> LbfgsMemory {
         if self.opts.precondition {
             LbfgsMemory::preconditioned(self.inv_diag.clone())
         } else {
@@ -129,7 +132,7 @@ impl<'a> StepContext<'a> {
     }
 
     /// Every F_j ≥ α_j − `feasibility_tol`.
-    fn feasible(&self, p: &[f64]) -> bool {
+    pub(super) fn feasible(&self, p: &[f64]) -> bool {
         p.iter()
             .zip(self.alpha)
             .all(|(p, a)| *p >= a - self.opts.feasibility_tol)
@@ -137,7 +140,11 @@ impl<'a> StepContext<'a> {
 
     /// The rows g_j (θ-gradients), their D^½-norms, and S = G H⁻¹ Gᵀ at the evaluation `eval`
     /// (H⁻¹ from `memory`, D when it holds no pair or is `None`).
-    fn sensitivity(&self, eval: &Evaluation, memory: Option<&LbfgsMemory>) -> Sensitivity {
+    pub(super) fn sensitivity(
+        &self,
+        eval: &Evaluation,
+        memory: Option<&LbfgsMemory>,
+    ) -> Sensitivity {
         let (m, n) = (self.m, self.n);
 
         let mut g = vec![0.0; m * 2 * n];
@@ -209,7 +216,7 @@ impl<'a> StepContext<'a> {
 
     /// The next multipliers of the DualNewton schedule (module header, step 3; the trust
     /// limits when `limit`), and whether a violated constraint has no gradient.
-    fn newton_update(
+    pub(super) fn newton_update(
         &self,
         lambda: &[f64],
         probs: &[f64],
@@ -246,377 +253,12 @@ impl<'a> StepContext<'a> {
     }
 
     /// The paper's multiplier update λ_j ← λ_j · exp(η_j (α_j − F_j)).
-    fn paper_update(&self, lambda: &[f64], probs: &[f64]) -> Vec<f64> {
+    pub(super) fn paper_update(&self, lambda: &[f64], probs: &[f64]) -> Vec<f64> {
         lambda
             .iter()
             .zip(self.alpha.iter().zip(probs).zip(&self.eta))
             .map(|(l, ((a, p), e))| l * (e * (a - p)).exp())
             .collect()
-    }
-}
-
-/// Runs Optimisation 1 at one step with the schedule of `opts` (module header): rounds of L-BFGS on
-/// Why the rounds of one step ended; [`Rounds::report`] turns it into the [`StepStatus`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum End {
-    /// The schedule's stopping test held.
-    Converged,
-    /// The objective was not finite at the prior, or the first inner solve failed there.
-    NumericalFailure,
-    /// A violated constraint has no gradient (no local move raises it).
-    NoGradient,
-    /// A multiplier passed `lambda_max`.
-    MultiplierBound,
-    /// The rounds or the evaluations ran out, or an inner solve left the finite domain.
-    Budget,
-}
-
-/// What one round ([`Rounds::next_iteration`]) decided.
-enum Round {
-    /// Go on with these multipliers.
-    Next(Vec<f64>),
-    /// The round was discarded and the state reset (a poor start estimate, a step taken back);
-    /// go on with the multipliers the reset set.
-    Retry,
-    /// Stop.
-    Stop(End),
-}
-
-/// Where one step's optimisation started: θ⁰, F at the prior, and (DualNewton start estimate)
-/// which constraints had a gradient there.
-struct Start {
-    theta: Vec<f64>,
-    probs: Vec<f64>,
-    /// The multipliers came from the dual Newton step at the prior (`lambda0_from_prior`).
-    estimated: bool,
-    has_gradient: Vec<bool>,
-}
-
-/// The state of one step's Optimisation 1 between rounds, in argmin's init / next-iteration
-/// shape ([`Rounds::init`], [`Rounds::next_iteration`]); each schedule piece and stopping rule is
-/// a named method.
-struct Rounds<'a> {
-    ctx: StepContext<'a>,
-    lag: Lagrangian<'a>,
-    start: Start,
-    theta: Vec<f64>,
-    probs: Vec<f64>,
-    memory: LbfgsMemory,
-    /// The last round that met every constraint: a DualNewton step that throws the solution
-    /// far out of feasibility from there is taken back and halved in log λ.
-    last_feasible: Option<FeasibleRound>,
-    /// After a step taken back: the multipliers of the feasible round θ returned to.
-    taken_back: Option<Vec<f64>>,
-    outer: usize,
-    inner_iterations: usize,
-    rounds_taken_back: usize,
-    /// [`Schedule::Paper`]: the KL after the previous round.
-    kl_prev: f64,
-}
-
-impl<'a> Rounds<'a> {
-    /// θ⁰ = (μ⁰, log σ⁰), one evaluation at the prior, and the start multipliers: the dual Newton
-    /// step from λ = 0 (DualNewton with `lambda0_from_prior`), else `lambda0` on every constraint.
-    fn init(
-        set: &'a dyn ConstraintSet,
-        mu0: &'a [f64],
-        sigma0: &'a [f64],
-        alpha: &'a [f64],
-        opts: &'a StepOptions,
-    ) -> Self {
-        let m = set.n_constraints();
-        let newton = opts.schedule == Schedule::DualNewton;
-        let theta: Vec<f64> = mu0
-            .iter()
-            .copied()
-            .chain(sigma0.iter().map(|s| s.ln()))
-            .collect();
-        let ctx = StepContext::new(sigma0, alpha, opts);
-        let mut lag = Lagrangian::new(set, mu0, sigma0, alpha, &vec![opts.lambda0; m]);
-        let memory = ctx.fresh_memory();
-        let (probs, estimate) = lag.with_evaluation(&theta, |e| {
-            let p = e.probabilities.clone();
-            let estimate = (newton && opts.lambda0_from_prior).then(|| ctx.sensitivity(e, None));
-            (p, estimate)
-        });
-        let has_gradient = estimate.as_ref().map_or(vec![true; m], |(norms, _, _)| {
-            norms.iter().map(|g| *g > NO_GRADIENT).collect()
-        });
-        let estimated = estimate.is_some();
-        if let Some((norms, s, targets)) = estimate {
-            let zero = vec![opts.lambda_floor; m];
-            let (l0, _) = ctx.newton_update(&zero, &probs, &norms, &s, &targets, false);
-            lag.set_lambda(&l0);
-        }
-        Self {
-            ctx,
-            lag,
-            start: Start {
-                theta: theta.clone(),
-                probs: probs.clone(),
-                estimated,
-                has_gradient,
-            },
-            theta,
-            probs,
-            memory,
-            last_feasible: None,
-            taken_back: None,
-            outer: 0,
-            inner_iterations: 0,
-            rounds_taken_back: 0,
-            kl_prev: 0.0,
-        }
-    }
-
-    /// Stopping rule before a round: the prior's evaluation is not finite
-    /// ([`End::NumericalFailure`]), or the rounds or the evaluations ran out ([`End::Budget`]).
-    fn before_round(&self) -> Option<End> {
-        if self.outer == 0 && self.start.probs.iter().any(|p| !p.is_finite()) {
-            return Some(End::NumericalFailure);
-        }
-        (self.outer >= self.ctx.opts.max_outer || self.evaluations_left() == 0)
-            .then_some(End::Budget)
-    }
-
-    fn evaluations_left(&self) -> usize {
-        self.ctx
-            .opts
-            .max_evaluations
-            .saturating_sub(self.lag.evaluations())
-    }
-
-    /// One round: the inner solve of L(·, λ), then the schedule's multiplier step and its
-    /// stopping rules.
-    fn next_iteration(&mut self) -> Round {
-        self.outer += 1;
-        let res = self.inner_solve();
-        self.inner_iterations += res.iterations;
-        self.taken_back = None;
-        if !(res.value.is_finite() && res.x.iter().all(|v| v.is_finite())) {
-            let failed_at_prior = res.status == LbfgsStatus::LineSearchFailed && self.outer == 1;
-            return Round::Stop(if failed_at_prior {
-                End::NumericalFailure
-            } else {
-                End::Budget
-            });
-        }
-        let moved = self
-            .theta
-            .iter()
-            .zip(&res.x)
-            .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
-        self.theta = res.x;
-        let lambda = self.lag.lambda().to_vec();
-        let inner_done = res.status != LbfgsStatus::MaxIters;
-        let next = match self.ctx.opts.schedule {
-            Schedule::DualNewton => match self.dual_newton_round(&lambda, inner_done) {
-                Ok(next) => next,
-                Err(round) => return round,
-            },
-            Schedule::Paper => match self.paper_round(&lambda, moved) {
-                Ok(next) => next,
-                Err(round) => return round,
-            },
-        };
-        self.after_update(next)
-    }
-
-    /// L-BFGS on L(·, λ) from θ, its iterations cut to the evaluations left (a strong-Wolfe
-    /// search takes at least one evaluation per iteration).
-    fn inner_solve(&mut self) -> lbfgs::LbfgsResult {
-        let opts = self.ctx.opts;
-        let inner_opts = LbfgsOptions {
-            max_iters: opts.lbfgs.max_iters.min(self.evaluations_left()),
-            ..opts.lbfgs.clone()
-        };
-        match opts.inner_solver {
-            InnerSolver::Own => lbfgs::minimize_warm_with(
-                &self.lag,
-                &self.theta,
-                &inner_opts,
-                &mut self.memory,
-                opts.line_search_evaluations,
-            ),
-            InnerSolver::Argmin => lbfgs::minimize_argmin(&self.lag, &self.theta, &inner_opts),
-        }
-    }
-
-    /// The DualNewton schedule after an inner solve: the dual model at θ, then (in this order)
-    /// the poor-start restart, the take-back, the record of a feasible round, the multiplier
-    /// step and its stopping rules. `Err` is a round that ends here.
-    fn dual_newton_round(
-        &mut self,
-        lambda: &[f64],
-        inner_done: bool,
-    ) -> std::result::Result<Vec<f64>, Round> {
-        let ctx = &self.ctx;
-        let mem = (ctx.opts.inner_solver == InnerSolver::Own).then_some(&self.memory);
-        let (norms, s, targets, p) = self.lag.with_evaluation(&self.theta, |e| {
-            let (norms, s, targets) = ctx.sensitivity(e, mem);
-            (norms, s, targets, e.probabilities.clone())
-        });
-        self.probs = p;
-        if self.poor_start_estimate() {
-            self.restart_from_prior();
-            return Err(Round::Retry);
-        }
-        if self.runaway() && self.take_back(lambda) {
-            return Err(Round::Retry);
-        }
-        if self.ctx.feasible(&self.probs) {
-            self.last_feasible = Some(FeasibleRound {
-                theta: self.theta.clone(),
-                probs: self.probs.clone(),
-                memory: self.memory.clone(),
-                lambda: lambda.to_vec(),
-            });
-        }
-        let (next, stuck) = self
-            .ctx
-            .newton_update(lambda, &self.probs, &norms, &s, &targets, true);
-        if self.dual_settled(lambda, &next, &norms, inner_done) {
-            return Err(Round::Stop(End::Converged));
-        }
-        if stuck {
-            return Err(Round::Stop(End::NoGradient));
-        }
-        Ok(next)
-    }
-
-    /// Stopping rule (DualNewton start): the start estimate is a linearisation at the prior;
-    /// it was poor when the first round left a constraint that was violated there (and had a
-    /// gradient) with more than half its shortfall.
-    fn poor_start_estimate(&self) -> bool {
-        if self.outer != 1 || !self.start.estimated {
-            return false;
-        }
-        let (alpha, tol) = (self.ctx.alpha, self.ctx.opts.feasibility_tol);
-        (0..self.ctx.m).any(|j| {
-            let r0 = alpha[j] - self.start.probs[j];
-            self.start.has_gradient[j] && r0 > tol && alpha[j] - self.probs[j] > 0.5 * r0
-        })
-    }
-
-    /// Starts over from the prior with the paper's λ⁰ on every constraint.
-    fn restart_from_prior(&mut self) {
-        self.rounds_taken_back += 1;
-        self.theta.clone_from(&self.start.theta);
-        self.probs.clone_from(&self.start.probs);
-        self.memory = self.ctx.fresh_memory();
-        self.lag
-            .set_lambda(&vec![self.ctx.opts.lambda0; self.ctx.m]);
-    }
-
-    /// Some F_j short by more than `backtrack_violation` · (1 − α_j).
-    fn runaway(&self) -> bool {
-        let violation = self
-            .ctx
-            .alpha
-            .iter()
-            .zip(&self.probs)
-            .fold(0.0f64, |v, (a, p)| v.max((a - p) / (1.0 - a)));
-        violation > self.ctx.opts.backtrack_violation
-    }
-
-    /// Back to the last feasible round, half the step in log λ (false when there is none).
-    fn take_back(&mut self, lambda: &[f64]) -> bool {
-        let Some(feasible) = &self.last_feasible else {
-            return false;
-        };
-        let half: Vec<f64> = feasible
-            .lambda
-            .iter()
-            .zip(lambda)
-            .map(|(a, b)| (a * b).sqrt())
-            .collect();
-        self.theta.clone_from(&feasible.theta);
-        self.probs.clone_from(&feasible.probs);
-        self.memory = feasible.memory.clone();
-        self.taken_back = Some(feasible.lambda.clone());
-        self.lag.set_lambda(&half);
-        self.rounds_taken_back += 1;
-        true
-    }
-
-    /// Stopping rule (DualNewton): the inner solve converged, every constraint is met, and the
-    /// multiplier step would no longer move θ (Σ_j |λ'_j − λ_j| ‖D^½ g_j‖₂ ≤ `settle_tol`).
-    fn dual_settled(&self, lambda: &[f64], next: &[f64], norms: &[f64], inner_done: bool) -> bool {
-        let settle: f64 = (0..self.ctx.m)
-            .map(|j| (next[j] - lambda[j]).abs() * norms[j])
-            .sum();
-        self.ctx.feasible(&self.probs) && inner_done && settle <= self.ctx.opts.settle_tol
-    }
-
-    /// The paper's schedule after an inner solve: its stopping rule (every constraint met and θ
-    /// settled, after the first round), else the update λ_j · exp(η_j (α_j − F_j)).
-    fn paper_round(&mut self, lambda: &[f64], moved: f64) -> std::result::Result<Vec<f64>, Round> {
-        self.probs = self
-            .lag
-            .with_evaluation(&self.theta, |e| e.probabilities.clone());
-        let opts = self.ctx.opts;
-        let kl_now = self.lag.kl(&self.theta);
-        let settled =
-            moved <= opts.theta_tol || (kl_now - self.kl_prev).abs() <= opts.kl_rel_tol * kl_now;
-        self.kl_prev = kl_now;
-        if self.ctx.feasible(&self.probs) && settled && self.outer > 1 {
-            return Err(Round::Stop(End::Converged));
-        }
-        Ok(self.ctx.paper_update(lambda, &self.probs))
-    }
-
-    /// Stopping rules after a multiplier step: a multiplier past `lambda_max`, or the last
-    /// round (the report keeps the multipliers of the last inner solve).
-    fn after_update(&self, next: Vec<f64>) -> Round {
-        if next.iter().any(|l| *l > self.ctx.opts.lambda_max) {
-            Round::Stop(End::MultiplierBound)
-        } else if self.outer == self.ctx.opts.max_outer {
-            Round::Stop(End::Budget)
-        } else {
-            Round::Next(next)
-        }
-    }
-
-    /// The step's report for the rounds' `end`.
-    fn report(self, step: usize, set: &dyn ConstraintSet, end: End) -> StepReport {
-        let feasible = self.ctx.feasible(&self.probs);
-        let status = match end {
-            End::Converged => StepStatus::Converged,
-            End::NumericalFailure => StepStatus::NumericalFailure,
-            End::NoGradient => StepStatus::Infeasible,
-            End::MultiplierBound | End::Budget if feasible => StepStatus::MaxIters,
-            End::MultiplierBound | End::Budget => StepStatus::Infeasible,
-        };
-        let (n, m, alpha) = (self.ctx.n, self.ctx.m, self.ctx.alpha);
-        // After a step taken back, θ is that of the feasible round, and so are its multipliers.
-        let lambda = self
-            .taken_back
-            .unwrap_or_else(|| self.lag.lambda().to_vec());
-        let theta = self.theta;
-        let sigma: Vec<f64> = theta[n..].iter().map(|s| s.exp()).collect();
-        let kl = self.lag.kl(&theta);
-        let duality_gap = lambda
-            .iter()
-            .zip(self.probs.iter().zip(alpha))
-            .map(|(l, (p, a))| l * (p - a))
-            .sum();
-        StepReport {
-            step,
-            status,
-            duality_gap,
-            outer_iterations: self.outer,
-            rounds_taken_back: self.rounds_taken_back,
-            inner_iterations: self.inner_iterations,
-            evaluations: self.lag.evaluations(),
-            labels: (0..m).map(|j| set.label(j)).collect(),
-            alpha: alpha.to_vec(),
-            initial_probabilities: self.start.probs,
-            probabilities: self.probs,
-            lambda,
-            kl,
-            mu: theta[..n].to_vec(),
-            sigma,
-        }
     }
 }
 
