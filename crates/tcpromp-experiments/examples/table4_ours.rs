@@ -30,7 +30,7 @@ fn main() {
         opts.redetect.overrelaxation = w;
     }
     if let Some(n) = std::env::var("MAX_EVALS").ok().and_then(|s| s.parse().ok()) {
-        opts.step.max_evaluations = n;
+        opts.robot_max_evaluations = n;
     }
     if let Some(n) = std::env::var("LINE_SEARCH_EVALS")
         .ok()

@@ -138,6 +138,22 @@ pub struct Algorithm1Options {
     /// default. The task-space problems use `step.line_search_evaluations`.
     #[serde(default = "robot_line_search_evaluations")]
     pub robot_line_search_evaluations: usize,
+    /// Bound on each step's evaluations on the robot path ([`robot::optimize_promp`]: it
+    /// replaces `step.max_evaluations` there), [`ROBOT_MAX_EVALUATIONS`] by default.
+    #[serde(default = "robot_max_evaluations")]
+    pub robot_max_evaluations: usize,
+}
+
+/// Default of [`Algorithm1Options::robot_max_evaluations`]. On Table 4 (120 problems) a third of
+/// Optimisation 1's evaluations went to first-pass steps that ran the 200-evaluation budget out,
+/// most with every constraint met but λ not settled; the re-detection passes take such steps up
+/// again from the refitted ProMP. With 100: 26 % fewer evaluations (1530 → 1135 per problem),
+/// 7.04 passes instead of 7.64, 117 instead of 116 problems verified, range kept 0.892 (0.893)
+/// (BENCHMARKS.md, session 8 section).
+pub const ROBOT_MAX_EVALUATIONS: usize = 100;
+
+fn robot_max_evaluations() -> usize {
+    ROBOT_MAX_EVALUATIONS
 }
 
 /// Default of [`Algorithm1Options::robot_line_search_evaluations`]. The robot's capsule
@@ -156,13 +172,14 @@ fn robot_line_search_evaluations() -> usize {
 
 impl Default for Algorithm1Options {
     /// [`StepOptions::default`], in parallel, the default passes,
-    /// [`ROBOT_LINE_SEARCH_EVALUATIONS`] on the robot path.
+    /// [`ROBOT_LINE_SEARCH_EVALUATIONS`] and [`ROBOT_MAX_EVALUATIONS`] on the robot path.
     fn default() -> Self {
         Self {
             step: StepOptions::default(),
             sequential: false,
             redetect: passes::PassOptions::default(),
             robot_line_search_evaluations: ROBOT_LINE_SEARCH_EVALUATIONS,
+            robot_max_evaluations: ROBOT_MAX_EVALUATIONS,
         }
     }
 }

@@ -270,6 +270,7 @@ pub fn optimize_promp_unverified(
     let start = std::time::Instant::now();
     let mut opts = opts.clone();
     opts.step.line_search_evaluations = opts.robot_line_search_evaluations;
+    opts.step.max_evaluations = opts.robot_max_evaluations;
     let opts = &opts;
     let initial = initial_marginals(promp)?;
     let sets = task.for_steps(&initial.mu, &initial.sigma)?;
