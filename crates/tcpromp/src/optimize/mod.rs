@@ -122,7 +122,7 @@ impl<'a> StepConstraints<'a> {
 }
 
 /// Settings of Optimisation 1.
-#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Algorithm1Options {
     /// Settings of each step's two loops.
     pub step: StepOptions,
@@ -133,6 +133,55 @@ pub struct Algorithm1Options {
     /// [`optimize_marginals`] is always the single pass.
     #[serde(default)]
     pub redetect: passes::PassOptions,
+    /// Bound on the evaluations of one line search on the robot path ([`robot::optimize_promp`]:
+    /// it replaces `step.line_search_evaluations` there), [`ROBOT_LINE_SEARCH_EVALUATIONS`] by
+    /// default. The task-space problems use `step.line_search_evaluations`.
+    #[serde(default = "robot_line_search_evaluations")]
+    pub robot_line_search_evaluations: usize,
+    /// Bound on each step's evaluations on the robot path ([`robot::optimize_promp`]: it
+    /// replaces `step.max_evaluations` there), [`ROBOT_MAX_EVALUATIONS`] by default.
+    #[serde(default = "robot_max_evaluations")]
+    pub robot_max_evaluations: usize,
+}
+
+/// Default of [`Algorithm1Options::robot_max_evaluations`]. On Table 4 (120 problems) a third of
+/// Optimisation 1's evaluations went to first-pass steps that ran the 200-evaluation budget out,
+/// most with every constraint met but λ not settled; the re-detection passes take such steps up
+/// again from the refitted ProMP. With 100: 26 % fewer evaluations (1530 → 1135 per problem),
+/// 7.04 passes instead of 7.64, 117 instead of 116 problems verified, range kept 0.892 (0.893)
+/// (BENCHMARKS.md, session 8 section).
+pub const ROBOT_MAX_EVALUATIONS: usize = 100;
+
+fn robot_max_evaluations() -> usize {
+    ROBOT_MAX_EVALUATIONS
+}
+
+/// Default of [`Algorithm1Options::robot_line_search_evaluations`]. The robot's capsule
+/// repellers are nonsmooth (a pair's closest points jump between features). On Table 4's
+/// `single` c0 with the strong-Wolfe budget of 80, 80 % of Optimisation 1's line searches took one
+/// evaluation and 91 % at most three, while the 7 % that took 8–81 (zooming into a kink: 19 of
+/// those 42 ended with a step below 10⁻⁶ or none) made 79 % of the line searches' evaluations.
+/// Over all 120 Table 4 problems a budget of 8 cut Optimisation 1's evaluations by 9 % at the
+/// same 116 sampling verdicts and a range kept of 0.893 (0.892 before); 4 cut them by 19 % but
+/// two more problems failed their verification (BENCHMARKS.md, session 8 section).
+pub const ROBOT_LINE_SEARCH_EVALUATIONS: usize = 8;
+
+fn robot_line_search_evaluations() -> usize {
+    ROBOT_LINE_SEARCH_EVALUATIONS
+}
+
+impl Default for Algorithm1Options {
+    /// [`StepOptions::default`], in parallel, the default passes,
+    /// [`ROBOT_LINE_SEARCH_EVALUATIONS`] and [`ROBOT_MAX_EVALUATIONS`] on the robot path.
+    fn default() -> Self {
+        Self {
+            step: StepOptions::default(),
+            sequential: false,
+            redetect: passes::PassOptions::default(),
+            robot_line_search_evaluations: ROBOT_LINE_SEARCH_EVALUATIONS,
+            robot_max_evaluations: ROBOT_MAX_EVALUATIONS,
+        }
+    }
 }
 
 /// The outcome of Optimisation 1 over all steps.
