@@ -3,35 +3,8 @@
 
 use nalgebra::{DMatrix, DVector};
 use tcpromp::constraints::cdf::normal_cdf;
-use tcpromp_baselines::cpromp::{CpOptions, CpProblem, CpStatus, UtConstraints, UtKind, optimize};
-
-/// x_0 ≤ bound (a wall in a 2-D task space, identity kinematics), α_c = 5 %.
-struct Wall {
-    bound: f64,
-}
-
-impl UtConstraints for Wall {
-    fn dim(&self) -> usize {
-        2
-    }
-    fn n_constraints(&self) -> usize {
-        1
-    }
-    fn kind(&self, _j: usize) -> UtKind {
-        UtKind::Wall
-    }
-    fn alpha_c(&self, _j: usize) -> f64 {
-        0.05
-    }
-    fn label(&self, _j: usize) -> String {
-        "wall x0".into()
-    }
-    fn value(&self, _j: usize, x: &[f64], grad: &mut [f64]) -> f64 {
-        grad[0] = 1.0;
-        grad[1] = 0.0;
-        x[0] - self.bound
-    }
-}
+use tcpromp_baselines::cpromp::fixtures::AxisWall as Wall;
+use tcpromp_baselines::cpromp::{CpOptions, CpProblem, CpStatus, UtConstraints, optimize};
 
 fn basis(n_steps: usize, n_basis: usize) -> DMatrix<f64> {
     let mut b = DMatrix::from_fn(n_steps, n_basis, |t, i| {

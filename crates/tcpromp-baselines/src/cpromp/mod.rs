@@ -36,6 +36,8 @@
 //! | α_c | `alpha_c` | largest allowed violation probability |
 //! | λ_ct | `lambda` | multipliers, λ⁰ = 20 |
 
+#[cfg(any(test, feature = "oracle"))]
+pub mod fixtures;
 mod loss;
 #[cfg(any(test, feature = "oracle"))]
 mod reference;

@@ -4,8 +4,12 @@
 use super::loss::Loss;
 use super::unscented::{MarginalRoot, UtWeights};
 use super::*;
+use fixtures::AxisWall;
 use tcpromp::optimize::lbfgs::Objective;
 use tcpromp::optimize::refit::pack_cholesky;
+
+/// x_0 ≤ 0.6, α_c = 5 % (a wall in 2-D).
+const WALL_X0: AxisWall = AxisWall { bound: 0.6 };
 
 /// Constraints of the gradient check: a repeller, a wall and a waypoint in 2-D.
 struct Mixed;
@@ -286,31 +290,6 @@ fn symmetric_root_and_its_backward_rule() {
     assert!(MarginalRoot::new(&not_pd, UtScheme::OfficialCode).is_none());
 }
 
-/// x_0 ≤ 0.6, α_c = 5 % (a wall in 2-D).
-struct WallX0;
-
-impl UtConstraints for WallX0 {
-    fn dim(&self) -> usize {
-        2
-    }
-    fn n_constraints(&self) -> usize {
-        1
-    }
-    fn kind(&self, _j: usize) -> UtKind {
-        UtKind::Wall
-    }
-    fn alpha_c(&self, _j: usize) -> f64 {
-        0.05
-    }
-    fn label(&self, _j: usize) -> String {
-        "wall".into()
-    }
-    fn value(&self, _j: usize, x: &[f64], g: &mut [f64]) -> f64 {
-        g.copy_from_slice(&[1.0, 0.0]);
-        x[0] - 0.6
-    }
-}
-
 /// The official stop rule: with a wall (α_c = 0.05) every feasible step's multiplier update
 /// raises the loss by ≈ λ g² ≈ 0.05, so the official code runs all 11 rounds where the default
 /// rule stops at the first feasible one; the result stays feasible.
@@ -334,7 +313,7 @@ fn official_stop_rule_runs_every_round_with_a_wall() {
         w_mean0: &m0,
         w_cov0: &v0,
         noise_var: &[0.0, 0.0],
-        steps: vec![&WallX0 as &dyn UtConstraints; n_steps],
+        steps: vec![&WALL_X0 as &dyn UtConstraints; n_steps],
     };
     let default = optimize(&problem, &CpOptions::default()).unwrap();
     let official = optimize(&problem, &CpOptions::official_code()).unwrap();

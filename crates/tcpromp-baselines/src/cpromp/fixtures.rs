@@ -1,0 +1,39 @@
+//! Test fixtures shared by the unit tests and the integration tests (compiled for tests and the
+//! `oracle` feature only, never in a release build of the library).
+//!
+//! | symbol | code | meaning |
+//! |---|---|---|
+//! | x_0 ≤ b | [`AxisWall::bound`] | a wall on the first coordinate of a 2-D task space |
+//! | α_c | 0.05 | its largest allowed violation probability |
+
+use super::{UtConstraints, UtKind};
+
+/// x_0 ≤ `bound` in a 2-D task space with identity kinematics, α_c = 5 %.
+#[derive(Debug, Clone, Copy)]
+pub struct AxisWall {
+    /// The wall's position on the first coordinate.
+    pub bound: f64,
+}
+
+impl UtConstraints for AxisWall {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn n_constraints(&self) -> usize {
+        1
+    }
+    fn kind(&self, _j: usize) -> UtKind {
+        UtKind::Wall
+    }
+    fn alpha_c(&self, _j: usize) -> f64 {
+        0.05
+    }
+    fn label(&self, _j: usize) -> String {
+        "wall x0".into()
+    }
+    fn value(&self, _j: usize, x: &[f64], grad: &mut [f64]) -> f64 {
+        grad[0] = 1.0;
+        grad[1] = 0.0;
+        x[0] - self.bound
+    }
+}
