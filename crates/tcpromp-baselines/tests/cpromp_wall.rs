@@ -3,7 +3,7 @@
 
 use nalgebra::{DMatrix, DVector};
 use tcpromp::constraints::cdf::normal_cdf;
-use tcpromp_baselines::cpromp::fixtures::AxisWall as Wall;
+use tcpromp_baselines::cpromp::fixtures::{AxisWall as Wall, rising_prior};
 use tcpromp_baselines::cpromp::{CpOptions, CpProblem, CpStatus, UtConstraints, optimize};
 
 fn basis(n_steps: usize, n_basis: usize) -> DMatrix<f64> {
@@ -36,14 +36,7 @@ fn baseline_pushes_every_step_behind_the_wall() {
     let (n_steps, n_basis) = (25, 6);
     let b = basis(n_steps, n_basis);
     // Prior: x_0 rises from 0 to 1, variance 0.04 per weight; the wall is at x_0 ≤ 0.6.
-    let m0 = DVector::from_fn(2 * n_basis, |i, _| {
-        if i < n_basis {
-            i as f64 / (n_basis - 1) as f64
-        } else {
-            0.0
-        }
-    });
-    let v0 = DMatrix::identity(2 * n_basis, 2 * n_basis) * 0.04;
+    let (m0, v0) = rising_prior(n_basis);
     let bound = 0.6;
     let wall = Wall { bound };
     let problem = CpProblem {

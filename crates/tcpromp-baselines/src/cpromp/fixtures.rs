@@ -5,8 +5,10 @@
 //! |---|---|---|
 //! | x_0 ≤ b | [`AxisWall::bound`] | a wall on the first coordinate of a 2-D task space |
 //! | α_c | 0.05 | its largest allowed violation probability |
+//! | (m⁰, V⁰) | [`rising_prior`] | a 2-D prior whose x_0 rises from 0 to 1, variance 0.04 per weight |
 
 use super::{UtConstraints, UtKind};
+use nalgebra::{DMatrix, DVector};
 
 /// x_0 ≤ `bound` in a 2-D task space with identity kinematics, α_c = 5 %.
 #[derive(Debug, Clone, Copy)]
@@ -36,4 +38,17 @@ impl UtConstraints for AxisWall {
         grad[1] = 0.0;
         x[0] - self.bound
     }
+}
+
+/// A prior over `2 n_basis` weights (x_0's first): x_0's weights rise from 0 to 1, x_1's are 0,
+/// each with variance 0.04 and no correlation.
+pub fn rising_prior(n_basis: usize) -> (DVector<f64>, DMatrix<f64>) {
+    let mean = DVector::from_fn(2 * n_basis, |i, _| {
+        if i < n_basis {
+            i as f64 / (n_basis - 1) as f64
+        } else {
+            0.0
+        }
+    });
+    (mean, DMatrix::identity(2 * n_basis, 2 * n_basis) * 0.04)
 }

@@ -300,14 +300,7 @@ fn official_stop_rule_runs_every_round_with_a_wall() {
         let z = t as f64 / (n_steps - 1) as f64 - i as f64 / (k_b - 1) as f64;
         (-4.5 * z * z).exp()
     });
-    let m0 = DVector::from_fn(2 * k_b, |i, _| {
-        if i < k_b {
-            i as f64 / (k_b - 1) as f64
-        } else {
-            0.0
-        }
-    });
-    let v0 = DMatrix::identity(2 * k_b, 2 * k_b) * 0.04;
+    let (m0, v0) = fixtures::rising_prior(k_b);
     let problem = CpProblem {
         basis: &basis,
         w_mean0: &m0,

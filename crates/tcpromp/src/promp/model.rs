@@ -93,7 +93,15 @@ impl ProMp {
         noise_var: Vec<f64>,
         n_demos: usize,
     ) -> Result<Self> {
-        Parts::new(basis, dof_names, n_steps, w_mean, noise_var, n_demos).with_matrix(w_cov)
+        Parts {
+            basis,
+            dof_names,
+            n_steps,
+            w_mean,
+            noise_var,
+            n_demos,
+        }
+        .with_matrix(w_cov)
     }
 
     /// A ProMP whose weight covariance is given by a Cholesky factor L (Σ_w = L Lᵀ), validated
@@ -112,7 +120,15 @@ impl ProMp {
         noise_var: Vec<f64>,
         n_demos: usize,
     ) -> Result<Self> {
-        Parts::new(basis, dof_names, n_steps, w_mean, noise_var, n_demos).with_factor(w_cov_factor)
+        Parts {
+            basis,
+            dof_names,
+            n_steps,
+            w_mean,
+            noise_var,
+            n_demos,
+        }
+        .with_factor(w_cov_factor)
     }
 
     /// This ProMP (built [`ProMp::from_factor`]) with Σ_w as stored in a file next to its factor,
@@ -368,24 +384,6 @@ struct Parts {
 }
 
 impl Parts {
-    fn new(
-        basis: Basis,
-        dof_names: Vec<String>,
-        n_steps: usize,
-        w_mean: DVector<f64>,
-        noise_var: Vec<f64>,
-        n_demos: usize,
-    ) -> Self {
-        Parts {
-            basis,
-            dof_names,
-            n_steps,
-            w_mean,
-            noise_var,
-            n_demos,
-        }
-    }
-
     /// Validates the parts against `cov` (Σ_w or its factor: the sizes, finite values).
     fn validate(&self, cov: &DMatrix<f64>) -> Result<()> {
         let (basis, names, noise) = (&self.basis, &self.dof_names, &self.noise_var);
