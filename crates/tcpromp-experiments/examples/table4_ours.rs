@@ -6,10 +6,12 @@
 //!
 //! Environment switches: `OMEGA=w` (the passes' over-relaxation ω), `LINE_SEARCH_EVALS=n`
 //! (the robot path's line-search budget; 80 is the task-space default), `MAX_EVALS=n` (each
-//! step's evaluation budget), `COVARIANCE_FIT=block|conditioning`
+//! step's evaluation budget), `COVARIANCE_FIT=block|conditioning|stationary`
 //! (the refit's covariance fit), `DIAG_STEPS` (every step report), `DIAG_FEASIBLE` (for a problem
 //! whose passes stop `Infeasible`: each unmet constraint and at how many demonstrations' own
-//! configurations it holds), `DIAG_PASSES`, `DIAG_INFEASIBLE`, `BENCH_REFIT`.
+//! configurations it holds), `DIAG_PASSES`, `DIAG_INFEASIBLE`, `BENCH_REFIT`, `PROBE_REFIT` (the first pass's
+//! refit by the block L-BFGS fit at 100 and 2000 iterations and by the stationary fit: objective,
+//! iterations, time, range kept).
 use rayon::prelude::*;
 use tcpromp::optimize::Algorithm1Options;
 use tcpromp::optimize::refit::RefitOptions;
@@ -42,6 +44,9 @@ fn main() {
         Ok("block") => refit_opts.covariance = tcpromp::optimize::refit::CovarianceFit::BlockLbfgs,
         Ok("conditioning") => {
             refit_opts.covariance = tcpromp::optimize::refit::CovarianceFit::Conditioning
+        }
+        Ok("stationary") => {
+            refit_opts.covariance = tcpromp::optimize::refit::CovarianceFit::Stationary
         }
         _ => {}
     }
@@ -77,6 +82,9 @@ fn main() {
             }
             if std::env::var("BENCH_REFIT").is_ok() {
                 bench_refit(&p, &opts, &refit_opts);
+            }
+            if std::env::var("PROBE_REFIT").is_ok() {
+                probe_refit(&p, &opts, &refit_opts);
             }
             if std::env::var("DIAG_PASSES").is_ok() {
                 diag(&p, &opts, &refit_opts);
@@ -246,6 +254,57 @@ fn bench_refit(p: &problems::Problem, opts: &Algorithm1Options, refit_opts: &Ref
         "  refit: min {:.2} ms, median {:.2} ms",
         times[0], times[10]
     );
+}
+
+/// The first pass's refit three ways (block L-BFGS at 100 and at 2000 iterations, the stationary
+/// Newton fit): the summed block objective, iterations, status, time, the range kept after it.
+fn probe_refit(p: &problems::Problem, opts: &Algorithm1Options, refit_opts: &RefitOptions) {
+    use tcpromp::optimize::promp::{initial_marginals, refit_promp};
+    use tcpromp::optimize::refit::CovarianceFit;
+    let mut o = opts.clone();
+    o.redetect.rounds = 0;
+    let r = optimize_promp(&p.promp, &p.task, &o, refit_opts).unwrap();
+    let targets = &r.marginals.marginals;
+    let initial = initial_marginals(&p.promp).unwrap();
+    let kept_before = tcpromp::optimize::robot::range_kept(&initial, targets).unwrap();
+    let mut long = refit_opts.clone();
+    long.covariance = CovarianceFit::BlockLbfgs;
+    long.lbfgs.max_iters = 2000;
+    long.lbfgs.cost_tol = 0.0;
+    long.lbfgs.grad_tol = 1e-14;
+    let variants = [
+        (
+            "block100",
+            RefitOptions {
+                covariance: CovarianceFit::BlockLbfgs,
+                ..refit_opts.clone()
+            },
+        ),
+        ("block2000", long),
+        (
+            "stationary",
+            RefitOptions {
+                covariance: CovarianceFit::Stationary,
+                ..refit_opts.clone()
+            },
+        ),
+    ];
+    let mut line = format!("  probe: targets keep {kept_before:.4}");
+    for (name, ro) in variants {
+        let t0 = std::time::Instant::now();
+        let (out, fit) = refit_promp(&p.promp, targets, &ro).unwrap();
+        let ms = 1e3 * t0.elapsed().as_secs_f64();
+        let after = initial_marginals(&out).unwrap();
+        let kept = tcpromp::optimize::robot::range_kept(&initial, &after).unwrap();
+        line += &format!(
+            "; {name}: obj {:.6e} iters {} {:?} {ms:.1} ms kept {kept:.4} relσ {:.3}",
+            fit.covariance_objective,
+            fit.iterations,
+            fit.status,
+            fit.sigma_residual_rel_max_reachable
+        );
+    }
+    println!("{line}");
 }
 
 /// For each step that ended `Infeasible` in the last pass: its unmet constraints, and at how many

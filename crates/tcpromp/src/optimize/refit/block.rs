@@ -174,6 +174,8 @@ pub(super) struct BlockResult {
     pub(super) iterations: usize,
     pub(super) status: LbfgsStatus,
     pub(super) raised: usize,
+    /// The block objective ½ Σ_t r_t² + β KL at the fitted (floored) block.
+    pub(super) objective: f64,
 }
 
 /// The lower-triangular factor L with a positive diagonal of L Lᵀ = A Aᵀ, for A with at least as
@@ -211,6 +213,15 @@ pub(super) fn floor_eigenvalues(
     k: usize,
 ) -> Result<DMatrix<f64>> {
     let x = &c * c.transpose();
+    // X − δ I with a Cholesky factor: every eigenvalue is above δ, nothing to floor (the
+    // eigendecomposition below costs ≈ 10× the fit's own factorisations).
+    let mut shifted = x.clone();
+    for i in 0..shifted.nrows() {
+        shifted[(i, i)] -= opts.max_shrink;
+    }
+    if shifted.cholesky().is_some() {
+        return Ok(c);
+    }
     let eig = nalgebra::SymmetricEigen::new((&x + x.transpose()) * 0.5);
     // NaN eigenvalues leave C as it is (as `min ≥ δ` does).
     if eig.eigenvalues.min() >= opts.max_shrink || eig.eigenvalues.min().is_nan() {
@@ -228,8 +239,9 @@ pub(super) fn floor_eigenvalues(
 }
 
 /// Fits dof k's covariance block, given the lower-triangular factor `l` of its prior block, by
-/// the fit `opts.covariance` names: the L-BFGS factor fit ([`lbfgs_factor`]) or the
-/// conditioning ([`super::condition::condition_factor`]); then the eigenvalue floor.
+/// the fit `opts.covariance` names: the L-BFGS factor fit ([`lbfgs_factor`]), the
+/// conditioning ([`super::condition::condition_factor`]) or the stationary family's Newton fit
+/// ([`super::stationary::stationary_factor`]); then the eigenvalue floor.
 pub(super) fn fit_block(
     basis: &DMatrix<f64>,
     l: DMatrix<f64>,
@@ -240,29 +252,35 @@ pub(super) fn fit_block(
 ) -> Result<BlockResult> {
     let b = basis * &l;
     let (c, iterations, status, raised) = match opts.covariance {
-        CovarianceFit::BlockLbfgs => lbfgs_factor(b, noise, sigma_target, opts),
+        CovarianceFit::BlockLbfgs => lbfgs_factor(b.clone(), noise, sigma_target, opts),
         CovarianceFit::Conditioning => {
             super::condition::condition_factor(&b, noise, sigma_target, opts, k)?
         }
+        CovarianceFit::Stationary => {
+            super::stationary::stationary_factor(&b, noise, sigma_target, opts, k)?
+        }
     };
     let c = floor_eigenvalues(c, opts, k)?;
+    let objective = block_objective(&b, noise, sigma_target, opts, &c);
     Ok(BlockResult {
         lc: &l * c,
         l,
         iterations,
         status,
         raised,
+        objective,
     })
 }
 
-/// The factor C of the L-BFGS block fit (module header of [`super`], "Covariance") on the
-/// whitened basis `b`, with its iterations, status and number of raised targets.
-fn lbfgs_factor(
-    b: DMatrix<f64>,
+/// The target total variances τ_t of a block fit on the whitened basis `b`, each raised to
+/// max((1 + κ) σ_n², σ_n² + δ · prior variance) where it is below (module header of [`super`],
+/// "Unreachable targets"), and how many were raised.
+pub(super) fn raised_targets(
+    b: &DMatrix<f64>,
     noise: f64,
     sigma_target: &[f64],
     opts: &RefitOptions,
-) -> (DMatrix<f64>, usize, LbfgsStatus, usize) {
+) -> (DVector<f64>, usize) {
     let mut raised = 0;
     let target = DVector::from_fn(sigma_target.len(), |t, _| {
         let prior_var = b.row(t).norm_squared();
@@ -275,6 +293,39 @@ fn lbfgs_factor(
             s2
         }
     });
+    (target, raised)
+}
+
+/// The block objective ½ Σ_t r_t² + β KL (whatever fit made C) at the lower-triangular factor
+/// `c` with a positive diagonal.
+pub(super) fn block_objective(
+    b: &DMatrix<f64>,
+    noise: f64,
+    sigma_target: &[f64],
+    opts: &RefitOptions,
+    c: &DMatrix<f64>,
+) -> f64 {
+    let (target, _) = raised_targets(b, noise, sigma_target, opts);
+    let fit = BlockFit {
+        b: b.clone(),
+        noise,
+        target,
+        kl_weight: opts.kl_weight,
+    };
+    let x = pack_cholesky(c);
+    let mut g = vec![0.0; x.len()];
+    fit.value_and_gradient(&x, &mut g)
+}
+
+/// The factor C of the L-BFGS block fit (module header of [`super`], "Covariance") on the
+/// whitened basis `b`, with its iterations, status and number of raised targets.
+fn lbfgs_factor(
+    b: DMatrix<f64>,
+    noise: f64,
+    sigma_target: &[f64],
+    opts: &RefitOptions,
+) -> (DMatrix<f64>, usize, LbfgsStatus, usize) {
+    let (target, raised) = raised_targets(&b, noise, sigma_target, opts);
     let n = b.ncols();
     let fit = BlockFit {
         b,

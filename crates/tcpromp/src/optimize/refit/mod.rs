@@ -58,10 +58,12 @@ use rayon::prelude::*;
 
 mod block;
 mod condition;
+mod stationary;
 
 use block::{fit_block, lower_factor, n_tri};
 pub use block::{pack_cholesky, pack_cholesky_gradient, unpack_cholesky};
 pub use condition::{CONDITION_MAX_SWEEPS, CONDITION_TOL};
+pub use stationary::STATIONARY_TOL;
 
 /// The data of one refit.
 pub struct RefitProblem<'a> {
@@ -89,6 +91,11 @@ pub enum CovarianceFit {
     /// conditioned on one virtual observation per step whose target lowers its variance
     /// (`condition.rs`). Exact at those steps; every other step's variance can only shrink.
     Conditioning,
+    /// The block fit's objective (as [`CovarianceFit::BlockLbfgs`]) solved to its optimum by
+    /// Newton over the T-parameter family that holds every stationary point of it, the prior
+    /// block conditioned on one virtual observation per step of either sign (`stationary.rs`);
+    /// at most [`RefitOptions::newton_max_iters`] iterations.
+    Stationary,
 }
 
 /// Budgets and weights of the covariance fit.
@@ -124,6 +131,17 @@ pub struct RefitOptions {
     /// and the narrow (constrained) steps near their targets.
     #[serde(default)]
     pub mean_prior_weight: f64,
+    /// Bound on the Newton iterations of [`CovarianceFit::Stationary`] (each one a K × K and a
+    /// T × T factorisation plus a line search).
+    #[serde(default = "default_newton_max_iters")]
+    pub newton_max_iters: usize,
+}
+
+/// [`RefitOptions::newton_max_iters`]'s default.
+pub const DEFAULT_NEWTON_MAX_ITERS: usize = 50;
+
+fn default_newton_max_iters() -> usize {
+    DEFAULT_NEWTON_MAX_ITERS
 }
 
 impl Default for RefitOptions {
@@ -140,6 +158,7 @@ impl Default for RefitOptions {
             noise_margin: 0.01,
             max_shrink: 1e-6,
             mean_prior_weight: 0.0,
+            newton_max_iters: DEFAULT_NEWTON_MAX_ITERS,
         }
     }
 }
@@ -167,11 +186,17 @@ pub struct RefitResult {
     pub sigma_residual_rel_max_reachable: f64,
     /// Targets σ_{t,k}* below √(1 + κ) σ_n,k (or below the `max_shrink` bound), raised to it.
     pub targets_raised: usize,
-    /// L-BFGS iterations of the covariance fit, or Newton iterations of the exact fit (the most
-    /// over the dofs).
+    /// Iterations of the covariance fit (the most over the dofs): L-BFGS iterations
+    /// ([`CovarianceFit::BlockLbfgs`]), sweeps ([`CovarianceFit::Conditioning`]) or Newton
+    /// iterations ([`CovarianceFit::Stationary`]).
     pub iterations: usize,
     /// How the covariance fit ended (the worst over the dofs: MaxIters, then LineSearchFailed).
     pub status: LbfgsStatus,
+    /// Σ over the dofs of the block objective ½ Σ_t r_t² + β KL(N(0, Σ_kk*) ‖ N(0, Σ_kk⁰)) at
+    /// the fitted blocks (eigenvalue floor applied), whichever fit made them: what the
+    /// covariance fits minimise ([`CovarianceFit::Conditioning`] aside), comparable between them.
+    #[serde(default)]
+    pub covariance_objective: f64,
 }
 
 /// Parameter counts of Algorithm 1, as the paper counts them (method.md §6) and in full.
@@ -433,6 +458,7 @@ pub fn refit_with_factor(
         sigma_residual_rel_max_reachable: s_rel_reach,
         targets_raised: blocks.iter().map(|b| b.raised).sum(),
         iterations: blocks.iter().map(|b| b.iterations).max().unwrap_or(0),
+        covariance_objective: blocks.iter().map(|b| b.objective).sum(),
         status: [LbfgsStatus::MaxIters, LbfgsStatus::LineSearchFailed]
             .into_iter()
             .find(|s| blocks.iter().any(|b| b.status == *s))
