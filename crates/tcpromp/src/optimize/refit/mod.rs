@@ -17,6 +17,14 @@
 //! plus the ε I floor; 30 independently changed variances are reachable only by inflating
 //! variance along directions no demonstration moved in (measured on the robot segment problem:
 //! the KL-closest exact fit has KL ≈ 10⁴ per dof). β sets the compromise.
+//! Every stationary point of this objective is the prior block conditioned on one virtual
+//! observation per step, of either sign (X⁻¹ = I + Bᵀ D B in the prior's coordinates;
+//! `stationary.rs`), and [`CovarianceFit::Stationary`] solves over that T-parameter family by
+//! Newton. On Table 4's blocks the optimum lies far out along an ill-conditioned valley that
+//! neither solver reaches in its budget; the default L-BFGS at 100 iterations is the lower
+//! objective at the cost, and 2000 iterations change the range kept by ≤ 0.001 on 7 of 8 probed
+//! problems: the cap is not why a refit reaches about half of a step's change (BENCHMARKS.md,
+//! session 9, `t4refit`). [`RefitResult::covariance_objective`] reports the objective reached.
 //!
 //! The cross-dof blocks are the prior's carried over by the block-diagonal map
 //! A = diag(A_k), A_k = L_k C_k L_k⁻¹ (A_k Σ_kk⁰ A_kᵀ = Σ_kk*): Σ_w* = A Σ_w⁰ Aᵀ, assembled as the
@@ -49,6 +57,7 @@
 //! | σ_n² | `noise_var` | observation-noise variance per dof, added to every marginal |
 //! | μ_t*, σ_t* | `targets` | optimised marginals (Optimisation 1) |
 //! | κ | `noise_margin` | targets are at least (1 + κ) σ_n² |
+//! | d_t, X⁻¹ = I + Bᵀ D B | `stationary.rs` | the stationary family of the block fit |
 
 use super::Marginals;
 use super::lbfgs::{self, LbfgsOptions, LbfgsStatus, Objective};
@@ -84,7 +93,8 @@ pub struct RefitProblem<'a> {
 #[serde(rename_all = "snake_case")]
 pub enum CovarianceFit {
     /// The block factor fit by L-BFGS (module header, "Covariance"): squared log-σ residuals
-    /// plus β·KL, a compromise that reaches about half of a single step's change.
+    /// plus β·KL, a compromise that reaches about half of a single step's change (the
+    /// objective's, not the iteration cap's: module header).
     #[default]
     BlockLbfgs,
     /// The KL-closest block whose marginal variances are at most the targets: the prior block

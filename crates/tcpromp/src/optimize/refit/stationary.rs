@@ -208,7 +208,7 @@ impl StationaryFit<'_> {
                     accepted = true;
                     break;
                 }
-                if !(predicted > 0.0) || mu > 1e16 {
+                if predicted.is_nan() || predicted <= 0.0 || mu > 1e16 {
                     break;
                 }
                 mu *= 10.0;
