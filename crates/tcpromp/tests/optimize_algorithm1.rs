@@ -11,6 +11,9 @@ use tcpromp::optimize::{
     optimize_marginals, optimize_step,
 };
 
+#[path = "optimize_support/task_set.rs"]
+mod task_set;
+
 /// Tolerances, in one place.
 mod tol {
     /// Closed-form optimum of the 1-D wall problem (μ*, σ*).
@@ -303,23 +306,11 @@ fn a_constraint_without_gradient_is_given_up_at_once() {
 }
 
 fn task_set() -> TaskSpaceSet {
-    TaskSpaceSet::new(
-        2,
-        vec![
-            TaskConstraint::Repeller {
-                center: vec![0.1, 0.0],
-                radius: 0.4,
-            },
-            TaskConstraint::Wall {
-                normal: vec![0.0, 1.0],
-                offset: 0.9,
-            },
-            TaskConstraint::Waypoint {
-                point: vec![0.0, 0.6],
-                tolerance: 0.3,
-            },
-        ],
-        vec!["repeller".into(), "wall".into(), "waypoint".into()],
+    task_set::one_of_each(
+        ([0.1, 0.0], 0.4),
+        ([0.0, 1.0], 0.9),
+        ([0.0, 0.6], 0.3),
+        None,
     )
 }
 

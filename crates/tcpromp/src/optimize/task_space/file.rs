@@ -252,6 +252,7 @@ impl TaskSpaceProblem {
             target_margins: DEFAULT_TARGET_MARGINS,
             reach_extrapolation_max: DEFAULT_REACH_EXTRAPOLATION_MAX,
             choose_sides: true,
+            step_tolerances: Some(DEFAULT_STEP_TOLERANCES),
         })
     }
 }

@@ -59,6 +59,18 @@ pub const DEFAULT_TARGET_MARGINS: (f64, f64) = (8.0, 3.0);
 /// KL unchanged.
 pub const DEFAULT_REACH_EXTRAPOLATION_MAX: f64 = 1.5;
 
+/// Default [`TaskSpaceProblem::step_tolerances`]: each step's inner L-BFGS stops at
+/// ‖∇L‖∞ ≤ 10⁻³ · max(1, |L|) (the step options' default 10⁻⁶) and its multipliers count as
+/// settled at Σ_j |Δλ_j| ‖D^½ g_j‖₂ ≤ 10⁻³ (default 10⁻⁴). The target margins already aim each
+/// step c · slack past its α_j, and the refit moves every step afterwards, so solving a step's
+/// Lagrangian to 10⁻⁶ bought nothing. Measured (session 9, `tcpromp optimize --problem F
+/// --samples 20000`): on the six shipped problems and the 30 of seed 1, Optimisation 1's step
+/// evaluations 133 214 → 83 076 (−38 %), passes 161 → 162, every union and KL target met, KLs
+/// equal to 2 digits; on seed 2 (30) 115 430 → 72 336, passes 180 → 172, every target met.
+/// Gradient tolerance 10⁻⁴ alone: −22 %; 3·10⁻³: −35 %, but the side choice of `gen_s1_25`
+/// flips and misses its KL target (15.6 against 2 × 6.7).
+pub const DEFAULT_STEP_TOLERANCES: (f64, f64) = (1e-3, 1e-3);
+
 /// The refit settings of task-space problems: β = 1 (the block fit's KL to the prior weighs as
 /// much as the squared log-σ residuals) and the precision-weighted mean fit with γ = 10
 /// ([`RefitOptions::mean_prior_weight`]). With 101 steps over 10 basis functions per dimension
@@ -136,6 +148,11 @@ pub struct TaskSpaceProblem {
     /// and those steps made the passes' tail. Default [`DEFAULT_REACH_EXTRAPOLATION_MAX`];
     /// 1 (off) in the paper's reading.
     pub reach_extrapolation_max: f64,
+    /// The inner gradient tolerance and the multiplier settle tolerance of each step's
+    /// Optimisation 1 on this problem, (`lbfgs.grad_tol`, `settle_tol`), replacing those of the
+    /// caller's [`super::StepOptions`] ([`TaskSpaceProblem::step_options`]); `None` keeps the
+    /// caller's. Default [`DEFAULT_STEP_TOLERANCES`]; `None` in the paper's reading.
+    pub step_tolerances: Option<(f64, f64)>,
     /// Choose the sides of interacting obstacles by the cost of Optimisation 1
     /// ([`TaskSpaceProblem::chosen_sides`]) instead of taking each from the prior's mean path
     /// alone ([`TaskSpaceProblem::obstacle_sides`]). Default true; false in the paper's reading.
@@ -154,6 +171,18 @@ impl TaskSpaceProblem {
         self.target_margins = (0.0, 0.0);
         self.reach_extrapolation_max = 1.0;
         self.choose_sides = false;
+        self.step_tolerances = None;
+    }
+
+    /// The options Algorithm 1 runs with on this problem: `opts` with
+    /// [`TaskSpaceProblem::step_tolerances`] in its step options.
+    pub fn step_options(&self, opts: &Algorithm1Options) -> Algorithm1Options {
+        let mut o = opts.clone();
+        if let Some((grad_tol, settle_tol)) = self.step_tolerances {
+            o.step.lbfgs.grad_tol = grad_tol;
+            o.step.settle_tol = settle_tol;
+        }
+        o
     }
 
     /// Number of task dimensions.

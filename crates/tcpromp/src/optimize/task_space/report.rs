@@ -209,7 +209,7 @@ impl TaskSpaceProblem {
             "time_detection_s": s.time_detection_s,
             "time_sides_s": s.time_sides_s,
             "sides": s.sides,
-            "options": opts,
+            "options": self.step_options(opts),
             "moment_set": self.moment_set,
             "range_constraints": self.range_constraints,
         });

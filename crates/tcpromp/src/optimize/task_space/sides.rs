@@ -206,11 +206,42 @@ impl TaskSpaceProblem {
             }
             r
         };
-        let results: Vec<Option<StepReport>> = if opts.sequential {
-            jobs.iter().map(run).collect()
-        } else {
-            jobs.par_iter().map(run).collect()
+        // The jobs run deepest first: the step whose mean lies farthest (in its σ along the
+        // reversed side) behind the surface it must now reach is the likeliest to fail, and one
+        // failure abandons its combination before the easier steps are optimised. The order
+        // changes no decision (an abandoned combination has lost already), only the work.
+        let depth = |&(t, c): &(usize, usize)| -> f64 {
+            let i = candidates[c - 1];
+            let (r, side) = (&self.file.repellers[i], &combos[c][i]);
+            let (mu, sd) = (initial.mu_at(t), initial.sigma_at(t));
+            let v: Vec<f64> = mu.iter().zip(&r.center).map(|(a, b)| a - b).collect();
+            let along: f64 = v.iter().zip(side).map(|(a, b)| a * b).sum();
+            let perp2: f64 = v
+                .iter()
+                .zip(side)
+                .map(|(a, s)| (a - along * s).powi(2))
+                .sum();
+            let h = (r.radius * r.radius - perp2).max(0.0).sqrt();
+            let sd_along = side
+                .iter()
+                .zip(&sd)
+                .map(|(s, d)| (s * d).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            (h - along) / sd_along.max(f64::MIN_POSITIVE)
         };
+        let mut order: Vec<usize> = (0..jobs.len()).collect();
+        order.sort_by(|&a, &b| depth(&jobs[b]).total_cmp(&depth(&jobs[a])).then(a.cmp(&b)));
+        let run_job = |&k: &usize| (k, run(&jobs[k]));
+        let ordered: Vec<(usize, Option<StepReport>)> = if opts.sequential {
+            order.iter().map(run_job).collect()
+        } else {
+            order.par_iter().map(run_job).collect()
+        };
+        let mut results: Vec<Option<StepReport>> = vec![None; jobs.len()];
+        for (k, r) in ordered {
+            results[k] = r;
+        }
         type Scored = (
             SideCost,
             usize,

@@ -17,10 +17,13 @@ impl TaskSpaceProblem {
     /// change nothing: those marginals meet the constraints, so they are that step's optimum.)
     /// The constraints themselves (ranges from the first prior) do not change between passes.
     ///
+    /// Runs with [`TaskSpaceProblem::step_options`] of `opts`.
+    ///
     /// # Errors
     /// Only for inconsistent input (already validated by [`TaskSpaceProblem::new`]).
     pub fn solve_ours(&self, opts: &Algorithm1Options) -> Result<OursSolution> {
         let start = std::time::Instant::now();
+        let opts = &self.step_options(opts);
         let initial = self.marginals_of(&self.w_mean, &self.w_cov)?;
         let mut passes = TaskPasses {
             problem: self,

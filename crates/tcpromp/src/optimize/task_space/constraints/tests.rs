@@ -3,34 +3,15 @@
 
 use super::*;
 
+#[path = "../../../../tests/optimize_support/task_set.rs"]
+mod task_set;
+
 fn set() -> TaskSpaceSet {
-    TaskSpaceSet::new(
-        2,
-        vec![
-            TaskConstraint::Repeller {
-                center: vec![0.3, -0.2],
-                radius: 0.4,
-            },
-            TaskConstraint::Wall {
-                normal: vec![0.6, 0.8],
-                offset: 0.5,
-            },
-            TaskConstraint::Waypoint {
-                point: vec![0.1, 0.2],
-                tolerance: 0.5,
-            },
-            TaskConstraint::Range {
-                dim: 1,
-                lo: 0.1,
-                hi: 0.6,
-            },
-        ],
-        vec![
-            "repeller".into(),
-            "wall".into(),
-            "waypoint".into(),
-            "range".into(),
-        ],
+    task_set::one_of_each(
+        ([0.3, -0.2], 0.4),
+        ([0.6, 0.8], 0.5),
+        ([0.1, 0.2], 0.5),
+        Some((1, 0.1, 0.6)),
     )
 }
 
