@@ -60,16 +60,18 @@ pub const DEFAULT_TARGET_MARGINS: (f64, f64) = (8.0, 3.0);
 pub const DEFAULT_REACH_EXTRAPOLATION_MAX: f64 = 1.5;
 
 /// Default [`TaskSpaceProblem::step_tolerances`]: each step's inner L-BFGS stops at
-/// ‖∇L‖∞ ≤ 10⁻³ · max(1, |L|) (the step options' default 10⁻⁶) and its multipliers count as
+/// ‖∇L‖∞ ≤ 10⁻⁴ · max(1, |L|) (the step options' default 10⁻⁶) and its multipliers count as
 /// settled at Σ_j |Δλ_j| ‖D^½ g_j‖₂ ≤ 10⁻³ (default 10⁻⁴). The target margins already aim each
 /// step c · slack past its α_j, and the refit moves every step afterwards, so solving a step's
 /// Lagrangian to 10⁻⁶ bought nothing. Measured (session 9, `tcpromp optimize --problem F
-/// --samples 20000`): on the six shipped problems and the 30 of seed 1, Optimisation 1's step
-/// evaluations 133 214 → 83 076 (−38 %), passes 161 → 162, every union and KL target met, KLs
-/// equal to 2 digits; on seed 2 (30) 115 430 → 72 336, passes 180 → 172, every target met.
-/// Gradient tolerance 10⁻⁴ alone: −22 %; 3·10⁻³: −35 %, but the side choice of `gen_s1_25`
-/// flips and misses its KL target (15.6 against 2 × 6.7).
-pub const DEFAULT_STEP_TOLERANCES: (f64, f64) = (1e-3, 1e-3);
+/// --samples 20000`, step evaluations of the passes): six shipped problems 32 430 → 23 961,
+/// seed 1's 30 100 784 → 74 111 (passes 143 → 148), seed 2's 30 115 430 → 85 004 (180 → 181);
+/// every union and KL target met, KLs equal to 2 digits, no step report `Infeasible`.
+/// Looser is cheaper but not safe: (10⁻³, 10⁻³) saved 38 % but left 28 later-pass steps of seed
+/// 1 `Infeasible` (1.4·10⁻⁴ short of their α_j' after 30 rounds of a few evaluations each), so
+/// 13 of its 30 results no longer estimated themselves feasible; 3·10⁻³ changed the side choice
+/// of `gen_s1_25` (KL 15.6 against 2 × 6.7).
+pub const DEFAULT_STEP_TOLERANCES: (f64, f64) = (1e-4, 1e-3);
 
 /// The refit settings of task-space problems: β = 1 (the block fit's KL to the prior weighs as
 /// much as the squared log-σ residuals) and the precision-weighted mean fit with γ = 10
