@@ -209,7 +209,8 @@ impl TaskSpaceProblem {
         // The jobs run deepest first: the step whose mean lies farthest (in its σ along the
         // reversed side) behind the surface it must now reach is the likeliest to fail, and one
         // failure abandons its combination before the easier steps are optimised. The order
-        // changes no decision (an abandoned combination has lost already), only the work.
+        // changes no decision (an abandoned combination has lost already), only the work (and
+        // the `infeasible_steps` an abandoned combination reports: those found until then).
         let depth = |&(t, c): &(usize, usize)| -> f64 {
             let i = candidates[c - 1];
             let (r, side) = (&self.file.repellers[i], &combos[c][i]);
@@ -232,15 +233,29 @@ impl TaskSpaceProblem {
         };
         let mut order: Vec<usize> = (0..jobs.len()).collect();
         order.sort_by(|&a, &b| depth(&jobs[b]).total_cmp(&depth(&jobs[a])).then(a.cmp(&b)));
+        // Two waves, so that the abandonment does not depend on the threads: the deepest job of
+        // every combination first, then the others of the combinations still in the running.
+        let mut deepest: Vec<Option<usize>> = vec![None; combos.len()];
+        for &k in &order {
+            deepest[jobs[k].1].get_or_insert(k);
+        }
+        let first: Vec<usize> = deepest.iter().flatten().copied().collect();
+        let rest: Vec<usize> = order
+            .iter()
+            .copied()
+            .filter(|k| !first.contains(k))
+            .collect();
         let run_job = |&k: &usize| (k, run(&jobs[k]));
-        let ordered: Vec<(usize, Option<StepReport>)> = if opts.sequential {
-            order.iter().map(run_job).collect()
-        } else {
-            order.par_iter().map(run_job).collect()
-        };
         let mut results: Vec<Option<StepReport>> = vec![None; jobs.len()];
-        for (k, r) in ordered {
-            results[k] = r;
+        for wave in [first, rest] {
+            let done: Vec<(usize, Option<StepReport>)> = if opts.sequential {
+                wave.iter().map(run_job).collect()
+            } else {
+                wave.par_iter().map(run_job).collect()
+            };
+            for (k, r) in done {
+                results[k] = r;
+            }
         }
         type Scored = (
             SideCost,
