@@ -25,7 +25,7 @@ use tcpromp::optimize::ALPHA;
 use tcpromp::optimize::promp::initial_marginals;
 use tcpromp::optimize::robot::default_verify_options;
 use tcpromp::optimize::verify::{Verification, VerifyOptions, verify_robot};
-use tcpromp::promp::ProMp;
+use tcpromp::promp::{ProMp, ProMpParts};
 use tcpromp::robot::{Chain, Kinematics};
 
 /// Offset R (m) of the repeller map y = (c + R)²: larger than any penetration depth of a link
@@ -257,15 +257,11 @@ pub fn run_verified(
     // V = L Lᵀ with L the optimised factor (positive diagonal): the ProMP is built from L, so it
     // is positive definite by construction even where ref. [22] shrinks some of L's diagonal far
     // below the rest (a Cholesky of the product would fail in rounding there).
-    let optimized = ProMp::from_factor(
-        promp.basis().clone(),
-        promp.dof_names().to_vec(),
-        promp.n_steps(),
-        result.w_mean.clone(),
-        result.w_cov_factor.clone(),
-        promp.noise_var().to_vec(),
-        promp.n_demos(),
-    )?;
+    let parts = ProMpParts {
+        w_mean: result.w_mean.clone(),
+        ..promp.parts()
+    };
+    let optimized = ProMp::from_factor(parts, result.w_cov_factor.clone())?;
     let initial = initial_marginals(promp)?;
     let verification = verify_robot(&optimized, task, &initial, verify_opts)?;
     Ok(CpRun {

@@ -20,7 +20,7 @@ use tcpromp::optimize::refit::{RefitOptions, RefitProblem, refit};
 use tcpromp::optimize::task_space::{ProblemFile, TaskSpaceProblem, WallSpec, WaypointSpec};
 use tcpromp::optimize::verify::{ConstraintKind, VerifyOptions, verify_robot};
 use tcpromp::optimize::{ALPHA, Marginals};
-use tcpromp::promp::{Basis, ProMp};
+use tcpromp::promp::{Basis, ProMp, ProMpParts};
 
 /// Tolerances and sizes, in one place.
 mod tol {
@@ -247,21 +247,20 @@ fn a_promp_from_a_factor_is_positive_definite_where_its_covariance_does_not_fact
     let l = ill_conditioned_factor(12);
     let cov = &l * l.transpose();
     let mean = DVector::from_fn(12, |i, _| 0.1 * i as f64);
-    let names = vec!["a".to_string(), "b".to_string()];
-    let new = ProMp::new(
-        basis.clone(),
-        names.clone(),
-        20,
-        mean.clone(),
-        cov,
-        vec![1e-8; 2],
-        0,
-    );
+    let parts = ProMpParts {
+        basis,
+        dof_names: vec!["a".to_string(), "b".to_string()],
+        n_steps: 20,
+        w_mean: mean,
+        noise_var: vec![1e-8; 2],
+        n_demos: 0,
+    };
+    let new = ProMp::new(parts.clone(), cov);
     assert!(
         new.is_err(),
         "the product must not factorise in rounding for this test"
     );
-    let p = ProMp::from_factor(basis, names, 20, mean, l.clone(), vec![1e-8; 2], 0).unwrap();
+    let p = ProMp::from_factor(parts, l.clone()).unwrap();
     assert_eq!(p.w_cov_factor(), &l);
     // Save → load keeps the factor, so the file loads although its w_cov does not factorise.
     let dir = tempfile::tempdir().unwrap();
@@ -273,15 +272,15 @@ fn a_promp_from_a_factor_is_positive_definite_where_its_covariance_does_not_fact
     let from_factor = |factor: DMatrix<f64>| {
         let names = vec!["a".into(), "b".into()];
         let basis = Basis::new(6, 0.7).unwrap();
-        ProMp::from_factor(
+        let parts = ProMpParts {
             basis,
-            names,
-            20,
-            DVector::zeros(12),
-            factor,
-            vec![0.0; 2],
-            0,
-        )
+            dof_names: names,
+            n_steps: 20,
+            w_mean: DVector::zeros(12),
+            noise_var: vec![0.0; 2],
+            n_demos: 0,
+        };
+        ProMp::from_factor(parts, factor)
     };
     let mut bad = l.clone();
     bad[(3, 3)] = 0.0;
@@ -314,16 +313,15 @@ fn the_refit_of_a_near_singular_prior_returns_a_valid_cholesky_factor() {
         cov0[(i, i)] += 1e-10;
     }
     let noise = vec![1e-12; n_dofs];
-    let prior = ProMp::new(
+    let parts = ProMpParts {
         basis,
-        vec!["a".into(), "b".into()],
+        dof_names: vec!["a".into(), "b".into()],
         n_steps,
-        DVector::zeros(n_w),
-        cov0.clone(),
-        noise.clone(),
-        2,
-    )
-    .unwrap();
+        w_mean: DVector::zeros(n_w),
+        noise_var: noise.clone(),
+        n_demos: 2,
+    };
+    let prior = ProMp::new(parts, cov0.clone()).unwrap();
     let m0 = initial_marginals(&prior).unwrap();
     let mut sigma = m0.sigma.clone();
     for t in 5..9 {

@@ -4,7 +4,7 @@ use nalgebra::{DMatrix, DVector};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tcpromp::constraints::prec;
-use tcpromp::promp::{Basis, FitOptions, ProMp};
+use tcpromp::promp::{Basis, FitOptions, ProMp, ProMpParts};
 
 const N_DOFS: usize = 3;
 const N_STEPS: usize = 30;
@@ -28,16 +28,15 @@ fn known_promp() -> ProMp {
         0.05 * ((m + 1) as f64 * j as f64 / k as f64 + d as f64).cos() * (1.0 + 0.3 * d as f64)
     });
     let w_cov = &a * a.transpose() + DMatrix::identity(n_w, n_w) * 1e-6;
-    ProMp::new(
+    let parts = ProMpParts {
         basis,
-        names(N_DOFS),
-        N_STEPS,
+        dof_names: names(N_DOFS),
+        n_steps: N_STEPS,
         w_mean,
-        w_cov,
-        vec![1e-8; N_DOFS],
-        0,
-    )
-    .unwrap()
+        noise_var: vec![1e-8; N_DOFS],
+        n_demos: 0,
+    };
+    ProMp::new(parts, w_cov).unwrap()
 }
 
 #[test]
@@ -242,15 +241,13 @@ fn bad_inputs_give_clear_errors() {
     }
     // A covariance that is not positive definite.
     let k = p.n_basis() * N_DOFS;
-    let e = ProMp::new(
-        p.basis().clone(),
-        names(N_DOFS),
-        N_STEPS,
-        p.w_mean().clone(),
-        DMatrix::zeros(k, k),
-        vec![0.0; N_DOFS],
-        1,
-    )
-    .unwrap_err();
+    let parts = ProMpParts {
+        dof_names: names(N_DOFS),
+        n_steps: N_STEPS,
+        noise_var: vec![0.0; N_DOFS],
+        n_demos: 1,
+        ..p.parts()
+    };
+    let e = ProMp::new(parts, DMatrix::zeros(k, k)).unwrap_err();
     assert!(matches!(e, tcpromp::Error::NotPositiveDefinite { .. }));
 }

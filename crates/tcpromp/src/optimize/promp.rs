@@ -10,7 +10,7 @@
 use super::Marginals;
 use super::refit::{RefitOptions, RefitProblem, RefitResult, refit_with_factor};
 use crate::Result;
-use crate::promp::ProMp;
+use crate::promp::{ProMp, ProMpParts};
 use nalgebra::DMatrix;
 
 /// The per-step marginals (μ_t⁰, σ_t⁰) of `promp` at its own T steps, `n_steps × n_dofs`.
@@ -53,15 +53,11 @@ pub fn refit_promp(
     )?;
     // Built from the refit's Cholesky factor: positive definite by construction, no
     // refactorisation (the refit module notes).
-    let out = ProMp::from_factor(
-        promp.basis().clone(),
-        promp.dof_names().to_vec(),
-        promp.n_steps(),
-        r.w_mean.clone(),
-        r.w_cov_factor.clone(),
-        promp.noise_var().to_vec(),
-        promp.n_demos(),
-    )?;
+    let parts = ProMpParts {
+        w_mean: r.w_mean.clone(),
+        ..promp.parts()
+    };
+    let out = ProMp::from_factor(parts, r.w_cov_factor.clone())?;
     Ok((out, r))
 }
 
@@ -82,16 +78,15 @@ mod tests {
                 0.004 / (1.0 + (i as f64 - j as f64).abs())
             }
         });
-        let promp = ProMp::new(
+        let parts = ProMpParts {
             basis,
-            vec!["a".into(), "b".into()],
-            20,
-            DVector::from_fn(n_w, |i, _| (i as f64 * 0.4).sin()),
-            w_cov,
-            vec![1e-5, 2e-5],
-            0,
-        )
-        .unwrap();
+            dof_names: vec!["a".into(), "b".into()],
+            n_steps: 20,
+            w_mean: DVector::from_fn(n_w, |i, _| (i as f64 * 0.4).sin()),
+            noise_var: vec![1e-5, 2e-5],
+            n_demos: 0,
+        };
+        let promp = ProMp::new(parts, w_cov).unwrap();
         let m0 = initial_marginals(&promp).unwrap();
         let (out, r) = refit_promp(&promp, &m0, &RefitOptions::default()).unwrap();
         assert!(r.mean_residual_max < 1e-9, "{r:?}");

@@ -16,7 +16,7 @@
 //! factorised again. Files without the field (written by hand, or by older builds) are factorised.
 
 use super::basis::Basis;
-use super::model::ProMp;
+use super::model::{ProMp, ProMpParts};
 use crate::{Error, Result};
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -136,17 +136,16 @@ impl ProMp {
             },
             other => other,
         };
+        let parts = ProMpParts {
+            basis: file.basis,
+            dof_names: file.dof_names,
+            n_steps: file.n_steps,
+            w_mean: DVector::from_vec(file.w_mean),
+            noise_var: file.noise_var,
+            n_demos: file.n_demos,
+        };
         let Some(rows) = file.w_cov_cholesky else {
-            return ProMp::new(
-                file.basis,
-                file.dof_names,
-                file.n_steps,
-                DVector::from_vec(file.w_mean),
-                w_cov,
-                file.noise_var,
-                file.n_demos,
-            )
-            .map_err(in_file);
+            return ProMp::new(parts, w_cov).map_err(in_file);
         };
         if rows.len() != n_w {
             return Err(Error::DimensionMismatch {
@@ -163,17 +162,9 @@ impl ProMp {
             });
         }
         let factor = DMatrix::from_fn(n_w, n_w, |i, j| if j <= i { rows[i][j] } else { 0.0 });
-        ProMp::from_factor(
-            file.basis,
-            file.dof_names,
-            file.n_steps,
-            DVector::from_vec(file.w_mean),
-            factor,
-            file.noise_var,
-            file.n_demos,
-        )
-        .and_then(|promp| promp.with_stored_cov(w_cov))
-        .map_err(in_file)
+        ProMp::from_factor(parts, factor)
+            .and_then(|promp| promp.with_stored_cov(w_cov))
+            .map_err(in_file)
     }
 
     /// Writes the ProMP's JSON to `path` atomically.

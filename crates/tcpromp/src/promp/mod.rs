@@ -19,7 +19,7 @@ pub mod format;
 pub mod model;
 
 pub use basis::{Basis, DEFAULT_N_BASIS, DEFAULT_OVERLAP, phase};
-pub use model::{FitOptions, FullMarginals, ProMp, StepMarginal};
+pub use model::{FitOptions, FullMarginals, ProMp, ProMpParts, StepMarginal};
 
 /// Default number of steps T the trajectories are resampled to (method.md §1); joint
 /// trajectories are [`crate::trajectory::JointTrajectory`].

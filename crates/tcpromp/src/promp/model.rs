@@ -75,60 +75,50 @@ pub struct ProMp {
 }
 
 impl ProMp {
-    /// A ProMP from its parameters, validated.
-    ///
-    /// `n_steps` is the number of steps T its marginals are taken at by default (the resampled
-    /// demonstrations' length). `n_demos` is informational (0 when unknown).
+    /// A ProMP from its parts and its weight covariance Σ_w, validated.
     ///
     /// # Errors
     /// [`Error::DimensionMismatch`] for inconsistent sizes, [`Error::NotFinite`] for NaN/∞,
     /// [`Error::InvalidInput`] for an asymmetric covariance or a negative noise variance,
     /// [`Error::NotPositiveDefinite`] when Σ_w has no Cholesky factor.
-    pub fn new(
-        basis: Basis,
-        dof_names: Vec<String>,
-        n_steps: usize,
-        w_mean: DVector<f64>,
-        w_cov: DMatrix<f64>,
-        noise_var: Vec<f64>,
-        n_demos: usize,
-    ) -> Result<Self> {
-        Parts {
-            basis,
-            dof_names,
-            n_steps,
-            w_mean,
-            noise_var,
-            n_demos,
-        }
-        .with_matrix(w_cov)
+    pub fn new(parts: ProMpParts, w_cov: DMatrix<f64>) -> Result<Self> {
+        parts.validate(&w_cov)?;
+        let w_cov = symmetrised(w_cov)?;
+        let Some(chol) = w_cov.clone().cholesky() else {
+            return Err(Error::NotPositiveDefinite {
+                what: "w_cov".into(),
+                reason: "it has no Cholesky factor; fit with a larger cov_regularization".into(),
+            });
+        };
+        Ok(parts.assemble(w_cov, chol.unpack()))
     }
 
-    /// A ProMP whose weight covariance is given by a Cholesky factor L (Σ_w = L Lᵀ), validated
-    /// without factorising Σ_w: positive definite by construction, however badly conditioned
-    /// (the refit of Algorithm 1 and ref. \[22\] produce their covariances this way).
+    /// A ProMP from its parts and a Cholesky factor L of its weight covariance (Σ_w = L Lᵀ),
+    /// validated without factorising Σ_w: positive definite by construction, however badly
+    /// conditioned (the refit of Algorithm 1 and ref. \[22\] produce their covariances this way).
     ///
     /// # Errors
-    /// As [`ProMp::new`] for the other parts; [`Error::InvalidInput`] when L is not
-    /// lower-triangular, [`Error::NotPositiveDefinite`] when a diagonal entry of L is not > 0.
-    pub fn from_factor(
-        basis: Basis,
-        dof_names: Vec<String>,
-        n_steps: usize,
-        w_mean: DVector<f64>,
-        w_cov_factor: DMatrix<f64>,
-        noise_var: Vec<f64>,
-        n_demos: usize,
-    ) -> Result<Self> {
-        Parts {
-            basis,
-            dof_names,
-            n_steps,
-            w_mean,
-            noise_var,
-            n_demos,
+    /// As [`ProMp::new`] for the parts; [`Error::InvalidInput`] when L is not lower-triangular,
+    /// [`Error::NotPositiveDefinite`] when a diagonal entry of L is not > 0.
+    pub fn from_factor(parts: ProMpParts, w_cov_factor: DMatrix<f64>) -> Result<Self> {
+        parts.validate(&w_cov_factor)?;
+        validate_factor(&w_cov_factor)?;
+        let w_cov = &w_cov_factor * w_cov_factor.transpose();
+        let w_cov = (&w_cov + w_cov.transpose()) * 0.5;
+        Ok(parts.assemble(w_cov, w_cov_factor))
+    }
+
+    /// This ProMP's parts (everything but Σ_w), e.g. to build the same ProMP with other weights:
+    /// `ProMp::from_factor(ProMpParts { w_mean, ..promp.parts() }, factor)`.
+    pub fn parts(&self) -> ProMpParts {
+        ProMpParts {
+            basis: self.basis.clone(),
+            dof_names: self.dof_names.clone(),
+            n_steps: self.n_steps,
+            w_mean: self.w_mean.clone(),
+            noise_var: self.noise_var.clone(),
+            n_demos: self.n_demos,
         }
-        .with_factor(w_cov_factor)
     }
 
     /// This ProMP (built [`ProMp::from_factor`]) with Σ_w as stored in a file next to its factor,
@@ -362,54 +352,39 @@ impl ProMp {
             jitter *= 10.0;
         }
         ProMp::new(
-            self.basis.clone(),
-            self.dof_names.clone(),
-            self.n_steps,
-            w_mean,
+            ProMpParts {
+                w_mean,
+                ..self.parts()
+            },
             w_cov,
-            self.noise_var.clone(),
-            self.n_demos,
         )
     }
 }
 
-/// Everything of a ProMP but Σ_w and its factor, as a constructor received it.
-struct Parts {
-    basis: Basis,
-    dof_names: Vec<String>,
-    n_steps: usize,
-    w_mean: DVector<f64>,
-    noise_var: Vec<f64>,
-    n_demos: usize,
+/// Everything of a ProMP but its weight covariance Σ_w (and Σ_w's factor): what
+/// [`ProMp::new`] and [`ProMp::from_factor`] take beside Σ_w or L.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProMpParts {
+    /// The basis functions.
+    pub basis: Basis,
+    /// Joint names, length D.
+    pub dof_names: Vec<String>,
+    /// The number of steps T its marginals are taken at by default (the resampled
+    /// demonstrations' length).
+    pub n_steps: usize,
+    /// μ_w (dof-major, length D·K).
+    pub w_mean: DVector<f64>,
+    /// Diagonal of Σ_n (rad²), length D.
+    pub noise_var: Vec<f64>,
+    /// Number of demonstrations it was fitted to (informational, 0 when unknown).
+    pub n_demos: usize,
 }
 
-impl Parts {
+impl ProMpParts {
     /// Validates the parts against `cov` (Σ_w or its factor: the sizes, finite values).
     fn validate(&self, cov: &DMatrix<f64>) -> Result<()> {
         let (basis, names, noise) = (&self.basis, &self.dof_names, &self.noise_var);
         validate_parts(basis, names, self.n_steps, &self.w_mean, cov, noise)
-    }
-
-    /// The ProMP with Σ_w = `w_cov` (checked symmetric, then symmetrised and factorised).
-    fn with_matrix(self, w_cov: DMatrix<f64>) -> Result<ProMp> {
-        self.validate(&w_cov)?;
-        let w_cov = symmetrised(w_cov)?;
-        let Some(chol) = w_cov.clone().cholesky() else {
-            return Err(Error::NotPositiveDefinite {
-                what: "w_cov".into(),
-                reason: "it has no Cholesky factor; fit with a larger cov_regularization".into(),
-            });
-        };
-        Ok(self.assemble(w_cov, chol.unpack()))
-    }
-
-    /// The ProMP with Σ_w = L Lᵀ for the factor L (checked lower-triangular, diagonal > 0).
-    fn with_factor(self, factor: DMatrix<f64>) -> Result<ProMp> {
-        self.validate(&factor)?;
-        validate_factor(&factor)?;
-        let w_cov = &factor * factor.transpose();
-        let w_cov = (&w_cov + w_cov.transpose()) * 0.5;
-        Ok(self.assemble(w_cov, factor))
     }
 
     fn assemble(self, w_cov: DMatrix<f64>, w_cov_factor: DMatrix<f64>) -> ProMp {

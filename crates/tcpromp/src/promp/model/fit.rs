@@ -165,14 +165,14 @@ impl ProMp {
         for j in 0..n_w {
             w_cov[(j, j)] += options.cov_regularization;
         }
-        ProMp::new(
-            options.basis.clone(),
+        let parts = ProMpParts {
+            basis: options.basis.clone(),
             dof_names,
             n_steps,
             w_mean,
-            w_cov,
             noise_var,
-            n,
-        )
+            n_demos: n,
+        };
+        ProMp::new(parts, w_cov)
     }
 }
