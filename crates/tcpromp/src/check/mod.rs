@@ -331,7 +331,14 @@ pub fn check_trajectory(
         last_tool,
         n_samples,
         n_kinematics: _,
-    } = dense::sample(scene, trajectory, settings, &arm, &selfc);
+    } = dense::Job {
+        scene,
+        trajectory,
+        settings,
+        arm: &arm,
+        selfc: &selfc,
+    }
+    .sample();
     let n_parts = 1 + scene.geometry.links.len();
     let limits = chain.limits();
     let mut violations = Vec::new();

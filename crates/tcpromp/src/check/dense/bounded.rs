@@ -25,11 +25,10 @@
 //! forward kinematics. Joint limits are tested at every sample. Chains with a prismatic dof, and
 //! walls applied to every capsule ([`super::WallPoints::AllCapsules`]), take the plain path.
 
-use super::{PairScan, Posed, Sampled, empty, keep_min, record_limits, sample_at, subs_of};
-use crate::check::{CheckScene, CheckSettings, Where};
-use crate::geometry::{ArmClearance, ClearanceModel, RobotGeometry, SelfClearance};
+use super::{Job, PairScan, Posed, Sampled, keep_min, record_limits, sample_at, subs_of};
+use crate::check::Where;
+use crate::geometry::{ClearanceModel, RobotGeometry};
 use crate::robot::{Chain, JointKind};
-use crate::trajectory::JointTrajectory;
 use nalgebra::Vector3;
 
 /// A sample is skipped only when its lower bound exceeds the minimum by more than this (m): far
@@ -218,20 +217,19 @@ fn interval_clear_of(v0: f64, v1: f64, d: f64, limit: f64) -> bool {
 }
 
 /// The broad-phase check of the module documentation.
-pub(super) fn sample_bounded(
-    scene: &CheckScene,
-    trajectory: &JointTrajectory,
-    settings: &CheckSettings,
-    arm: &ArmClearance,
-    selfc: &SelfClearance,
-    reach: &Reach,
-) -> Sampled {
+pub(super) fn sample_bounded(job: &Job, reach: &Reach) -> Sampled {
+    let Job {
+        scene,
+        trajectory,
+        settings,
+        arm,
+        ..
+    } = *job;
     let chain = scene.chain;
     let n_steps = trajectory.n_steps();
     let n_dofs = chain.n_dofs();
     let n_walls = scene.walls.len();
-    let mut out = empty(scene, trajectory, arm, selfc);
-    let mut posed = Posed::new(scene, arm, selfc);
+    let (mut out, mut posed) = job.start();
     let mut q = vec![0.0; n_dofs];
     let arm_links = (0..arm.n_pairs()).map(|p| (arm.pair(p).0, None));
     let mut arm_pairs = PairRows::new(n_steps, arm_links.collect());
@@ -349,10 +347,12 @@ pub(super) fn sample_bounded(
 
 #[cfg(test)]
 mod tests {
-    use super::super::sample_every;
     use super::*;
+    use crate::check::{CheckScene, CheckSettings};
+    use crate::geometry::{ArmClearance, SelfClearance};
     use crate::geometry::{Cuboid, Cylinder, Obstacle, Sphere, Wall};
     use crate::robot::xarm7_gripper;
+    use crate::trajectory::JointTrajectory;
     use nalgebra::{DMatrix, UnitQuaternion};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -408,8 +408,15 @@ mod tests {
             let arm = ArmClearance::with_links(geometry.clone(), obstacles.clone(), all).unwrap();
             let selfc = SelfClearance::new(geometry.clone());
             let reach = Reach::new(&chain, &geometry).unwrap();
-            let fast = sample_bounded(&scene, &trajectory, &settings, &arm, &selfc, &reach);
-            let plain = sample_every(&scene, &trajectory, &settings, &arm, &selfc);
+            let job = Job {
+                scene: &scene,
+                trajectory: &trajectory,
+                settings: &settings,
+                arm: &arm,
+                selfc: &selfc,
+            };
+            let fast = sample_bounded(&job, &reach);
+            let plain = job.sample_every();
             assert_eq!(fast.n_samples, plain.n_samples);
             assert_eq!(fast.obstacle_min, plain.obstacle_min, "case {case}");
             assert_eq!(fast.self_min, plain.self_min, "case {case}");

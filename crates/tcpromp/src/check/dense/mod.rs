@@ -173,12 +173,12 @@ struct Posed<'a> {
 }
 
 impl<'a> Posed<'a> {
-    fn new(scene: &CheckScene, arm: &'a ArmClearance, selfc: &'a SelfClearance) -> Self {
+    fn new(job: &Job<'a>) -> Self {
         Posed {
-            kin: Kinematics::new(scene.chain),
-            placed: PlacedCapsules::new(scene.geometry),
-            arm,
-            selfc,
+            kin: Kinematics::new(job.scene.chain),
+            placed: PlacedCapsules::new(job.scene.geometry),
+            arm: job.arm,
+            selfc: job.selfc,
         }
     }
 
@@ -208,43 +208,88 @@ impl<'a> Posed<'a> {
     }
 }
 
-/// Samples `trajectory` densely (see the module documentation); `arm` holds every link and
+/// What one dense sampling works on, the same for both paths: `arm` holds every link and
 /// `selfc` the self pairs of `scene.geometry`.
-pub(super) fn sample(
-    scene: &CheckScene,
-    trajectory: &JointTrajectory,
-    settings: &CheckSettings,
-    arm: &ArmClearance,
-    selfc: &SelfClearance,
-) -> Sampled {
-    let reach = bounded::Reach::new(scene.chain, scene.geometry)
-        .filter(|_| settings.wall_points == WallPoints::ToolPoint || scene.walls.is_empty());
-    match reach {
-        Some(reach) => bounded::sample_bounded(scene, trajectory, settings, arm, selfc, &reach),
-        None => sample_every(scene, trajectory, settings, arm, selfc),
-    }
+#[derive(Clone, Copy)]
+pub(super) struct Job<'a> {
+    pub(super) scene: &'a CheckScene<'a>,
+    pub(super) trajectory: &'a JointTrajectory,
+    pub(super) settings: &'a CheckSettings,
+    pub(super) arm: &'a ArmClearance,
+    pub(super) selfc: &'a SelfClearance,
 }
 
-pub(super) fn empty(
-    scene: &CheckScene,
-    trajectory: &JointTrajectory,
-    arm: &ArmClearance,
-    selfc: &SelfClearance,
-) -> Sampled {
-    let start_at = Where {
-        step: 0,
-        sub_step: 0,
-        t: trajectory.times[0],
-    };
-    Sampled {
-        obstacle_min: vec![(f64::INFINITY, start_at); arm.n_pairs()],
-        self_min: vec![(f64::INFINITY, start_at); selfc.n_pairs()],
-        limit_worst: vec![None; scene.chain.n_dofs()],
-        wall_worst: vec![None; scene.walls.len() * (1 + scene.geometry.links.len())],
-        first_tool: Vector3::zeros(),
-        last_tool: Vector3::zeros(),
-        n_samples: 0,
-        n_kinematics: 0,
+impl<'a> Job<'a> {
+    /// Samples the trajectory densely (see the module documentation): the broad phase where
+    /// its bound holds, the plain check elsewhere.
+    pub(super) fn sample(&self) -> Sampled {
+        let (scene, settings) = (self.scene, self.settings);
+        let reach = bounded::Reach::new(scene.chain, scene.geometry)
+            .filter(|_| settings.wall_points == WallPoints::ToolPoint || scene.walls.is_empty());
+        match reach {
+            Some(reach) => bounded::sample_bounded(self, &reach),
+            None => self.sample_every(),
+        }
+    }
+
+    /// No sample yet: every minimum ∞ (placed at the first row), no record, and the pose
+    /// buffers the samples are measured with.
+    fn start(&self) -> (Sampled, Posed<'a>) {
+        let Job {
+            scene,
+            trajectory,
+            arm,
+            selfc,
+            ..
+        } = *self;
+        let start_at = Where {
+            step: 0,
+            sub_step: 0,
+            t: trajectory.times[0],
+        };
+        let empty = Sampled {
+            obstacle_min: vec![(f64::INFINITY, start_at); arm.n_pairs()],
+            self_min: vec![(f64::INFINITY, start_at); selfc.n_pairs()],
+            limit_worst: vec![None; scene.chain.n_dofs()],
+            wall_worst: vec![None; scene.walls.len() * (1 + scene.geometry.links.len())],
+            first_tool: Vector3::zeros(),
+            last_tool: Vector3::zeros(),
+            n_samples: 0,
+            n_kinematics: 0,
+        };
+        (empty, Posed::new(self))
+    }
+
+    /// The plain check: every pair at every sample (with the running minima as bounds).
+    pub(super) fn sample_every(&self) -> Sampled {
+        let Job {
+            scene,
+            trajectory,
+            settings,
+            arm,
+            selfc,
+        } = *self;
+        let chain = scene.chain;
+        let (mut out, mut posed) = self.start();
+        let mut arm_pairs = PairScan::new(arm.n_pairs());
+        let mut self_pairs = PairScan::new(selfc.n_pairs());
+        let mut q = vec![0.0; chain.n_dofs()];
+        for step in 0..trajectory.n_steps() {
+            for sub in 0..subs_of(trajectory, settings, step) {
+                let at = sample_at(trajectory, settings, step, sub, &mut q);
+                out.n_samples += 1;
+                record_limits(chain, &q, at, &mut out.limit_worst);
+                let tool = posed.pose(chain, &q, &mut out);
+                if out.n_samples == 1 {
+                    out.first_tool = tool;
+                }
+                out.last_tool = tool;
+                // Only values below the running minima matter: the rest may be skipped.
+                posed.scan(&mut arm_pairs, &mut self_pairs, &mut out, at);
+                out.record_walls(scene, settings, &posed.kin, &tool, at);
+            }
+        }
+        out
     }
 }
 
@@ -260,36 +305,4 @@ pub(super) fn record_limits(
             limit_worst[k] = Some((excess, qk, at));
         }
     }
-}
-
-/// The plain check: every pair at every sample (with the running minima as bounds).
-pub(super) fn sample_every(
-    scene: &CheckScene,
-    trajectory: &JointTrajectory,
-    settings: &CheckSettings,
-    arm: &ArmClearance,
-    selfc: &SelfClearance,
-) -> Sampled {
-    let chain = scene.chain;
-    let mut out = empty(scene, trajectory, arm, selfc);
-    let mut posed = Posed::new(scene, arm, selfc);
-    let mut arm_pairs = PairScan::new(arm.n_pairs());
-    let mut self_pairs = PairScan::new(selfc.n_pairs());
-    let mut q = vec![0.0; chain.n_dofs()];
-    for step in 0..trajectory.n_steps() {
-        for sub in 0..subs_of(trajectory, settings, step) {
-            let at = sample_at(trajectory, settings, step, sub, &mut q);
-            out.n_samples += 1;
-            record_limits(chain, &q, at, &mut out.limit_worst);
-            let tool = posed.pose(chain, &q, &mut out);
-            if out.n_samples == 1 {
-                out.first_tool = tool;
-            }
-            out.last_tool = tool;
-            // Only values below the running minima matter: the rest may be skipped.
-            posed.scan(&mut arm_pairs, &mut self_pairs, &mut out, at);
-            out.record_walls(scene, settings, &posed.kin, &tool, at);
-        }
-    }
-    out
 }
