@@ -3,7 +3,7 @@
 
 use nalgebra::{DMatrix, DVector};
 use tcpromp::constraints::cdf::normal_cdf;
-use tcpromp_baselines::cpromp::fixtures::{AxisWall as Wall, rising_prior};
+use tcpromp_baselines::cpromp::fixtures::{AxisWall as Wall, WallProblem};
 use tcpromp_baselines::cpromp::{CpOptions, CpProblem, CpStatus, UtConstraints, optimize};
 
 fn basis(n_steps: usize, n_basis: usize) -> DMatrix<f64> {
@@ -33,20 +33,11 @@ fn violation(b: &DMatrix<f64>, m: &DVector<f64>, v: &DMatrix<f64>, bound: f64) -
 
 #[test]
 fn baseline_pushes_every_step_behind_the_wall() {
-    let (n_steps, n_basis) = (25, 6);
-    let b = basis(n_steps, n_basis);
     // Prior: x_0 rises from 0 to 1, variance 0.04 per weight; the wall is at x_0 ≤ 0.6.
-    let (m0, v0) = rising_prior(n_basis);
     let bound = 0.6;
-    let wall = Wall { bound };
-    let problem = CpProblem {
-        basis: &b,
-        w_mean0: &m0,
-        w_cov0: &v0,
-        noise_var: &[0.0, 0.0],
-        steps: vec![&wall as &dyn UtConstraints; n_steps],
-    };
-    let before = violation(&b, &m0, &v0, bound);
+    let walls = WallProblem::new(basis(25, 6), bound);
+    let (b, problem) = (&walls.basis, walls.problem());
+    let before = violation(b, &walls.w_mean0, &walls.w_cov0, bound);
     assert!(
         before.iter().any(|p| *p > 0.4),
         "the prior must violate: {before:?}"
@@ -55,7 +46,7 @@ fn baseline_pushes_every_step_behind_the_wall() {
     assert_eq!(r.status, CpStatus::Feasible, "{:?}", r.g);
     assert!(r.rounds <= 10);
     // Independent check with the exact Gaussian (the UT is exact for a linear map).
-    let after = violation(&b, &r.w_mean, &r.w_cov, bound);
+    let after = violation(b, &r.w_mean, &r.w_cov, bound);
     for (t, p) in after.iter().enumerate() {
         assert!(*p <= 0.05 + 1e-6, "step {t}: P(violation) = {p}");
     }

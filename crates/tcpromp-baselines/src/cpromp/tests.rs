@@ -300,14 +300,8 @@ fn official_stop_rule_runs_every_round_with_a_wall() {
         let z = t as f64 / (n_steps - 1) as f64 - i as f64 / (k_b - 1) as f64;
         (-4.5 * z * z).exp()
     });
-    let (m0, v0) = fixtures::rising_prior(k_b);
-    let problem = CpProblem {
-        basis: &basis,
-        w_mean0: &m0,
-        w_cov0: &v0,
-        noise_var: &[0.0, 0.0],
-        steps: vec![&WALL_X0 as &dyn UtConstraints; n_steps],
-    };
+    let walls = fixtures::WallProblem::new(basis, WALL_X0.bound);
+    let problem = walls.problem();
     let default = optimize(&problem, &CpOptions::default()).unwrap();
     let official = optimize(&problem, &CpOptions::official_code()).unwrap();
     assert_eq!(default.status, CpStatus::Feasible, "{:?}", default.g);
