@@ -209,6 +209,21 @@ fn tighter_band_is_respected_and_reported() {
     assert!(r.bounds_active.contains(&0), "{r:?}");
     assert!(r.position_error_m > 1e-3, "{r:?}");
     assert_honest(&chain, &tight, &r, &pose);
+    // With held_stop the same out-of-band solve ends at its plateau, in fewer iterations, with
+    // the same honest verdict; the solves that reach their target are unchanged.
+    tight.set_held_stop(Some(0.9)).unwrap();
+    let held = tight.solve(&pose, &XARM7_HOME).unwrap();
+    assert_eq!(held.status, IkStatus::BoundsActive, "{held:?}");
+    assert!(held.iterations < r.iterations, "{held:?} vs {r:?}");
+    assert!(held.position_error_m > 1e-3, "{held:?}");
+    assert_honest(&chain, &tight, &held, &pose);
+    let mut wide_held = solver.clone();
+    wide_held.set_held_stop(Some(0.9)).unwrap();
+    assert_eq!(
+        wide_held.solve(&pose, &XARM7_HOME).unwrap(),
+        solver.solve(&pose, &XARM7_HOME).unwrap()
+    );
+    tight.set_held_stop(None).unwrap();
 
     // Position only has redundancy to spare: the tight band holds and the target is reached.
     let position = IkTarget::Position(pose.translation());
@@ -274,9 +289,21 @@ fn band_outside_the_hardware_limits_or_reversed_is_rejected() {
             max_iterations: 0,
             ..IkOptions::default()
         },
+        IkOptions {
+            held_stop: Some(1.0),
+            ..IkOptions::default()
+        },
+        IkOptions {
+            held_stop: Some(f64::NAN),
+            ..IkOptions::default()
+        },
     ] {
         assert!(IkSolver::new(&chain, bad.clone()).is_err(), "{bad:?}");
     }
+    let mut solver = IkSolver::new(&chain, IkOptions::default()).unwrap();
+    let e = solver.set_held_stop(Some(0.0)).unwrap_err().to_string();
+    assert!(e.contains("held_stop"), "{e}");
+    assert_eq!(solver.options().held_stop, None);
 }
 
 #[test]

@@ -88,6 +88,17 @@ impl ModeRuntime {
 /// sweep's for the same via-point (the threshold stays conservative).
 pub const ONLINE_IK_ITERATIONS: usize = 10;
 
+/// [`IkOptions::held_stop`](crate::robot::IkOptions::held_stop) of the online banded solves: a
+/// solve ends at the first step that a band bound held and that removed less than a tenth of
+/// its score while it is still over ten tolerances away. On three_obstacles (20 executions,
+/// 3 723 solves) the banded solves that failed spent 68 % of all online IK iterations, mostly
+/// on such a plateau (scores 10²–10⁴ tolerances after one or two steps, 4–6 dofs frozen),
+/// while every banded solve that converged (1 502, in 1–4 iterations) reduced its score by
+/// more than half at each step held by a bound. The fallback to the hardware limits and the
+/// offline sweep run without it, so an online success number is at most the sweep's (the
+/// threshold stays conservative).
+pub const ONLINE_HELD_STOP: f64 = 0.9;
+
 /// Share of the previous step's offset from its initial value that the next step's IK guess
 /// keeps (the bounded IK of every online attempt and of the sweep; module documentation).
 pub const CONTINUITY_DECAY: f64 = 0.8;
@@ -104,8 +115,18 @@ pub(crate) struct BoundedIk {
     pub(crate) gave_up: bool,
 }
 
+/// What only the online stage applies to [`bounded_ik`] (the offline sweep passes `None`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Online {
+    /// The attempt's threshold: the solve stops once its success number cannot reach it.
+    pub(crate) give_up_below: usize,
+    /// The banded solves' [`IkOptions::held_stop`](crate::robot::IkOptions::held_stop) (the
+    /// fallbacks to the hardware limits run without).
+    pub(crate) held_stop: f64,
+}
+
 /// Bounded IK of one tool trajectory with a mode's bands and initial values; the first and last
-/// rows are `q_start` and `q_end`. With `give_up_below = Some(threshold)` the solve stops as
+/// rows are `q_start` and `q_end`. With `online` and its `give_up_below` threshold the solve stops as
 /// soon as the success number can no longer reach `threshold` (the online stage rejects such
 /// an attempt whatever its remaining steps give, so its outcome is the same); the offline sweep
 /// passes `None` and always solves every step.
@@ -116,8 +137,9 @@ pub(crate) fn bounded_ik(
     mode: &ModeRuntime,
     q_start: &[f64],
     q_end: &[f64],
-    give_up_below: Option<usize>,
+    online: Option<Online>,
 ) -> Result<BoundedIk> {
+    let give_up_below = online.map(|o| o.give_up_below);
     let n = targets.len();
     let n_dofs = q_start.len();
     if mode.bands.len() != n || mode.initial.len() != n || mode.feature_ahead.len() != n + 1 {
@@ -157,6 +179,7 @@ pub(crate) fn bounded_ik(
     let mut guess = vec![0.0; n_dofs];
     for (t, target) in targets.iter().enumerate().take(n - 1).skip(1) {
         solver.set_bounds(&mode.bands[t])?;
+        solver.set_held_stop(online.map(|o| o.held_stop))?;
         // The initial value q⁰_t plus the previous step's offset from q⁰_{t−1}, shrunk by
         // CONTINUITY_DECAY: the solution stays on the previous step's side of the null space
         // (no jump where the pinned boundary configuration is not the plan's q⁰), and the
@@ -176,6 +199,7 @@ pub(crate) fn bounded_ik(
                 return Ok(gave_up(success));
             }
             solver.set_bounds(hardware)?;
+            solver.set_held_stop(None)?;
             let r = solver.solve(target, &prev)?;
             if !r.converged() {
                 return Ok(BoundedIk {

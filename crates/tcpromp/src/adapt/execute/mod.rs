@@ -12,7 +12,8 @@
 //! fine-tune, solve IK at every inner step within the plan's band from its initial value carried
 //! by the previous step's null-space offset ([`CONTINUITY_DECAY`]; a step whose bounded IK fails
 //! falls back to the hardware limits, warm-started from the previous step, and does not count;
-//! each solve has [`ONLINE_IK_ITERATIONS`] iterations);
+//! each solve has [`ONLINE_IK_ITERATIONS`] iterations, a banded one ends early on a plateau held
+//! by its band, [`ONLINE_HELD_STOP`]);
 //! the first and last steps are the shared boundary configurations; the IK of an attempt stops
 //! as soon as its success number can no longer reach the threshold. The mode of an attempt is
 //! chosen by [`ModeChoice`] (default: keep the previous segment's mode, cheapest first). An
@@ -40,8 +41,8 @@ use std::time::Instant;
 mod bounded;
 mod records;
 
-pub use bounded::{CONTINUITY_DECAY, ONLINE_IK_ITERATIONS};
-pub(crate) use bounded::{ModeRuntime, bounded_ik};
+pub use bounded::{CONTINUITY_DECAY, ONLINE_HELD_STOP, ONLINE_IK_ITERATIONS};
+pub(crate) use bounded::{ModeRuntime, Online, bounded_ik};
 pub use records::{Exclusion, Execution, ExecutionSegment, MODE_BLOCK_ATTEMPTS, ModeChoice};
 
 struct SegmentRuntime {
@@ -258,7 +259,10 @@ impl<'a> Executor<'a> {
                     m,
                     &seg.q_start,
                     &seg.q_end,
-                    Some(threshold),
+                    Some(Online {
+                        give_up_below: threshold,
+                        held_stop: ONLINE_HELD_STOP,
+                    }),
                 )?;
                 let sn = solved.success_number;
                 if solved.gave_up {

@@ -13,7 +13,10 @@
 //!
 //! One step solves Δq = Jᵀ (J_F J_Fᵀ + λ I)⁻¹ e with a 6 × 6 (or 3 × 3) Cholesky, where J_F keeps
 //! only the free dofs: a dof sitting on a bound whose step would leave the band is frozen for that
-//! step. Steps that do not reduce ‖e‖ are rejected and μ grows. Everything runs on buffers made
+//! step. Steps that do not reduce ‖e‖ are rejected and μ grows. An attempt ends at the tolerances,
+//! on a stall (five accepted steps in a row that barely reduce ‖e‖²), at the budget, or — with
+//! [`IkOptions::held_stop`] — at the first step held by a bound that keeps most of the score far
+//! from the target (the target is out of reach inside the band). Everything runs on buffers made
 //! once in [`IkSolver::new`]: the iteration loop does not allocate.
 //!
 //! The report never hides a failure: `q` is always inside the bounds, the residuals are those of
@@ -30,6 +33,6 @@ mod target;
 
 pub use solver::IkSolver;
 pub use target::{
-    IkOptions, IkReport, IkStatus, IkTarget, TrajectoryIkReport, UNIT_QUATERNION_TOLERANCE,
-    random_start,
+    HELD_STOP_MIN_SCORE, IkOptions, IkReport, IkStatus, IkTarget, TrajectoryIkReport,
+    UNIT_QUATERNION_TOLERANCE, random_start,
 };

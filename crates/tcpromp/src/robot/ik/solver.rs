@@ -1,7 +1,9 @@
 //! The bounded damped-least-squares IK iteration (see the parent module for the method and the
 //! notation): one solve from an initial guess, seeded restarts, and the warm-started trajectory IK.
 
-use super::target::{IkOptions, IkReport, IkStatus, IkTarget, TrajectoryIkReport};
+use super::target::{
+    HELD_STOP_MIN_SCORE, IkOptions, IkReport, IkStatus, IkTarget, TrajectoryIkReport,
+};
 use crate::robot::chain::Chain;
 use crate::robot::kinematics::Kinematics;
 use crate::{Error, Result};
@@ -112,6 +114,7 @@ impl<'a> IkSolver<'a> {
                 "must be at least 1",
             ));
         }
+        validate_held_stop(options.held_stop)?;
         let hardware = chain.limits();
         let names = chain.dof_names();
         let bounds = match &options.bounds {
@@ -200,6 +203,17 @@ impl<'a> IkSolver<'a> {
         Ok(())
     }
 
+    /// Replaces [`IkOptions::held_stop`] without reallocating the solver (e.g. on for the solves
+    /// within a band, off for their fallbacks to the hardware limits).
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] for a share outside (0, 1) or NaN; the previous one is kept.
+    pub fn set_held_stop(&mut self, held_stop: Option<f64>) -> Result<()> {
+        validate_held_stop(held_stop)?;
+        self.options.held_stop = held_stop;
+        Ok(())
+    }
+
     /// The options.
     pub fn options(&self) -> &IkOptions {
         &self.options
@@ -249,6 +263,9 @@ impl<'a> IkSolver<'a> {
         let mut iterations = 0;
         let mut best_score = f64::INFINITY;
         let mut restarts = 0;
+        // Whether `self.kin` holds the kinematics of `q_best` (each attempt leaves those of its
+        // final q in it), so the report's residuals need no extra forward kinematics.
+        let mut kin_at_best = false;
         for attempt in 0..=self.options.restarts {
             if attempt == 0 {
                 for (d, q) in self.q.iter_mut().enumerate() {
@@ -266,13 +283,19 @@ impl<'a> IkSolver<'a> {
             if score < best_score {
                 best_score = score;
                 self.q_best.copy_from_slice(&self.q);
+                kin_at_best = true;
+            } else {
+                kin_at_best = false;
             }
             if score <= 1.0 {
                 break;
             }
         }
-        // The reported residuals are recomputed from the returned q, never carried over.
-        self.chain.fk_into(&self.q_best, &mut self.kin);
+        // The reported residuals are recomputed from the returned q (from its forward
+        // kinematics, computed from exactly these values), never carried over.
+        if !kin_at_best {
+            self.chain.fk_into(&self.q_best, &mut self.kin);
+        }
         let res = Residual::of(target, self.kin.tool());
         let bounds_active: Vec<usize> = (0..self.q_best.len())
             .filter(|&d| {
@@ -304,7 +327,8 @@ impl<'a> IkSolver<'a> {
             .max(res.rotation_rad / self.options.rotation_tolerance_rad)
     }
 
-    /// One damped-least-squares descent from `self.q`; leaves the best q in `self.q`.
+    /// One damped-least-squares descent from `self.q`; leaves the best q in `self.q` and its
+    /// forward kinematics in `self.kin`.
     fn attempt(&mut self, target: &IkTarget) -> (Residual, usize) {
         self.chain.fk_into(&self.q, &mut self.kin);
         let mut res = Residual::of(target, self.kin.tool());
@@ -323,19 +347,39 @@ impl<'a> IkSolver<'a> {
             if !ok {
                 return (res, it + 1);
             }
+            // Whether a bound held this step (the share of the score it may keep, if so).
+            let held = self
+                .options
+                .held_stop
+                .filter(|_| self.free.iter().any(|f| !f));
             for d in 0..self.q.len() {
                 let (lo, hi) = self.bounds[d];
                 self.q_trial[d] = (self.q[d] + self.dq[d]).clamp(lo, hi);
             }
             self.chain.fk_into(&self.q_trial, &mut self.kin_trial);
             let trial = Residual::of(target, self.kin_trial.tool());
-            if trial.squared() < res.squared() {
+            let accepted = trial.squared() < res.squared();
+            if let Some(share) = held {
+                // The score the step leaves (a rejected step leaves it as it was).
+                let before = self.score(&res);
+                let kept = if accepted { self.score(&trial) } else { before };
+                if kept > HELD_STOP_MIN_SCORE && kept >= share * before {
+                    if accepted {
+                        std::mem::swap(&mut self.q, &mut self.q_trial);
+                        std::mem::swap(&mut self.kin, &mut self.kin_trial);
+                        return (trial, it + 1);
+                    }
+                    return (res, it + 1);
+                }
+            }
+            if accepted {
                 // A local minimum away from the target (out of reach, or held by the bounds)
                 // shows as accepted steps that barely improve: give the budget to a restart.
                 if trial.squared() > (1.0 - STALL_IMPROVEMENT) * res.squared() {
                     stalled += 1;
                     if stalled >= STALL_STEPS {
                         std::mem::swap(&mut self.q, &mut self.q_trial);
+                        std::mem::swap(&mut self.kin, &mut self.kin_trial);
                         return (trial, it + 1);
                     }
                 } else {
@@ -416,6 +460,17 @@ impl<'a> IkSolver<'a> {
             self.dq.iter_mut().for_each(|v| *v *= s);
         }
         true
+    }
+}
+
+/// [`IkOptions::held_stop`] must be a share in (0, 1).
+fn validate_held_stop(held_stop: Option<f64>) -> Result<()> {
+    match held_stop {
+        Some(s) if !(s > 0.0 && s < 1.0) => Err(Error::invalid(
+            "IK option held_stop",
+            format!("{s} is not a share in (0, 1)"),
+        )),
+        _ => Ok(()),
     }
 }
 

@@ -94,11 +94,19 @@ impl IkTarget {
     }
 
     pub(super) fn validate(&self, what: &str) -> Result<()> {
-        let p = self.translation();
-        crate::error::ensure_finite(&format!("{what} position"), p.as_slice())?;
+        // The names are formatted only for an error: the online stage validates every step's
+        // target, and formatting them all was 5 % of its IK.
+        let finite = |part: &str, values: &[f64]| {
+            if values.iter().all(|v| v.is_finite()) {
+                Ok(())
+            } else {
+                crate::error::ensure_finite(&format!("{what} {part}"), values)
+            }
+        };
+        finite("position", self.translation().as_slice())?;
         if let IkTarget::Pose(pose) = self {
             let c = pose.rotation.coords;
-            crate::error::ensure_finite(&format!("{what} quaternion"), c.as_slice())?;
+            finite("quaternion", c.as_slice())?;
             // A `UnitQuaternion` built unchecked must really be unit: input quaternions are
             // normalised by `pose_wxyz`, so this is a programming error, not a rounding one.
             if (c.norm() - 1.0).abs() > UNCHECKED_NORM_TOLERANCE {
@@ -127,7 +135,16 @@ pub struct IkOptions {
     pub seed: u64,
     /// Per-dof [lo, hi] band; `None` means the hardware limits. Must lie within the hardware limits.
     pub bounds: Option<Vec<(f64, f64)>>,
+    /// Ends an attempt as soon as a step held by a bound (some dof frozen on it) keeps more than
+    /// this share of the score (the residual in units of the tolerances, 1 = converged), while
+    /// the score is still above [`HELD_STOP_MIN_SCORE`]: the target is out of reach inside the
+    /// bounds. In (0, 1); `None` (default): only the stall rule and the budget end an attempt.
+    pub held_stop: Option<f64>,
 }
+
+/// The score (residual in units of the tolerances) above which [`IkOptions::held_stop`] applies:
+/// a solve that converges reduces its score by far more than half per step from there on.
+pub const HELD_STOP_MIN_SCORE: f64 = 10.0;
 
 impl Default for IkOptions {
     fn default() -> Self {
@@ -138,6 +155,7 @@ impl Default for IkOptions {
             restarts: 0,
             seed: 0,
             bounds: None,
+            held_stop: None,
         }
     }
 }
