@@ -93,8 +93,8 @@ pub const ONLINE_IK_ITERATIONS: usize = 10;
 /// its score while it is still over ten tolerances away. On three_obstacles (20 executions,
 /// 3 723 solves) the banded solves that failed spent 68 % of all online IK iterations, mostly
 /// on such a plateau (scores 10²–10⁴ tolerances after one or two steps, 4–6 dofs frozen),
-/// while every banded solve that converged (1 502, in 1–4 iterations) reduced its score by
-/// more than half at each step held by a bound. The fallback to the hardware limits and the
+/// while every banded solve that converged (1 502, in 1–4 iterations) kept at most 5.7 % of its
+/// score at each step a bound held. The fallback to the hardware limits and the
 /// offline sweep run without it, so an online success number is at most the sweep's (the
 /// threshold stays conservative).
 pub const ONLINE_HELD_STOP: f64 = 0.9;

@@ -143,7 +143,7 @@ pub struct IkOptions {
 }
 
 /// The score (residual in units of the tolerances) above which [`IkOptions::held_stop`] applies:
-/// a solve that converges reduces its score by far more than half per step from there on.
+/// near its target a converging solve is checked by its tolerances and the stall rule alone.
 pub const HELD_STOP_MIN_SCORE: f64 = 10.0;
 
 impl Default for IkOptions {
