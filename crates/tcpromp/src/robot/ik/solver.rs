@@ -115,35 +115,10 @@ impl<'a> IkSolver<'a> {
             ));
         }
         validate_held_stop(options.held_stop)?;
-        let hardware = chain.limits();
-        let names = chain.dof_names();
         let bounds = match &options.bounds {
-            None => hardware.to_vec(),
+            None => chain.limits().to_vec(),
             Some(band) => {
-                if band.len() != chain.n_dofs() {
-                    return Err(Error::DimensionMismatch {
-                        what: "IK joint band".into(),
-                        expected: chain.n_dofs(),
-                        found: band.len(),
-                    });
-                }
-                for (d, (&(lo, hi), &(hw_lo, hw_hi))) in band.iter().zip(hardware).enumerate() {
-                    if lo.is_nan() || hi.is_nan() || lo > hi {
-                        return Err(Error::invalid(
-                            format!("IK band of joint {}", names[d]),
-                            format!("[{lo}, {hi}] is reversed or NaN; give lo <= hi"),
-                        ));
-                    }
-                    if lo < hw_lo || hi > hw_hi {
-                        return Err(Error::invalid(
-                            format!("IK band of joint {}", names[d]),
-                            format!(
-                                "[{lo}, {hi}] is outside the hardware limits [{hw_lo}, {hw_hi}]; \
-                                 a band may only tighten them"
-                            ),
-                        ));
-                    }
-                }
+                validate_band(chain, band)?;
                 band.clone()
             }
         };
@@ -177,25 +152,7 @@ impl<'a> IkSolver<'a> {
     /// As [`IkSolver::new`] for a band: wrong length, reversed or NaN, outside the hardware
     /// limits. On error the previous band is kept.
     pub fn set_bounds(&mut self, band: &[(f64, f64)]) -> Result<()> {
-        let hardware = self.chain.limits();
-        if band.len() != hardware.len() {
-            return Err(Error::DimensionMismatch {
-                what: "IK joint band".into(),
-                expected: hardware.len(),
-                found: band.len(),
-            });
-        }
-        for (d, (&(lo, hi), &(hw_lo, hw_hi))) in band.iter().zip(hardware).enumerate() {
-            if lo.is_nan() || hi.is_nan() || lo > hi || lo < hw_lo || hi > hw_hi {
-                return Err(Error::invalid(
-                    format!("IK band of joint {}", self.chain.dof_names()[d]),
-                    format!(
-                        "[{lo}, {hi}] is reversed, NaN or outside the hardware limits \
-                         [{hw_lo}, {hw_hi}]"
-                    ),
-                ));
-            }
-        }
+        validate_band(self.chain, band)?;
         for (d, &b) in band.iter().enumerate() {
             self.bounds[d] = b;
             self.sample_box[d] = sample_range(b);
@@ -461,6 +418,38 @@ impl<'a> IkSolver<'a> {
         }
         true
     }
+}
+
+/// A per-dof band must have one (lo, hi) per dof, lo ≤ hi, no NaN, within the hardware limits.
+fn validate_band(chain: &Chain, band: &[(f64, f64)]) -> Result<()> {
+    let hardware = chain.limits();
+    if band.len() != hardware.len() {
+        return Err(Error::DimensionMismatch {
+            what: "IK joint band".into(),
+            expected: hardware.len(),
+            found: band.len(),
+        });
+    }
+    // The names only for an error: the online stage sets a band at every step.
+    let what = |d: usize| format!("IK band of joint {}", chain.dof_names()[d]);
+    for (d, (&(lo, hi), &(hw_lo, hw_hi))) in band.iter().zip(hardware).enumerate() {
+        if lo.is_nan() || hi.is_nan() || lo > hi {
+            return Err(Error::invalid(
+                what(d),
+                format!("[{lo}, {hi}] is reversed or NaN; give lo <= hi"),
+            ));
+        }
+        if lo < hw_lo || hi > hw_hi {
+            return Err(Error::invalid(
+                what(d),
+                format!(
+                    "[{lo}, {hi}] is outside the hardware limits [{hw_lo}, {hw_hi}]; \
+                     a band may only tighten them"
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// [`IkOptions::held_stop`] must be a share in (0, 1).
