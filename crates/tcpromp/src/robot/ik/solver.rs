@@ -1,7 +1,9 @@
 //! The bounded damped-least-squares IK iteration (see the parent module for the method and the
 //! notation): one solve from an initial guess, seeded restarts, and the warm-started trajectory IK.
 
-use super::target::{IkOptions, IkReport, IkStatus, IkTarget, TrajectoryIkReport};
+use super::target::{
+    HELD_STOP_MIN_SCORE, IkOptions, IkReport, IkStatus, IkTarget, TrajectoryIkReport,
+};
 use crate::robot::chain::Chain;
 use crate::robot::kinematics::Kinematics;
 use crate::{Error, Result};
@@ -112,35 +114,11 @@ impl<'a> IkSolver<'a> {
                 "must be at least 1",
             ));
         }
-        let hardware = chain.limits();
-        let names = chain.dof_names();
+        validate_held_stop(options.held_stop)?;
         let bounds = match &options.bounds {
-            None => hardware.to_vec(),
+            None => chain.limits().to_vec(),
             Some(band) => {
-                if band.len() != chain.n_dofs() {
-                    return Err(Error::DimensionMismatch {
-                        what: "IK joint band".into(),
-                        expected: chain.n_dofs(),
-                        found: band.len(),
-                    });
-                }
-                for (d, (&(lo, hi), &(hw_lo, hw_hi))) in band.iter().zip(hardware).enumerate() {
-                    if lo.is_nan() || hi.is_nan() || lo > hi {
-                        return Err(Error::invalid(
-                            format!("IK band of joint {}", names[d]),
-                            format!("[{lo}, {hi}] is reversed or NaN; give lo <= hi"),
-                        ));
-                    }
-                    if lo < hw_lo || hi > hw_hi {
-                        return Err(Error::invalid(
-                            format!("IK band of joint {}", names[d]),
-                            format!(
-                                "[{lo}, {hi}] is outside the hardware limits [{hw_lo}, {hw_hi}]; \
-                                 a band may only tighten them"
-                            ),
-                        ));
-                    }
-                }
+                validate_band(chain, band)?;
                 band.clone()
             }
         };
@@ -174,29 +152,22 @@ impl<'a> IkSolver<'a> {
     /// As [`IkSolver::new`] for a band: wrong length, reversed or NaN, outside the hardware
     /// limits. On error the previous band is kept.
     pub fn set_bounds(&mut self, band: &[(f64, f64)]) -> Result<()> {
-        let hardware = self.chain.limits();
-        if band.len() != hardware.len() {
-            return Err(Error::DimensionMismatch {
-                what: "IK joint band".into(),
-                expected: hardware.len(),
-                found: band.len(),
-            });
-        }
-        for (d, (&(lo, hi), &(hw_lo, hw_hi))) in band.iter().zip(hardware).enumerate() {
-            if lo.is_nan() || hi.is_nan() || lo > hi || lo < hw_lo || hi > hw_hi {
-                return Err(Error::invalid(
-                    format!("IK band of joint {}", self.chain.dof_names()[d]),
-                    format!(
-                        "[{lo}, {hi}] is reversed, NaN or outside the hardware limits \
-                         [{hw_lo}, {hw_hi}]"
-                    ),
-                ));
-            }
-        }
+        validate_band(self.chain, band)?;
         for (d, &b) in band.iter().enumerate() {
             self.bounds[d] = b;
             self.sample_box[d] = sample_range(b);
         }
+        Ok(())
+    }
+
+    /// Replaces [`IkOptions::held_stop`] without reallocating the solver (e.g. on for the solves
+    /// within a band, off for their fallbacks to the hardware limits).
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] for a share outside (0, 1) or NaN; the previous one is kept.
+    pub fn set_held_stop(&mut self, held_stop: Option<f64>) -> Result<()> {
+        validate_held_stop(held_stop)?;
+        self.options.held_stop = held_stop;
         Ok(())
     }
 
@@ -249,6 +220,9 @@ impl<'a> IkSolver<'a> {
         let mut iterations = 0;
         let mut best_score = f64::INFINITY;
         let mut restarts = 0;
+        // Whether `self.kin` holds the kinematics of `q_best` (each attempt leaves those of its
+        // final q in it), so the report's residuals need no extra forward kinematics.
+        let mut kin_at_best = false;
         for attempt in 0..=self.options.restarts {
             if attempt == 0 {
                 for (d, q) in self.q.iter_mut().enumerate() {
@@ -266,13 +240,19 @@ impl<'a> IkSolver<'a> {
             if score < best_score {
                 best_score = score;
                 self.q_best.copy_from_slice(&self.q);
+                kin_at_best = true;
+            } else {
+                kin_at_best = false;
             }
             if score <= 1.0 {
                 break;
             }
         }
-        // The reported residuals are recomputed from the returned q, never carried over.
-        self.chain.fk_into(&self.q_best, &mut self.kin);
+        // The reported residuals are recomputed from the returned q (from its forward
+        // kinematics, computed from exactly these values), never carried over.
+        if !kin_at_best {
+            self.chain.fk_into(&self.q_best, &mut self.kin);
+        }
         let res = Residual::of(target, self.kin.tool());
         let bounds_active: Vec<usize> = (0..self.q_best.len())
             .filter(|&d| {
@@ -304,7 +284,8 @@ impl<'a> IkSolver<'a> {
             .max(res.rotation_rad / self.options.rotation_tolerance_rad)
     }
 
-    /// One damped-least-squares descent from `self.q`; leaves the best q in `self.q`.
+    /// One damped-least-squares descent from `self.q`; leaves the best q in `self.q` and its
+    /// forward kinematics in `self.kin`.
     fn attempt(&mut self, target: &IkTarget) -> (Residual, usize) {
         self.chain.fk_into(&self.q, &mut self.kin);
         let mut res = Residual::of(target, self.kin.tool());
@@ -323,19 +304,39 @@ impl<'a> IkSolver<'a> {
             if !ok {
                 return (res, it + 1);
             }
+            // Whether a bound held this step (the share of the score it may keep, if so).
+            let held = self
+                .options
+                .held_stop
+                .filter(|_| self.free.iter().any(|f| !f));
             for d in 0..self.q.len() {
                 let (lo, hi) = self.bounds[d];
                 self.q_trial[d] = (self.q[d] + self.dq[d]).clamp(lo, hi);
             }
             self.chain.fk_into(&self.q_trial, &mut self.kin_trial);
             let trial = Residual::of(target, self.kin_trial.tool());
-            if trial.squared() < res.squared() {
+            let accepted = trial.squared() < res.squared();
+            if let Some(share) = held {
+                // The score the step leaves (a rejected step leaves it as it was).
+                let before = self.score(&res);
+                let kept = if accepted { self.score(&trial) } else { before };
+                if kept > HELD_STOP_MIN_SCORE && kept >= share * before {
+                    if accepted {
+                        std::mem::swap(&mut self.q, &mut self.q_trial);
+                        std::mem::swap(&mut self.kin, &mut self.kin_trial);
+                        return (trial, it + 1);
+                    }
+                    return (res, it + 1);
+                }
+            }
+            if accepted {
                 // A local minimum away from the target (out of reach, or held by the bounds)
                 // shows as accepted steps that barely improve: give the budget to a restart.
                 if trial.squared() > (1.0 - STALL_IMPROVEMENT) * res.squared() {
                     stalled += 1;
                     if stalled >= STALL_STEPS {
                         std::mem::swap(&mut self.q, &mut self.q_trial);
+                        std::mem::swap(&mut self.kin, &mut self.kin_trial);
                         return (trial, it + 1);
                     }
                 } else {
@@ -416,6 +417,49 @@ impl<'a> IkSolver<'a> {
             self.dq.iter_mut().for_each(|v| *v *= s);
         }
         true
+    }
+}
+
+/// A per-dof band must have one (lo, hi) per dof, lo ≤ hi, no NaN, within the hardware limits.
+fn validate_band(chain: &Chain, band: &[(f64, f64)]) -> Result<()> {
+    let hardware = chain.limits();
+    if band.len() != hardware.len() {
+        return Err(Error::DimensionMismatch {
+            what: "IK joint band".into(),
+            expected: hardware.len(),
+            found: band.len(),
+        });
+    }
+    // The names only for an error: the online stage sets a band at every step.
+    let what = |d: usize| format!("IK band of joint {}", chain.dof_names()[d]);
+    for (d, (&(lo, hi), &(hw_lo, hw_hi))) in band.iter().zip(hardware).enumerate() {
+        if lo.is_nan() || hi.is_nan() || lo > hi {
+            return Err(Error::invalid(
+                what(d),
+                format!("[{lo}, {hi}] is reversed or NaN; give lo <= hi"),
+            ));
+        }
+        if lo < hw_lo || hi > hw_hi {
+            return Err(Error::invalid(
+                what(d),
+                format!(
+                    "[{lo}, {hi}] is outside the hardware limits [{hw_lo}, {hw_hi}]; \
+                     a band may only tighten them"
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// [`IkOptions::held_stop`] must be a share in (0, 1).
+fn validate_held_stop(held_stop: Option<f64>) -> Result<()> {
+    match held_stop {
+        Some(s) if !(s > 0.0 && s < 1.0) => Err(Error::invalid(
+            "IK option held_stop",
+            format!("{s} is not a share in (0, 1)"),
+        )),
+        _ => Ok(()),
     }
 }
 
