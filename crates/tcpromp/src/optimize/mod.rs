@@ -142,6 +142,33 @@ pub struct Algorithm1Options {
     /// replaces `step.max_evaluations` there), [`ROBOT_MAX_EVALUATIONS`] by default.
     #[serde(default = "robot_max_evaluations")]
     pub robot_max_evaluations: usize,
+    /// The inner L-BFGS gradient tolerance on the robot path ([`robot::optimize_promp`]: it
+    /// replaces `step.lbfgs.grad_tol` there), [`ROBOT_GRAD_TOL`] by default.
+    #[serde(default = "robot_grad_tol")]
+    pub robot_grad_tol: f64,
+    /// [`StepOptions::stall_rounds`] on the robot path, [`ROBOT_STALL_ROUNDS`] by default.
+    #[serde(default = "robot_stall_rounds")]
+    pub robot_stall_rounds: usize,
+    /// [`StepOptions::feasible_fallback`] on the robot path.
+    #[serde(default)]
+    pub robot_feasible_fallback: bool,
+    /// [`StepOptions::budget_lookahead`] on the robot path.
+    #[serde(default)]
+    pub robot_budget_lookahead: bool,
+}
+
+/// Default of [`Algorithm1Options::robot_grad_tol`].
+pub const ROBOT_GRAD_TOL: f64 = 1e-6;
+
+fn robot_grad_tol() -> f64 {
+    ROBOT_GRAD_TOL
+}
+
+/// Default of [`Algorithm1Options::robot_stall_rounds`].
+pub const ROBOT_STALL_ROUNDS: usize = 0;
+
+fn robot_stall_rounds() -> usize {
+    ROBOT_STALL_ROUNDS
 }
 
 /// Default of [`Algorithm1Options::robot_max_evaluations`]. On Table 4 (120 problems) a third of
@@ -180,6 +207,10 @@ impl Default for Algorithm1Options {
             redetect: passes::PassOptions::default(),
             robot_line_search_evaluations: ROBOT_LINE_SEARCH_EVALUATIONS,
             robot_max_evaluations: ROBOT_MAX_EVALUATIONS,
+            robot_grad_tol: ROBOT_GRAD_TOL,
+            robot_stall_rounds: ROBOT_STALL_ROUNDS,
+            robot_feasible_fallback: false,
+            robot_budget_lookahead: false,
         }
     }
 }

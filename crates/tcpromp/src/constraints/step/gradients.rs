@@ -13,6 +13,14 @@ impl Sizes {
     fn row(&self, c: usize) -> usize {
         (self.nr + c) * self.nd
     }
+
+    /// Repeller pair `i`'s Cartesian index, partials and mean E when its gradient can be
+    /// non-zero ([`active`]), else `None`.
+    fn active_pair(&self, i: usize, sc: &Scratch) -> Option<(usize, MomentProbability, f64)> {
+        let c = self.pair(i);
+        let pr = sc.partials[c];
+        active(&pr).then(|| (c, pr, sc.moments[c].0))
+    }
 }
 
 /// A point's factor in every gradient term of a constraint, w_s (∂F/∂E + 2 ∂F/∂V (c_s − E)),
@@ -127,12 +135,7 @@ impl StepConstraints {
 
     /// Gradients of the active repellers from the stored witnesses.
     #[inline(never)]
-    pub(super) fn witness_pair_gradients(
-        &self,
-        sigma: &[f64],
-        out: &mut Evaluation,
-        sc: &mut Scratch,
-    ) {
+    pub(super) fn pairs_by_witness(&self, sigma: &[f64], out: &mut Evaluation, sc: &mut Scratch) {
         let (z, weights, sigma) = self.gradient_inputs(sigma);
         let (nd, np, n_pairs) = (z.nd, z.np, z.n_pairs);
         // ∂c/∂q_k = nᵀ (a_k × (p − o_k)) = a_k · (p × n) + (o_k × a_k) · n for a revolute
@@ -171,12 +174,9 @@ impl StepConstraints {
         let prefix_revolute =
             !prismatic.contains(&true) && dof_frames.windows(2).all(|f| f[0] <= f[1]);
         for i in 0..n_pairs {
-            let c = z.pair(i);
-            let pr = sc.partials[c];
-            if !active(&pr) {
+            let Some((c, pr, e)) = z.active_pair(i, sc) else {
                 continue;
-            }
-            let (e, _) = sc.moments[c];
+            };
             let period = self.pair_period.get(i).copied().unwrap_or(0);
             if period > 0 {
                 let row = z.row(c);
@@ -255,12 +255,7 @@ impl StepConstraints {
 
     /// Gradients of the active repellers from the clearance model's own gradients.
     #[inline(never)]
-    pub(super) fn plain_pair_gradients(
-        &self,
-        sigma: &[f64],
-        out: &mut Evaluation,
-        sc: &mut Scratch,
-    ) {
+    pub(super) fn pairs_by_model(&self, sigma: &[f64], out: &mut Evaluation, sc: &mut Scratch) {
         let (z, weights, sigma) = self.gradient_inputs(sigma);
         let (nd, np, n_pairs) = (z.nd, z.np, z.n_pairs);
         let r = self
@@ -272,12 +267,9 @@ impl StepConstraints {
             let u = self.points.offset(s);
             r.clearances(kin, &mut sc.clearance, Some(&mut sc.clearance_grad));
             for i in 0..n_pairs {
-                let c = z.pair(i);
-                let pr = sc.partials[c];
-                if !active(&pr) {
+                let Some((c, pr, e)) = z.active_pair(i, sc) else {
                     continue;
-                }
-                let (e, _) = sc.moments[c];
+                };
                 let a = chain_factor(*w_s, &pr, sc.values[c * np + s], e);
                 let row = z.row(c);
                 for k in 0..nd {

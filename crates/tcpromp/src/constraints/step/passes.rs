@@ -81,8 +81,8 @@ impl StepConstraints {
         }
         if any_pair_active {
             match witness_model {
-                Some(_) => self.witness_pair_gradients(sigma, out, sc),
-                None => self.plain_pair_gradients(sigma, out, sc),
+                Some(_) => self.pairs_by_witness(sigma, out, sc),
+                None => self.pairs_by_model(sigma, out, sc),
             }
         }
     }

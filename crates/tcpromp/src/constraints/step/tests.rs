@@ -5,18 +5,11 @@ use crate::robot::xarm7_gripper;
 
 #[test]
 fn corner_fk_is_identical_to_fk_of_every_corner() {
-    let chain = Arc::new(xarm7_gripper());
-    let c = StepConstraints::new(
-        chain.clone(),
-        MomentSet::Corners,
-        vec![],
-        vec![],
-        vec![],
-        None,
-    )
-    .unwrap();
     let mu = [0.1, -0.3, 0.2, 1.0, -0.2, 0.6, 0.1];
     let sigma = [0.03, 0.04, 0.03, 0.05, 0.03, 0.04, 0.05];
+    // The constraints do not enter the forward kinematics: any corner set of the arm will do.
+    let c = arm_step(&mu, MomentSet::Corners, 0.05, true);
+    let chain = c.chain.clone();
     let mut sc = Scratch {
         kins: vec![Kinematics::new(&chain); 128],
         ..Scratch::default()

@@ -175,6 +175,21 @@ pub struct StepOptions {
     /// path replaces it by [`crate::optimize::Algorithm1Options::robot_line_search_evaluations`].
     #[serde(default = "default_line_search_evaluations")]
     pub line_search_evaluations: usize,
+    /// [`Schedule::DualNewton`]: stop, `Infeasible`, after this many rounds in a row whose inner
+    /// solve left θ exactly where it was with some constraint unmet (no line search found a
+    /// decrease of L, so the next multipliers act on the same θ); 0 (the default) never.
+    #[serde(default)]
+    pub stall_rounds: usize,
+    /// [`Schedule::DualNewton`]: when the rounds or evaluations run out (or a multiplier passes
+    /// its bound, or the rounds stall) with a constraint unmet, return the last round that met
+    /// every constraint, if any (`MaxIters` instead of `Infeasible`). Off: the last round.
+    #[serde(default)]
+    pub feasible_fallback: bool,
+    /// [`Schedule::DualNewton`]: stop (`MaxIters`) after a round that met every constraint when
+    /// fewer evaluations are left than that round used: a further round would most likely be
+    /// cut short by the budget, and its inner solve would not finish.
+    #[serde(default)]
+    pub budget_lookahead: bool,
 }
 
 fn default_line_search_evaluations() -> usize {
@@ -208,6 +223,9 @@ impl Default for StepOptions {
             },
             inner_solver: InnerSolver::Own,
             line_search_evaluations: lbfgs::LINE_SEARCH_EVALUATIONS,
+            stall_rounds: 0,
+            feasible_fallback: false,
+            budget_lookahead: false,
         }
     }
 }
@@ -285,3 +303,6 @@ pub struct StepReport {
     /// Optimised standard deviations σ* (length `n_dofs`).
     pub sigma: Vec<f64>,
 }
+
+#[cfg(test)]
+mod tests;

@@ -25,6 +25,8 @@ pub(super) enum End {
     MultiplierBound,
     /// The rounds or the evaluations ran out, or an inner solve left the finite domain.
     Budget,
+    /// `stall_rounds` rounds in a row left θ where it was with a constraint unmet.
+    Stalled,
 }
 
 /// What one round ([`Rounds::next_iteration`]) decided.
@@ -68,6 +70,10 @@ pub(super) struct Rounds<'a> {
     rounds_taken_back: usize,
     /// [`Schedule::Paper`]: the KL after the previous round.
     kl_prev: f64,
+    /// Rounds in a row whose inner solve left θ unchanged with a constraint unmet.
+    unmoved_rounds: usize,
+    /// Evaluations the current round's inner solve used.
+    round_evaluations: usize,
 }
 
 impl<'a> Rounds<'a> {
@@ -122,6 +128,8 @@ impl<'a> Rounds<'a> {
             inner_iterations: 0,
             rounds_taken_back: 0,
             kl_prev: 0.0,
+            unmoved_rounds: 0,
+            round_evaluations: 0,
         }
     }
 
@@ -146,7 +154,9 @@ impl<'a> Rounds<'a> {
     /// stopping rules.
     pub(super) fn next_iteration(&mut self) -> Round {
         self.outer += 1;
+        let before = self.lag.evaluations();
         let res = self.inner_solve();
+        self.round_evaluations = self.lag.evaluations() - before;
         self.inner_iterations += res.iterations;
         self.taken_back = None;
         if !(res.value.is_finite() && res.x.iter().all(|v| v.is_finite())) {
@@ -167,6 +177,7 @@ impl<'a> Rounds<'a> {
         let inner_done = res.status != LbfgsStatus::MaxIters;
         let next = match self.ctx.opts.schedule {
             Schedule::DualNewton => match self.dual_newton_round(&lambda, inner_done) {
+                Ok(_) if self.stalled(moved) => return Round::Stop(End::Stalled),
                 Ok(next) => next,
                 Err(round) => return round,
             },
@@ -237,7 +248,50 @@ impl<'a> Rounds<'a> {
         if stuck {
             return Err(Round::Stop(End::NoGradient));
         }
+        if self.budget_short() {
+            return Err(Round::Stop(End::Budget));
+        }
         Ok(next)
+    }
+
+    /// Stopping rule (DualNewton, `budget_lookahead`): this round met every constraint and fewer
+    /// evaluations are left than it used.
+    fn budget_short(&self) -> bool {
+        self.ctx.opts.budget_lookahead
+            && self.ctx.feasible(&self.probs)
+            && self.evaluations_left() < self.round_evaluations
+    }
+
+    /// At an end without convergence (`feasible_fallback`): back to the last round that met
+    /// every constraint when the current one does not.
+    fn fall_back_to_feasible(&mut self, end: End) {
+        let unconverged = matches!(end, End::Budget | End::MultiplierBound | End::Stalled);
+        if !(self.ctx.opts.feasible_fallback && unconverged) || self.ctx.feasible(&self.probs) {
+            return;
+        }
+        if let Some(feasible) = self.last_feasible.take() {
+            self.theta = feasible.theta;
+            self.probs = feasible.probs;
+            self.taken_back = Some(feasible.lambda);
+        }
+    }
+
+    /// Stopping rule (DualNewton, `stall_rounds` > 0): the inner solve left θ exactly where it
+    /// was (`moved` = 0: no line search found a decrease of L) with some constraint unmet, for
+    /// `stall_rounds` rounds in a row. After each such round the L-BFGS memory restarts from D,
+    /// so the next round searches along the preconditioned gradient instead of the same
+    /// quasi-Newton direction.
+    fn stalled(&mut self, moved: f64) -> bool {
+        let limit = self.ctx.opts.stall_rounds;
+        if moved == 0.0 && !self.ctx.feasible(&self.probs) {
+            self.unmoved_rounds += 1;
+            if limit > 0 {
+                self.memory = self.ctx.fresh_memory();
+            }
+        } else {
+            self.unmoved_rounds = 0;
+        }
+        limit > 0 && self.unmoved_rounds >= limit
     }
 
     /// Stopping rule (DualNewton start): the start estimate is a linearisation at the prior;
@@ -334,14 +388,15 @@ impl<'a> Rounds<'a> {
     }
 
     /// The step's report for the rounds' `end`.
-    pub(super) fn report(self, step: usize, set: &dyn ConstraintSet, end: End) -> StepReport {
+    pub(super) fn report(mut self, step: usize, set: &dyn ConstraintSet, end: End) -> StepReport {
+        self.fall_back_to_feasible(end);
         let feasible = self.ctx.feasible(&self.probs);
         let status = match end {
             End::Converged => StepStatus::Converged,
             End::NumericalFailure => StepStatus::NumericalFailure,
             End::NoGradient => StepStatus::Infeasible,
             End::MultiplierBound | End::Budget if feasible => StepStatus::MaxIters,
-            End::MultiplierBound | End::Budget => StepStatus::Infeasible,
+            End::MultiplierBound | End::Budget | End::Stalled => StepStatus::Infeasible,
         };
         let (n, m, alpha) = (self.ctx.n, self.ctx.m, self.ctx.alpha);
         // After a step taken back, θ is that of the feasible round, and so are its multipliers.
