@@ -7,8 +7,7 @@
 //! Environment switches: `OMEGA=w` (the passes' over-relaxation ω), `LINE_SEARCH_EVALS=n`
 //! (the robot path's line-search budget; 80 is the task-space default), `MAX_EVALS=n` (each
 //! step's evaluation budget), `GRAD_TOL=g` (the robot path's inner gradient tolerance),
-//! `STALL_ROUNDS=n` (the robot path's stall stop), `FEASIBLE_FALLBACK=0|1`,
-//! `BUDGET_LOOKAHEAD=0|1` (the robot path's step end rules), `COVARIANCE_FIT=block|conditioning`
+//! `BUDGET_LOOKAHEAD=0|1` (the robot path's budget lookahead), `COVARIANCE_FIT=block|conditioning`
 //! (the refit's covariance fit), `DIAG_STEPS` (every step report), `DIAG_FEASIBLE` (for a problem
 //! whose passes stop `Infeasible`: each unmet constraint and at how many demonstrations' own
 //! configurations it holds), `DIAG_PASSES`, `DIAG_INFEASIBLE`, `BENCH_REFIT`.
@@ -42,15 +41,6 @@ fn main() {
     }
     if let Some(g) = std::env::var("GRAD_TOL").ok().and_then(|s| s.parse().ok()) {
         opts.robot_grad_tol = g;
-    }
-    if let Some(n) = std::env::var("STALL_ROUNDS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-    {
-        opts.robot_stall_rounds = n;
-    }
-    if let Ok(v) = std::env::var("FEASIBLE_FALLBACK") {
-        opts.robot_feasible_fallback = v == "1";
     }
     if let Ok(v) = std::env::var("BUDGET_LOOKAHEAD") {
         opts.robot_budget_lookahead = v == "1";

@@ -146,29 +146,27 @@ pub struct Algorithm1Options {
     /// replaces `step.lbfgs.grad_tol` there), [`ROBOT_GRAD_TOL`] by default.
     #[serde(default = "robot_grad_tol")]
     pub robot_grad_tol: f64,
-    /// [`StepOptions::stall_rounds`] on the robot path, [`ROBOT_STALL_ROUNDS`] by default.
-    #[serde(default = "robot_stall_rounds")]
-    pub robot_stall_rounds: usize,
-    /// [`StepOptions::feasible_fallback`] on the robot path.
-    #[serde(default)]
-    pub robot_feasible_fallback: bool,
-    /// [`StepOptions::budget_lookahead`] on the robot path.
-    #[serde(default)]
+    /// [`StepOptions::budget_lookahead`] on the robot path ([`robot::optimize_promp`]), on by
+    /// default ([`ROBOT_BUDGET_LOOKAHEAD`]).
+    #[serde(default = "robot_budget_lookahead")]
     pub robot_budget_lookahead: bool,
 }
 
-/// Default of [`Algorithm1Options::robot_grad_tol`].
-pub const ROBOT_GRAD_TOL: f64 = 1e-6;
+/// Default of [`Algorithm1Options::robot_grad_tol`] (the task space keeps `step.lbfgs.grad_tol`
+/// = 1e-6). On 32 of Table 4's problems (seed 7, 8 per scenario) 1e-4 took 15 % fewer
+/// evaluations and 7 % fewer passes than 1e-6 at the same verdicts and range kept; 1e-5 saved
+/// 11 %; 1e-3 lost 9 of the 30 verified problems (BENCHMARKS.md, session 9 `t4opt1`).
+pub const ROBOT_GRAD_TOL: f64 = 1e-4;
 
 fn robot_grad_tol() -> f64 {
     ROBOT_GRAD_TOL
 }
 
-/// Default of [`Algorithm1Options::robot_stall_rounds`].
-pub const ROBOT_STALL_ROUNDS: usize = 0;
+/// Default of [`Algorithm1Options::robot_budget_lookahead`].
+pub const ROBOT_BUDGET_LOOKAHEAD: bool = true;
 
-fn robot_stall_rounds() -> usize {
-    ROBOT_STALL_ROUNDS
+fn robot_budget_lookahead() -> bool {
+    ROBOT_BUDGET_LOOKAHEAD
 }
 
 /// Default of [`Algorithm1Options::robot_max_evaluations`]. On Table 4 (120 problems) a third of
@@ -208,9 +206,7 @@ impl Default for Algorithm1Options {
             robot_line_search_evaluations: ROBOT_LINE_SEARCH_EVALUATIONS,
             robot_max_evaluations: ROBOT_MAX_EVALUATIONS,
             robot_grad_tol: ROBOT_GRAD_TOL,
-            robot_stall_rounds: ROBOT_STALL_ROUNDS,
-            robot_feasible_fallback: false,
-            robot_budget_lookahead: false,
+            robot_budget_lookahead: ROBOT_BUDGET_LOOKAHEAD,
         }
     }
 }

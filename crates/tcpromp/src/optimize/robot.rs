@@ -272,8 +272,6 @@ pub fn optimize_promp_unverified(
     opts.step.line_search_evaluations = opts.robot_line_search_evaluations;
     opts.step.max_evaluations = opts.robot_max_evaluations;
     opts.step.lbfgs.grad_tol = opts.robot_grad_tol;
-    opts.step.stall_rounds = opts.robot_stall_rounds;
-    opts.step.feasible_fallback = opts.robot_feasible_fallback;
     opts.step.budget_lookahead = opts.robot_budget_lookahead;
     let opts = &opts;
     let initial = initial_marginals(promp)?;

@@ -60,7 +60,8 @@
 //!    constant of L. Infeasible when a violated constraint has no gradient at the end of a round
 //!    (no local move raises it), when a multiplier passes `lambda_max`, or when the rounds or the
 //!    evaluation budget `max_evaluations` run out with a violation; MaxIters when they run out
-//!    with every constraint met.
+//!    with every constraint met, or (`budget_lookahead`, the robot path's default) after a round
+//!    that met every constraint when fewer evaluations are left than that round used.
 //!
 //! # Log form
 //! Where a constraint's F_j underflows its term α_j − F_j has no useful gradient (F ≈ 10⁻³⁰
@@ -175,16 +176,6 @@ pub struct StepOptions {
     /// path replaces it by [`crate::optimize::Algorithm1Options::robot_line_search_evaluations`].
     #[serde(default = "default_line_search_evaluations")]
     pub line_search_evaluations: usize,
-    /// [`Schedule::DualNewton`]: stop, `Infeasible`, after this many rounds in a row whose inner
-    /// solve left θ exactly where it was with some constraint unmet (no line search found a
-    /// decrease of L, so the next multipliers act on the same θ); 0 (the default) never.
-    #[serde(default)]
-    pub stall_rounds: usize,
-    /// [`Schedule::DualNewton`]: when the rounds or evaluations run out (or a multiplier passes
-    /// its bound, or the rounds stall) with a constraint unmet, return the last round that met
-    /// every constraint, if any (`MaxIters` instead of `Infeasible`). Off: the last round.
-    #[serde(default)]
-    pub feasible_fallback: bool,
     /// [`Schedule::DualNewton`]: stop (`MaxIters`) after a round that met every constraint when
     /// fewer evaluations are left than that round used: a further round would most likely be
     /// cut short by the budget, and its inner solve would not finish.
@@ -223,8 +214,6 @@ impl Default for StepOptions {
             },
             inner_solver: InnerSolver::Own,
             line_search_evaluations: lbfgs::LINE_SEARCH_EVALUATIONS,
-            stall_rounds: 0,
-            feasible_fallback: false,
             budget_lookahead: false,
         }
     }

@@ -25,8 +25,6 @@ pub(super) enum End {
     MultiplierBound,
     /// The rounds or the evaluations ran out, or an inner solve left the finite domain.
     Budget,
-    /// `stall_rounds` rounds in a row left θ where it was with a constraint unmet.
-    Stalled,
 }
 
 /// What one round ([`Rounds::next_iteration`]) decided.
@@ -70,8 +68,6 @@ pub(super) struct Rounds<'a> {
     rounds_taken_back: usize,
     /// [`Schedule::Paper`]: the KL after the previous round.
     kl_prev: f64,
-    /// Rounds in a row whose inner solve left θ unchanged with a constraint unmet.
-    unmoved_rounds: usize,
     /// Evaluations the current round's inner solve used.
     round_evaluations: usize,
 }
@@ -128,7 +124,6 @@ impl<'a> Rounds<'a> {
             inner_iterations: 0,
             rounds_taken_back: 0,
             kl_prev: 0.0,
-            unmoved_rounds: 0,
             round_evaluations: 0,
         }
     }
@@ -177,7 +172,6 @@ impl<'a> Rounds<'a> {
         let inner_done = res.status != LbfgsStatus::MaxIters;
         let next = match self.ctx.opts.schedule {
             Schedule::DualNewton => match self.dual_newton_round(&lambda, inner_done) {
-                Ok(_) if self.stalled(moved) => return Round::Stop(End::Stalled),
                 Ok(next) => next,
                 Err(round) => return round,
             },
@@ -260,38 +254,6 @@ impl<'a> Rounds<'a> {
         self.ctx.opts.budget_lookahead
             && self.ctx.feasible(&self.probs)
             && self.evaluations_left() < self.round_evaluations
-    }
-
-    /// At an end without convergence (`feasible_fallback`): back to the last round that met
-    /// every constraint when the current one does not.
-    fn fall_back_to_feasible(&mut self, end: End) {
-        let unconverged = matches!(end, End::Budget | End::MultiplierBound | End::Stalled);
-        if !(self.ctx.opts.feasible_fallback && unconverged) || self.ctx.feasible(&self.probs) {
-            return;
-        }
-        if let Some(feasible) = self.last_feasible.take() {
-            self.theta = feasible.theta;
-            self.probs = feasible.probs;
-            self.taken_back = Some(feasible.lambda);
-        }
-    }
-
-    /// Stopping rule (DualNewton, `stall_rounds` > 0): the inner solve left θ exactly where it
-    /// was (`moved` = 0: no line search found a decrease of L) with some constraint unmet, for
-    /// `stall_rounds` rounds in a row. After each such round the L-BFGS memory restarts from D,
-    /// so the next round searches along the preconditioned gradient instead of the same
-    /// quasi-Newton direction.
-    fn stalled(&mut self, moved: f64) -> bool {
-        let limit = self.ctx.opts.stall_rounds;
-        if moved == 0.0 && !self.ctx.feasible(&self.probs) {
-            self.unmoved_rounds += 1;
-            if limit > 0 {
-                self.memory = self.ctx.fresh_memory();
-            }
-        } else {
-            self.unmoved_rounds = 0;
-        }
-        limit > 0 && self.unmoved_rounds >= limit
     }
 
     /// Stopping rule (DualNewton start): the start estimate is a linearisation at the prior;
@@ -388,15 +350,14 @@ impl<'a> Rounds<'a> {
     }
 
     /// The step's report for the rounds' `end`.
-    pub(super) fn report(mut self, step: usize, set: &dyn ConstraintSet, end: End) -> StepReport {
-        self.fall_back_to_feasible(end);
+    pub(super) fn report(self, step: usize, set: &dyn ConstraintSet, end: End) -> StepReport {
         let feasible = self.ctx.feasible(&self.probs);
         let status = match end {
             End::Converged => StepStatus::Converged,
             End::NumericalFailure => StepStatus::NumericalFailure,
             End::NoGradient => StepStatus::Infeasible,
             End::MultiplierBound | End::Budget if feasible => StepStatus::MaxIters,
-            End::MultiplierBound | End::Budget | End::Stalled => StepStatus::Infeasible,
+            End::MultiplierBound | End::Budget => StepStatus::Infeasible,
         };
         let (n, m, alpha) = (self.ctx.n, self.ctx.m, self.ctx.alpha);
         // After a step taken back, θ is that of the feasible round, and so are its multipliers.

@@ -4,12 +4,9 @@
 use super::*;
 use crate::constraints::cdf::normal_cdf;
 
-/// F = Φ((b − μ)/σ) (the dof below `b`), with its gradient reported exactly (`sign` = 1) or with
-/// the wrong sign (`sign` = −1: no line search along the reported descent direction decreases L,
-/// so an inner solve never moves θ).
+/// F = Φ((b − μ)/σ): the dof below `b`.
 struct Wall {
     b: f64,
-    sign: f64,
 }
 
 impl ConstraintSet for Wall {
@@ -28,66 +25,55 @@ impl ConstraintSet for Wall {
         out.probabilities[0] = normal_cdf(z);
         if with_gradient {
             let p = normal_pdf(z);
-            out.grad_mu[0] = -self.sign * p / sigma[0];
-            out.grad_log_sigma[0] = -self.sign * z * p;
+            out.grad_mu[0] = -p / sigma[0];
+            out.grad_log_sigma[0] = -z * p;
         }
     }
 }
 
-/// One step from N(0, 0.3²) with the robot path's budgets.
-fn run(set: &Wall, stall_rounds: usize) -> StepReport {
+/// One step from N(0, 0.3²) below b = 0.2 (the prior's 95 % point, 0.49, lies beyond it) with
+/// the robot path's line-search budget, started from the paper's λ⁰ = 100: the first round
+/// over-satisfies the constraint, and later rounds lower λ towards λ*.
+fn run(max_evaluations: usize, budget_lookahead: bool) -> StepReport {
     let opts = StepOptions {
-        stall_rounds,
+        budget_lookahead,
+        max_evaluations,
+        lambda0_from_prior: false,
         line_search_evaluations: crate::optimize::ROBOT_LINE_SEARCH_EVALUATIONS,
-        max_evaluations: crate::optimize::ROBOT_MAX_EVALUATIONS,
         ..StepOptions::default()
     };
-    optimize_step(0, set, &[0.0], &[0.3], &[0.95], &opts)
+    optimize_step(0, &Wall { b: 0.2 }, &[0.0], &[0.3], &[0.95], &opts)
 }
 
 #[test]
-fn a_step_whose_rounds_never_move_theta_stops_after_the_stall_rounds() {
-    let misleading = Wall {
-        b: -1.0,
-        sign: -1.0,
-    };
-    let without = run(&misleading, 0);
-    let with = run(&misleading, 2);
-    // Both end Infeasible at the prior (θ never moved) ...
-    for r in [&without, &with] {
-        assert_eq!(r.status, StepStatus::Infeasible, "{r:?}");
-        assert_eq!((r.mu[0], r.sigma[0]), (0.0, 0.3), "{r:?}");
-    }
-    // ... the rule after two unmoved rounds (plus the round restarted from the prior with λ⁰
-    // after the poor start estimate), without it when a multiplier passes its bound.
-    assert_eq!(with.outer_iterations, 3, "{with:?}");
-    assert!(
-        with.evaluations < without.evaluations && with.outer_iterations < without.outer_iterations,
-        "with the rule {} evaluations / {} rounds, without {} / {}",
-        with.evaluations,
-        with.outer_iterations,
-        without.evaluations,
-        without.outer_iterations
-    );
-}
-
-#[test]
-fn the_stall_rule_leaves_a_solvable_step_unchanged() {
-    // The prior's 95 % point at 0.49 lies beyond b = 0.2: the step moves and converges.
-    let wall = Wall { b: 0.2, sign: 1.0 };
-    let (without, with) = (run(&wall, 0), run(&wall, 2));
-    assert_eq!(with.status, StepStatus::Converged, "{with:?}");
-    assert!(with.probabilities[0] >= 0.95 - 1e-4, "{with:?}");
+fn the_budget_lookahead_stops_after_a_feasible_round_the_budget_cannot_follow() {
+    // With a budget that lets it converge, the rule never fires: the same step bit for bit.
+    let (on, off) = (run(200, true), run(200, false));
+    assert_eq!(on.status, StepStatus::Converged, "{on:?}");
     assert_eq!(
-        (
-            with.mu[0].to_bits(),
-            with.sigma[0].to_bits(),
-            with.evaluations
-        ),
-        (
-            without.mu[0].to_bits(),
-            without.sigma[0].to_bits(),
-            without.evaluations
-        )
+        (on.mu[0].to_bits(), on.sigma[0].to_bits(), on.evaluations),
+        (off.mu[0].to_bits(), off.sigma[0].to_bits(), off.evaluations)
+    );
+    // Under tighter budgets it never takes more evaluations, never loses feasibility, and at
+    // some budget it stops early, MaxIters, every constraint met.
+    let mut fired = 0;
+    for budget in 4..on.evaluations {
+        let (on, off) = (run(budget, true), run(budget, false));
+        assert!(
+            on.evaluations <= off.evaluations,
+            "budget {budget}: {on:?} vs {off:?}"
+        );
+        let met = |r: &StepReport| r.probabilities[0] >= 0.95 - 1e-4;
+        assert!(met(&on) || !met(&off), "budget {budget}: {on:?} vs {off:?}");
+        if on.evaluations < off.evaluations {
+            assert_eq!(on.status, StepStatus::MaxIters, "budget {budget}: {on:?}");
+            assert!(met(&on), "budget {budget}: {on:?}");
+            fired += 1;
+        }
+    }
+    assert!(
+        fired > 0,
+        "the rule never fired below {} evaluations",
+        on.evaluations
     );
 }
