@@ -6,7 +6,8 @@
 //!
 //! Environment switches: `OMEGA=w` (the passes' over-relaxation ω), `LINE_SEARCH_EVALS=n`
 //! (the robot path's line-search budget; 80 is the task-space default), `MAX_EVALS=n` (each
-//! step's evaluation budget), `COVARIANCE_FIT=block|conditioning|stationary`
+//! step's evaluation budget), `GRAD_TOL=g` (the robot path's inner gradient tolerance),
+//! `BUDGET_LOOKAHEAD=0|1` (the robot path's budget lookahead), `COVARIANCE_FIT=block|conditioning|stationary`
 //! (the refit's covariance fit), `DIAG_STEPS` (every step report), `DIAG_FEASIBLE` (for a problem
 //! whose passes stop `Infeasible`: each unmet constraint and at how many demonstrations' own
 //! configurations it holds), `DIAG_PASSES`, `DIAG_INFEASIBLE`, `BENCH_REFIT`, `PROBE_REFIT` (the first pass's
@@ -39,6 +40,12 @@ fn main() {
         .and_then(|s| s.parse().ok())
     {
         opts.robot_line_search_evaluations = n;
+    }
+    if let Some(g) = std::env::var("GRAD_TOL").ok().and_then(|s| s.parse().ok()) {
+        opts.robot_grad_tol = g;
+    }
+    if let Ok(v) = std::env::var("BUDGET_LOOKAHEAD") {
+        opts.robot_budget_lookahead = v == "1";
     }
     match std::env::var("COVARIANCE_FIT").as_deref() {
         Ok("block") => refit_opts.covariance = tcpromp::optimize::refit::CovarianceFit::BlockLbfgs,

@@ -60,7 +60,8 @@
 //!    constant of L. Infeasible when a violated constraint has no gradient at the end of a round
 //!    (no local move raises it), when a multiplier passes `lambda_max`, or when the rounds or the
 //!    evaluation budget `max_evaluations` run out with a violation; MaxIters when they run out
-//!    with every constraint met.
+//!    with every constraint met, or (`budget_lookahead`, the robot path's default) after a round
+//!    that met every constraint when fewer evaluations are left than that round used.
 //!
 //! # Log form
 //! Where a constraint's F_j underflows its term α_j − F_j has no useful gradient (F ≈ 10⁻³⁰
@@ -175,6 +176,11 @@ pub struct StepOptions {
     /// path replaces it by [`crate::optimize::Algorithm1Options::robot_line_search_evaluations`].
     #[serde(default = "default_line_search_evaluations")]
     pub line_search_evaluations: usize,
+    /// [`Schedule::DualNewton`]: stop (`MaxIters`) after a round that met every constraint when
+    /// fewer evaluations are left than that round used: a further round would most likely be
+    /// cut short by the budget, and its inner solve would not finish.
+    #[serde(default)]
+    pub budget_lookahead: bool,
 }
 
 fn default_line_search_evaluations() -> usize {
@@ -208,6 +214,7 @@ impl Default for StepOptions {
             },
             inner_solver: InnerSolver::Own,
             line_search_evaluations: lbfgs::LINE_SEARCH_EVALUATIONS,
+            budget_lookahead: false,
         }
     }
 }
@@ -285,3 +292,6 @@ pub struct StepReport {
     /// Optimised standard deviations σ* (length `n_dofs`).
     pub sigma: Vec<f64>,
 }
+
+#[cfg(test)]
+mod tests;

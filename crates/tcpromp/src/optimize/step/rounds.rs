@@ -68,6 +68,8 @@ pub(super) struct Rounds<'a> {
     rounds_taken_back: usize,
     /// [`Schedule::Paper`]: the KL after the previous round.
     kl_prev: f64,
+    /// Evaluations the current round's inner solve used.
+    round_evaluations: usize,
 }
 
 impl<'a> Rounds<'a> {
@@ -122,6 +124,7 @@ impl<'a> Rounds<'a> {
             inner_iterations: 0,
             rounds_taken_back: 0,
             kl_prev: 0.0,
+            round_evaluations: 0,
         }
     }
 
@@ -146,7 +149,9 @@ impl<'a> Rounds<'a> {
     /// stopping rules.
     pub(super) fn next_iteration(&mut self) -> Round {
         self.outer += 1;
+        let before = self.lag.evaluations();
         let res = self.inner_solve();
+        self.round_evaluations = self.lag.evaluations() - before;
         self.inner_iterations += res.iterations;
         self.taken_back = None;
         if !(res.value.is_finite() && res.x.iter().all(|v| v.is_finite())) {
@@ -237,7 +242,18 @@ impl<'a> Rounds<'a> {
         if stuck {
             return Err(Round::Stop(End::NoGradient));
         }
+        if self.budget_short() {
+            return Err(Round::Stop(End::Budget));
+        }
         Ok(next)
+    }
+
+    /// Stopping rule (DualNewton, `budget_lookahead`): this round met every constraint and fewer
+    /// evaluations are left than it used.
+    fn budget_short(&self) -> bool {
+        self.ctx.opts.budget_lookahead
+            && self.ctx.feasible(&self.probs)
+            && self.evaluations_left() < self.round_evaluations
     }
 
     /// Stopping rule (DualNewton start): the start estimate is a linearisation at the prior;
