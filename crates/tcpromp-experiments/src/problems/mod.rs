@@ -38,11 +38,9 @@ use nalgebra::{DMatrix, Vector3};
 use std::sync::Arc;
 use tcpromp::adapt::ik::{SegmentScene, joint_set};
 use tcpromp::check::CheckReport;
-use tcpromp::constraints::{
-    Repellers, StepProbabilities, TaskConstraints, VirtualWall, evaluate_steps,
-};
+use tcpromp::constraints::{StepProbabilities, TaskConstraints, evaluate_steps};
 use tcpromp::demo::{Mode, Trajectory};
-use tcpromp::geometry::{ArmClearance, Cylinder, Obstacle, RobotGeometry, Wall};
+use tcpromp::geometry::{Cylinder, Obstacle, RobotGeometry, Wall};
 use tcpromp::promp::{Basis, FitOptions, ProMp};
 use tcpromp::robot::{Chain, IkOptions, IkSolver, XARM7_HOME, xarm7_gripper};
 
@@ -271,18 +269,9 @@ pub fn build(spec: ProblemSpec, opts: &BuildOptions) -> Result<Problem> {
         chain.dof_names().iter().map(|s| s.to_string()).collect(),
         &fit,
     )?;
-    let mut task = TaskConstraints::new(chain.clone());
-    let tool_frame = chain.tool_frame();
-    task.walls = walls
-        .iter()
-        .map(|w| VirtualWall {
-            frame: tool_frame,
-            wall: *w,
-        })
-        .collect();
-    let model = ArmClearance::new(geometry.clone(), obstacles)?;
-    task.repellers = Some(Repellers::with_witnesses(Arc::new(model), 0.0));
-    let task = task.with_start_end(spec.start, spec.end, N_STEPS);
+    let task = TaskConstraints::with_tool_walls(chain.clone(), &walls)
+        .with_clearance(geometry.clone(), obstacles, 0.0)?
+        .with_start_end(spec.start, spec.end, N_STEPS);
     let step_reports = evaluate_steps(&task, &promp.marginals())?;
     let feature_steps: Vec<usize> = step_reports
         .iter()

@@ -362,25 +362,44 @@ impl TaskConstraints {
     /// [`Error::InvalidInput`] when the scene has obstacles but the robot has no capsule model.
     pub fn from_scene(scene: &crate::scene::Scene, n_steps: usize, margin: f64) -> Result<Self> {
         let chain = Arc::new(scene_chain(scene)?);
-        let mut task = TaskConstraints::new(chain.clone());
-        let tool = chain.tool_frame();
-        task.walls = scene
-            .walls
-            .iter()
-            .map(|w| VirtualWall {
-                frame: tool,
-                wall: *w,
-            })
-            .collect();
+        let mut task = TaskConstraints::with_tool_walls(chain.clone(), &scene.walls);
         if !scene.obstacles.is_empty() {
             let geometry = crate::geometry::RobotGeometry::xarm7(&chain)?;
-            let model = crate::geometry::ArmClearance::new(geometry, scene.obstacles.clone())?;
-            task.repellers = Some(Repellers::with_witnesses(Arc::new(model), margin));
+            task = task.with_clearance(geometry, scene.obstacles.clone(), margin)?;
         }
         if let (Some(s), Some(e)) = (scene.start, scene.end) {
             task = task.with_start_end(s.position, e.position, n_steps);
         }
         Ok(task)
+    }
+
+    /// No constraints besides the joint ranges and the given walls, each on the tool point at
+    /// every step.
+    pub fn with_tool_walls(chain: Arc<Chain>, walls: &[crate::geometry::Wall]) -> Self {
+        let mut task = TaskConstraints::new(chain);
+        let frame = task.chain.tool_frame();
+        task.walls = walls
+            .iter()
+            .map(|w| VirtualWall { frame, wall: *w })
+            .collect();
+        task
+    }
+
+    /// Adds repellers of every capsule of `geometry` against every obstacle at every step, with
+    /// the given margin (m), measured by the arm's witness model.
+    ///
+    /// # Errors
+    /// [`Error::InvalidInput`] when the geometry or an obstacle is not acceptable to
+    /// [`crate::geometry::ArmClearance::new`].
+    pub fn with_clearance(
+        mut self,
+        geometry: crate::geometry::RobotGeometry,
+        obstacles: Vec<crate::geometry::Obstacle>,
+        margin: f64,
+    ) -> Result<Self> {
+        let model = crate::geometry::ArmClearance::new(geometry, obstacles)?;
+        self.repellers = Some(Repellers::with_witnesses(Arc::new(model), margin));
+        Ok(self)
     }
 }
 

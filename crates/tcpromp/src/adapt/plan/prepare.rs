@@ -11,10 +11,10 @@ use crate::adapt::grid::{feature_step, grid_gaussian, template_from, via_grid_sc
 use crate::adapt::ik::{SegmentScene, ik_targets, joint_set, min_clearance_of};
 use crate::adapt::segments::wall_z_limit;
 use crate::constraints::ConstraintSet;
-use crate::constraints::{Repellers, TaskConstraints, VirtualWall};
+use crate::constraints::TaskConstraints;
 use crate::demo::{Mode, Trajectory};
 use crate::generalize::Template;
-use crate::geometry::{ArmClearance, Cylinder, RobotGeometry};
+use crate::geometry::{Cylinder, RobotGeometry};
 use crate::optimize::promp::initial_marginals;
 use crate::optimize::robot::{default_verify_options, optimize_promp_unverified, range_kept};
 use crate::optimize::{StepConstraints, optimize_marginals};
@@ -22,7 +22,6 @@ use crate::promp::{Basis, FitOptions, ProMp};
 use crate::robot::{IkOptions, IkSolver};
 use crate::{Error, Result};
 use nalgebra::{DMatrix, UnitQuaternion, Vector3};
-use std::sync::Arc;
 use std::time::Instant;
 
 /// Everything one (segment, mode) job needs.
@@ -178,19 +177,9 @@ pub(super) fn prepare_mode(
         return Err(last_error.unwrap_or_else(|| Error::invalid("ProMP fit", "failed")));
     };
     let n_steps = template.len();
-    let mut task = TaskConstraints::new(scene.chain.clone());
-    let tool_frame = scene.chain.tool_frame();
-    task.walls = scene
-        .walls
-        .iter()
-        .map(|w| VirtualWall {
-            frame: tool_frame,
-            wall: *w,
-        })
-        .collect();
-    let model = ArmClearance::new(scene.geometry.clone(), scene.obstacles.clone())?;
-    task.repellers = Some(Repellers::with_witnesses(Arc::new(model), 0.0));
-    let task = task.with_start_end(job.start, job.end, n_steps);
+    let task = TaskConstraints::with_tool_walls(scene.chain.clone(), &scene.walls)
+        .with_clearance(scene.geometry.clone(), scene.obstacles.clone(), 0.0)?
+        .with_start_end(job.start, job.end, n_steps);
     // The bands come from the refitted ProMP (μ*_t, σ*_t of (μ_w*, Σ_w*)); when the refit fails
     // (a Σ_w* without a Cholesky factor), from Optimisation 1's per-step μ*_t, σ*_t directly (the
     // same Optimisation 1, repeated), with q_t⁰ = μ*_t, and the refit's error is recorded.

@@ -167,6 +167,25 @@ impl Objective for BlockFit {
     }
 }
 
+/// One dof's block fit as its factor fits see it: the whitened basis B = Ψ L_k, σ_n², the
+/// target σ_t* per step, and k (for error messages).
+#[derive(Clone, Copy)]
+pub(super) struct Block<'a> {
+    pub(super) b: &'a DMatrix<f64>,
+    pub(super) noise: f64,
+    pub(super) sigma_target: &'a [f64],
+    pub(super) k: usize,
+}
+
+/// What a factor fit returns: the lower-triangular C (before the eigenvalue floor), its
+/// iterations (or sweeps), how it ended, and how many targets were raised.
+pub(super) struct Factor {
+    pub(super) c: DMatrix<f64>,
+    pub(super) iterations: usize,
+    pub(super) status: LbfgsStatus,
+    pub(super) raised: usize,
+}
+
 /// One dof's fitted block: L_k, L_k C_k, and the solver's outcome.
 pub(super) struct BlockResult {
     pub(super) l: DMatrix<f64>,
@@ -251,14 +270,21 @@ pub(super) fn fit_block(
     k: usize,
 ) -> Result<BlockResult> {
     let b = basis * &l;
-    let (c, iterations, status, raised) = match opts.covariance {
-        CovarianceFit::BlockLbfgs => lbfgs_factor(b.clone(), noise, sigma_target, opts),
-        CovarianceFit::Conditioning => {
-            super::condition::condition_factor(&b, noise, sigma_target, opts, k)?
-        }
-        CovarianceFit::Stationary => {
-            super::stationary::stationary_factor(&b, noise, sigma_target, opts, k)?
-        }
+    let block = Block {
+        b: &b,
+        noise,
+        sigma_target,
+        k,
+    };
+    let Factor {
+        c,
+        iterations,
+        status,
+        raised,
+    } = match opts.covariance {
+        CovarianceFit::BlockLbfgs => lbfgs_factor(block, opts),
+        CovarianceFit::Conditioning => super::condition::condition_factor(block, opts)?,
+        CovarianceFit::Stationary => super::stationary::stationary_factor(block, opts)?,
     };
     let c = floor_eigenvalues(c, opts, k)?;
     let objective = block_objective(&b, noise, sigma_target, opts, &c);
@@ -319,16 +345,17 @@ pub(super) fn block_objective(
 
 /// The factor C of the L-BFGS block fit (module header of [`super`], "Covariance") on the
 /// whitened basis `b`, with its iterations, status and number of raised targets.
-fn lbfgs_factor(
-    b: DMatrix<f64>,
-    noise: f64,
-    sigma_target: &[f64],
-    opts: &RefitOptions,
-) -> (DMatrix<f64>, usize, LbfgsStatus, usize) {
-    let (target, raised) = raised_targets(&b, noise, sigma_target, opts);
+fn lbfgs_factor(block: Block, opts: &RefitOptions) -> Factor {
+    let Block {
+        b,
+        noise,
+        sigma_target,
+        ..
+    } = block;
+    let (target, raised) = raised_targets(b, noise, sigma_target, opts);
     let n = b.ncols();
     let fit = BlockFit {
-        b,
+        b: b.clone(),
         noise,
         target,
         kl_weight: opts.kl_weight,
@@ -337,7 +364,12 @@ fn lbfgs_factor(
     let res = lbfgs::minimize(&fit, &x0, &opts.lbfgs);
     let mut c = DMatrix::zeros(n, n);
     unpack_cholesky(&res.x, n, &mut c);
-    (c, res.iterations, res.status, raised)
+    Factor {
+        c,
+        iterations: res.iterations,
+        status: res.status,
+        raised,
+    }
 }
 
 #[cfg(test)]

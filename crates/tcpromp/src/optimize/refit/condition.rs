@@ -87,13 +87,13 @@ fn reverse_factor(j: &DMatrix<f64>) -> DMatrix<f64> {
 /// The lower-triangular factor C (C Cᵀ = the conditioned block in the prior's coordinates,
 /// module header) for `sigma_target`, with the number of sweeps, the status and the number of
 /// raised targets.
-pub(super) fn condition_factor(
-    b: &DMatrix<f64>,
-    noise: f64,
-    sigma_target: &[f64],
-    opts: &RefitOptions,
-    k: usize,
-) -> Result<(DMatrix<f64>, usize, LbfgsStatus, usize)> {
+pub(super) fn condition_factor(block: Block, opts: &RefitOptions) -> Result<Factor> {
+    let Block {
+        b,
+        noise,
+        sigma_target,
+        k,
+    } = block;
     let (n_steps, n) = b.shape();
     let g = b * b.transpose();
     let mut raised = 0;
@@ -155,7 +155,12 @@ pub(super) fn condition_factor(
         });
     }
     c.fill_upper_triangle(0.0, 1);
-    Ok((c, sweeps, status, raised))
+    Ok(Factor {
+        c,
+        iterations: sweeps,
+        status,
+        raised,
+    })
 }
 
 #[cfg(test)]

@@ -69,7 +69,7 @@ mod block;
 mod condition;
 mod stationary;
 
-use block::{fit_block, lower_factor, n_tri};
+use block::{Block, Factor, fit_block, lower_factor, n_tri};
 pub use block::{pack_cholesky, pack_cholesky_gradient, unpack_cholesky};
 pub use condition::{CONDITION_MAX_SWEEPS, CONDITION_TOL};
 pub use stationary::STATIONARY_TOL;

@@ -289,13 +289,13 @@ impl StationaryFit<'_> {
 
 /// The factor C of the stationary fit on the whitened basis `b`, with its Newton iterations,
 /// status and number of raised targets.
-pub(super) fn stationary_factor(
-    b: &DMatrix<f64>,
-    noise: f64,
-    sigma_target: &[f64],
-    opts: &RefitOptions,
-    k: usize,
-) -> Result<(DMatrix<f64>, usize, LbfgsStatus, usize)> {
+pub(super) fn stationary_factor(block: Block, opts: &RefitOptions) -> Result<Factor> {
+    let Block {
+        b,
+        noise,
+        sigma_target,
+        k,
+    } = block;
     let (target, raised) = block::raised_targets(b, noise, sigma_target, opts);
     if !(opts.kl_weight > 0.0 && opts.kl_weight.is_finite()) {
         return Err(Error::invalid(
@@ -317,7 +317,12 @@ pub(super) fn stationary_factor(
         what: format!("the refitted block {k} of the weight covariance Σ_w*"),
         reason: "its precision I + Bᵀ D B has no Cholesky factor in rounding".into(),
     })?;
-    Ok((c, iterations, status, raised))
+    Ok(Factor {
+        c,
+        iterations: iterations,
+        status,
+        raised,
+    })
 }
 
 #[cfg(test)]
