@@ -6,7 +6,8 @@
 //!
 //! Environment switches: `OMEGA=w` (the passes' over-relaxation ω), `LINE_SEARCH_EVALS=n`
 //! (the robot path's line-search budget; 80 is the task-space default), `MAX_EVALS=n` (each
-//! step's evaluation budget), `COVARIANCE_FIT=block|conditioning`
+//! step's evaluation budget), `NO_HARM=0|1`, `ESCALATIONS=n`, `FRESH_START=0|1` (the rules for a step left short,
+//! `LeftShortOptions`), `COVARIANCE_FIT=block|conditioning`
 //! (the refit's covariance fit), `DIAG_STEPS` (every step report), `DIAG_FEASIBLE` (for a problem
 //! whose passes stop `Infeasible`: each unmet constraint and at how many demonstrations' own
 //! configurations it holds), `DIAG_PASSES`, `DIAG_INFEASIBLE`, `BENCH_REFIT`.
@@ -37,6 +38,24 @@ fn main() {
         .and_then(|s| s.parse().ok())
     {
         opts.robot_line_search_evaluations = n;
+    }
+    if let Some(b) = std::env::var("NO_HARM")
+        .ok()
+        .and_then(|s| s.parse::<u8>().ok())
+    {
+        opts.robot_left_short.no_harm = b != 0;
+    }
+    if let Some(n) = std::env::var("ESCALATIONS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        opts.robot_left_short.escalations = n;
+    }
+    if let Some(b) = std::env::var("FRESH_START")
+        .ok()
+        .and_then(|s| s.parse::<u8>().ok())
+    {
+        opts.robot_left_short.fresh_start = b != 0;
     }
     match std::env::var("COVARIANCE_FIT").as_deref() {
         Ok("block") => refit_opts.covariance = tcpromp::optimize::refit::CovarianceFit::BlockLbfgs,

@@ -142,6 +142,10 @@ pub struct Algorithm1Options {
     /// replaces `step.max_evaluations` there), [`ROBOT_MAX_EVALUATIONS`] by default.
     #[serde(default = "robot_max_evaluations")]
     pub robot_max_evaluations: usize,
+    /// The robot path's rules for a step that Optimisation 1 leaves short
+    /// ([`passes::LeftShortOptions`]: no-harm targets, budget escalation).
+    #[serde(default)]
+    pub robot_left_short: passes::LeftShortOptions,
 }
 
 /// Default of [`Algorithm1Options::robot_max_evaluations`]. On Table 4 (120 problems) a third of
@@ -180,6 +184,7 @@ impl Default for Algorithm1Options {
             redetect: passes::PassOptions::default(),
             robot_line_search_evaluations: ROBOT_LINE_SEARCH_EVALUATIONS,
             robot_max_evaluations: ROBOT_MAX_EVALUATIONS,
+            robot_left_short: passes::LeftShortOptions::default(),
         }
     }
 }
