@@ -2,6 +2,8 @@
 //! links 4–6 violate a repeller and trajectories where they really hit (ground-truth check), and
 //! the IK'd joint trajectories reproduce the tool trajectories to the IK tolerance.
 
+use tcpromp::adapt::plan::boundary::min_obstacle_clearance;
+use tcpromp::geometry::{ArmClearance, Obstacle};
 use tcpromp_experiments::problems::{self, BuildOptions, DANGER_LINKS};
 
 /// The IK tolerances of the builder (`IkOptions::default()`), with room for rounding.
@@ -133,4 +135,33 @@ fn a_boundary_configuration_inside_an_obstacle_is_remade_clear() {
     // A problem whose boundaries are clear is built as before.
     let p0 = problems::build(problems::spec("segment_2", 0, 7, &opts).unwrap(), &opts).unwrap();
     assert!(!p0.boundaries_remade);
+    // segment_1, configuration 28, seed 7: clear boundaries, but every trajectory of the first
+    // IK set had link 6 inside obstacle 0 at step 26 (−0.7 … −6.7 mm; the best posture in the
+    // learned ranges there cleared it by 0.04 mm), so no ProMP could meet that repeller. The
+    // set is remade, and some trajectory is clear at every interior step.
+    let p = problems::build(problems::spec("segment_1", 28, 7, &opts).unwrap(), &opts).unwrap();
+    assert!(p.boundaries_remade);
+    let obstacles: Vec<Obstacle> = p
+        .spec
+        .obstacles
+        .iter()
+        .copied()
+        .map(Obstacle::Cylinder)
+        .collect();
+    let model = ArmClearance::new(p.geometry.clone(), obstacles).unwrap();
+    let n = p.joint_trajectories[0].nrows();
+    for t in 1..n - 1 {
+        let best = p
+            .joint_trajectories
+            .iter()
+            .map(|q| {
+                let row: Vec<f64> = q.row(t).iter().copied().collect();
+                min_obstacle_clearance(&p.chain, &model, &row)
+            })
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!(
+            best >= 0.0,
+            "step {t}: every trajectory inside an obstacle ({best} m)"
+        );
+    }
 }

@@ -15,7 +15,13 @@
 //! the smallest largest per-step joint change was tried, seed 7: 2 of the first 8 remade
 //! problems verified, against 7 of 8 with this order.)
 //!
-//! A thin but clear boundary is left as it is: widening every boundary that clears by less
+//! A set whose trajectories all have a link inside an obstacle at some interior step (Table 4:
+//! link 6 at steps 25–26, next to a thin end configuration; no posture in the learned ranges
+//! there is clear, so the problem is unsolvable as built) is remade the same way from the
+//! boundary nearer to that step, even when the boundary itself is clear, and the remade set is
+//! kept only when fewer interior steps are blocked.
+//!
+//! A thin but clear boundary is left as it is otherwise: widening every boundary that clears by less
 //! than [`BOUNDARY_CLEARANCE_M`](tcpromp::adapt::plan::BOUNDARY_CLEARANCE_M) was tried (seed 7):
 //! it remade 86 of the 120 problems, 108/120 verified instead of 118/120, and the range kept
 //! fell (segment_1 0.87 → 0.80, segment_2 → 0.77).
@@ -57,7 +63,16 @@ pub(super) fn widened(
     let o = scenarios::tool_orientation();
     let row = |t: usize| first.row(t).iter().copied().collect::<Vec<f64>>();
     let old = [row(0), row(first.nrows() - 1)];
-    let inside = old.iter().map(|q| clearance(q) < 0.0).collect::<Vec<_>>();
+    let mut inside = old.iter().map(|q| clearance(q) < 0.0).collect::<Vec<_>>();
+    // Interior steps at which every trajectory has a link inside an obstacle: the learned
+    // ranges there hold no clear posture (`table4_probe … box`), so the set is remade from the
+    // boundary nearer to the first of them, and the remade set is kept only when it has fewer.
+    let blocked = blocked_steps(&set, &clearance);
+    let by_blocked = !inside.iter().any(|&b| b) && !blocked.is_empty();
+    if by_blocked {
+        let n = first.nrows();
+        inside[usize::from(2 * blocked[0] >= n)] = true;
+    }
     if !inside.iter().any(|&b| b) {
         return Ok((set, false));
     }
@@ -87,11 +102,29 @@ pub(super) fn widened(
             &names(&TOOL_LINKS),
             &names(&DANGER_LINKS),
         )?;
-        if remade.joint_trajectories.len() >= 2 {
+        if remade.joint_trajectories.len() >= 2
+            && !(by_blocked && blocked_steps(&remade, &clearance).len() >= blocked.len())
+        {
             return Ok((remade, true));
         }
     }
     Ok((set, false))
+}
+
+/// The interior steps (ascending) at which every trajectory of `set` has some link inside an
+/// obstacle (`clearance` < 0).
+fn blocked_steps(set: &JointSet, clearance: &dyn Fn(&[f64]) -> f64) -> Vec<usize> {
+    let Some(first) = set.joint_trajectories.first() else {
+        return Vec::new();
+    };
+    (1..first.nrows().saturating_sub(1))
+        .filter(|&t| {
+            set.joint_trajectories.iter().all(|q| {
+                let row: Vec<f64> = q.row(t).iter().copied().collect();
+                clearance(&row) < 0.0
+            })
+        })
+        .collect()
 }
 
 /// The boundary searches tried in turn for a shared configuration inside an obstacle: the
