@@ -107,8 +107,11 @@ impl LeftShortOptions {
     }
 }
 
-/// Default of [`LeftShortOptions::escalations`].
-pub const DEFAULT_ESCALATIONS: usize = 2;
+/// Default of [`LeftShortOptions::escalations`]: a step left short runs at up to 8 × the step's
+/// budgets (800 evaluations, line searches of 64 on the robot path). On Table 4 (main 90634f5 +
+/// the builder's blocked-step remake) 2 and 3 gave the same 119/120 on seed 7; on seed 11, 115
+/// and 118/120 (BENCHMARKS.md, session 9 section; both seeds informed the choice).
+pub const DEFAULT_ESCALATIONS: usize = 3;
 
 /// Settings of the re-detection passes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
