@@ -7,7 +7,8 @@
 //! Environment switches: `OMEGA=w` (the passes' over-relaxation ω), `LINE_SEARCH_EVALS=n`
 //! (the robot path's line-search budget; 80 is the task-space default), `MAX_EVALS=n` (each
 //! step's evaluation budget), `GRAD_TOL=g` (the robot path's inner gradient tolerance),
-//! `BUDGET_LOOKAHEAD=0|1` (the robot path's budget lookahead), `COVARIANCE_FIT=block|conditioning|stationary`
+//! `BUDGET_LOOKAHEAD=0|1` (the robot path's budget lookahead), `NO_HARM=0|1`, `ESCALATIONS=n`, `FRESH_START=0|1` (the rules for a step left short,
+//! `LeftShortOptions`), `COVARIANCE_FIT=block|conditioning|stationary`
 //! (the refit's covariance fit), `DIAG_STEPS` (every step report), `DIAG_FEASIBLE` (for a problem
 //! whose passes stop `Infeasible`: each unmet constraint and at how many demonstrations' own
 //! configurations it holds), `DIAG_PASSES`, `DIAG_INFEASIBLE`, `BENCH_REFIT`, `PROBE_REFIT` (the first pass's
@@ -46,6 +47,24 @@ fn main() {
     }
     if let Ok(v) = std::env::var("BUDGET_LOOKAHEAD") {
         opts.robot_budget_lookahead = v == "1";
+    }
+    if let Some(b) = std::env::var("NO_HARM")
+        .ok()
+        .and_then(|s| s.parse::<u8>().ok())
+    {
+        opts.robot_left_short.no_harm = b != 0;
+    }
+    if let Some(n) = std::env::var("ESCALATIONS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        opts.robot_left_short.escalations = n;
+    }
+    if let Some(b) = std::env::var("FRESH_START")
+        .ok()
+        .and_then(|s| s.parse::<u8>().ok())
+    {
+        opts.robot_left_short.fresh_start = b != 0;
     }
     match std::env::var("COVARIANCE_FIT").as_deref() {
         Ok("block") => refit_opts.covariance = tcpromp::optimize::refit::CovarianceFit::BlockLbfgs,

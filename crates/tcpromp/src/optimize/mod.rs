@@ -150,6 +150,10 @@ pub struct Algorithm1Options {
     /// default ([`ROBOT_BUDGET_LOOKAHEAD`]).
     #[serde(default = "robot_budget_lookahead")]
     pub robot_budget_lookahead: bool,
+    /// The robot path's rules for a step that Optimisation 1 leaves short
+    /// ([`passes::LeftShortOptions`]: no-harm targets, budget escalation).
+    #[serde(default)]
+    pub robot_left_short: passes::LeftShortOptions,
 }
 
 /// Default of [`Algorithm1Options::robot_grad_tol`] (the task space keeps `step.lbfgs.grad_tol`
@@ -207,6 +211,7 @@ impl Default for Algorithm1Options {
             robot_max_evaluations: ROBOT_MAX_EVALUATIONS,
             robot_grad_tol: ROBOT_GRAD_TOL,
             robot_budget_lookahead: ROBOT_BUDGET_LOOKAHEAD,
+            robot_left_short: passes::LeftShortOptions::default(),
         }
     }
 }
