@@ -628,6 +628,7 @@ mod tests {
                 targets_raised: 0,
                 iterations: 0,
                 status: LbfgsStatus::Converged,
+                covariance_objective: 0.0,
             };
             Ok((Marginals::new(mu, sigma)?, fit))
         }

@@ -319,7 +319,7 @@ pub(super) fn stationary_factor(block: Block, opts: &RefitOptions) -> Result<Fac
     })?;
     Ok(Factor {
         c,
-        iterations: iterations,
+        iterations,
         status,
         raised,
     })
