@@ -14,7 +14,7 @@
 //! infeasible as built, whatever the optimiser does.
 use rand::SeedableRng;
 use tcpromp::adapt::plan::boundary::min_obstacle_clearance;
-use tcpromp::geometry::{ArmClearance, Obstacle};
+use tcpromp::geometry::ArmClearance;
 use tcpromp::robot::{IkOptions, IkSolver, IkTarget, random_start};
 use tcpromp_experiments::problems::{self, BuildOptions};
 use tcpromp_experiments::scenarios;
@@ -35,14 +35,7 @@ fn main() {
     let spec = problems::spec(scenario, c, seed, &build).expect("spec");
     let tools = problems::tool_trajectories(&spec).expect("tool trajectories");
     let p = problems::build(spec, &build).expect("build");
-    let obstacles: Vec<Obstacle> = p
-        .spec
-        .obstacles
-        .iter()
-        .copied()
-        .map(Obstacle::Cylinder)
-        .collect();
-    let model = ArmClearance::new(p.geometry.clone(), obstacles).expect("clearance model");
+    let model = ArmClearance::new(p.geometry.clone(), p.spec.obstacles()).expect("clearance model");
     let clearance = |q: &[f64]| min_obstacle_clearance(&p.chain, &model, q);
     if args.get(5).map(String::as_str) == Some("box") {
         let m = tcpromp::optimize::promp::initial_marginals(&p.promp).expect("marginals");

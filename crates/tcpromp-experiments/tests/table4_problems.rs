@@ -3,7 +3,7 @@
 //! the IK'd joint trajectories reproduce the tool trajectories to the IK tolerance.
 
 use tcpromp::adapt::plan::boundary::min_obstacle_clearance;
-use tcpromp::geometry::{ArmClearance, Obstacle};
+use tcpromp::geometry::ArmClearance;
 use tcpromp_experiments::problems::{self, BuildOptions, DANGER_LINKS};
 
 /// The IK tolerances of the builder (`IkOptions::default()`), with room for rounding.
@@ -141,14 +141,7 @@ fn a_boundary_configuration_inside_an_obstacle_is_remade_clear() {
     // set is remade, and some trajectory is clear at every interior step.
     let p = problems::build(problems::spec("segment_1", 28, 7, &opts).unwrap(), &opts).unwrap();
     assert!(p.boundaries_remade);
-    let obstacles: Vec<Obstacle> = p
-        .spec
-        .obstacles
-        .iter()
-        .copied()
-        .map(Obstacle::Cylinder)
-        .collect();
-    let model = ArmClearance::new(p.geometry.clone(), obstacles).unwrap();
+    let model = ArmClearance::new(p.geometry.clone(), p.spec.obstacles()).unwrap();
     let n = p.joint_trajectories[0].nrows();
     for t in 1..n - 1 {
         let best = p

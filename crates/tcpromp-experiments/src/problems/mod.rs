@@ -172,7 +172,7 @@ impl Problem {
     /// # Errors
     /// Those of [`SegmentScene::check`] (bad shapes, NaN).
     pub fn check(&self, q: &DMatrix<f64>) -> Result<CheckReport> {
-        let obstacles = obstacles_of(&self.spec);
+        let obstacles = self.spec.obstacles();
         let scene = SegmentScene {
             chain: &self.chain,
             geometry: &self.geometry,
@@ -185,12 +185,15 @@ impl Problem {
     }
 }
 
-fn obstacles_of(spec: &ProblemSpec) -> Vec<Obstacle> {
-    spec.obstacles
-        .iter()
-        .copied()
-        .map(Obstacle::Cylinder)
-        .collect()
+impl ProblemSpec {
+    /// The scene's obstacles as the geometry's [`Obstacle`]s.
+    pub fn obstacles(&self) -> Vec<Obstacle> {
+        self.obstacles
+            .iter()
+            .copied()
+            .map(Obstacle::Cylinder)
+            .collect()
+    }
 }
 
 /// The four walls of both scenes in the base frame (method.md units section).
@@ -212,7 +215,7 @@ pub fn build(spec: ProblemSpec, opts: &BuildOptions) -> Result<Problem> {
     let chain = Arc::new(xarm7_gripper());
     let geometry = RobotGeometry::xarm7(&chain)?;
     let walls = scene_walls()?;
-    let obstacles = obstacles_of(&spec);
+    let obstacles = spec.obstacles();
     let tools = tool_trajectories(&spec)?;
     let ik_options = IkOptions {
         max_iterations: 200,

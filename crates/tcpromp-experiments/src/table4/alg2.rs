@@ -29,7 +29,6 @@ use crate::scenarios::{VariedScenario, varied_scene};
 use serde_json::{Value, json};
 use tcpromp::adapt::segments::{no_solution_segment, segments};
 use tcpromp::adapt::{AdaptScene, ModeChoice};
-use tcpromp::geometry::Obstacle;
 use tcpromp::scene::Scene;
 
 /// Executions per configuration of the full run (the paper's 100).
@@ -73,12 +72,7 @@ pub fn single_scene(c: usize, seed: u64, build: &BuildOptions) -> Result<Scene> 
         return Ok(scene);
     }
     let spec = problems::spec("single", c, seed, build)?;
-    scene.obstacles = spec
-        .obstacles
-        .iter()
-        .copied()
-        .map(Obstacle::Cylinder)
-        .collect();
+    scene.obstacles = spec.obstacles();
     for (pose, p) in [(&mut scene.start, spec.start), (&mut scene.end, spec.end)] {
         if let Some(pose) = pose {
             pose.position = p;

@@ -271,7 +271,7 @@ mod tests {
                 let kin = chain.fk(&q).unwrap();
                 let (mut v1, mut v2) = (vec![0.0; n], vec![0.0; n]);
                 let (mut w1, mut w2) = (vec![Witness::default(); n], vec![Witness::default(); n]);
-                model.clearances_with_witnesses(&kin, &mut v1, &mut w1);
+                model.clearances_with_witnesses(&kin, None, &mut v1, &mut w1);
                 clearances_with_witnesses_reference(&model, &kin, &mut v2, &mut w2);
                 for i in 0..n {
                     assert_eq!(v1[i].to_bits(), v2[i].to_bits(), "pair {i} at {q:?}");

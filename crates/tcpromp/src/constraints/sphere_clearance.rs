@@ -84,9 +84,11 @@ impl ClearanceModel for SphereClearance {
 }
 
 impl crate::constraints::kinds::WitnessClearance for SphereClearance {
+    /// Every pair, whatever `needed` asks (one sphere distance each).
     fn clearances_with_witnesses(
         &self,
         kin: &Kinematics,
+        _needed: Option<&[bool]>,
         values: &mut [f64],
         witnesses: &mut [crate::constraints::kinds::Witness],
     ) {

@@ -29,10 +29,13 @@ impl Default for Witness {
 /// reuse the value pass (∂c/∂q = nᵀ J at the stored witness) instead of computing every distance
 /// a second time, and only for the pairs whose gradient is not exactly zero.
 pub trait WitnessClearance: ClearanceModel {
-    /// Writes `values[i]` (as [`ClearanceModel::clearances`]) and `witnesses[i]` for every pair.
+    /// Writes `values[i]` (as [`ClearanceModel::clearances`]) and `witnesses[i]` for every pair,
+    /// or, with `needed`, at least for the pairs with `needed[i]` (the other entries may be left
+    /// as they are; a model that cannot select writes them all).
     fn clearances_with_witnesses(
         &self,
         kin: &Kinematics,
+        needed: Option<&[bool]>,
         values: &mut [f64],
         witnesses: &mut [Witness],
     );
@@ -42,19 +45,6 @@ pub trait WitnessClearance: ClearanceModel {
     /// pair's result at every moment-matching point where that frame's pose is bit-identical.
     fn pair_frame(&self, _i: usize) -> Option<usize> {
         None
-    }
-
-    /// [`WitnessClearance::clearances_with_witnesses`] for the pairs with `needed[i]`; the other
-    /// entries may be left as they are (the default writes them all).
-    fn clearances_with_witnesses_of(
-        &self,
-        kin: &Kinematics,
-        needed: &[bool],
-        values: &mut [f64],
-        witnesses: &mut [Witness],
-    ) {
-        let _ = needed;
-        self.clearances_with_witnesses(kin, values, witnesses);
     }
 }
 
@@ -77,31 +67,22 @@ impl WitnessClearance for ArmClearance {
     /// the world once and the minimum over them is taken for every obstacle), with witnesses.
     /// A link's later capsules are skipped where a lower bound proves they cannot undercut the
     /// running minimum (by `CAPSULE_SKIP_MARGIN_M`), so every value and witness is exactly the
-    /// one of the full minimum (`clearances_with_witnesses_reference` in the tests).
+    /// one of the full minimum (`clearances_with_witnesses_reference` in the tests). With
+    /// `needed`, every link that has a needed pair is computed (all of its pairs).
     fn clearances_with_witnesses(
         &self,
         kin: &Kinematics,
+        needed: Option<&[bool]>,
         values: &mut [f64],
         witnesses: &mut [Witness],
     ) {
-        self.witness_pass(kin, None, values, witnesses);
+        self.witness_pass(kin, needed, values, witnesses);
     }
 
     /// Link `l`'s pairs depend on the pose of the link's frame only.
     fn pair_frame(&self, i: usize) -> Option<usize> {
         let (l, _) = self.pair(i);
         Some(self.geometry().links[l].frame)
-    }
-
-    /// Computes every link that has a needed pair (all of its pairs).
-    fn clearances_with_witnesses_of(
-        &self,
-        kin: &Kinematics,
-        needed: &[bool],
-        values: &mut [f64],
-        witnesses: &mut [Witness],
-    ) {
-        self.witness_pass(kin, Some(needed), values, witnesses);
     }
 }
 

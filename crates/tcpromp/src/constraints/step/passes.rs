@@ -157,9 +157,9 @@ impl StepConstraints {
                         // it; a periodic pair's values are copied after the loop, its witnesses
                         // are read at the first P points only.
                         let needed = &self.pair_needed[s * n_pairs..(s + 1) * n_pairs];
-                        m.clearances_with_witnesses_of(
+                        m.clearances_with_witnesses(
                             kin,
-                            needed,
+                            Some(needed),
                             &mut sc.clearance,
                             &mut sc.witnesses[s * n_pairs..(s + 1) * n_pairs],
                         );
@@ -177,6 +177,7 @@ impl StepConstraints {
                     }
                     Some(m) => m.clearances_with_witnesses(
                         kin,
+                        None,
                         &mut sc.clearance,
                         &mut sc.witnesses[s * n_pairs..(s + 1) * n_pairs],
                     ),

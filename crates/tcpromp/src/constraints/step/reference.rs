@@ -75,6 +75,7 @@ impl StepConstraints {
                 match witness_model {
                     Some(m) => m.clearances_with_witnesses(
                         kin,
+                        None,
                         &mut sc.clearance,
                         &mut sc.witnesses[s * n_pairs..(s + 1) * n_pairs],
                     ),
