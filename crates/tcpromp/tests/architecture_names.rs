@@ -210,7 +210,7 @@ fn every_path_and_item_architecture_md_names_exists() {
     // reported, real ones are not.
     let fake = ["Gone", "Since", "Long"].concat();
     let probe = format!(
-        "`{fake}` `optimize::{fake}` `ProMp::{fake}` `src/{fake}.rs` `{fake}.rs` `ProMp` `optimize/passes.rs`"
+        "`{fake}` `optimize::{fake}` `ProMp::{fake}` `src/{fake}.rs` `{fake}.rs` `ProMp` `optimize/robot.rs`"
     );
     let (probe_missing, probe_checked) = missing_names(&probe, &files, &defined, &words);
     assert_eq!(probe_checked, 7);
