@@ -140,7 +140,8 @@ fn main() -> ExitCode {
 
 /// True when the error is, or wraps, a library `NoSolution` (the task has no solution: exit 1,
 /// not bad input). The baselines' and experiments' errors wrap the core's transparently, so they
-/// are looked into too.
+/// are looked into too (the experiments' keep a core error in `Core` only, also one a baseline
+/// raised).
 fn is_no_solution(e: &anyhow::Error) -> bool {
     use tcpromp::Error::NoSolution;
     e.chain().any(|c| {
@@ -151,12 +152,7 @@ fn is_no_solution(e: &anyhow::Error) -> bool {
             )
             || matches!(
                 c.downcast_ref::<tcpromp_experiments::Error>(),
-                Some(
-                    tcpromp_experiments::Error::Core(NoSolution(_))
-                        | tcpromp_experiments::Error::Baseline(tcpromp_baselines::Error::Core(
-                            NoSolution(_)
-                        ))
-                )
+                Some(tcpromp_experiments::Error::Core(NoSolution(_)))
             )
     })
 }
@@ -245,7 +241,7 @@ mod tests {
             tcpromp_baselines::Error::Core(core())
         )));
         assert!(is_no_solution(&anyhow::Error::new(
-            tcpromp_experiments::Error::Baseline(tcpromp_baselines::Error::Core(core()))
+            tcpromp_experiments::Error::from(tcpromp_baselines::Error::Core(core()))
         )));
         assert!(!is_no_solution(&anyhow::Error::new(
             tcpromp::Error::invalid("x", "bad")

@@ -6,6 +6,7 @@
 use std::path::PathBuf;
 
 pub mod adapt;
+mod error;
 pub mod plot;
 pub mod problems;
 pub mod report;
@@ -16,34 +17,7 @@ pub mod table4;
 pub mod table5;
 pub mod taskspace;
 
-/// Errors of the experiment runners.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum Error {
-    /// An error of the core library.
-    #[error(transparent)]
-    Core(#[from] tcpromp::Error),
-    /// An error of a baseline.
-    #[error(transparent)]
-    Baseline(#[from] tcpromp_baselines::Error),
-    /// The experiment name is not known.
-    #[error("unknown experiment {name:?}; known: {}", EXPERIMENTS.join(", "))]
-    UnknownExperiment {
-        /// The name given.
-        name: String,
-    },
-    /// A figure could not be drawn.
-    #[error("figure {name}: {message}")]
-    Figure {
-        /// The figure's file name.
-        name: String,
-        /// What went wrong.
-        message: String,
-    },
-}
-
-/// `Result` with the experiments' [`Error`].
-pub type Result<T> = std::result::Result<T, Error>;
+pub use error::{Error, Result};
 
 /// Names accepted by [`run`].
 pub const EXPERIMENTS: &[&str] = &[
