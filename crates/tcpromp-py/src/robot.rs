@@ -1,13 +1,14 @@
 //! `Robot` (a serial chain: the built-in xArm7 or a URDF), forward and inverse kinematics; the
 //! module-level `fk` / `ik` / `ik_path` are the bound methods of one built-in xArm7 with gripper
-//! (as `tcpromp fk` / `tcpromp ik`).
+//! (as `tcpromp fk` / `tcpromp ik`). `ik` and `ik_path` read their keyword options through one
+//! `IkCall` (`**kw`, typed and keyword-only as their `text_signature` shows).
 
 use crate::NoSolution;
 use crate::convert::{lib, matrix, run, vector};
 use nalgebra::{Isometry3, Matrix3, Rotation3, UnitQuaternion};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray2};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::path::PathBuf;
@@ -249,19 +250,19 @@ impl Robot {
     /// joint vector that reaches `pose` (4 × 4 matrix, 7 numbers x,y,z,qw,qx,qy,qz, or x,y,z for
     /// a position). Starts from `initial` (default: home), then `restarts` seeded random starts.
     /// Raises NoSolution (with `.q` and `.report`) when it does not converge.
-    #[pyo3(signature = (pose, initial = None, *, position_only = false, restarts = 20, seed = 0))]
-    fn ik<'py>(
-        &self,
-        py: Python<'py>,
-        pose: &Bound<'py, PyAny>,
-        initial: Option<&Bound<'py, PyAny>>,
-        position_only: bool,
-        restarts: usize,
-        seed: u64,
-    ) -> PyResult<Bound<'py, PyAny>> {
-        let chain = self.chain.clone();
-        let target = target(pose, position_only)?;
-        let (initial, options) = ik_setup(&chain, initial, restarts, seed)?;
+    #[pyo3(
+        signature = (pose, initial = None, **kw),
+        text_signature = "(self, pose, initial=None, *, position_only=False, restarts=20, seed=0)"
+    )]
+    fn ik<'p>(&self, pose: Any<'p>, initial: Option<Any<'p>>, kw: Option<Kw<'p>>) -> Out<'p> {
+        let py = pose.py();
+        let IkCall {
+            chain,
+            initial,
+            options,
+            position_only,
+        } = IkCall::new(self, "ik", initial.as_ref(), kw)?;
+        let target = target(&pose, position_only)?;
         let (tol_p, tol_r) = (options.position_tolerance_m, options.rotation_tolerance_rad);
         let report = run(py, || {
             IkSolver::new(&chain, options)?.solve(&target, &initial)
@@ -297,19 +298,16 @@ impl Robot {
     /// pose of a tool trajectory (ToolTrajectory, CSV path or array t,x,y,z,qw,qx,qy,qz), each
     /// step warm-started from the previous one. Raises NoSolution naming the steps that did not
     /// converge.
-    #[pyo3(signature = (poses, initial = None, *, position_only = false, restarts = 20, seed = 0))]
-    fn ik_path<'py>(
-        &self,
-        py: Python<'py>,
-        poses: &Bound<'py, PyAny>,
-        initial: Option<&Bound<'py, PyAny>>,
-        position_only: bool,
-        restarts: usize,
-        seed: u64,
-    ) -> PyResult<Bound<'py, PyAny>> {
-        let chain = self.chain.clone();
-        let poses = crate::demo::demo_from(poses)?;
-        let (initial, options) = ik_setup(&chain, initial, restarts, seed)?;
+    #[pyo3(
+        signature = (poses, initial = None, **kw),
+        text_signature = "(self, poses, initial=None, *, position_only=False, restarts=20, seed=0)"
+    )]
+    fn ik_path<'p>(&self, poses: Any<'p>, initial: Option<Any<'p>>, kw: Option<Kw<'p>>) -> Out<'p> {
+        let py = poses.py();
+        let call = IkCall::new(self, "ik_path", initial.as_ref(), kw)?;
+        let (chain, initial, options) = (call.chain, call.initial, call.options);
+        let position_only = call.position_only;
+        let poses = crate::demo::demo_from(&poses)?;
         let (report, times) = run(py, || {
             let targets = IkTarget::along(&poses, position_only)?;
             Ok((
@@ -346,26 +344,79 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
 
-/// The IK start (`initial`, checked against the chain, or its home) and options shared by `ik`
-/// and `ik_path`.
-fn ik_setup(
-    chain: &Chain,
-    initial: Option<&Bound<'_, PyAny>>,
-    restarts: usize,
-    seed: u64,
-) -> PyResult<(Vec<f64>, IkOptions)> {
-    let initial = match initial {
-        Some(i) => {
-            let v = vector(i, "initial")?;
-            joints(chain, &v, "initial")?;
-            v
+/// `Bound<'py, PyAny>` (a short name, so that the IK methods' signatures fit one line).
+type Any<'py> = Bound<'py, PyAny>;
+/// The `**kw` of `ik` and `ik_path` (the keyword options).
+type Kw<'py> = Bound<'py, PyDict>;
+/// What the IK methods return.
+type Out<'py> = PyResult<Bound<'py, PyAny>>;
+
+/// What `ik` and `ik_path` share: the chain, the start (`initial`, checked against the chain, or
+/// its home) and the keyword options `position_only` (default false), `restarts` (20) and `seed`
+/// (0), which are keyword-only.
+struct IkCall {
+    chain: Arc<Chain>,
+    initial: Vec<f64>,
+    options: IkOptions,
+    position_only: bool,
+}
+
+impl IkCall {
+    /// Reads the start and the keywords of `method` (named in errors): an unknown keyword or one
+    /// of the wrong type is a TypeError, as Python's own keywords are.
+    fn new(
+        robot: &Robot,
+        method: &str,
+        initial: Option<&Any<'_>>,
+        kw: Option<Kw<'_>>,
+    ) -> PyResult<Self> {
+        let chain = robot.chain.clone();
+        let initial = match initial {
+            Some(i) if !i.is_none() => {
+                let v = vector(i, "initial")?;
+                joints(&chain, &v, "initial")?;
+                v
+            }
+            _ => chain.home().to_vec(),
+        };
+        let mut options = IkOptions {
+            restarts: 20,
+            seed: 0,
+            ..IkOptions::default()
+        };
+        let mut position_only = false;
+        let wrong = |key: &str, what: &str| {
+            PyTypeError::new_err(format!("{method}(): keyword '{key}' must be {what}"))
+        };
+        for (key, value) in kw.iter().flat_map(|d| d.iter()) {
+            let key: String = key.extract()?;
+            match key.as_str() {
+                "position_only" => {
+                    position_only = value.extract().map_err(|_| wrong(&key, "a bool"))?;
+                }
+                "restarts" => {
+                    options.restarts = value
+                        .extract()
+                        .map_err(|_| wrong(&key, "a non-negative int"))?;
+                }
+                "seed" => {
+                    options.seed = value
+                        .extract()
+                        .map_err(|_| wrong(&key, "a non-negative int"))?;
+                }
+                other => {
+                    return Err(PyTypeError::new_err(format!(
+                        "{method}() got an unexpected keyword argument '{other}' (it takes \
+                         position_only, restarts, seed)"
+                    )));
+                }
+            }
         }
-        None => chain.home().to_vec(),
-    };
-    let options = IkOptions {
-        restarts,
-        seed,
-        ..IkOptions::default()
-    };
-    Ok((initial, options))
+        Ok(IkCall {
+            chain,
+            initial,
+            options,
+            position_only,
+        })
+    }
 }

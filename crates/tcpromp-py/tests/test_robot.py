@@ -116,6 +116,20 @@ def test_ik_bad_input(pose, message):
         tcpromp.ik(pose)
 
 
+@pytest.mark.parametrize("ik", [tcpromp.ik, tcpromp.ik_path])
+def test_ik_keywords(ik):
+    # The keyword options are keyword-only and typed, as in the signature help() shows.
+    assert "position_only=False, restarts=20, seed=0" in ik.__text_signature__
+    with pytest.raises(TypeError, match="unexpected keyword argument 'restart'"):
+        ik([0.4, 0.1, 0.3], restart=2)
+    with pytest.raises(TypeError, match="'restarts' must be a non-negative int"):
+        ik([0.4, 0.1, 0.3], restarts=-1)
+    with pytest.raises(TypeError, match="'position_only' must be a bool"):
+        ik([0.4, 0.1, 0.3], position_only="yes")
+    with pytest.raises(TypeError):
+        ik([0.4, 0.1, 0.3], None, True)
+
+
 def test_ik_path_equals_cli(cli, tmp_path, root):
     poses = root / "scenes" / "single_obstacle_above_tool.csv"
     out = tmp_path / "joints.csv"
