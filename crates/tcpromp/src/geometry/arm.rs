@@ -17,7 +17,7 @@ use super::distance::{
 };
 use super::robot_geometry::{LinkGeometry, MAX_CAPSULES_PER_LINK, RobotGeometry};
 use super::shapes::{Capsule, Obstacle};
-use crate::robot::Kinematics;
+use crate::robot::{Chain, Kinematics};
 use crate::{Error, Result};
 use nalgebra::Vector3;
 
@@ -198,67 +198,84 @@ fn closest_below(caps: &[Capsule], obstacle: &Obstacle, bound: f64) -> Option<Ca
     best
 }
 
-/// The world capsules of every link of a geometry at one configuration, each link moved into
-/// the world on first use (the dense check's obstacle and self-collision pairs share them).
+/// One configuration's forward kinematics and the world capsules of every link of a geometry at
+/// it, each link moved into the world on first use (the dense check's obstacle and
+/// self-collision pairs share them). It holds the kinematics itself, so its capsules always
+/// belong to the configuration it holds.
 #[derive(Debug, Clone)]
 pub struct PlacedCapsules {
+    kin: Kinematics,
     caps: Vec<[Capsule; MAX_CAPSULES_PER_LINK]>,
     n: Vec<usize>,
     ready: Vec<bool>,
 }
 
 impl PlacedCapsules {
-    /// An empty buffer for `geometry`'s links.
-    pub fn new(geometry: &RobotGeometry) -> Self {
+    /// An empty buffer for `chain` with `geometry`'s links, at no configuration yet (pose it with
+    /// [`Self::pose`] before use).
+    pub fn new(chain: &Chain, geometry: &RobotGeometry) -> Self {
         let n_links = geometry.links.len();
         PlacedCapsules {
+            kin: Kinematics::new(chain),
             caps: vec![[placeholder_capsule(); MAX_CAPSULES_PER_LINK]; n_links],
             n: vec![0; n_links],
             ready: vec![false; n_links],
         }
     }
 
-    /// Forgets every placed link (call after the kinematics changed).
-    pub fn reset(&mut self) {
+    /// Moves to configuration `q` of `chain` (the chain it was made for): forward kinematics,
+    /// and every link's capsules are placed again on their next use.
+    pub fn pose(&mut self, chain: &Chain, q: &[f64]) {
+        chain.fk_into(q, &mut self.kin);
         self.ready.iter_mut().for_each(|r| *r = false);
     }
 
-    /// Link `l`'s capsules in the world at `kin` (moved once per [`Self::reset`]).
+    /// The forward kinematics of the configuration it holds.
+    pub fn kinematics(&self) -> &Kinematics {
+        &self.kin
+    }
+
+    /// Link `l`'s capsules in the world (moved once per [`Self::pose`]).
     ///
     /// # Panics
     /// When `l` is not a link of the geometry the buffer was made for.
-    pub fn link(&mut self, geometry: &RobotGeometry, kin: &Kinematics, l: usize) -> &[Capsule] {
+    pub fn link(&mut self, geometry: &RobotGeometry, l: usize) -> &[Capsule] {
         if !self.ready[l] {
-            self.n[l] = world_capsules(&geometry.links[l], kin, &mut self.caps[l]);
+            self.n[l] = world_capsules(&geometry.links[l], &self.kin, &mut self.caps[l]);
             self.ready[l] = true;
         }
         &self.caps[l][..self.n[l]]
     }
 }
 
+/// Which pairs a `clearances_below_where` computes and where it writes: pair `i` when
+/// `active[i]`, exact below `bounds[i]` (else +∞), into `values[i]`; the other entries of
+/// `values` are left as they are. All three have one entry per pair.
+#[derive(Debug)]
+pub struct PairQuery<'a> {
+    /// The pairs to compute.
+    pub active: &'a [bool],
+    /// Per-pair bounds (m): a value at or above its bound is written as +∞.
+    pub bounds: &'a [f64],
+    /// The values (m), written for the active pairs.
+    pub values: &'a mut [f64],
+}
+
 impl ArmClearance {
-    /// [`ArmClearance::clearances_below`] for the pairs `i` with `active[i]` only (the others'
-    /// `values` are left as they are), with the links' world capsules taken from (and put into)
-    /// `placed`, which must hold `kin`'s configuration or have been reset since.
-    pub fn clearances_below_where(
-        &self,
-        kin: &Kinematics,
-        placed: &mut PlacedCapsules,
-        active: &[bool],
-        bounds: &[f64],
-        values: &mut [f64],
-    ) {
+    /// [`ArmClearance::clearances_below`] for the pairs `q` selects, at `placed`'s
+    /// configuration, with the links' world capsules taken from (and put into) `placed`.
+    pub fn clearances_below_where(&self, placed: &mut PlacedCapsules, q: PairQuery<'_>) {
         let n_obs = self.obstacles.len();
         for (slot, &l) in self.links.iter().enumerate() {
             let pairs = slot * n_obs..(slot + 1) * n_obs;
-            if !active[pairs.clone()].iter().any(|&a| a) {
+            if !q.active[pairs.clone()].iter().any(|&a| a) {
                 continue;
             }
-            let caps = placed.link(&self.geometry, kin, l);
+            let caps = placed.link(&self.geometry, l);
             for (m, obstacle) in self.obstacles.iter().enumerate() {
                 let pair = slot * n_obs + m;
-                if active[pair] {
-                    values[pair] = closest_below(caps, obstacle, bounds[pair])
+                if q.active[pair] {
+                    q.values[pair] = closest_below(caps, obstacle, q.bounds[pair])
                         .map_or(f64::INFINITY, |r| r.distance);
                 }
             }
@@ -351,27 +368,20 @@ impl SelfClearance {
         pair_below(&ci[..ni], &cj[..nj], bound)
     }
 
-    /// [`SelfClearance::clearances_below`] for the pairs `i` with `active[i]` only (the others'
-    /// `values` are left as they are), the links' world capsules shared through `placed` (see
-    /// [`ArmClearance::clearances_below_where`]).
-    pub fn clearances_below_where(
-        &self,
-        kin: &Kinematics,
-        placed: &mut PlacedCapsules,
-        active: &[bool],
-        bounds: &[f64],
-        values: &mut [f64],
-    ) {
+    /// [`SelfClearance::clearances_below`] for the pairs `q` selects, the links' world
+    /// capsules shared through `placed` (see [`ArmClearance::clearances_below_where`]).
+    pub fn clearances_below_where(&self, placed: &mut PlacedCapsules, q: PairQuery<'_>) {
         let mut cj = [placeholder_capsule(); MAX_CAPSULES_PER_LINK];
         for (i, &(li, lj)) in self.geometry.self_pairs.iter().enumerate() {
-            if !active[i] {
+            if !q.active[i] {
                 continue;
             }
-            let b = placed.link(&self.geometry, kin, lj);
+            let b = placed.link(&self.geometry, lj);
             let nj = b.len();
             cj[..nj].copy_from_slice(b);
-            let a = placed.link(&self.geometry, kin, li);
-            values[i] = pair_below(a, &cj[..nj], bounds[i]).map_or(f64::INFINITY, |r| r.distance);
+            let a = placed.link(&self.geometry, li);
+            q.values[i] =
+                pair_below(a, &cj[..nj], q.bounds[i]).map_or(f64::INFINITY, |r| r.distance);
         }
     }
 

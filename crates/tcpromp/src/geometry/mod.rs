@@ -16,7 +16,7 @@ pub mod robot_geometry;
 pub mod shapes;
 pub mod stl;
 
-pub use arm::{ArmClearance, PlacedCapsules, SelfClearance};
+pub use arm::{ArmClearance, PairQuery, PlacedCapsules, SelfClearance};
 pub use clearance::ClearanceModel;
 pub use distance::{
     CapsuleDistance, CapsulePairDistance, distance_capsule_capsule, distance_capsule_cuboid,

@@ -27,7 +27,7 @@
 
 use super::{Job, PairScan, Posed, Sampled, keep_min, record_limits, sample_at, subs_of};
 use crate::check::Where;
-use crate::geometry::{ClearanceModel, RobotGeometry};
+use crate::geometry::{ClearanceModel, PairQuery, RobotGeometry};
 use crate::robot::{Chain, JointKind};
 use nalgebra::Vector3;
 
@@ -120,10 +120,14 @@ impl PairRows {
         }
     }
 
-    /// Computes step row `step` exactly by `compute(active, bounds, values)`.
-    fn compute_row(&mut self, step: usize, compute: impl FnOnce(&[bool], &[f64], &mut [f64])) {
-        let row = &mut self.rows[step * self.n..(step + 1) * self.n];
-        compute(&self.all, &self.unbounded, row);
+    /// Computes step row `step` exactly by `compute` (every pair, unbounded).
+    fn compute_row(&mut self, step: usize, compute: impl FnOnce(PairQuery<'_>)) {
+        let values = &mut self.rows[step * self.n..(step + 1) * self.n];
+        compute(PairQuery {
+            active: &self.all,
+            bounds: &self.unbounded,
+            values,
+        });
     }
 
     /// After the rows: each pair's smallest row value.
@@ -196,13 +200,9 @@ impl PairRows {
 impl Posed<'_> {
     /// Both pair sets' exact values at step row `step` (the posed one).
     fn rows(&mut self, arm_rows: &mut PairRows, self_rows: &mut PairRows, step: usize) {
-        let (kin, placed, arm, selfc) = (&self.kin, &mut self.placed, self.arm, self.selfc);
-        arm_rows.compute_row(step, |active, bounds, values| {
-            arm.clearances_below_where(kin, placed, active, bounds, values)
-        });
-        self_rows.compute_row(step, |active, bounds, values| {
-            selfc.clearances_below_where(kin, placed, active, bounds, values)
-        });
+        let (placed, arm, selfc) = (&mut self.placed, self.arm, self.selfc);
+        arm_rows.compute_row(step, |query| arm.clearances_below_where(placed, query));
+        self_rows.compute_row(step, |query| selfc.clearances_below_where(placed, query));
     }
 }
 
@@ -318,7 +318,7 @@ pub(super) fn sample_bounded(job: &Job, reach: &Reach) -> Sampled {
                 {
                     keep_min(slot, v, at);
                 }
-                out.record_walls(scene, settings, &posed.kin, &tool, at);
+                out.record_walls(scene, settings, posed.kin(), &tool, at);
                 continue;
             }
             if arm_pairs.candidates.is_empty() && self_pairs.candidates.is_empty() && !cand_walls {
@@ -338,7 +338,7 @@ pub(super) fn sample_bounded(job: &Job, reach: &Reach) -> Sampled {
             let tool = posed.pose(chain, &q, &mut out);
             posed.scan(&mut arm_pairs.scan, &mut self_pairs.scan, &mut out, at);
             if walls_active {
-                out.record_walls(scene, settings, &posed.kin, &tool, at);
+                out.record_walls(scene, settings, posed.kin(), &tool, at);
             }
         }
     }

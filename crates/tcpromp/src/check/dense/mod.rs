@@ -17,7 +17,7 @@ pub use bounded::SKIP_MARGIN_M;
 
 use super::{CheckScene, CheckSettings, WallPoints, Where, exceeds, keep_min};
 use crate::geometry::{
-    ArmClearance, ClearanceModel, PlacedCapsules, SelfClearance, distance_capsule_wall,
+    ArmClearance, ClearanceModel, PairQuery, PlacedCapsules, SelfClearance, distance_capsule_wall,
 };
 use crate::robot::{Chain, Kinematics};
 use crate::trajectory::JointTrajectory;
@@ -60,20 +60,24 @@ impl PairScan {
         }
     }
 
-    /// Computes the active pairs at the sample `at` by `compute(active, bounds, values)` (a
-    /// pair set's `clearances_below_where`) and keeps their values in `minima`.
+    /// Computes the active pairs at the sample `at` by `compute` (a pair set's
+    /// `clearances_below_where`) and keeps their values in `minima`.
     fn scan(
         &mut self,
         minima: &mut [(f64, Where)],
         at: Where,
-        compute: impl FnOnce(&[bool], &[f64], &mut [f64]),
+        compute: impl FnOnce(PairQuery<'_>),
     ) {
         // A value at or above its smallest row value (plus the margin) is never a new minimum
         // either: it need not be exact.
         for ((b, slot), r) in self.bounds.iter_mut().zip(minima.iter()).zip(&self.row_min) {
             *b = slot.0.min(r + SKIP_MARGIN_M);
         }
-        compute(&self.active, &self.bounds, &mut self.values);
+        compute(PairQuery {
+            active: &self.active,
+            bounds: &self.bounds,
+            values: &mut self.values,
+        });
         for (p, slot) in minima.iter_mut().enumerate() {
             if self.active[p] {
                 keep_min(slot, self.values[p], at);
@@ -163,10 +167,9 @@ impl Sampled {
     }
 }
 
-/// One sample's pose and the two pair sets measured at it: forward kinematics into `kin`, the
-/// links' world capsules shared by both sets through `placed`.
+/// One sample's pose and the two pair sets measured at it: the forward kinematics and the links'
+/// world capsules in `placed`, shared by both sets.
 struct Posed<'a> {
-    kin: Kinematics,
     placed: PlacedCapsules,
     arm: &'a ArmClearance,
     selfc: &'a SelfClearance,
@@ -175,8 +178,7 @@ struct Posed<'a> {
 impl<'a> Posed<'a> {
     fn new(job: &Job<'a>) -> Self {
         Posed {
-            kin: Kinematics::new(job.scene.chain),
-            placed: PlacedCapsules::new(job.scene.geometry),
+            placed: PlacedCapsules::new(job.scene.chain, job.scene.geometry),
             arm: job.arm,
             selfc: job.selfc,
         }
@@ -184,10 +186,14 @@ impl<'a> Posed<'a> {
 
     /// Puts `q` through forward kinematics (counted in `out`); returns the tool position.
     fn pose(&mut self, chain: &Chain, q: &[f64], out: &mut Sampled) -> Vector3<f64> {
-        chain.fk_into(q, &mut self.kin);
+        self.placed.pose(chain, q);
         out.n_kinematics += 1;
-        self.placed.reset();
-        self.kin.tool().translation.vector
+        self.kin().tool().translation.vector
+    }
+
+    /// The posed configuration's forward kinematics.
+    fn kin(&self) -> &Kinematics {
+        self.placed.kinematics()
     }
 
     /// Both pair sets' scans at the sample `at` (the posed one).
@@ -198,12 +204,12 @@ impl<'a> Posed<'a> {
         out: &mut Sampled,
         at: Where,
     ) {
-        let (kin, placed, arm, selfc) = (&self.kin, &mut self.placed, self.arm, self.selfc);
-        arm_scan.scan(&mut out.obstacle_min, at, |active, bounds, values| {
-            arm.clearances_below_where(kin, placed, active, bounds, values)
+        let (placed, arm, selfc) = (&mut self.placed, self.arm, self.selfc);
+        arm_scan.scan(&mut out.obstacle_min, at, |query| {
+            arm.clearances_below_where(placed, query)
         });
-        self_scan.scan(&mut out.self_min, at, |active, bounds, values| {
-            selfc.clearances_below_where(kin, placed, active, bounds, values)
+        self_scan.scan(&mut out.self_min, at, |query| {
+            selfc.clearances_below_where(placed, query)
         });
     }
 }
@@ -286,7 +292,7 @@ impl<'a> Job<'a> {
                 out.last_tool = tool;
                 // Only values below the running minima matter: the rest may be skipped.
                 posed.scan(&mut arm_pairs, &mut self_pairs, &mut out, at);
-                out.record_walls(scene, settings, &posed.kin, &tool, at);
+                out.record_walls(scene, settings, posed.kin(), &tool, at);
             }
         }
         out
