@@ -19,11 +19,12 @@ use super::cdf::{
     gamma_cdf_with_derivatives, log_normal_cdf, log_regularized_lower_gamma, normal_cdf, normal_pdf,
 };
 use crate::geometry::distance::{
-    AxisXy, CylinderSide, cylinder_beyond_side, distance_capsule_obstacle_below,
+    AxisXy, BeyondSide, CylinderSide, RimSearch, cylinder_beyond_side,
+    distance_capsule_obstacle_below,
 };
 use crate::geometry::robot_geometry::MAX_CAPSULES_PER_LINK;
 use crate::geometry::{
-    ArmClearance, Capsule, CapsuleDistance, ClearanceModel, Obstacle, Wall,
+    ArmClearance, Capsule, CapsuleDistance, ClearanceModel, Cylinder, Obstacle, Wall,
     distance_capsule_obstacle,
 };
 use crate::robot::Kinematics;

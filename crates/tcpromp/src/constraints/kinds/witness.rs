@@ -122,42 +122,7 @@ impl ArmClearance {
                 let best = if n_caps == 0 {
                     self.closest(kin, slot, m)
                 } else if let Obstacle::Cylinder(cyl) = obstacle {
-                    // Every capsule's side probe first (independent arithmetic the processor
-                    // overlaps), the values compared, and only the winner's normal built; the
-                    // full case analysis only where a probe is not exact. The same candidates
-                    // in the same order as the plain minimum, so the same winner.
-                    let mut sides = [CylinderSide::default(); MAX_CAPSULES_PER_LINK];
-                    for (side, axis) in sides.iter_mut().zip(&axes[..n_caps]) {
-                        *side = CylinderSide::probe(axis, cyl);
-                    }
-                    let mut best_value = f64::INFINITY;
-                    let mut best = None;
-                    for (c, (cap, side)) in world.iter().zip(&sides).enumerate() {
-                        let (value, candidate) = if side.is_exact_for(cyl) {
-                            (side.value(cap.radius, cyl), CylinderCandidate::Side(c))
-                        } else {
-                            // A NaN minimum gives a NaN bound: nothing is skipped.
-                            let bound = if c == 0 {
-                                f64::INFINITY
-                            } else {
-                                best_value + CAPSULE_SKIP_MARGIN_M
-                            };
-                            match cylinder_beyond_side(cap, cyl, side, bound) {
-                                Some(r) => (r.distance, CylinderCandidate::Full(r)),
-                                None => continue,
-                            }
-                        };
-                        // The first capsule always; a later one only when strictly nearer (a
-                        // NaN never replaces).
-                        if c == 0 || value < best_value {
-                            best_value = value;
-                            best = Some(candidate);
-                        }
-                    }
-                    match best.expect("the first capsule is always a candidate") {
-                        CylinderCandidate::Side(c) => sides[c].distance(&world[c], cyl),
-                        CylinderCandidate::Full(r) => r,
-                    }
+                    nearest_capsule_to_cylinder(world, &axes[..n_caps], cyl)
                 } else {
                     let mut best = distance_capsule_obstacle(&world[0], obstacle);
                     for cap in &world[1..] {
@@ -179,5 +144,128 @@ impl ArmClearance {
                 };
             }
         }
+    }
+}
+
+/// The capsule of `world` nearest `cylinder` (the first of equally near ones), with witness:
+/// exactly the one of the plain minimum over the capsules in order, computed with less work.
+/// Every capsule's side probe first (independent arithmetic the processor overlaps); the exact
+/// probes' values and the closed-form cap cases are compared first, then the rim searches run
+/// in the order of their lower bounds, each only while its bound is below the running minimum
+/// by `CAPSULE_SKIP_MARGIN_M` (a skipped capsule provably is not the minimum, so the order
+/// cannot change the winner; ties go to the lower index as in the plain minimum). Only the
+/// winner's normal is built for a side case. With a NaN anywhere, the capsules are taken in
+/// order as the plain minimum does (a NaN there is kept if first and never replaces).
+#[inline]
+fn nearest_capsule_to_cylinder(
+    world: &[Capsule],
+    axes: &[AxisXy],
+    cyl: &Cylinder,
+) -> CapsuleDistance {
+    let n_caps = world.len();
+    let mut sides = [CylinderSide::default(); MAX_CAPSULES_PER_LINK];
+    for (side, axis) in sides.iter_mut().zip(axes) {
+        *side = CylinderSide::probe(axis, cyl);
+    }
+    let mut best_value = f64::INFINITY;
+    let mut best_c = usize::MAX;
+    let mut best = None;
+    // The rim searches still to run: (lower bound, capsule, search).
+    let mut pending: [Option<(f64, usize, RimSearch)>; MAX_CAPSULES_PER_LINK] =
+        [None; MAX_CAPSULES_PER_LINK];
+    let mut n_pending = 0;
+    let mut nan = false;
+    for (c, (cap, side)) in world.iter().zip(&sides[..n_caps]).enumerate() {
+        let (value, candidate) = if side.is_exact_for(cyl) {
+            (side.value(cap.radius, cyl), CylinderCandidate::Side(c))
+        } else {
+            match BeyondSide::prepare(cap, cyl, side) {
+                BeyondSide::Cap(r) => (r.distance, CylinderCandidate::Full(r)),
+                BeyondSide::Rim(search) => {
+                    let lower = search.lower_bound(cap.radius);
+                    nan |= lower.is_nan();
+                    pending[n_pending] = Some((lower, c, search));
+                    n_pending += 1;
+                    continue;
+                }
+            }
+        };
+        nan |= value.is_nan();
+        if best.is_none() || value < best_value || (value == best_value && c < best_c) {
+            (best_value, best_c, best) = (value, c, Some(candidate));
+        }
+    }
+    if nan {
+        return nearest_capsule_in_order(world, &sides[..n_caps], cyl);
+    }
+    let pending = &mut pending[..n_pending];
+    // Nearest bound first (insertion sort of at most MAX_CAPSULES_PER_LINK entries).
+    for i in 1..pending.len() {
+        let mut j = i;
+        while j > 0 && key(&pending[j]) < key(&pending[j - 1]) {
+            pending.swap(j, j - 1);
+            j -= 1;
+        }
+    }
+    for entry in pending.iter() {
+        let (lower, c, search) = entry.expect("every pending entry is set");
+        if best.is_some() && lower >= best_value + CAPSULE_SKIP_MARGIN_M {
+            // The bounds are sorted: no later capsule can be nearer either.
+            break;
+        }
+        let r = search.run(world[c].radius, cyl);
+        if r.distance.is_nan() {
+            return nearest_capsule_in_order(world, &sides[..n_caps], cyl);
+        }
+        if best.is_none() || r.distance < best_value || (r.distance == best_value && c < best_c) {
+            (best_value, best_c, best) = (r.distance, c, Some(CylinderCandidate::Full(r)));
+        }
+    }
+    match best.expect("every capsule is a candidate or bounded") {
+        CylinderCandidate::Side(c) => sides[c].distance(&world[c], cyl),
+        CylinderCandidate::Full(r) => r,
+    }
+}
+
+/// The sort key of a pending rim search: its lower bound.
+fn key(entry: &Option<(f64, usize, RimSearch)>) -> f64 {
+    entry.map_or(f64::INFINITY, |e| e.0)
+}
+
+/// [`nearest_capsule_to_cylinder`] with the capsules in order (the first always a candidate, a
+/// later one only when strictly nearer), given their probes: the fallback where a value or
+/// bound is NaN.
+fn nearest_capsule_in_order(
+    world: &[Capsule],
+    sides: &[CylinderSide],
+    cyl: &Cylinder,
+) -> CapsuleDistance {
+    let mut best_value = f64::INFINITY;
+    let mut best = None;
+    for (c, (cap, side)) in world.iter().zip(sides).enumerate() {
+        let (value, candidate) = if side.is_exact_for(cyl) {
+            (side.value(cap.radius, cyl), CylinderCandidate::Side(c))
+        } else {
+            // A NaN minimum gives a NaN bound: nothing is skipped.
+            let bound = if c == 0 {
+                f64::INFINITY
+            } else {
+                best_value + CAPSULE_SKIP_MARGIN_M
+            };
+            match cylinder_beyond_side(cap, cyl, side, bound) {
+                Some(r) => (r.distance, CylinderCandidate::Full(r)),
+                None => continue,
+            }
+        };
+        // The first capsule always; a later one only when strictly nearer (a NaN never
+        // replaces).
+        if c == 0 || value < best_value {
+            best_value = value;
+            best = Some(candidate);
+        }
+    }
+    match best.expect("the first capsule is always a candidate") {
+        CylinderCandidate::Side(c) => sides[c].distance(&world[c], cyl),
+        CylinderCandidate::Full(r) => r,
     }
 }

@@ -147,72 +147,139 @@ pub fn cylinder_beyond_side(
     side: &CylinderSide,
     bound: f64,
 ) -> Option<CapsuleDistance> {
-    let a = capsule.a;
-    let d = capsule.b - capsule.a;
-    let (cx, cy, big_r) = (cylinder.x, cylinder.y, cylinder.radius);
-    let (t_side, rho) = (side.t, side.rho_c - big_r);
-    // Cap: the cap excess h is also a lower bound, exact where the point is radially inside; it
-    // is minimised where z(t) is nearest the slab's middle (the lower end for a cylinder without
-    // bottom, the upper end for one without top; anywhere for a horizontal segment).
-    let z_mid = match (cylinder.z_min.is_finite(), cylinder.z_max.is_finite()) {
-        (true, true) => 0.5 * (cylinder.z_min + cylinder.z_max),
-        (false, true) => f64::NEG_INFINITY,
-        _ => f64::INFINITY,
-    };
-    let t_cap = if d.z.abs() <= TINY {
-        t_side
-    } else {
-        ((z_mid - a.z) / d.z).clamp(0.0, 1.0)
-    };
-    let p_cap = a + d * t_cap;
-    let h_cap = cap_excess(cylinder, p_cap.z);
-    let (vx, vy) = (p_cap.x - cx, p_cap.y - cy);
-    let rho_cap = (vx * vx + vy * vy).sqrt() - big_r;
-    if h_cap >= rho_cap && rho_cap <= 0.0 {
-        // Radially inside, nearer (or beyond) a cap: the field is h, its gradient ±z.
-        let up = p_cap.z - cylinder.z_max >= cylinder.z_min - p_cap.z;
-        return Some(CapsuleDistance {
-            distance: h_cap - capsule.radius,
-            point: p_cap,
-            normal: Vector3::z() * if up { 1.0 } else { -1.0 },
-        });
+    match BeyondSide::prepare(capsule, cylinder, side) {
+        BeyondSide::Cap(r) => Some(r),
+        BeyondSide::Rim(search) => {
+            if search.lower_bound(capsule.radius) >= bound {
+                None
+            } else {
+                Some(search.run(capsule.radius, cylinder))
+            }
+        }
     }
-    // The field is at least sqrt(ρ⁺² + h⁺²) with ρ, h at their separate minima (or their max when
-    // both are negative): skip the search when that already reaches `bound`.
-    let (rho_min, h_min) = (rho, h_cap);
-    let lower = if rho_min > 0.0 || h_min > 0.0 {
-        let (rp, hp) = (rho_min.max(0.0), h_min.max(0.0));
-        (rp * rp + hp * hp).sqrt()
-    } else {
-        rho_min.max(h_min)
-    };
-    if lower - capsule.radius >= bound {
-        return None;
+}
+
+/// The cap and rim cases of [`distance_capsule_cylinder`] split at the point where the rim
+/// search would start ([`cylinder_beyond_side`] is `prepare`, then `run` unless the bound
+/// exceeds the limit): lets a caller taking the minimum over several capsules collect every
+/// capsule's lower bound first and run the searches nearest first.
+#[derive(Debug, Clone, Copy)]
+pub enum BeyondSide {
+    /// Radially inside, nearer (or beyond) a cap: the distance in closed form.
+    Cap(CapsuleDistance),
+    /// The rim (or a segment inside): the search still to run, with its lower bound.
+    Rim(RimSearch),
+}
+
+/// A prepared rim search of [`BeyondSide::Rim`]: the capsule axis, the field's lower bound
+/// and the bracket of the minimiser.
+#[derive(Debug, Clone, Copy)]
+pub struct RimSearch {
+    a: Vector3<f64>,
+    d: Vector3<f64>,
+    /// sqrt(ρ⁺² + h⁺²) at the separate minima of ρ and h (or their max when both are negative).
+    lower: f64,
+    lo: f64,
+    hi: f64,
+}
+
+impl BeyondSide {
+    /// The cap case, or the rim search's lower bound and bracket, of `capsule` against
+    /// `cylinder` where `side` (their probe) is not exact.
+    #[inline]
+    pub fn prepare(capsule: &Capsule, cylinder: &Cylinder, side: &CylinderSide) -> BeyondSide {
+        let a = capsule.a;
+        let d = capsule.b - capsule.a;
+        let (cx, cy, big_r) = (cylinder.x, cylinder.y, cylinder.radius);
+        let (t_side, rho) = (side.t, side.rho_c - big_r);
+        // Cap: the cap excess h is also a lower bound, exact where the point is radially inside;
+        // it is minimised where z(t) is nearest the slab's middle (the lower end for a cylinder
+        // without bottom, the upper end for one without top; anywhere for a horizontal segment).
+        let z_mid = match (cylinder.z_min.is_finite(), cylinder.z_max.is_finite()) {
+            (true, true) => 0.5 * (cylinder.z_min + cylinder.z_max),
+            (false, true) => f64::NEG_INFINITY,
+            _ => f64::INFINITY,
+        };
+        let t_cap = if d.z.abs() <= TINY {
+            t_side
+        } else {
+            ((z_mid - a.z) / d.z).clamp(0.0, 1.0)
+        };
+        let p_cap = a + d * t_cap;
+        let h_cap = cap_excess(cylinder, p_cap.z);
+        let (vx, vy) = (p_cap.x - cx, p_cap.y - cy);
+        let rho_cap = (vx * vx + vy * vy).sqrt() - big_r;
+        if h_cap >= rho_cap && rho_cap <= 0.0 {
+            // Radially inside, nearer (or beyond) a cap: the field is h, its gradient ±z.
+            let up = p_cap.z - cylinder.z_max >= cylinder.z_min - p_cap.z;
+            return BeyondSide::Cap(CapsuleDistance {
+                distance: h_cap - capsule.radius,
+                point: p_cap,
+                normal: Vector3::z() * if up { 1.0 } else { -1.0 },
+            });
+        }
+        // The field is at least sqrt(ρ⁺² + h⁺²) with ρ, h at their separate minima (or their max
+        // when both are negative).
+        let (rho_min, h_min) = (rho, h_cap);
+        let lower = if rho_min > 0.0 || h_min > 0.0 {
+            let (rp, hp) = (rho_min.max(0.0), h_min.max(0.0));
+            (rp * rp + hp * hp).sqrt()
+        } else {
+            rho_min.max(h_min)
+        };
+        // The field is non-decreasing in ρ and in h, so it decreases before both of their
+        // minimisers and increases after both: its minimiser lies between them (anywhere in
+        // [0, 1] when the segment is vertical or horizontal and ρ or h is constant along it).
+        let xy_len_sq = d.x * d.x + d.y * d.y;
+        let (lo, hi) = if xy_len_sq <= TINY_SQ || d.z.abs() <= TINY {
+            (0.0, 1.0)
+        } else {
+            (t_side.min(t_cap), t_side.max(t_cap))
+        };
+        BeyondSide::Rim(RimSearch {
+            a,
+            d,
+            lower,
+            lo,
+            hi,
+        })
     }
-    // The field is non-decreasing in ρ and in h, so it decreases before both of their
-    // minimisers and increases after both: its minimiser lies between them (anywhere in [0, 1]
-    // when the segment is vertical or horizontal and ρ or h is constant along it).
-    let xy_len_sq = d.x * d.x + d.y * d.y;
-    let (lo, hi) = if xy_len_sq <= TINY_SQ || d.z.abs() <= TINY {
-        (0.0, 1.0)
-    } else {
-        (t_side.min(t_cap), t_side.max(t_cap))
-    };
-    let t = minimize_convex_on(
-        |t| {
-            let (v, g) = cylinder_sdf(cylinder, &(a + d * t), &d);
-            (v, g.dot(&d))
-        },
-        lo,
-        hi,
-    );
-    let point = a + d * t;
-    let (value, normal) = cylinder_sdf(cylinder, &point, &d);
-    Some(CapsuleDistance {
-        distance: value - capsule.radius,
-        point,
-        normal,
-    })
+}
+
+impl RimSearch {
+    /// A lower bound of the distance for a capsule of `radius` (m).
+    #[inline(always)]
+    pub fn lower_bound(&self, radius: f64) -> f64 {
+        self.lower - radius
+    }
+
+    /// The exact minimum of the cylinder's signed distance field along the axis
+    /// ([`minimize_convex`]), minus `radius`, with its witness and normal. The field's value and
+    /// gradient at the minimiser are those the search evaluated there (computed again only
+    /// when the bracket was too narrow to evaluate), so the result is bit for bit that of
+    /// evaluating the field (`cylinder_sdf`) at the minimiser.
+    #[inline]
+    pub fn run(&self, radius: f64, cylinder: &Cylinder) -> CapsuleDistance {
+        let (a, d) = (self.a, self.d);
+        let (t, at_t) = minimize_convex_keeping(
+            |t| {
+                let (v, g) = cylinder_sdf(cylinder, &(a + d * t), &d);
+                (v, g.dot(&d), g)
+            },
+            self.lo,
+            self.hi,
+        );
+        let point = a + d * t;
+        let (value, normal) = match at_t {
+            Some(kept) => kept,
+            None => cylinder_sdf(cylinder, &point, &d),
+        };
+        CapsuleDistance {
+            distance: value - radius,
+            point,
+            normal,
+        }
+    }
 }
 
 /// How far `z` lies beyond the nearer cap (negative inside the slab, −∞ for an unbounded one).

@@ -41,7 +41,9 @@ mod wall;
 pub use capsule::distance_capsule_capsule;
 pub use cuboid::distance_capsule_cuboid;
 use cylinder::cylinder_below;
-pub use cylinder::{AxisXy, CylinderSide, cylinder_beyond_side, distance_capsule_cylinder};
+pub use cylinder::{
+    AxisXy, BeyondSide, CylinderSide, RimSearch, cylinder_beyond_side, distance_capsule_cylinder,
+};
 pub use sphere::distance_capsule_sphere;
 pub use wall::distance_capsule_wall;
 
@@ -175,19 +177,38 @@ pub fn minimize_convex(f: impl Fn(f64) -> (f64, f64)) -> f64 {
 
 /// [`minimize_convex`] on [`lo`, `hi`] ⊆ [0, 1] (the caller knows the minimiser lies there).
 fn minimize_convex_on(f: impl Fn(f64) -> (f64, f64), lo: f64, hi: f64) -> f64 {
+    minimize_convex_keeping(
+        |t| {
+            let (v, g) = f(t);
+            (v, g, ())
+        },
+        lo,
+        hi,
+    )
+    .0
+}
+
+/// [`minimize_convex_on`] for `f(t) → (value, derivative, payload)`: the minimiser (the same
+/// iterates, so the same one) and, when `f` was evaluated there, its value and payload (`None`
+/// only when the bracket was too narrow to evaluate anything).
+fn minimize_convex_keeping<P: Copy>(
+    f: impl Fn(f64) -> (f64, f64, P),
+    lo: f64,
+    hi: f64,
+) -> (f64, Option<(f64, P)>) {
     if hi - lo <= T_TOLERANCE {
-        return 0.5 * (lo + hi);
+        return (0.5 * (lo + hi), None);
     }
-    let (v0, g0) = f(lo);
+    let (v0, g0, p0) = f(lo);
     if g0 >= 0.0 {
-        return lo;
+        return (lo, Some((v0, p0)));
     }
-    let (v1, g1) = f(hi);
+    let (v1, g1, p1) = f(hi);
     if g1 <= 0.0 {
-        return hi;
+        return (hi, Some((v1, p1)));
     }
-    let (mut g_lo, mut v_lo) = (g0, v0);
-    let (mut g_hi, mut v_hi) = (g1, v1);
+    let (mut g_lo, mut v_lo, mut p_lo) = (g0, v0, p0);
+    let (mut g_hi, mut v_hi, mut p_hi) = (g1, v1, p1);
     let (mut lo, mut hi) = (lo, hi);
     // The last two iterates, for the secant.
     let (mut t_prev, mut g_prev) = (lo, g0);
@@ -213,18 +234,22 @@ fn minimize_convex_on(f: impl Fn(f64) -> (f64, f64), lo: f64, hi: f64) -> f64 {
                 t = 0.5 * (lo + hi);
             }
         }
-        let (v, g) = f(t);
+        let (v, g, p) = f(t);
         if g.abs() <= G_TOLERANCE {
-            return t;
+            return (t, Some((v, p)));
         }
         (t_prev, g_prev, t_cur, g_cur) = (t_cur, g_cur, t, g);
         if g < 0.0 {
-            (lo, g_lo, v_lo) = (t, g, v);
+            (lo, g_lo, v_lo, p_lo) = (t, g, v, p);
         } else {
-            (hi, g_hi, v_hi) = (t, g, v);
+            (hi, g_hi, v_hi, p_hi) = (t, g, v, p);
         }
     }
-    if v_lo <= v_hi { lo } else { hi }
+    if v_lo <= v_hi {
+        (lo, Some((v_lo, p_lo)))
+    } else {
+        (hi, Some((v_hi, p_hi)))
+    }
 }
 
 #[cfg(test)]
