@@ -109,7 +109,12 @@ impl ArmClearance {
             let link = &self.geometry().links[l];
             let pose = &kin.frames[link.frame];
             for (w, c) in world.iter_mut().zip(&link.capsules) {
-                *w = c.transformed(pose);
+                // `Capsule::transformed`, inlined (the same operations).
+                *w = Capsule {
+                    a: pose.rotation * c.a + pose.translation.vector,
+                    b: pose.rotation * c.b + pose.translation.vector,
+                    radius: c.radius,
+                };
             }
             let n_caps = link.capsules.len().min(MAX_CAPSULES_PER_LINK);
             let world = &world[..n_caps];
@@ -122,7 +127,11 @@ impl ArmClearance {
                 let best = if n_caps == 0 {
                     self.closest(kin, slot, m)
                 } else if let Obstacle::Cylinder(cyl) = obstacle {
-                    nearest_capsule_to_cylinder(world, &axes[..n_caps], cyl)
+                    match n_caps {
+                        1 => nearest_of_one(&world[0], &axes[0], cyl),
+                        2 => nearest_of_two(world, &axes[..2], cyl),
+                        _ => nearest_capsule_to_cylinder(world, &axes[..n_caps], cyl),
+                    }
                 } else {
                     let mut best = distance_capsule_obstacle(&world[0], obstacle);
                     for cap in &world[1..] {
@@ -267,5 +276,119 @@ fn nearest_capsule_in_order(
     match best.expect("the first capsule is always a candidate") {
         CylinderCandidate::Side(c) => sides[c].distance(&world[c], cyl),
         CylinderCandidate::Full(r) => r,
+    }
+}
+
+/// One capsule's case against a cylinder in [`nearest_of_two`]: its value known (an exact
+/// side probe, with the probe for the normal, or the closed-form cap case), or a rim search
+/// still to run with its lower bound.
+enum Case {
+    Side(f64, CylinderSide),
+    Cap(CapsuleDistance),
+    Rim(f64, RimSearch),
+}
+
+impl Case {
+    #[inline(always)]
+    fn of(cap: &Capsule, axis: &AxisXy, cyl: &Cylinder) -> Case {
+        let side = CylinderSide::probe(axis, cyl);
+        if side.is_exact_for(cyl) {
+            return Case::Side(side.value(cap.radius, cyl), side);
+        }
+        match BeyondSide::prepare(cap, cyl, &side) {
+            BeyondSide::Cap(r) => Case::Cap(r),
+            BeyondSide::Rim(search) => Case::Rim(search.lower_bound(cap.radius), search),
+        }
+    }
+
+    /// The value and witness, running the search if it is still to run.
+    #[inline(always)]
+    fn resolve(self, cap: &Capsule, cyl: &Cylinder) -> CapsuleDistance {
+        match self {
+            Case::Side(_, side) => side.distance(cap, cyl),
+            Case::Cap(r) => r,
+            Case::Rim(_, search) => search.run(cap.radius, cyl),
+        }
+    }
+}
+
+/// [`nearest_capsule_to_cylinder`] of a link with one capsule: its distance.
+#[inline(always)]
+fn nearest_of_one(cap: &Capsule, axis: &AxisXy, cyl: &Cylinder) -> CapsuleDistance {
+    Case::of(cap, axis, cyl).resolve(cap, cyl)
+}
+
+/// [`nearest_capsule_to_cylinder`] of a link with two capsules, case by case: where both rim
+/// searches are to run, the one with the lower bound runs first, and the other only when its
+/// bound is below that result by `CAPSULE_SKIP_MARGIN_M`; the winner is capsule 1 exactly when
+/// it is strictly nearer (the plain minimum's rule, NaN included: a NaN never replaces, and a
+/// NaN value or bound makes every comparison false, so nothing is skipped on it).
+#[inline(always)]
+fn nearest_of_two(world: &[Capsule], axes: &[AxisXy], cyl: &Cylinder) -> CapsuleDistance {
+    let (c0, c1) = (&world[0], &world[1]);
+    let k0 = Case::of(c0, &axes[0], cyl);
+    let k1 = Case::of(c1, &axes[1], cyl);
+    let known = |k: &Case| match k {
+        Case::Side(v, _) => Some(*v),
+        Case::Cap(r) => Some(r.distance),
+        Case::Rim(..) => None,
+    };
+    match (known(&k0), known(&k1)) {
+        (Some(v0), Some(v1)) => {
+            if v1 < v0 {
+                k1.resolve(c1, cyl)
+            } else {
+                k0.resolve(c0, cyl)
+            }
+        }
+        (Some(v0), None) => {
+            let Case::Rim(lower1, search1) = k1 else {
+                unreachable!("capsule 1's case is a rim search")
+            };
+            if lower1 >= v0 + CAPSULE_SKIP_MARGIN_M {
+                return k0.resolve(c0, cyl);
+            }
+            let r1 = search1.run(c1.radius, cyl);
+            if r1.distance < v0 {
+                r1
+            } else {
+                k0.resolve(c0, cyl)
+            }
+        }
+        (None, Some(v1)) => {
+            let Case::Rim(lower0, search0) = k0 else {
+                unreachable!("capsule 0's case is a rim search")
+            };
+            if lower0 >= v1 + CAPSULE_SKIP_MARGIN_M {
+                return k1.resolve(c1, cyl);
+            }
+            let r0 = search0.run(c0.radius, cyl);
+            if v1 < r0.distance {
+                k1.resolve(c1, cyl)
+            } else {
+                r0
+            }
+        }
+        (None, None) => {
+            let (Case::Rim(lower0, search0), Case::Rim(lower1, search1)) = (k0, k1) else {
+                unreachable!("both cases are rim searches")
+            };
+            if lower1 < lower0 {
+                // Capsule 1 first; capsule 0 only where its bound does not rule it out.
+                let r1 = search1.run(c1.radius, cyl);
+                if lower0 >= r1.distance + CAPSULE_SKIP_MARGIN_M {
+                    return r1;
+                }
+                let r0 = search0.run(c0.radius, cyl);
+                if r1.distance < r0.distance { r1 } else { r0 }
+            } else {
+                let r0 = search0.run(c0.radius, cyl);
+                if lower1 >= r0.distance + CAPSULE_SKIP_MARGIN_M {
+                    return r0;
+                }
+                let r1 = search1.run(c1.radius, cyl);
+                if r1.distance < r0.distance { r1 } else { r0 }
+            }
+        }
     }
 }
