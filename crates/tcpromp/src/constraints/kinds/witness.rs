@@ -392,3 +392,122 @@ fn nearest_of_two(world: &[Capsule], axes: &[AxisXy], cyl: &Cylinder) -> Capsule
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::distance_capsule_cylinder;
+    use rand::{Rng, SeedableRng};
+
+    /// The plain minimum: every capsule's full distance, the first strict minimum kept.
+    fn plain(world: &[Capsule], cyl: &Cylinder) -> CapsuleDistance {
+        let mut best = distance_capsule_cylinder(&world[0], cyl);
+        for cap in &world[1..] {
+            let r = distance_capsule_cylinder(cap, cyl);
+            if r.distance < best.distance {
+                best = r;
+            }
+        }
+        best
+    }
+
+    fn assert_same(a: &CapsuleDistance, b: &CapsuleDistance, what: &str) {
+        assert_eq!(a.distance.to_bits(), b.distance.to_bits(), "{what}");
+        for k in 0..3 {
+            assert_eq!(a.point[k].to_bits(), b.point[k].to_bits(), "{what}");
+            assert_eq!(a.normal[k].to_bits(), b.normal[k].to_bits(), "{what}");
+        }
+    }
+
+    /// The one-, two- and many-capsule paths against the plain minimum on random links near a
+    /// finite or unbounded cylinder (many above its top: rim searches), bit for bit, with the
+    /// skip and reordering branches of the two-capsule path counted so the test sees them.
+    #[test]
+    fn nearest_capsule_paths_are_bit_identical_to_the_plain_minimum() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        // Two rims with the second's bound lower; two rims, one skipped; a known value and a rim.
+        let mut n_reordered = 0;
+        let mut n_skipped = 0;
+        let mut n_mixed = 0;
+        for case in 0..6000 {
+            let z_max = if case % 7 == 0 {
+                f64::INFINITY
+            } else {
+                rng.random_range(0.1..0.5)
+            };
+            let cyl = Cylinder {
+                x: rng.random_range(-0.2..0.2),
+                y: rng.random_range(-0.2..0.2),
+                z_min: if case % 5 == 0 {
+                    f64::NEG_INFINITY
+                } else {
+                    0.0
+                },
+                z_max,
+                radius: rng.random_range(0.02..0.1),
+            };
+            // A link frame near the cylinder, its capsules within 0.2 m of it.
+            let top = if z_max.is_finite() { z_max } else { 0.4 };
+            let origin = Vector3::new(
+                cyl.x + rng.random_range(-0.3..0.3),
+                cyl.y + rng.random_range(-0.3..0.3),
+                top + rng.random_range(-0.2..0.25),
+            );
+            let n = 1 + case % MAX_CAPSULES_PER_LINK;
+            let mut world = Vec::with_capacity(n);
+            for _ in 0..n {
+                let mut end = || {
+                    origin
+                        + Vector3::new(
+                            rng.random_range(-0.12..0.12),
+                            rng.random_range(-0.12..0.12),
+                            rng.random_range(-0.12..0.12),
+                        )
+                };
+                let (a, b) = (end(), end());
+                world.push(Capsule {
+                    a,
+                    b,
+                    radius: rng.random_range(0.01..0.08),
+                });
+            }
+            let axes: Vec<AxisXy> = world.iter().map(AxisXy::new).collect();
+            let expected = plain(&world, &cyl);
+            let what = format!("case {case}: {world:?} {cyl:?}");
+            match n {
+                1 => assert_same(&nearest_of_one(&world[0], &axes[0], &cyl), &expected, &what),
+                2 => {
+                    assert_same(&nearest_of_two(&world, &axes, &cyl), &expected, &what);
+                    let k0 = Case::of(&world[0], &axes[0], &cyl);
+                    let k1 = Case::of(&world[1], &axes[1], &cyl);
+                    match (&k0, &k1) {
+                        (Case::Rim(l0, s0), Case::Rim(l1, s1)) => {
+                            n_reordered += usize::from(l1 < l0);
+                            // Whether the second search is skipped after the first ran.
+                            let (first, other) = if l1 < l0 {
+                                (s1.run(world[1].radius, &cyl), *l0)
+                            } else {
+                                (s0.run(world[0].radius, &cyl), *l1)
+                            };
+                            n_skipped +=
+                                usize::from(other >= first.distance + CAPSULE_SKIP_MARGIN_M);
+                        }
+                        (Case::Rim(..), _) | (_, Case::Rim(..)) => n_mixed += 1,
+                        _ => {}
+                    }
+                }
+                _ => {}
+            }
+            // The general path serves every count.
+            assert_same(
+                &nearest_capsule_to_cylinder(&world, &axes, &cyl),
+                &expected,
+                &what,
+            );
+        }
+        assert!(
+            n_reordered > 50 && n_skipped > 50 && n_mixed > 50,
+            "{n_reordered} reordered, {n_skipped} skipped, {n_mixed} mixed"
+        );
+    }
+}
