@@ -103,7 +103,7 @@ impl ArmClearance {
         };
         let mut world = [placeholder; MAX_CAPSULES_PER_LINK];
         for (slot, &l) in self.links().iter().enumerate() {
-            if needed.is_some_and(|n| !n[slot * n_obs..(slot + 1) * n_obs].contains(&true)) {
+            if needed.is_some_and(|n| !n[slot * n_obs..(slot + 1) * n_obs].iter().any(|&b| b)) {
                 continue;
             }
             let link = &self.geometry().links[l];

@@ -289,6 +289,7 @@ pub(super) fn cap_excess(cylinder: &Cylinder, z: f64) -> f64 {
 
 /// Signed distance field of a vertical cylinder at `p` and its gradient (a unit vector).
 /// `d` only breaks the tie of the radial direction for a point on the axis.
+#[inline(always)]
 pub(super) fn cylinder_sdf(
     cylinder: &Cylinder,
     p: &Vector3<f64>,

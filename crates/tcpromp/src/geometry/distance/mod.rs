@@ -123,6 +123,7 @@ fn closest_param(a: &Vector3<f64>, d: &Vector3<f64>, p: &Vector3<f64>) -> f64 {
 
 /// Horizontal unit vector from the axis (`cx`, `cy`) to `p`, and the horizontal distance. On the
 /// axis, a horizontal direction perpendicular to the segment direction `d` (x if `d` is vertical).
+#[inline(always)]
 fn radial(p: &Vector3<f64>, cx: f64, cy: f64, d: &Vector3<f64>) -> (Vector3<f64>, f64) {
     let (vx, vy) = (p.x - cx, p.y - cy);
     let rho = (vx * vx + vy * vy).sqrt();
@@ -191,6 +192,7 @@ fn minimize_convex_on(f: impl Fn(f64) -> (f64, f64), lo: f64, hi: f64) -> f64 {
 /// [`minimize_convex_on`] for `f(t) → (value, derivative, payload)`: the minimiser (the same
 /// iterates, so the same one) and, when `f` was evaluated there, its value and payload (`None`
 /// only when the bracket was too narrow to evaluate anything).
+#[inline]
 fn minimize_convex_keeping<P: Copy>(
     f: impl Fn(f64) -> (f64, f64, P),
     lo: f64,
