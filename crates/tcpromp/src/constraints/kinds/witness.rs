@@ -200,7 +200,7 @@ fn nearest_capsule_to_cylinder(
             }
         };
         nan |= value.is_nan();
-        if best.is_none() || value < best_value || (value == best_value && c < best_c) {
+        if best.is_none() || value < best_value || (c < best_c && value <= best_value) {
             (best_value, best_c, best) = (value, c, Some(candidate));
         }
     }
@@ -226,7 +226,7 @@ fn nearest_capsule_to_cylinder(
         if r.distance.is_nan() {
             return nearest_capsule_in_order(world, &sides[..n_caps], cyl);
         }
-        if best.is_none() || r.distance < best_value || (r.distance == best_value && c < best_c) {
+        if best.is_none() || r.distance < best_value || (c < best_c && r.distance <= best_value) {
             (best_value, best_c, best) = (r.distance, c, Some(CylinderCandidate::Full(r)));
         }
     }
