@@ -65,7 +65,7 @@ const CAPSULE_SKIP_MARGIN_M: f64 = 1e-9;
 impl WitnessClearance for ArmClearance {
     /// The same distances as [`ArmClearance::clearances`] (each link's capsules are moved into
     /// the world once and the minimum over them is taken for every obstacle), with witnesses.
-    /// A link's later capsules are skipped where a lower bound proves they cannot undercut the
+    /// A capsule's rim search is skipped where its lower bound proves it cannot undercut the
     /// running minimum (by `CAPSULE_SKIP_MARGIN_M`), so every value and witness is exactly the
     /// one of the full minimum (`clearances_with_witnesses_reference` in the tests). With
     /// `needed`, every link that has a needed pair is computed (all of its pairs).
