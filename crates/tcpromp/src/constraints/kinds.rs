@@ -38,7 +38,7 @@ pub use probability::{
     LOG_FORM_BELOW, MomentProbability, gamma_at_most, joint_range_log_probability,
     joint_range_probability, normal_at_least, normal_at_most,
 };
-pub use witness::{Witness, WitnessClearance};
+pub use witness::{Witness, WitnessClearance, WitnessQuery};
 
 /// Default waypoint distance threshold d (m): the paper's 1 mm.
 pub const DEFAULT_WAYPOINT_TOLERANCE_M: f64 = 0.001;
@@ -195,8 +195,7 @@ mod tests {
     pub(crate) fn clearances_with_witnesses_reference(
         model: &ArmClearance,
         kin: &Kinematics,
-        values: &mut [f64],
-        witnesses: &mut [Witness],
+        mut q: WitnessQuery<'_>,
     ) {
         let n_obs = model.obstacles().len();
         let mut world: [Option<Capsule>; MAX_CAPSULES_PER_LINK] = [None; MAX_CAPSULES_PER_LINK];
@@ -217,12 +216,7 @@ mod tests {
                     }
                 }
                 let best = best.unwrap_or_else(|| model.closest(kin, slot, m));
-                values[i] = best.distance;
-                witnesses[i] = Witness {
-                    frame: link.frame,
-                    point: best.point,
-                    normal: best.normal,
-                };
+                q.write(i, link.frame, &best);
             }
         }
     }
@@ -272,8 +266,12 @@ mod tests {
                 let kin = chain.fk(&q).unwrap();
                 let (mut v1, mut v2) = (vec![0.0; n], vec![0.0; n]);
                 let (mut w1, mut w2) = (vec![Witness::default(); n], vec![Witness::default(); n]);
-                model.clearances_with_witnesses(&kin, None, &mut v1, &mut w1);
-                clearances_with_witnesses_reference(&model, &kin, &mut v2, &mut w2);
+                model.clearances_with_witnesses(&kin, WitnessQuery::all(&mut v1, &mut w1));
+                clearances_with_witnesses_reference(
+                    &model,
+                    &kin,
+                    WitnessQuery::all(&mut v2, &mut w2),
+                );
                 for i in 0..n {
                     assert_eq!(v1[i].to_bits(), v2[i].to_bits(), "pair {i} at {q:?}");
                     assert_eq!(w1[i], w2[i], "pair {i} at {q:?}");

@@ -11,6 +11,7 @@
 //! | c_m, R_m | [`Sphere`] `center`, `radius` | an obstacle sphere (m) |
 //! | J_i | `point_jacobian_into` | 3 × n_dofs Jacobian of the sphere centre |
 
+use crate::constraints::kinds::WitnessQuery;
 use crate::geometry::{ClearanceModel, Sphere};
 use crate::robot::Kinematics;
 use nalgebra::Vector3;
@@ -85,13 +86,8 @@ impl ClearanceModel for SphereClearance {
 
 impl crate::constraints::kinds::WitnessClearance for SphereClearance {
     /// Every pair, whatever `needed` asks (one sphere distance each).
-    fn clearances_with_witnesses(
-        &self,
-        kin: &Kinematics,
-        _needed: Option<&[bool]>,
-        values: &mut [f64],
-        witnesses: &mut [crate::constraints::kinds::Witness],
-    ) {
+    fn clearances_with_witnesses(&self, kin: &Kinematics, q: WitnessQuery<'_>) {
+        let (values, witnesses) = (q.values, q.witnesses);
         let no = self.obstacles.len();
         for (p, part) in self.parts.iter().enumerate() {
             let centre = kin.frames[part.frame] * nalgebra::Point3::from(part.center_local);

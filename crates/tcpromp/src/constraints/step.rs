@@ -26,8 +26,8 @@
 
 use super::kinds::{
     JointRange, LOG_FORM_BELOW, MomentProbability, Repellers, VirtualWall, Waypoint, Witness,
-    WitnessClearance, gamma_at_most, joint_range_log_probability, joint_range_probability,
-    normal_at_least, normal_at_most,
+    WitnessClearance, WitnessQuery, gamma_at_most, joint_range_log_probability,
+    joint_range_probability, normal_at_least, normal_at_most,
 };
 use super::moment::{MomentPoints, MomentSet};
 use super::{ConstraintSet, Evaluation};

@@ -25,20 +25,48 @@ impl Default for Witness {
     }
 }
 
+/// What a [`WitnessClearance::clearances_with_witnesses`] computes and where it writes: every
+/// pair, or with `needed` at least the pairs with `needed[i]`, into `values[i]` and
+/// `witnesses[i]` (each slice one entry per pair).
+#[derive(Debug)]
+pub struct WitnessQuery<'a> {
+    /// The pairs that must be computed (`None`: all).
+    pub needed: Option<&'a [bool]>,
+    /// The clearances (m).
+    pub values: &'a mut [f64],
+    /// Where each clearance is attained.
+    pub witnesses: &'a mut [Witness],
+}
+
+impl<'a> WitnessQuery<'a> {
+    /// Every pair into `values` and `witnesses`.
+    pub fn all(values: &'a mut [f64], witnesses: &'a mut [Witness]) -> Self {
+        WitnessQuery {
+            needed: None,
+            values,
+            witnesses,
+        }
+    }
+
+    /// Stores pair `i`'s clearance `d` (its distance, point and normal) as attained on `frame`.
+    pub fn write(&mut self, i: usize, frame: usize, d: &CapsuleDistance) {
+        self.values[i] = d.distance;
+        self.witnesses[i] = Witness {
+            frame,
+            point: d.point,
+            normal: d.normal,
+        };
+    }
+}
+
 /// A [`ClearanceModel`] that also reports each pair's [`Witness`]. The repeller gradients then
 /// reuse the value pass (∂c/∂q = nᵀ J at the stored witness) instead of computing every distance
 /// a second time, and only for the pairs whose gradient is not exactly zero.
 pub trait WitnessClearance: ClearanceModel {
-    /// Writes `values[i]` (as [`ClearanceModel::clearances`]) and `witnesses[i]` for every pair,
-    /// or, with `needed`, at least for the pairs with `needed[i]` (the other entries may be left
-    /// as they are; a model that cannot select writes them all).
-    fn clearances_with_witnesses(
-        &self,
-        kin: &Kinematics,
-        needed: Option<&[bool]>,
-        values: &mut [f64],
-        witnesses: &mut [Witness],
-    );
+    /// Writes `q.values[i]` (as [`ClearanceModel::clearances`]) and `q.witnesses[i]` for every
+    /// pair, or, with `q.needed`, at least for the pairs with `needed[i]` (the other entries may be
+    /// left as they are; a model that cannot select writes them all).
+    fn clearances_with_witnesses(&self, kin: &Kinematics, q: WitnessQuery<'_>);
 
     /// The frame whose pose alone determines pair `i`'s value and witness, when there is one
     /// (`None`, the default, makes no such promise). Lets the constraint evaluation reuse a
@@ -69,14 +97,8 @@ impl WitnessClearance for ArmClearance {
     /// running minimum (by `CAPSULE_SKIP_MARGIN_M`), so every value and witness is exactly the
     /// one of the full minimum (`clearances_with_witnesses_reference` in the tests). With
     /// `needed`, every link that has a needed pair is computed (all of its pairs).
-    fn clearances_with_witnesses(
-        &self,
-        kin: &Kinematics,
-        needed: Option<&[bool]>,
-        values: &mut [f64],
-        witnesses: &mut [Witness],
-    ) {
-        self.witness_pass(kin, needed, values, witnesses);
+    fn clearances_with_witnesses(&self, kin: &Kinematics, q: WitnessQuery<'_>) {
+        self.witness_pass(kin, q);
     }
 
     /// Link `l`'s pairs depend on the pose of the link's frame only.
@@ -88,13 +110,8 @@ impl WitnessClearance for ArmClearance {
 
 impl ArmClearance {
     /// The witness pass over every link, or only over links with a needed pair.
-    fn witness_pass(
-        &self,
-        kin: &Kinematics,
-        needed: Option<&[bool]>,
-        values: &mut [f64],
-        witnesses: &mut [Witness],
-    ) {
+    fn witness_pass(&self, kin: &Kinematics, mut q: WitnessQuery<'_>) {
+        let needed = q.needed;
         let n_obs = self.obstacles().len();
         let placeholder = Capsule {
             a: Vector3::zeros(),
@@ -145,12 +162,7 @@ impl ArmClearance {
                     }
                     best
                 };
-                values[i] = best.distance;
-                witnesses[i] = Witness {
-                    frame: link.frame,
-                    point: best.point,
-                    normal: best.normal,
-                };
+                q.write(i, link.frame, &best);
             }
         }
     }

@@ -159,9 +159,11 @@ impl StepConstraints {
                         let needed = &self.pair_needed[s * n_pairs..(s + 1) * n_pairs];
                         m.clearances_with_witnesses(
                             kin,
-                            Some(needed),
-                            &mut sc.clearance,
-                            &mut sc.witnesses[s * n_pairs..(s + 1) * n_pairs],
+                            WitnessQuery {
+                                needed: Some(needed),
+                                values: &mut sc.clearance,
+                                witnesses: &mut sc.witnesses[s * n_pairs..(s + 1) * n_pairs],
+                            },
                         );
                         for (i, &computed) in needed.iter().enumerate() {
                             let row = (nw + nwall + i) * np;
@@ -177,9 +179,10 @@ impl StepConstraints {
                     }
                     Some(m) => m.clearances_with_witnesses(
                         kin,
-                        None,
-                        &mut sc.clearance,
-                        &mut sc.witnesses[s * n_pairs..(s + 1) * n_pairs],
+                        WitnessQuery::all(
+                            &mut sc.clearance,
+                            &mut sc.witnesses[s * n_pairs..(s + 1) * n_pairs],
+                        ),
                     ),
                     None => r.clearances(kin, &mut sc.clearance, None),
                 }

@@ -6,7 +6,9 @@
 
 use super::super::Evaluation;
 use super::super::kinds::{gamma_at_most, normal_at_least, normal_at_most};
-use super::{Scratch, StepConstraints, Witness, finish_log_form, with_gradient_partials};
+use super::{
+    Scratch, StepConstraints, Witness, WitnessQuery, finish_log_form, with_gradient_partials,
+};
 use nalgebra::Vector3;
 
 impl StepConstraints {
@@ -75,9 +77,10 @@ impl StepConstraints {
                 match witness_model {
                     Some(m) => m.clearances_with_witnesses(
                         kin,
-                        None,
-                        &mut sc.clearance,
-                        &mut sc.witnesses[s * n_pairs..(s + 1) * n_pairs],
+                        WitnessQuery::all(
+                            &mut sc.clearance,
+                            &mut sc.witnesses[s * n_pairs..(s + 1) * n_pairs],
+                        ),
                     ),
                     None => r.clearances(kin, &mut sc.clearance, None),
                 }
