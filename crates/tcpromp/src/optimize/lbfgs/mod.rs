@@ -25,8 +25,10 @@ use std::cell::RefCell;
 use std::collections::VecDeque;
 
 mod argmin_adapter;
+mod memory;
 
 pub use argmin_adapter::minimize_argmin;
+pub use memory::{LbfgsMemory, LbfgsWorkspace};
 
 /// A smooth function with its gradient, evaluated together.
 pub trait Objective {
@@ -103,65 +105,10 @@ fn inf_norm(a: &[f64]) -> f64 {
     a.iter().fold(0.0, |m, v| m.max(v.abs()))
 }
 
-/// The curvature pairs (s, y, 1/sᵀy) of L-BFGS, kept between calls so that a sequence of
-/// closely related problems (Algorithm 1's rounds, whose multipliers change by a few per cent)
-/// starts with a good inverse-Hessian model instead of a steepest-descent step.
-///
-/// The memory may also hold a diagonal initial inverse Hessian D ([`LbfgsMemory::preconditioned`]):
-/// the two-loop recursion then starts from H⁰ = γ·D (γ = sᵀy / yᵀDy of the newest pair, 1 without
-/// pairs) instead of γ·I, a steepest-descent restart goes along −D∇f, and the gradient test of
-/// [`LbfgsOptions::grad_tol`] measures ‖D^½ ∇f‖∞, the gradient in the coordinates where H⁰ = I.
-#[derive(Debug, Clone, Default)]
-pub struct LbfgsMemory {
-    pairs: VecDeque<(Vec<f64>, Vec<f64>, f64)>,
-    inv_diag: Option<Vec<f64>>,
-}
-
-impl LbfgsMemory {
-    /// An empty memory whose initial inverse Hessian is `diag(inv_diag)` (entries > 0), e.g. the
-    /// inverse of the known part of the Hessian.
-    pub fn preconditioned(inv_diag: Vec<f64>) -> Self {
-        Self {
-            pairs: VecDeque::new(),
-            inv_diag: Some(inv_diag),
-        }
-    }
-
-    /// Number of curvature pairs held.
-    pub fn len(&self) -> usize {
-        self.pairs.len()
-    }
-
-    /// True when no curvature pair is held.
-    pub fn is_empty(&self) -> bool {
-        self.pairs.is_empty()
-    }
-
-    /// The diagonal initial inverse Hessian, when set.
-    pub fn inverse_diagonal(&self) -> Option<&[f64]> {
-        self.inv_diag.as_deref()
-    }
-
-    /// out = H v, with H the current inverse-Hessian model (two-loop recursion over the pairs,
-    /// from H⁰ = γ·D). Without pairs and without D, H = I.
-    ///
-    /// # Panics
-    /// When `v` and `out` differ in length from the stored pairs or D.
-    pub fn apply_inverse(&self, v: &[f64], out: &mut [f64]) {
-        let mut scratch = vec![0.0; self.pairs.len().max(1)];
-        out.copy_from_slice(v);
-        two_loop(
-            &self.pairs,
-            self.inv_diag.as_deref(),
-            out,
-            &mut scratch,
-            1.0,
-        );
-    }
-}
-
 /// d ← H d by the two-loop recursion (Nocedal & Wright Alg. 7.4), H⁰ = γ·D; `gamma_empty` is γ
-/// when no pair is held.
+/// when no pair is held. The common dimensions (θ of a 1–3-D task-space step, of a 7-dof robot
+/// step) run a copy compiled for their length: the same operations in the same order, so the
+/// same bits, without the loop overhead of a length known only at run time.
 fn two_loop(
     pairs: &VecDeque<(Vec<f64>, Vec<f64>, f64)>,
     inv_diag: Option<&[f64]>,
@@ -169,26 +116,68 @@ fn two_loop(
     alpha_buf: &mut [f64],
     gamma_empty: f64,
 ) {
+    let n = d.len();
+    let sized = pairs.iter().all(|(s, y, _)| s.len() == n && y.len() == n)
+        && inv_diag.is_none_or(|h| h.len() == n);
+    match n {
+        2 if sized => two_loop_sized(pairs, inv_diag, d, alpha_buf, gamma_empty, 2),
+        4 if sized => two_loop_sized(pairs, inv_diag, d, alpha_buf, gamma_empty, 4),
+        6 if sized => two_loop_sized(pairs, inv_diag, d, alpha_buf, gamma_empty, 6),
+        14 if sized => two_loop_sized(pairs, inv_diag, d, alpha_buf, gamma_empty, 14),
+        _ => two_loop_sized(pairs, inv_diag, d, alpha_buf, gamma_empty, usize::MAX),
+    }
+}
+
+/// [`two_loop`] on the first `n` entries of every vector (`usize::MAX`: all of them, the
+/// vectors zipped); inlined where `n` is a constant.
+#[inline(always)]
+fn two_loop_sized(
+    pairs: &VecDeque<(Vec<f64>, Vec<f64>, f64)>,
+    inv_diag: Option<&[f64]>,
+    d: &mut [f64],
+    alpha_buf: &mut [f64],
+    gamma_empty: f64,
+    n: usize,
+) {
+    let d = if n == usize::MAX { d } else { &mut d[..n] };
     for (i, (s, y, rho)) in pairs.iter().enumerate().rev() {
+        let (s, y) = (part(s, n), part(y, n));
         let a = rho * dot(s, d);
         alpha_buf[i] = a;
         d.iter_mut().zip(y).for_each(|(di, yi)| *di -= a * yi);
     }
-    let gamma = pairs
-        .back()
-        .map_or(gamma_empty, |(s, y, _)| match inv_diag {
-            Some(h) => dot(s, y) / y.iter().zip(h).map(|(yi, hi)| yi * yi * hi).sum::<f64>(),
+    let gamma = pairs.back().map_or(gamma_empty, |(s, y, _)| {
+        let (s, y) = (part(s, n), part(y, n));
+        match inv_diag {
+            Some(h) => {
+                dot(s, y)
+                    / y.iter()
+                        .zip(part(h, n))
+                        .map(|(yi, hi)| yi * yi * hi)
+                        .sum::<f64>()
+            }
             None => dot(s, y) / dot(y, y),
-        });
+        }
+    });
     match inv_diag {
-        Some(h) => d.iter_mut().zip(h).for_each(|(di, hi)| *di *= gamma * hi),
+        Some(h) => d
+            .iter_mut()
+            .zip(part(h, n))
+            .for_each(|(di, hi)| *di *= gamma * hi),
         None => d.iter_mut().for_each(|di| *di *= gamma),
     }
     for (i, (s, y, rho)) in pairs.iter().enumerate() {
+        let (s, y) = (part(s, n), part(y, n));
         let b = rho * dot(y, d);
         let a = alpha_buf[i];
         d.iter_mut().zip(s).for_each(|(di, si)| *di += (a - b) * si);
     }
+}
+
+/// The first `n` entries of `v` (`usize::MAX`: all).
+#[inline(always)]
+fn part(v: &[f64], n: usize) -> &[f64] {
+    if n == usize::MAX { v } else { &v[..n] }
 }
 
 /// ‖D^½ g‖∞ (‖g‖∞ without D).
@@ -233,42 +222,77 @@ pub fn minimize_warm_with(
     memory: &mut LbfgsMemory,
     max_line_search_evaluations: usize,
 ) -> LbfgsResult {
+    let mut ws = LbfgsWorkspace::default();
+    let s = minimize_warm_in(f, x0, opts, memory, max_line_search_evaluations, &mut ws);
+    LbfgsResult {
+        x: std::mem::take(&mut ws.x),
+        value: s.value,
+        iterations: s.iterations,
+        evaluations: s.evaluations,
+        status: s.status,
+    }
+}
+
+/// What [`minimize_warm_in`] returns: [`LbfgsResult`] without the point, which stays in the
+/// workspace ([`LbfgsWorkspace::x`]).
+#[derive(Debug, Clone, Copy)]
+pub struct LbfgsSummary {
+    /// f at the point found.
+    pub value: f64,
+    /// Iterations done.
+    pub iterations: usize,
+    /// Objective evaluations done.
+    pub evaluations: usize,
+    /// Why it stopped.
+    pub status: LbfgsStatus,
+}
+
+/// [`minimize_warm_with`] in the caller's scratch `ws`: the same iterations, bit for bit, and
+/// the point found left in [`LbfgsWorkspace::x`]. Once `ws` and `memory` have reached their
+/// working size (dimension, number of pairs) it does not allocate.
+pub fn minimize_warm_in(
+    f: &dyn Objective,
+    x0: &[f64],
+    opts: &LbfgsOptions,
+    memory: &mut LbfgsMemory,
+    max_line_search_evaluations: usize,
+    ws: &mut LbfgsWorkspace,
+) -> LbfgsSummary {
     let budget = max_line_search_evaluations.max(1);
     let n = f.dim();
-    let mut x = x0.to_vec();
-    let mut g = vec![0.0; n];
-    let mut fx = f.value_and_gradient(&x, &mut g);
-    let mut evaluations = 1;
-    let pairs = &mut memory.pairs;
-    if pairs.front().is_some_and(|(s, _, _)| s.len() != n) {
-        pairs.clear();
+    if memory.pairs.front().is_some_and(|(s, _, _)| s.len() != n) {
+        memory.clear_pairs();
     }
     if memory.inv_diag.as_ref().is_some_and(|h| h.len() != n) {
         memory.inv_diag = None;
     }
-    let inv_diag = memory.inv_diag.as_deref();
-    let mut d = vec![0.0; n];
-    let mut alpha_buf = vec![0.0; opts.memory.max(pairs.len()).max(1)];
-    let mut x_new = vec![0.0; n];
-    let mut g_new = vec![0.0; n];
+    ws.prepare(n, opts.memory.max(memory.pairs.len()).max(1));
+    let LbfgsWorkspace {
+        x,
+        g,
+        d,
+        alpha_buf,
+        x_new,
+        g_new,
+        s,
+        y,
+    } = ws;
+    x.copy_from_slice(x0);
+    let mut fx = f.value_and_gradient(x, g);
+    let mut evaluations = 1;
+    let summary = |value, iterations, evaluations, status| LbfgsSummary {
+        value,
+        iterations,
+        evaluations,
+        status,
+    };
     if !fx.is_finite() || g.iter().any(|v| !v.is_finite()) {
-        return LbfgsResult {
-            x,
-            value: fx,
-            iterations: 0,
-            evaluations,
-            status: LbfgsStatus::LineSearchFailed,
-        };
+        return summary(fx, 0, evaluations, LbfgsStatus::LineSearchFailed);
     }
     for iter in 0..opts.max_iters {
-        if scaled_inf_norm(&g, inv_diag) <= opts.grad_tol * fx.abs().max(1.0) {
-            return LbfgsResult {
-                x,
-                value: fx,
-                iterations: iter,
-                evaluations,
-                status: LbfgsStatus::Converged,
-            };
+        let inv_diag = memory.inv_diag.as_deref();
+        if scaled_inf_norm(g, inv_diag) <= opts.grad_tol * fx.abs().max(1.0) {
+            return summary(fx, iter, evaluations, LbfgsStatus::Converged);
         }
         // Two-loop recursion: d = −H g.
         // Without D the first step is scaled to unit length (‖d‖∞ ≤ 1); with D it is the
@@ -276,62 +300,46 @@ pub fn minimize_warm_with(
         let gamma_empty = if inv_diag.is_some() {
             1.0
         } else {
-            1.0 / inf_norm(&g).max(1.0)
+            1.0 / inf_norm(g).max(1.0)
         };
-        d.copy_from_slice(&g);
-        two_loop(pairs, inv_diag, &mut d, &mut alpha_buf, gamma_empty);
+        d.copy_from_slice(g);
+        two_loop(&memory.pairs, inv_diag, d, alpha_buf, gamma_empty);
         d.iter_mut().for_each(|di| *di = -*di);
-        let mut slope = dot(&g, &d);
+        let mut slope = dot(g, d);
         if slope >= 0.0 || slope.is_nan() {
             // Lost curvature information: restart along the (scaled) steepest descent.
-            pairs.clear();
-            d.copy_from_slice(&g);
-            two_loop(pairs, inv_diag, &mut d, &mut alpha_buf, gamma_empty);
+            memory.clear_pairs();
+            let inv_diag = memory.inv_diag.as_deref();
+            d.copy_from_slice(g);
+            two_loop(&memory.pairs, inv_diag, d, alpha_buf, gamma_empty);
             d.iter_mut().for_each(|di| *di = -*di);
-            slope = dot(&g, &d);
+            slope = dot(g, d);
         }
-        let ls = line_search(f, &x, fx, &d, slope, budget, &mut x_new, &mut g_new);
+        let ls = line_search(f, x, fx, d, slope, budget, x_new, g_new);
         evaluations += ls.evaluations;
         let Some((step, f_new)) = ls.accepted else {
-            return LbfgsResult {
-                x,
-                value: fx,
-                iterations: iter,
-                evaluations,
-                status: LbfgsStatus::LineSearchFailed,
-            };
+            return summary(fx, iter, evaluations, LbfgsStatus::LineSearchFailed);
         };
-        let s: Vec<f64> = d.iter().map(|di| step * di).collect();
-        let y: Vec<f64> = g_new.iter().zip(&g).map(|(a, b)| a - b).collect();
-        let sy = dot(&s, &y);
-        if sy > 1e-16 * dot(&y, &y).sqrt() * dot(&s, &s).sqrt() && sy > 0.0 {
-            while pairs.len() >= opts.memory.max(1) {
-                pairs.pop_front();
-            }
-            pairs.push_back((s, y, 1.0 / sy));
+        s.iter_mut()
+            .zip(d.iter())
+            .for_each(|(si, di)| *si = step * di);
+        y.iter_mut()
+            .zip(g_new.iter().zip(g.iter()))
+            .for_each(|(yi, (a, b))| *yi = a - b);
+        let sy = dot(s, y);
+        if sy > 1e-16 * dot(y, y).sqrt() * dot(s, s).sqrt() && sy > 0.0 {
+            memory.push_pair(s, y, 1.0 / sy, opts.memory.max(1));
         }
         let decrease = fx - f_new;
-        x.copy_from_slice(&x_new);
-        g.copy_from_slice(&g_new);
+        x.copy_from_slice(x_new);
+        g.copy_from_slice(g_new);
         let f_old = fx;
         fx = f_new;
         if decrease.abs() <= opts.cost_tol * f_old.abs().max(1.0) {
-            return LbfgsResult {
-                x,
-                value: fx,
-                iterations: iter + 1,
-                evaluations,
-                status: LbfgsStatus::Converged,
-            };
+            return summary(fx, iter + 1, evaluations, LbfgsStatus::Converged);
         }
     }
-    LbfgsResult {
-        x,
-        value: fx,
-        iterations: opts.max_iters,
-        evaluations,
-        status: LbfgsStatus::MaxIters,
-    }
+    summary(fx, opts.max_iters, evaluations, LbfgsStatus::MaxIters)
 }
 
 struct LineSearch {
@@ -457,107 +465,4 @@ fn line_search(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Rosenbrock in n dimensions.
-    struct Rosenbrock(usize);
-
-    impl Objective for Rosenbrock {
-        fn dim(&self) -> usize {
-            self.0
-        }
-        fn value_and_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
-            g.iter_mut().for_each(|v| *v = 0.0);
-            let mut f = 0.0;
-            for i in 0..self.0 - 1 {
-                let a = x[i + 1] - x[i] * x[i];
-                let b = 1.0 - x[i];
-                f += 100.0 * a * a + b * b;
-                g[i] += -400.0 * a * x[i] - 2.0 * b;
-                g[i + 1] += 200.0 * a;
-            }
-            f
-        }
-    }
-
-    #[test]
-    fn own_lbfgs_finds_the_rosenbrock_minimum() {
-        let r = minimize(
-            &Rosenbrock(6),
-            &[-1.2, 1.0, -1.2, 1.0, -1.2, 1.0],
-            &LbfgsOptions::default(),
-        );
-        assert_eq!(r.status, LbfgsStatus::Converged, "{r:?}");
-        assert!(r.x.iter().all(|v| (v - 1.0).abs() < 1e-5), "{r:?}");
-    }
-
-    #[test]
-    fn argmin_lbfgs_finds_the_rosenbrock_minimum() {
-        let r = minimize_argmin(
-            &Rosenbrock(6),
-            &[-1.2, 1.0, -1.2, 1.0, -1.2, 1.0],
-            &LbfgsOptions::default(),
-        );
-        assert!(r.x.iter().all(|v| (v - 1.0).abs() < 1e-4), "{r:?}");
-    }
-
-    /// |x₀| + 0.01 x₁²: a kink at x₀ = 0.
-    struct Kink;
-
-    impl Objective for Kink {
-        fn dim(&self) -> usize {
-            2
-        }
-        fn value_and_gradient(&self, x: &[f64], g: &mut [f64]) -> f64 {
-            g[0] = x[0].signum();
-            g[1] = 0.02 * x[1];
-            x[0].abs() + 0.01 * x[1] * x[1]
-        }
-    }
-
-    #[test]
-    fn a_line_search_budget_bounds_the_zoom_into_a_kink() {
-        let opts = LbfgsOptions {
-            max_iters: 30,
-            ..LbfgsOptions::default()
-        };
-        let x0 = [0.3, 1.0];
-        let f0 = Kink.value_and_gradient(&x0, &mut [0.0; 2]);
-        let run = |budget: usize| {
-            minimize_warm_with(&Kink, &x0, &opts, &mut LbfgsMemory::default(), budget)
-        };
-        let full = run(LINE_SEARCH_EVALUATIONS);
-        let capped = run(8);
-        // Each line search of the capped run (the iterations and a last, failed one) takes at
-        // most 8 evaluations plus the fallback's one.
-        assert!(
-            capped.evaluations <= 1 + 9 * (capped.iterations + 1),
-            "{capped:?}"
-        );
-        // The strong-Wolfe zoom into the kink costs the full budget far more.
-        assert!(
-            full.evaluations > 2 * capped.evaluations,
-            "{full:?} vs {capped:?}"
-        );
-        // Both descend.
-        assert!(full.value < f0 && capped.value < f0, "{full:?} {capped:?}");
-    }
-
-    #[test]
-    fn a_nonfinite_start_stops_at_once() {
-        struct Bad;
-        impl Objective for Bad {
-            fn dim(&self) -> usize {
-                1
-            }
-            fn value_and_gradient(&self, _x: &[f64], g: &mut [f64]) -> f64 {
-                g[0] = f64::NAN;
-                f64::NAN
-            }
-        }
-        let r = minimize(&Bad, &[0.0], &LbfgsOptions::default());
-        assert_eq!(r.status, LbfgsStatus::LineSearchFailed);
-        assert_eq!(r.iterations, 0);
-    }
-}
+mod tests;

@@ -10,12 +10,15 @@
 use super::*;
 
 /// The last constraint evaluation of a [`Lagrangian`], reused when θ comes back (the evaluation
-/// does not depend on λ, so a new round starts without re-evaluating).
+/// does not depend on λ, so a new round starts without re-evaluating), and the scratch row of
+/// [`Lagrangian::value_and_gradient`]. Its buffers move from step to step with the
+/// [`super::StepWorkspace`].
 #[derive(Default)]
-struct Cache {
+pub(super) struct Cache {
     theta: Vec<f64>,
     sigma: Vec<f64>,
     eval: Evaluation,
+    row: Vec<f64>,
     valid: bool,
     evaluations: usize,
 }
@@ -42,18 +45,48 @@ impl<'a> Lagrangian<'a> {
         alpha: &'a [f64],
         lambda: &[f64],
     ) -> Self {
+        Self::in_parts(set, mu0, sigma0, alpha, lambda.to_vec(), Cache::default())
+    }
+
+    /// [`Lagrangian::new`] on the buffers `lambda` (the multipliers, moved in) and `cache` (its
+    /// contents are discarded, its allocations reused).
+    pub(super) fn in_parts(
+        set: &'a dyn ConstraintSet,
+        mu0: &'a [f64],
+        sigma0: &'a [f64],
+        alpha: &'a [f64],
+        lambda: Vec<f64>,
+        mut cache: Cache,
+    ) -> Self {
         assert_eq!(mu0.len(), set.n_dofs());
         assert_eq!(sigma0.len(), set.n_dofs());
         assert_eq!(alpha.len(), set.n_constraints());
         assert_eq!(lambda.len(), set.n_constraints());
+        cache.valid = false;
+        cache.evaluations = 0;
         Self {
             set,
             mu0,
             sigma0,
             alpha,
-            lambda: lambda.to_vec(),
-            cache: RefCell::new(Cache::default()),
+            lambda,
+            cache: RefCell::new(cache),
         }
+    }
+
+    /// The buffers back ([`Lagrangian::in_parts`]).
+    pub(super) fn into_parts(self) -> (Vec<f64>, Cache) {
+        (self.lambda, self.cache.into_inner())
+    }
+
+    /// Sets every multiplier to `value` (the cached constraint evaluation stays valid).
+    pub(super) fn fill_lambda(&mut self, value: f64) {
+        self.lambda.iter_mut().for_each(|l| *l = value);
+    }
+
+    /// The multipliers, to change in place (the cached constraint evaluation stays valid).
+    pub(super) fn lambda_mut(&mut self) -> &mut [f64] {
+        &mut self.lambda
     }
 
     /// Σ_k KL of θ to the prior.
@@ -114,8 +147,9 @@ impl Objective for Lagrangian<'_> {
     fn value_and_gradient(&self, theta: &[f64], grad: &mut [f64]) -> f64 {
         let n = self.set.n_dofs();
         self.ensure(theta);
-        let cache = self.cache.borrow();
-        let (sigma, eval) = (&cache.sigma, &cache.eval);
+        let mut cache = self.cache.borrow_mut();
+        let c = &mut *cache;
+        let (sigma, eval, row) = (&c.sigma, &c.eval, &mut c.row);
         let mu = &theta[..n];
         let mut value = 0.0;
         for k in 0..n {
@@ -124,11 +158,14 @@ impl Objective for Lagrangian<'_> {
             grad[k] = gm;
             grad[n + k] = gs;
         }
-        let mut row = vec![0.0; 2 * n];
+        // The scratch row starts at zero, as a fresh one did (a set without gradients leaves
+        // it untouched).
+        row.clear();
+        row.resize(2 * n, 0.0);
         for (j, (&l, &a)) in self.lambda.iter().zip(self.alpha).enumerate() {
-            let (shortfall, _) = term_row(eval, j, n, a, &mut row);
+            let (shortfall, _) = term_row(eval, j, n, a, row);
             value += l * shortfall;
-            for (g, r) in grad.iter_mut().zip(&row) {
+            for (g, r) in grad.iter_mut().zip(row.iter()) {
                 *g -= l * r;
             }
         }

@@ -81,7 +81,7 @@
 //! λ_j ← λ_j · exp(η_j (α_j − F_j)) with λ_j > 0.
 
 use super::kl::{kl_univariate, kl_univariate_gradient};
-use super::lbfgs::{self, LbfgsMemory, LbfgsOptions, LbfgsStatus, Objective};
+use super::lbfgs::{self, LbfgsMemory, LbfgsOptions, LbfgsStatus, LbfgsWorkspace, Objective};
 use crate::constraints::cdf::normal_pdf;
 use crate::constraints::{ConstraintSet, Evaluation};
 use statrs::function::erf::erfc_inv;
@@ -92,7 +92,8 @@ mod rounds;
 mod solve;
 
 pub use lagrangian::{LOG_FORM_BELOW, Lagrangian, probabilities};
-pub use solve::optimize_step;
+pub use rounds::StepWorkspace;
+pub use solve::{optimize_step, optimize_step_in};
 
 /// Which L-BFGS implementation runs the inner loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]

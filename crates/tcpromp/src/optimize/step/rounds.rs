@@ -9,7 +9,8 @@
 //! | θ, λ | `Rounds::theta`, `Rounds::lag` | the current point and multipliers |
 //! | H | `Rounds::memory` | the L-BFGS memory kept between rounds |
 
-use super::solve::{FeasibleRound, NO_GRADIENT, StepContext};
+use super::lagrangian::Cache;
+use super::solve::{DualBuffers, FeasibleRound, NO_GRADIENT, StepContext};
 use super::*;
 
 /// Why the rounds of one step ended; [`Rounds::report`] turns it into the [`StepStatus`].
@@ -29,8 +30,8 @@ pub(super) enum End {
 
 /// What one round ([`Rounds::next_iteration`]) decided.
 pub(super) enum Round {
-    /// Go on with these multipliers.
-    Next(Vec<f64>),
+    /// Go on with the multipliers the round computed ([`Rounds::take_next_lambda`]).
+    Next,
     /// The round was discarded and the state reset (a poor start estimate, a step taken back);
     /// go on with the multipliers the reset set.
     Retry,
@@ -40,12 +41,40 @@ pub(super) enum Round {
 
 /// Where one step's optimisation started: θ⁰, F at the prior, and (DualNewton start estimate)
 /// which constraints had a gradient there.
+#[derive(Default)]
 struct Start {
     theta: Vec<f64>,
     probs: Vec<f64>,
     /// The multipliers came from the dual Newton step at the prior (`lambda0_from_prior`).
     estimated: bool,
     has_gradient: Vec<bool>,
+}
+
+/// The buffers of one step's optimisation, kept from step to step (one per thread in
+/// [`optimize_step`]; [`super::optimize_step_in`] takes one from the caller). Reusing one changes
+/// no result: every buffer is resized and overwritten before it is read.
+#[derive(Default)]
+pub struct StepWorkspace {
+    cache: Cache,
+    lambda: Vec<f64>,
+    inv_diag: Vec<f64>,
+    eta: Vec<f64>,
+    start: Start,
+    theta: Vec<f64>,
+    probs: Vec<f64>,
+    memory: LbfgsMemory,
+    feasible: FeasibleRound,
+    taken_back: Vec<f64>,
+    prev_lambda: Vec<f64>,
+    dual: DualBuffers,
+    lbfgs: LbfgsWorkspace,
+}
+
+impl StepWorkspace {
+    /// An empty workspace (its buffers grow to the first problem's sizes).
+    pub fn new() -> Self {
+        Self::default()
+    }
 }
 
 /// The state of one step's Optimisation 1 between rounds, in argmin's init / next-iteration
@@ -58,11 +87,20 @@ pub(super) struct Rounds<'a> {
     theta: Vec<f64>,
     probs: Vec<f64>,
     memory: LbfgsMemory,
-    /// The last round that met every constraint: a DualNewton step that throws the solution
-    /// far out of feasibility from there is taken back and halved in log λ.
-    last_feasible: Option<FeasibleRound>,
-    /// After a step taken back: the multipliers of the feasible round θ returned to.
-    taken_back: Option<Vec<f64>>,
+    /// The last round that met every constraint (when `has_feasible`): a DualNewton step that
+    /// throws the solution far out of feasibility from there is taken back and halved in log λ.
+    feasible: FeasibleRound,
+    has_feasible: bool,
+    /// After a step taken back (when `is_taken_back`): the multipliers of the feasible round θ
+    /// returned to.
+    taken_back: Vec<f64>,
+    is_taken_back: bool,
+    /// The multipliers of the current round's inner solve.
+    prev_lambda: Vec<f64>,
+    /// The dual model and the next multipliers.
+    dual: DualBuffers,
+    /// The inner L-BFGS's scratch; its `x` is the inner solve's result.
+    lbfgs: LbfgsWorkspace,
     outer: usize,
     inner_iterations: usize,
     rounds_taken_back: usize,
@@ -81,51 +119,87 @@ impl<'a> Rounds<'a> {
         sigma0: &'a [f64],
         alpha: &'a [f64],
         opts: &'a StepOptions,
+        ws: &mut StepWorkspace,
     ) -> Self {
         let m = set.n_constraints();
         let newton = opts.schedule == Schedule::DualNewton;
-        let theta: Vec<f64> = mu0
-            .iter()
-            .copied()
-            .chain(sigma0.iter().map(|s| s.ln()))
-            .collect();
-        let ctx = StepContext::new(sigma0, alpha, opts);
-        let mut lag = Lagrangian::new(set, mu0, sigma0, alpha, &vec![opts.lambda0; m]);
-        let memory = ctx.fresh_memory();
-        let (probs, estimate) = lag.with_evaluation(&theta, |e| {
-            let p = e.probabilities.clone();
-            let estimate = (newton && opts.lambda0_from_prior).then(|| ctx.sensitivity(e, None));
-            (p, estimate)
+        let mut theta = std::mem::take(&mut ws.theta);
+        theta.clear();
+        theta.extend(mu0.iter().copied().chain(sigma0.iter().map(|s| s.ln())));
+        let ctx = StepContext::new(
+            sigma0,
+            alpha,
+            opts,
+            std::mem::take(&mut ws.inv_diag),
+            std::mem::take(&mut ws.eta),
+        );
+        let mut lambda = std::mem::take(&mut ws.lambda);
+        lambda.clear();
+        lambda.resize(m, opts.lambda0);
+        let mut lag = Lagrangian::in_parts(
+            set,
+            mu0,
+            sigma0,
+            alpha,
+            lambda,
+            std::mem::take(&mut ws.cache),
+        );
+        let mut memory = std::mem::take(&mut ws.memory);
+        ctx.reset_memory(&mut memory);
+        let mut start = std::mem::take(&mut ws.start);
+        let mut dual = std::mem::take(&mut ws.dual);
+        let estimated = newton && opts.lambda0_from_prior;
+        lag.with_evaluation(&theta, |e| {
+            start.probs.clear();
+            start.probs.extend_from_slice(&e.probabilities);
+            if estimated {
+                ctx.sensitivity(e, None, &mut dual);
+            }
         });
-        let has_gradient = estimate.as_ref().map_or(vec![true; m], |(norms, _, _)| {
-            norms.iter().map(|g| *g > NO_GRADIENT).collect()
-        });
-        let estimated = estimate.is_some();
-        if let Some((norms, s, targets)) = estimate {
-            let zero = vec![opts.lambda_floor; m];
-            let (l0, _) = ctx.newton_update(&zero, &probs, &norms, &s, &targets, false);
-            lag.set_lambda(&l0);
+        start.has_gradient.clear();
+        if estimated {
+            start
+                .has_gradient
+                .extend(dual.norms.iter().map(|g| *g > NO_GRADIENT));
+        } else {
+            start.has_gradient.resize(m, true);
         }
+        start.estimated = estimated;
+        let mut prev_lambda = std::mem::take(&mut ws.prev_lambda);
+        if estimated {
+            prev_lambda.clear();
+            prev_lambda.resize(m, opts.lambda_floor);
+            ctx.newton_update(&prev_lambda, &start.probs, &mut dual, false);
+            lag.set_lambda(&dual.next);
+        }
+        start.theta.clone_from(&theta);
+        let mut probs = std::mem::take(&mut ws.probs);
+        probs.clone_from(&start.probs);
         Self {
             ctx,
             lag,
-            start: Start {
-                theta: theta.clone(),
-                probs: probs.clone(),
-                estimated,
-                has_gradient,
-            },
+            start,
             theta,
             probs,
             memory,
-            last_feasible: None,
-            taken_back: None,
+            feasible: std::mem::take(&mut ws.feasible),
+            has_feasible: false,
+            taken_back: std::mem::take(&mut ws.taken_back),
+            is_taken_back: false,
+            prev_lambda,
+            dual,
+            lbfgs: std::mem::take(&mut ws.lbfgs),
             outer: 0,
             inner_iterations: 0,
             rounds_taken_back: 0,
             kl_prev: 0.0,
             round_evaluations: 0,
         }
+    }
+
+    /// Sets the multipliers the last round computed ([`Round::Next`]).
+    pub(super) fn take_next_lambda(&mut self) {
+        self.lag.set_lambda(&self.dual.next);
     }
 
     /// Stopping rule before a round: the prior's evaluation is not finite
@@ -153,8 +227,9 @@ impl<'a> Rounds<'a> {
         let res = self.inner_solve();
         self.round_evaluations = self.lag.evaluations() - before;
         self.inner_iterations += res.iterations;
-        self.taken_back = None;
-        if !(res.value.is_finite() && res.x.iter().all(|v| v.is_finite())) {
+        self.is_taken_back = false;
+        let x = self.lbfgs.x();
+        if !(res.value.is_finite() && x.iter().all(|v| v.is_finite())) {
             let failed_at_prior = res.status == LbfgsStatus::LineSearchFailed && self.outer == 1;
             return Round::Stop(if failed_at_prior {
                 End::NumericalFailure
@@ -165,59 +240,70 @@ impl<'a> Rounds<'a> {
         let moved = self
             .theta
             .iter()
-            .zip(&res.x)
+            .zip(x)
             .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()));
-        self.theta = res.x;
-        let lambda = self.lag.lambda().to_vec();
+        self.theta.copy_from_slice(x);
+        let mut lambda = std::mem::take(&mut self.prev_lambda);
+        lambda.clear();
+        lambda.extend_from_slice(self.lag.lambda());
         let inner_done = res.status != LbfgsStatus::MaxIters;
-        let next = match self.ctx.opts.schedule {
-            Schedule::DualNewton => match self.dual_newton_round(&lambda, inner_done) {
-                Ok(next) => next,
-                Err(round) => return round,
-            },
-            Schedule::Paper => match self.paper_round(&lambda, moved) {
-                Ok(next) => next,
-                Err(round) => return round,
-            },
+        let round = match self.ctx.opts.schedule {
+            Schedule::DualNewton => self.dual_newton_round(&lambda, inner_done),
+            Schedule::Paper => self.paper_round(&lambda, moved),
         };
-        self.after_update(next)
+        self.prev_lambda = lambda;
+        match round {
+            Ok(()) => self.after_update(),
+            Err(round) => round,
+        }
     }
 
     /// L-BFGS on L(·, λ) from θ, its iterations cut to the evaluations left (a strong-Wolfe
-    /// search takes at least one evaluation per iteration).
-    fn inner_solve(&mut self) -> lbfgs::LbfgsResult {
+    /// search takes at least one evaluation per iteration); the point found is `self.lbfgs.x()`.
+    fn inner_solve(&mut self) -> lbfgs::LbfgsSummary {
         let opts = self.ctx.opts;
         let inner_opts = LbfgsOptions {
             max_iters: opts.lbfgs.max_iters.min(self.evaluations_left()),
             ..opts.lbfgs.clone()
         };
         match opts.inner_solver {
-            InnerSolver::Own => lbfgs::minimize_warm_with(
+            InnerSolver::Own => lbfgs::minimize_warm_in(
                 &self.lag,
                 &self.theta,
                 &inner_opts,
                 &mut self.memory,
                 opts.line_search_evaluations,
+                &mut self.lbfgs,
             ),
-            InnerSolver::Argmin => lbfgs::minimize_argmin(&self.lag, &self.theta, &inner_opts),
+            InnerSolver::Argmin => {
+                let res = lbfgs::minimize_argmin(&self.lag, &self.theta, &inner_opts);
+                self.lbfgs = LbfgsWorkspace::with_x(res.x);
+                lbfgs::LbfgsSummary {
+                    value: res.value,
+                    iterations: res.iterations,
+                    evaluations: res.evaluations,
+                    status: res.status,
+                }
+            }
         }
     }
 
     /// The DualNewton schedule after an inner solve: the dual model at θ, then (in this order)
     /// the poor-start restart, the take-back, the record of a feasible round, the multiplier
-    /// step and its stopping rules. `Err` is a round that ends here.
+    /// step (into `dual.next`) and its stopping rules. `Err` is a round that ends here.
     fn dual_newton_round(
         &mut self,
         lambda: &[f64],
         inner_done: bool,
-    ) -> std::result::Result<Vec<f64>, Round> {
+    ) -> std::result::Result<(), Round> {
         let ctx = &self.ctx;
         let mem = (ctx.opts.inner_solver == InnerSolver::Own).then_some(&self.memory);
-        let (norms, s, targets, p) = self.lag.with_evaluation(&self.theta, |e| {
-            let (norms, s, targets) = ctx.sensitivity(e, mem);
-            (norms, s, targets, e.probabilities.clone())
+        let (dual, probs) = (&mut self.dual, &mut self.probs);
+        self.lag.with_evaluation(&self.theta, |e| {
+            ctx.sensitivity(e, mem, dual);
+            probs.clear();
+            probs.extend_from_slice(&e.probabilities);
         });
-        self.probs = p;
         if self.poor_start_estimate() {
             self.restart_from_prior();
             return Err(Round::Retry);
@@ -226,17 +312,18 @@ impl<'a> Rounds<'a> {
             return Err(Round::Retry);
         }
         if self.ctx.feasible(&self.probs) {
-            self.last_feasible = Some(FeasibleRound {
-                theta: self.theta.clone(),
-                probs: self.probs.clone(),
-                memory: self.memory.clone(),
-                lambda: lambda.to_vec(),
-            });
+            let f = &mut self.feasible;
+            f.theta.clone_from(&self.theta);
+            f.probs.clone_from(&self.probs);
+            f.memory.copy_from(&self.memory);
+            f.lambda.clear();
+            f.lambda.extend_from_slice(lambda);
+            self.has_feasible = true;
         }
-        let (next, stuck) = self
+        let stuck = self
             .ctx
-            .newton_update(lambda, &self.probs, &norms, &s, &targets, true);
-        if self.dual_settled(lambda, &next, &norms, inner_done) {
+            .newton_update(lambda, &self.probs, &mut self.dual, true);
+        if self.dual_settled(lambda, inner_done) {
             return Err(Round::Stop(End::Converged));
         }
         if stuck {
@@ -245,7 +332,7 @@ impl<'a> Rounds<'a> {
         if self.budget_short() {
             return Err(Round::Stop(End::Budget));
         }
-        Ok(next)
+        Ok(())
     }
 
     /// Stopping rule (DualNewton, `budget_lookahead`): this round met every constraint and fewer
@@ -275,9 +362,8 @@ impl<'a> Rounds<'a> {
         self.rounds_taken_back += 1;
         self.theta.clone_from(&self.start.theta);
         self.probs.clone_from(&self.start.probs);
-        self.memory = self.ctx.fresh_memory();
-        self.lag
-            .set_lambda(&vec![self.ctx.opts.lambda0; self.ctx.m]);
+        self.ctx.reset_memory(&mut self.memory);
+        self.lag.fill_lambda(self.ctx.opts.lambda0);
     }
 
     /// Some F_j short by more than `backtrack_violation` · (1 − α_j).
@@ -293,27 +379,28 @@ impl<'a> Rounds<'a> {
 
     /// Back to the last feasible round, half the step in log λ (false when there is none).
     fn take_back(&mut self, lambda: &[f64]) -> bool {
-        let Some(feasible) = &self.last_feasible else {
+        if !self.has_feasible {
             return false;
-        };
-        let half: Vec<f64> = feasible
-            .lambda
-            .iter()
-            .zip(lambda)
-            .map(|(a, b)| (a * b).sqrt())
-            .collect();
+        }
+        let feasible = &self.feasible;
+        self.lag
+            .lambda_mut()
+            .iter_mut()
+            .zip(feasible.lambda.iter().zip(lambda))
+            .for_each(|(h, (a, b))| *h = (a * b).sqrt());
         self.theta.clone_from(&feasible.theta);
         self.probs.clone_from(&feasible.probs);
-        self.memory = feasible.memory.clone();
-        self.taken_back = Some(feasible.lambda.clone());
-        self.lag.set_lambda(&half);
+        self.memory.copy_from(&feasible.memory);
+        self.taken_back.clone_from(&feasible.lambda);
+        self.is_taken_back = true;
         self.rounds_taken_back += 1;
         true
     }
 
     /// Stopping rule (DualNewton): the inner solve converged, every constraint is met, and the
     /// multiplier step would no longer move θ (Σ_j |λ'_j − λ_j| ‖D^½ g_j‖₂ ≤ `settle_tol`).
-    fn dual_settled(&self, lambda: &[f64], next: &[f64], norms: &[f64], inner_done: bool) -> bool {
+    fn dual_settled(&self, lambda: &[f64], inner_done: bool) -> bool {
+        let (next, norms) = (&self.dual.next, &self.dual.norms);
         let settle: f64 = (0..self.ctx.m)
             .map(|j| (next[j] - lambda[j]).abs() * norms[j])
             .sum();
@@ -322,10 +409,12 @@ impl<'a> Rounds<'a> {
 
     /// The paper's schedule after an inner solve: its stopping rule (every constraint met and θ
     /// settled, after the first round), else the update λ_j · exp(η_j (α_j − F_j)).
-    fn paper_round(&mut self, lambda: &[f64], moved: f64) -> std::result::Result<Vec<f64>, Round> {
-        self.probs = self
-            .lag
-            .with_evaluation(&self.theta, |e| e.probabilities.clone());
+    fn paper_round(&mut self, lambda: &[f64], moved: f64) -> std::result::Result<(), Round> {
+        let probs = &mut self.probs;
+        self.lag.with_evaluation(&self.theta, |e| {
+            probs.clear();
+            probs.extend_from_slice(&e.probabilities);
+        });
         let opts = self.ctx.opts;
         let kl_now = self.lag.kl(&self.theta);
         let settled =
@@ -334,23 +423,31 @@ impl<'a> Rounds<'a> {
         if self.ctx.feasible(&self.probs) && settled && self.outer > 1 {
             return Err(Round::Stop(End::Converged));
         }
-        Ok(self.ctx.paper_update(lambda, &self.probs))
+        self.ctx
+            .paper_update(lambda, &self.probs, &mut self.dual.next);
+        Ok(())
     }
 
     /// Stopping rules after a multiplier step: a multiplier past `lambda_max`, or the last
     /// round (the report keeps the multipliers of the last inner solve).
-    fn after_update(&self, next: Vec<f64>) -> Round {
-        if next.iter().any(|l| *l > self.ctx.opts.lambda_max) {
+    fn after_update(&self) -> Round {
+        if self.dual.next.iter().any(|l| *l > self.ctx.opts.lambda_max) {
             Round::Stop(End::MultiplierBound)
         } else if self.outer == self.ctx.opts.max_outer {
             Round::Stop(End::Budget)
         } else {
-            Round::Next(next)
+            Round::Next
         }
     }
 
-    /// The step's report for the rounds' `end`.
-    pub(super) fn report(self, step: usize, set: &dyn ConstraintSet, end: End) -> StepReport {
+    /// The step's report for the rounds' `end`; the buffers go back to `ws`.
+    pub(super) fn report(
+        self,
+        step: usize,
+        set: &dyn ConstraintSet,
+        end: End,
+        ws: &mut StepWorkspace,
+    ) -> StepReport {
         let feasible = self.ctx.feasible(&self.probs);
         let status = match end {
             End::Converged => StepStatus::Converged,
@@ -361,18 +458,20 @@ impl<'a> Rounds<'a> {
         };
         let (n, m, alpha) = (self.ctx.n, self.ctx.m, self.ctx.alpha);
         // After a step taken back, θ is that of the feasible round, and so are its multipliers.
-        let lambda = self
-            .taken_back
-            .unwrap_or_else(|| self.lag.lambda().to_vec());
-        let theta = self.theta;
+        let lambda = if self.is_taken_back {
+            self.taken_back.clone()
+        } else {
+            self.lag.lambda().to_vec()
+        };
+        let theta = &self.theta;
         let sigma: Vec<f64> = theta[n..].iter().map(|s| s.exp()).collect();
-        let kl = self.lag.kl(&theta);
+        let kl = self.lag.kl(theta);
         let duality_gap = lambda
             .iter()
             .zip(self.probs.iter().zip(alpha))
             .map(|(l, (p, a))| l * (p - a))
             .sum();
-        StepReport {
+        let report = StepReport {
             step,
             status,
             duality_gap,
@@ -382,12 +481,24 @@ impl<'a> Rounds<'a> {
             evaluations: self.lag.evaluations(),
             labels: (0..m).map(|j| set.label(j)).collect(),
             alpha: alpha.to_vec(),
-            initial_probabilities: self.start.probs,
-            probabilities: self.probs,
+            initial_probabilities: self.start.probs.clone(),
+            probabilities: self.probs.clone(),
             lambda,
             kl,
             mu: theta[..n].to_vec(),
             sigma,
-        }
+        };
+        (ws.inv_diag, ws.eta) = self.ctx.into_buffers();
+        (ws.lambda, ws.cache) = self.lag.into_parts();
+        ws.start = self.start;
+        ws.theta = self.theta;
+        ws.probs = self.probs;
+        ws.memory = self.memory;
+        ws.feasible = self.feasible;
+        ws.taken_back = self.taken_back;
+        ws.prev_lambda = self.prev_lambda;
+        ws.dual = self.dual;
+        ws.lbfgs = self.lbfgs;
+        report
     }
 }

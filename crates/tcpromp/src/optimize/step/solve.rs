@@ -15,12 +15,45 @@ use super::lagrangian::term_row;
 use super::rounds::{Round, Rounds};
 use super::*;
 
-/// A DualNewton round that met every constraint, kept to take back a later step.
+/// A DualNewton round that met every constraint, kept to take back a later step (its buffers
+/// are reused from round to round and step to step).
+#[derive(Default)]
 pub(super) struct FeasibleRound {
     pub(super) theta: Vec<f64>,
     pub(super) probs: Vec<f64>,
     pub(super) memory: LbfgsMemory,
     pub(super) lambda: Vec<f64>,
+}
+
+/// The dual model at one evaluation ([`StepContext::sensitivity`]) and the multiplier step
+/// computed from it ([`StepContext::newton_update`], [`StepContext::paper_update`]), in buffers
+/// reused from round to round and step to step.
+#[derive(Default)]
+pub(super) struct DualBuffers {
+    /// The rows g_j, row-major m × 2n.
+    g: Vec<f64>,
+    /// H⁻¹ g_j, row-major m × 2n.
+    hg: Vec<f64>,
+    /// S = G H⁻¹ Gᵀ, row-major m × m.
+    pub(super) s: Vec<f64>,
+    /// ‖D^½ g_j‖₂.
+    pub(super) norms: Vec<f64>,
+    /// The shortfall each dual step should close.
+    pub(super) targets: Vec<f64>,
+    /// α_j − F_j.
+    residual: Vec<f64>,
+    /// The constraints with a gradient.
+    free: Vec<bool>,
+    /// The dual step λ' − λ.
+    delta: Vec<f64>,
+    /// The next multipliers.
+    pub(super) next: Vec<f64>,
+}
+
+/// `v` resized to `len` and filled with `value`.
+fn fill<T: Copy>(v: &mut Vec<T>, len: usize, value: T) {
+    v.clear();
+    v.resize(len, value);
 }
 
 /// Below this ‖D^½ g_j‖₂ a constraint has no gradient: its multiplier does not move θ.
@@ -45,20 +78,23 @@ fn probit_residual(alpha: f64, p: f64) -> f64 {
 }
 
 /// The dual Newton target λ' ≥ `floor` that maximises (α − F)ᵀΔ − ½ ΔᵀSΔ, Δ = λ' − λ, over the
-/// constraints in `free` (others keep λ). `s` is row-major `m × m`.
+/// constraints in `free` (others keep λ), written into `next`. `s` is row-major `m × m`; `delta`
+/// is scratch.
 fn dual_newton_target(
     s: &[f64],
     residual: &[f64],
     lambda: &[f64],
     free: &[bool],
     floor: f64,
-) -> Vec<f64> {
+    delta: &mut Vec<f64>,
+    next: &mut Vec<f64>,
+) {
     let m = lambda.len();
     let max_diag = (0..m)
         .filter(|&j| free[j])
         .fold(0.0f64, |acc, j| acc.max(s[j * m + j]));
     let ridge = 1e-10 * max_diag;
-    let mut delta = vec![0.0; m];
+    fill(delta, m, 0.0);
     for _ in 0..QP_SWEEPS {
         let mut change = 0.0f64;
         for j in (0..m).filter(|&j| free[j]) {
@@ -72,7 +108,8 @@ fn dual_newton_target(
             break;
         }
     }
-    lambda.iter().zip(&delta).map(|(l, d)| l + d).collect()
+    next.clear();
+    next.extend(lambda.iter().zip(delta.iter()).map(|(l, d)| l + d));
 }
 
 /// The fixed data of one step's optimisation ([`optimize_step`]): sizes, α, D (the inverse KL
@@ -89,29 +126,32 @@ pub(super) struct StepContext<'a> {
     pub(super) opts: &'a StepOptions,
 }
 
-/// The dual model at one evaluation ([`StepContext::sensitivity`]): the rows' D^½-norms,
-/// S = G H⁻¹ Gᵀ (row-major m × m), and the shortfall each dual step should close.
-pub(super) type Sensitivity = (Vec<f64>, Vec<f64>, Vec<f64>);
-
 impl<'a> StepContext<'a> {
-    pub(super) fn new(sigma0: &[f64], alpha: &'a [f64], opts: &'a StepOptions) -> Self {
+    /// The context of one step; `inv_diag` and `eta` are buffers (contents discarded).
+    pub(super) fn new(
+        sigma0: &[f64],
+        alpha: &'a [f64],
+        opts: &'a StepOptions,
+        mut inv_diag: Vec<f64>,
+        mut eta: Vec<f64>,
+    ) -> Self {
         let n = sigma0.len();
         // D = (∇²KL at the prior)⁻¹ = diag(σ⁰², ½).
-        let inv_diag: Vec<f64> = sigma0
-            .iter()
-            .map(|s| s * s)
-            .chain(std::iter::repeat_n(0.5, n))
-            .collect();
-        let eta: Vec<f64> = alpha
-            .iter()
-            .map(|a| {
-                if opts.eta_per_allowance {
-                    opts.eta * (1.0 - crate::optimize::ALPHA) / (1.0 - a).max(1e-12)
-                } else {
-                    opts.eta
-                }
-            })
-            .collect();
+        inv_diag.clear();
+        inv_diag.extend(
+            sigma0
+                .iter()
+                .map(|s| s * s)
+                .chain(std::iter::repeat_n(0.5, n)),
+        );
+        eta.clear();
+        eta.extend(alpha.iter().map(|a| {
+            if opts.eta_per_allowance {
+                opts.eta * (1.0 - crate::optimize::ALPHA) / (1.0 - a).max(1e-12)
+            } else {
+                opts.eta
+            }
+        }));
         Self {
             n,
             m: alpha.len(),
@@ -122,13 +162,15 @@ impl<'a> StepContext<'a> {
         }
     }
 
-    /// A fresh L-BFGS memory (preconditioned by D when the options say so).
-    pub(super) fn fresh_memory(&self) -> LbfgsMemory {
-        if self.opts.precondition {
-            LbfgsMemory::preconditioned(self.inv_diag.clone())
-        } else {
-            LbfgsMemory::default()
-        }
+    /// The buffers back ([`StepContext::new`]).
+    pub(super) fn into_buffers(self) -> (Vec<f64>, Vec<f64>) {
+        (self.inv_diag, self.eta)
+    }
+
+    /// Empties `memory` into a fresh L-BFGS memory (preconditioned by D when the options say
+    /// so).
+    pub(super) fn reset_memory(&self, memory: &mut LbfgsMemory) {
+        memory.reset(self.opts.precondition.then_some(self.inv_diag.as_slice()));
     }
 
     /// Every F_j ≥ α_j − `feasibility_tol`.
@@ -139,18 +181,22 @@ impl<'a> StepContext<'a> {
     }
 
     /// The rows g_j (θ-gradients), their D^½-norms, and S = G H⁻¹ Gᵀ at the evaluation `eval`
-    /// (H⁻¹ from `memory`, D when it holds no pair or is `None`).
+    /// (H⁻¹ from `memory`, D when it holds no pair or is `None`), into `d` (`g`, `norms`, `s`,
+    /// `targets`).
     pub(super) fn sensitivity(
         &self,
         eval: &Evaluation,
         memory: Option<&LbfgsMemory>,
-    ) -> Sensitivity {
+        d: &mut DualBuffers,
+    ) {
         let (m, n) = (self.m, self.n);
 
-        let mut g = vec![0.0; m * 2 * n];
+        let g = &mut d.g;
+        fill(g, m * 2 * n, 0.0);
         // The shortfall each dual step should close: on the probit scale, or F₀·(ln α − ln F)
         // for a term in its log form (the row is then F₀·∇ln F).
-        let mut targets = vec![0.0; m];
+        let targets = &mut d.targets;
+        fill(targets, m, 0.0);
         for j in 0..m {
             let (_, log) = term_row(
                 eval,
@@ -171,17 +217,18 @@ impl<'a> StepContext<'a> {
                 probit_residual(self.alpha[j], p)
             };
         }
-        let norms: Vec<f64> = (0..m)
-            .map(|j| {
-                g[j * 2 * n..(j + 1) * 2 * n]
-                    .iter()
-                    .zip(&self.inv_diag)
-                    .map(|(gi, hi)| gi * gi * hi)
-                    .sum::<f64>()
-                    .sqrt()
-            })
-            .collect();
-        let mut hg = vec![0.0; m * 2 * n];
+        let norms = &mut d.norms;
+        norms.clear();
+        norms.extend((0..m).map(|j| {
+            g[j * 2 * n..(j + 1) * 2 * n]
+                .iter()
+                .zip(&self.inv_diag)
+                .map(|(gi, hi)| gi * gi * hi)
+                .sum::<f64>()
+                .sqrt()
+        }));
+        let hg = &mut d.hg;
+        fill(hg, m * 2 * n, 0.0);
         for j in (0..m).filter(|&j| norms[j] > NO_GRADIENT) {
             let (row, out) = (
                 &g[j * 2 * n..(j + 1) * 2 * n],
@@ -195,7 +242,8 @@ impl<'a> StepContext<'a> {
                     .for_each(|(o, (r, h))| *o = r * h),
             }
         }
-        let mut s = vec![0.0; m * m];
+        let s = &mut d.s;
+        fill(s, m * m, 0.0);
         for i in (0..m).filter(|&i| norms[i] > NO_GRADIENT) {
             for j in (0..m).filter(|&j| norms[j] > NO_GRADIENT) {
                 let gi = &g[i * 2 * n..(i + 1) * 2 * n];
@@ -211,25 +259,36 @@ impl<'a> StepContext<'a> {
                 s[j * m + i] = v;
             }
         }
-        (norms, s, targets)
     }
 
     /// The next multipliers of the DualNewton schedule (module header, step 3; the trust
-    /// limits when `limit`), and whether a violated constraint has no gradient.
+    /// limits when `limit`) from the dual model in `d` (`norms`, `s`, `targets`), into
+    /// `d.next`; true when a violated constraint has no gradient.
     pub(super) fn newton_update(
         &self,
         lambda: &[f64],
         probs: &[f64],
-        norms: &[f64],
-        s: &[f64],
-        target: &[f64],
+        d: &mut DualBuffers,
         limit: bool,
-    ) -> (Vec<f64>, bool) {
+    ) -> bool {
         let m = self.m;
-
-        let residual: Vec<f64> = self.alpha.iter().zip(probs).map(|(a, p)| a - p).collect();
-        let free: Vec<bool> = norms.iter().map(|g| *g > NO_GRADIENT).collect();
-        let mut next = dual_newton_target(s, target, lambda, &free, self.opts.lambda_floor);
+        let residual = &mut d.residual;
+        residual.clear();
+        residual.extend(self.alpha.iter().zip(probs).map(|(a, p)| a - p));
+        let free = &mut d.free;
+        free.clear();
+        free.extend(d.norms.iter().map(|g| *g > NO_GRADIENT));
+        let next = &mut d.next;
+        dual_newton_target(
+            &d.s,
+            &d.targets,
+            lambda,
+            free,
+            self.opts.lambda_floor,
+            &mut d.delta,
+            next,
+        );
+        let norms = &d.norms;
         let mut stuck = false;
         for j in 0..m {
             if free[j] {
@@ -249,16 +308,18 @@ impl<'a> StepContext<'a> {
                 next[j] = self.opts.lambda_floor;
             }
         }
-        (next, stuck)
+        stuck
     }
 
-    /// The paper's multiplier update λ_j ← λ_j · exp(η_j (α_j − F_j)).
-    pub(super) fn paper_update(&self, lambda: &[f64], probs: &[f64]) -> Vec<f64> {
-        lambda
-            .iter()
-            .zip(self.alpha.iter().zip(probs).zip(&self.eta))
-            .map(|(l, ((a, p), e))| l * (e * (a - p)).exp())
-            .collect()
+    /// The paper's multiplier update λ_j ← λ_j · exp(η_j (α_j − F_j)), into `next`.
+    pub(super) fn paper_update(&self, lambda: &[f64], probs: &[f64], next: &mut Vec<f64>) {
+        next.clear();
+        next.extend(
+            lambda
+                .iter()
+                .zip(self.alpha.iter().zip(probs).zip(&self.eta))
+                .map(|(l, ((a, p), e))| l * (e * (a - p)).exp()),
+        );
     }
 }
 
@@ -277,16 +338,52 @@ pub fn optimize_step(
     alpha: &[f64],
     opts: &StepOptions,
 ) -> StepReport {
-    let mut rounds = Rounds::init(set, mu0, sigma0, alpha, opts);
+    WORKSPACE.with(|ws| match ws.try_borrow_mut() {
+        Ok(mut ws) => optimize_step_in(step, set, mu0, sigma0, alpha, opts, &mut ws),
+        // Only a constraint set that optimises a step inside its own evaluation gets here.
+        Err(_) => optimize_step_in(
+            step,
+            set,
+            mu0,
+            sigma0,
+            alpha,
+            opts,
+            &mut StepWorkspace::default(),
+        ),
+    })
+}
+
+thread_local! {
+    /// The workspace of [`optimize_step`]: one per thread (per rayon worker).
+    static WORKSPACE: RefCell<StepWorkspace> = RefCell::new(StepWorkspace::default());
+}
+
+/// [`optimize_step`] in the caller's workspace `ws`: the same result, bit for bit, whatever `ws`
+/// held before (its buffers are reused, their contents never read). Once `ws` has reached the
+/// sizes of a problem (dofs, constraints, L-BFGS pairs), the rounds do not allocate; only the
+/// report's vectors are new.
+///
+/// # Panics
+/// As [`optimize_step`].
+pub fn optimize_step_in(
+    step: usize,
+    set: &dyn ConstraintSet,
+    mu0: &[f64],
+    sigma0: &[f64],
+    alpha: &[f64],
+    opts: &StepOptions,
+    ws: &mut StepWorkspace,
+) -> StepReport {
+    let mut rounds = Rounds::init(set, mu0, sigma0, alpha, opts, ws);
     let end = loop {
         if let Some(end) = rounds.before_round() {
             break end;
         }
         match rounds.next_iteration() {
-            Round::Next(lambda) => rounds.lag.set_lambda(&lambda),
+            Round::Next => rounds.take_next_lambda(),
             Round::Retry => {}
             Round::Stop(end) => break end,
         }
     };
-    rounds.report(step, set, end)
+    rounds.report(step, set, end, ws)
 }

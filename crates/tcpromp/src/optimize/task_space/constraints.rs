@@ -539,18 +539,18 @@ pub fn natural_normal(x: &[f64], center: &[f64]) -> Vec<f64> {
 /// surface point reached by moving `x` along `side`; elsewhere the direction from the centre to
 /// `x` (the tangent at the nearest surface point). Continuous in `x` where the two meet.
 pub fn side_normal(x: &[f64], center: &[f64], radius: f64, side: &[f64]) -> Vec<f64> {
-    let v: Vec<f64> = x.iter().zip(center).map(|(a, b)| a - b).collect();
-    let along: f64 = v.iter().zip(side).map(|(a, b)| a * b).sum();
-    let perp: Vec<f64> = v.iter().zip(side).map(|(a, s)| a - along * s).collect();
+    // v = x − c is formed on the fly (one vector, the result, is allocated).
+    let v = || x.iter().zip(center).map(|(a, b)| a - b);
+    let along: f64 = v().zip(side).map(|(a, b)| a * b).sum();
+    let mut perp: Vec<f64> = v().zip(side).map(|(a, s)| a - along * s).collect();
     let perp2: f64 = perp.iter().map(|a| a * a).sum();
     if perp2 < radius * radius {
         let h = (radius * radius - perp2).sqrt();
         if along < h {
-            return perp
-                .iter()
+            perp.iter_mut()
                 .zip(side)
-                .map(|(p, s)| (p + h * s) / radius)
-                .collect();
+                .for_each(|(p, s)| *p = (*p + h * s) / radius);
+            return perp;
         }
     }
     natural_normal(x, center)
