@@ -59,6 +59,7 @@ pub struct StepWorkspace {
     lambda: Vec<f64>,
     inv_diag: Vec<f64>,
     eta: Vec<f64>,
+    probit_alpha: Vec<f64>,
     start: Start,
     theta: Vec<f64>,
     probs: Vec<f64>,
@@ -130,8 +131,11 @@ impl<'a> Rounds<'a> {
             sigma0,
             alpha,
             opts,
-            std::mem::take(&mut ws.inv_diag),
-            std::mem::take(&mut ws.eta),
+            (
+                std::mem::take(&mut ws.inv_diag),
+                std::mem::take(&mut ws.eta),
+                std::mem::take(&mut ws.probit_alpha),
+            ),
         );
         let mut lambda = std::mem::take(&mut ws.lambda);
         lambda.clear();
@@ -488,7 +492,7 @@ impl<'a> Rounds<'a> {
             mu: theta[..n].to_vec(),
             sigma,
         };
-        (ws.inv_diag, ws.eta) = self.ctx.into_buffers();
+        (ws.inv_diag, ws.eta, ws.probit_alpha) = self.ctx.into_buffers();
         (ws.lambda, ws.cache) = self.lag.into_parts();
         ws.start = self.start;
         ws.theta = self.theta;

@@ -65,16 +65,20 @@ const QP_SWEEPS: usize = 200;
 /// ΔF = φ(z)·Δz that closes it makes z, not F, move linearly, which matches how tail
 /// probabilities respond (F = Φ(z) with z ≈ linear in θ for a Gaussian margin). Falls back to
 /// α − F where Φ⁻¹ is not finite.
-fn probit_residual(alpha: f64, p: f64) -> f64 {
-    let probit = |q: f64| -std::f64::consts::SQRT_2 * erfc_inv(2.0 * q);
+fn probit_residual(alpha: f64, probit_alpha: f64, p: f64) -> f64 {
     if p > 1e-300 && p < 1.0 - 1e-15 {
         let z = probit(p);
-        let r = normal_pdf(z) * (probit(alpha) - z);
+        let r = normal_pdf(z) * (probit_alpha - z);
         if r.is_finite() {
             return r;
         }
     }
     alpha - p
+}
+
+/// Φ⁻¹(q).
+fn probit(q: f64) -> f64 {
+    -std::f64::consts::SQRT_2 * erfc_inv(2.0 * q)
 }
 
 /// The dual Newton target λ' ≥ `floor` that maximises (α − F)ᵀΔ − ½ ΔᵀSΔ, Δ = λ' − λ, over the
@@ -98,7 +102,8 @@ fn dual_newton_target(
     for _ in 0..QP_SWEEPS {
         let mut change = 0.0f64;
         for j in (0..m).filter(|&j| free[j]) {
-            let sd: f64 = (0..m).map(|i| s[j * m + i] * delta[i]).sum();
+            let row = &s[j * m..(j + 1) * m];
+            let sd: f64 = row.iter().zip(delta.iter()).map(|(a, d)| a * d).sum();
             let d_jj = s[j * m + j] + ridge;
             let new = (delta[j] + (residual[j] - sd) / d_jj).max(floor - lambda[j]);
             change = change.max((new - delta[j]).abs() / (lambda[j] + new).abs().max(floor));
@@ -123,17 +128,19 @@ pub(super) struct StepContext<'a> {
     pub(super) alpha: &'a [f64],
     inv_diag: Vec<f64>,
     eta: Vec<f64>,
+    /// Φ⁻¹(α_j).
+    probit_alpha: Vec<f64>,
     pub(super) opts: &'a StepOptions,
 }
 
 impl<'a> StepContext<'a> {
-    /// The context of one step; `inv_diag` and `eta` are buffers (contents discarded).
+    /// The context of one step; `inv_diag`, `eta` and `probit_alpha` are buffers (contents
+    /// discarded).
     pub(super) fn new(
         sigma0: &[f64],
         alpha: &'a [f64],
         opts: &'a StepOptions,
-        mut inv_diag: Vec<f64>,
-        mut eta: Vec<f64>,
+        (mut inv_diag, mut eta, mut probit_alpha): (Vec<f64>, Vec<f64>, Vec<f64>),
     ) -> Self {
         let n = sigma0.len();
         // D = (∇²KL at the prior)⁻¹ = diag(σ⁰², ½).
@@ -152,19 +159,22 @@ impl<'a> StepContext<'a> {
                 opts.eta
             }
         }));
+        probit_alpha.clear();
+        probit_alpha.extend(alpha.iter().map(|&a| probit(a)));
         Self {
             n,
             m: alpha.len(),
             alpha,
             inv_diag,
             eta,
+            probit_alpha,
             opts,
         }
     }
 
     /// The buffers back ([`StepContext::new`]).
-    pub(super) fn into_buffers(self) -> (Vec<f64>, Vec<f64>) {
-        (self.inv_diag, self.eta)
+    pub(super) fn into_buffers(self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        (self.inv_diag, self.eta, self.probit_alpha)
     }
 
     /// Empties `memory` into a fresh L-BFGS memory (preconditioned by D when the options say
@@ -214,7 +224,7 @@ impl<'a> StepContext<'a> {
                 };
                 LOG_FORM_BELOW * (self.alpha[j].ln() - lp)
             } else {
-                probit_residual(self.alpha[j], p)
+                probit_residual(self.alpha[j], self.probit_alpha[j], p)
             };
         }
         let norms = &mut d.norms;
