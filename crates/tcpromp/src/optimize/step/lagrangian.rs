@@ -10,15 +10,13 @@
 use super::*;
 
 /// The last constraint evaluation of a [`Lagrangian`], reused when θ comes back (the evaluation
-/// does not depend on λ, so a new round starts without re-evaluating), and the scratch row of
-/// [`Lagrangian::value_and_gradient`]. Its buffers move from step to step with the
-/// [`super::StepWorkspace`].
+/// does not depend on λ, so a new round starts without re-evaluating). Its buffers move from
+/// step to step with the [`super::StepWorkspace`].
 #[derive(Default)]
 pub(super) struct Cache {
     theta: Vec<f64>,
     sigma: Vec<f64>,
     eval: Evaluation,
-    row: Vec<f64>,
     valid: bool,
     evaluations: usize,
 }
@@ -147,9 +145,8 @@ impl Objective for Lagrangian<'_> {
     fn value_and_gradient(&self, theta: &[f64], grad: &mut [f64]) -> f64 {
         let n = self.set.n_dofs();
         self.ensure(theta);
-        let mut cache = self.cache.borrow_mut();
-        let c = &mut *cache;
-        let (sigma, eval, row) = (&c.sigma, &c.eval, &mut c.row);
+        let cache = self.cache.borrow();
+        let (sigma, eval) = (&cache.sigma, &cache.eval);
         let mu = &theta[..n];
         let mut value = 0.0;
         for k in 0..n {
@@ -158,15 +155,31 @@ impl Objective for Lagrangian<'_> {
             grad[k] = gm;
             grad[n + k] = gs;
         }
-        // The scratch row starts at zero, as a fresh one did (a set without gradients leaves
-        // it untouched).
-        row.clear();
-        row.resize(2 * n, 0.0);
+        // grad −= λ_j·(row of `term_row`), the row's entries formed as `term_row` forms them
+        // (zero when the set gives no gradient), so the bits are those of the row written out.
         for (j, (&l, &a)) in self.lambda.iter().zip(self.alpha).enumerate() {
-            let (shortfall, _) = term_row(eval, j, n, a, row);
+            let (shortfall, mode) = term_mode(eval, j, a);
             value += l * shortfall;
-            for (g, r) in grad.iter_mut().zip(row.iter()) {
-                *g -= l * r;
+            let (gm, gs) = grad.split_at_mut(n);
+            if eval.grad_mu.is_empty() {
+                grad.iter_mut().for_each(|g| *g -= l * 0.0);
+                continue;
+            }
+            let (rm, rs) = match mode {
+                TermMode::Plain => (&eval.grad_mu, &eval.grad_log_sigma),
+                TermMode::Log => (&eval.log_grad_mu, &eval.log_grad_log_sigma),
+            };
+            let (rm, rs) = (&rm[j * n..(j + 1) * n], &rs[j * n..(j + 1) * n]);
+            match mode {
+                TermMode::Plain => {
+                    gm.iter_mut().zip(rm).for_each(|(g, r)| *g -= l * r);
+                    gs.iter_mut().zip(rs).for_each(|(g, r)| *g -= l * r);
+                }
+                TermMode::Log => {
+                    let f0 = LOG_FORM_BELOW;
+                    gm.iter_mut().zip(rm).for_each(|(g, r)| *g -= l * (f0 * r));
+                    gs.iter_mut().zip(rs).for_each(|(g, r)| *g -= l * (f0 * r));
+                }
             }
         }
         value
@@ -194,6 +207,36 @@ pub(super) fn term_row(
     alpha: f64,
     row: &mut [f64],
 ) -> (f64, bool) {
+    let (h, mode) = term_mode(eval, j, alpha);
+    if !eval.grad_mu.is_empty() {
+        match mode {
+            TermMode::Plain => {
+                row[..n].copy_from_slice(&eval.grad_mu[j * n..(j + 1) * n]);
+                row[n..].copy_from_slice(&eval.grad_log_sigma[j * n..(j + 1) * n]);
+            }
+            TermMode::Log => {
+                let f0 = LOG_FORM_BELOW;
+                for k in 0..n {
+                    row[k] = f0 * eval.log_grad_mu[j * n + k];
+                    row[n + k] = f0 * eval.log_grad_log_sigma[j * n + k];
+                }
+            }
+        }
+    }
+    (h, mode == TermMode::Log)
+}
+
+/// Which form constraint j's term takes ([`term_row`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum TermMode {
+    /// α_j − F_j, row ∇F_j.
+    Plain,
+    /// The log form, row F₀·∇ln F_j.
+    Log,
+}
+
+/// The term h_j of [`term_row`] and its form, without the row.
+fn term_mode(eval: &Evaluation, j: usize, alpha: f64) -> (f64, TermMode) {
     let p = eval.probabilities[j];
     let has_log = !eval.log_probabilities.is_empty();
     let has_log_grad = !eval.log_grad_mu.is_empty();
@@ -205,20 +248,10 @@ pub(super) fn term_row(
     // Only sets that provide the log form with its own gradient use it (the task-space and the
     // robot's sets): ∇F/F alone cannot rescue an underflowed step (∇F underflows with F).
     if p >= LOG_FORM_BELOW || !lp.is_finite() || !has_log_grad {
-        if !eval.grad_mu.is_empty() {
-            row[..n].copy_from_slice(&eval.grad_mu[j * n..(j + 1) * n]);
-            row[n..].copy_from_slice(&eval.grad_log_sigma[j * n..(j + 1) * n]);
-        }
-        return (alpha - p, false);
+        return (alpha - p, TermMode::Plain);
     }
     let f0 = LOG_FORM_BELOW;
-    if !eval.grad_mu.is_empty() {
-        for k in 0..n {
-            row[k] = f0 * eval.log_grad_mu[j * n + k];
-            row[n + k] = f0 * eval.log_grad_log_sigma[j * n + k];
-        }
-    }
-    (alpha - f0 - f0 * (lp - f0.ln()), true)
+    (alpha - f0 - f0 * (lp - f0.ln()), TermMode::Log)
 }
 
 /// Probabilities F_j at (μ, σ), without gradients.
