@@ -10,9 +10,10 @@
 use super::*;
 
 /// The last constraint evaluation of a [`Lagrangian`], reused when θ comes back (the evaluation
-/// does not depend on λ, so a new round starts without re-evaluating).
+/// does not depend on λ, so a new round starts without re-evaluating). Its buffers move from
+/// step to step with the [`super::StepWorkspace`].
 #[derive(Default)]
-struct Cache {
+pub(super) struct Cache {
     theta: Vec<f64>,
     sigma: Vec<f64>,
     eval: Evaluation,
@@ -42,18 +43,48 @@ impl<'a> Lagrangian<'a> {
         alpha: &'a [f64],
         lambda: &[f64],
     ) -> Self {
+        Self::in_parts(set, mu0, sigma0, alpha, lambda.to_vec(), Cache::default())
+    }
+
+    /// [`Lagrangian::new`] on the buffers `lambda` (the multipliers, moved in) and `cache` (its
+    /// contents are discarded, its allocations reused).
+    pub(super) fn in_parts(
+        set: &'a dyn ConstraintSet,
+        mu0: &'a [f64],
+        sigma0: &'a [f64],
+        alpha: &'a [f64],
+        lambda: Vec<f64>,
+        mut cache: Cache,
+    ) -> Self {
         assert_eq!(mu0.len(), set.n_dofs());
         assert_eq!(sigma0.len(), set.n_dofs());
         assert_eq!(alpha.len(), set.n_constraints());
         assert_eq!(lambda.len(), set.n_constraints());
+        cache.valid = false;
+        cache.evaluations = 0;
         Self {
             set,
             mu0,
             sigma0,
             alpha,
-            lambda: lambda.to_vec(),
-            cache: RefCell::new(Cache::default()),
+            lambda,
+            cache: RefCell::new(cache),
         }
+    }
+
+    /// The buffers back ([`Lagrangian::in_parts`]).
+    pub(super) fn into_parts(self) -> (Vec<f64>, Cache) {
+        (self.lambda, self.cache.into_inner())
+    }
+
+    /// Sets every multiplier to `value` (the cached constraint evaluation stays valid).
+    pub(super) fn fill_lambda(&mut self, value: f64) {
+        self.lambda.iter_mut().for_each(|l| *l = value);
+    }
+
+    /// The multipliers, to change in place (the cached constraint evaluation stays valid).
+    pub(super) fn lambda_mut(&mut self) -> &mut [f64] {
+        &mut self.lambda
     }
 
     /// Σ_k KL of θ to the prior.
@@ -124,12 +155,31 @@ impl Objective for Lagrangian<'_> {
             grad[k] = gm;
             grad[n + k] = gs;
         }
-        let mut row = vec![0.0; 2 * n];
+        // grad −= λ_j·(row of `term_row`), the row's entries formed as `term_row` forms them
+        // (zero when the set gives no gradient), so the bits are those of the row written out.
         for (j, (&l, &a)) in self.lambda.iter().zip(self.alpha).enumerate() {
-            let (shortfall, _) = term_row(eval, j, n, a, &mut row);
+            let (shortfall, mode) = term_mode(eval, j, a);
             value += l * shortfall;
-            for (g, r) in grad.iter_mut().zip(&row) {
-                *g -= l * r;
+            let (gm, gs) = grad.split_at_mut(n);
+            if eval.grad_mu.is_empty() {
+                grad.iter_mut().for_each(|g| *g -= l * 0.0);
+                continue;
+            }
+            let (rm, rs) = match mode {
+                TermMode::Plain => (&eval.grad_mu, &eval.grad_log_sigma),
+                TermMode::Log => (&eval.log_grad_mu, &eval.log_grad_log_sigma),
+            };
+            let (rm, rs) = (&rm[j * n..(j + 1) * n], &rs[j * n..(j + 1) * n]);
+            match mode {
+                TermMode::Plain => {
+                    gm.iter_mut().zip(rm).for_each(|(g, r)| *g -= l * r);
+                    gs.iter_mut().zip(rs).for_each(|(g, r)| *g -= l * r);
+                }
+                TermMode::Log => {
+                    let f0 = LOG_FORM_BELOW;
+                    gm.iter_mut().zip(rm).for_each(|(g, r)| *g -= l * (f0 * r));
+                    gs.iter_mut().zip(rs).for_each(|(g, r)| *g -= l * (f0 * r));
+                }
             }
         }
         value
@@ -157,6 +207,36 @@ pub(super) fn term_row(
     alpha: f64,
     row: &mut [f64],
 ) -> (f64, bool) {
+    let (h, mode) = term_mode(eval, j, alpha);
+    if !eval.grad_mu.is_empty() {
+        match mode {
+            TermMode::Plain => {
+                row[..n].copy_from_slice(&eval.grad_mu[j * n..(j + 1) * n]);
+                row[n..].copy_from_slice(&eval.grad_log_sigma[j * n..(j + 1) * n]);
+            }
+            TermMode::Log => {
+                let f0 = LOG_FORM_BELOW;
+                for k in 0..n {
+                    row[k] = f0 * eval.log_grad_mu[j * n + k];
+                    row[n + k] = f0 * eval.log_grad_log_sigma[j * n + k];
+                }
+            }
+        }
+    }
+    (h, mode == TermMode::Log)
+}
+
+/// Which form constraint j's term takes ([`term_row`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum TermMode {
+    /// α_j − F_j, row ∇F_j.
+    Plain,
+    /// The log form, row F₀·∇ln F_j.
+    Log,
+}
+
+/// The term h_j of [`term_row`] and its form, without the row.
+fn term_mode(eval: &Evaluation, j: usize, alpha: f64) -> (f64, TermMode) {
     let p = eval.probabilities[j];
     let has_log = !eval.log_probabilities.is_empty();
     let has_log_grad = !eval.log_grad_mu.is_empty();
@@ -168,20 +248,10 @@ pub(super) fn term_row(
     // Only sets that provide the log form with its own gradient use it (the task-space and the
     // robot's sets): ∇F/F alone cannot rescue an underflowed step (∇F underflows with F).
     if p >= LOG_FORM_BELOW || !lp.is_finite() || !has_log_grad {
-        if !eval.grad_mu.is_empty() {
-            row[..n].copy_from_slice(&eval.grad_mu[j * n..(j + 1) * n]);
-            row[n..].copy_from_slice(&eval.grad_log_sigma[j * n..(j + 1) * n]);
-        }
-        return (alpha - p, false);
+        return (alpha - p, TermMode::Plain);
     }
     let f0 = LOG_FORM_BELOW;
-    if !eval.grad_mu.is_empty() {
-        for k in 0..n {
-            row[k] = f0 * eval.log_grad_mu[j * n + k];
-            row[n + k] = f0 * eval.log_grad_log_sigma[j * n + k];
-        }
-    }
-    (alpha - f0 - f0 * (lp - f0.ln()), true)
+    (alpha - f0 - f0 * (lp - f0.ln()), TermMode::Log)
 }
 
 /// Probabilities F_j at (μ, σ), without gradients.
