@@ -4,7 +4,10 @@
 //! means. The problems are those of `experiment table4` (full build, same seeds).
 //! `cargo run --release -p tcpromp-experiments --example table4_ours -- [n_conf] [first_conf] [seed] [scenario|all] [refit_max_iters] [refit_grad_tol]`
 //!
-//! Environment switches: `OMEGA=w` (the passes' over-relaxation ω), `LINE_SEARCH_EVALS=n`
+//! Environment switches: `OMEGA=w` (the passes' over-relaxation ω), `OMEGA_FIRST=w` (the first
+//! pass's), `SECANT=0|1` (the passes' secant targets), `OMEGA_MAX=w` (the secant ω's bound), `ABOVE_WEIGHT=w`
+//! (the refit's weight of a variance above its target), `ABOVE_CHANGED_ONLY=0|1`
+//! (that weight at the changed steps only), `LINE_SEARCH_EVALS=n`
 //! (the robot path's line-search budget; 80 is the task-space default), `MAX_EVALS=n` (each
 //! step's evaluation budget), `GRAD_TOL=g` (the robot path's inner gradient tolerance),
 //! `BUDGET_LOOKAHEAD=0|1` (the robot path's budget lookahead), `NO_HARM=0|1`, `ESCALATIONS=n`, `FRESH_START=0|1` (the rules for a step left short,
@@ -32,6 +35,18 @@ fn main() {
     // Experiment switches: OMEGA (the passes' over-relaxation), COVARIANCE_FIT (block|conditioning).
     if let Some(w) = std::env::var("OMEGA").ok().and_then(|s| s.parse().ok()) {
         opts.redetect.overrelaxation = w;
+    }
+    if let Some(w) = std::env::var("OMEGA_FIRST")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        opts.redetect.first_overrelaxation = w;
+    }
+    if let Ok(v) = std::env::var("SECANT") {
+        opts.redetect.secant = v == "1";
+    }
+    if let Some(w) = std::env::var("OMEGA_MAX").ok().and_then(|s| s.parse().ok()) {
+        opts.redetect.max_overrelaxation = w;
     }
     if let Some(n) = std::env::var("MAX_EVALS").ok().and_then(|s| s.parse().ok()) {
         opts.robot_max_evaluations = n;
@@ -75,6 +90,15 @@ fn main() {
             refit_opts.covariance = tcpromp::optimize::refit::CovarianceFit::Stationary
         }
         _ => {}
+    }
+    if let Some(w) = std::env::var("ABOVE_WEIGHT")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        refit_opts.above_weight = w;
+    }
+    if let Ok(v) = std::env::var("ABOVE_CHANGED_ONLY") {
+        refit_opts.above_changed_only = v == "1";
     }
     if let Some(it) = args.get(5).and_then(|s| s.parse().ok()) {
         refit_opts.lbfgs.max_iters = it;

@@ -270,3 +270,52 @@ fn refit_keeps_the_range_optimisation_1_kept_on_a_robot_segment() {
         "range kept {before} before, {after} after"
     );
 }
+
+#[test]
+fn a_weight_on_variances_above_their_targets_reaches_a_changed_step_closer_and_stays_positive_definite()
+ {
+    // The rank-3 prior of the test above; one step's σ asked to halve, the others kept.
+    let (n_steps, n_basis) = (30, 35);
+    let b = basis(n_steps, n_basis);
+    let u = DMatrix::from_fn(2 * n_basis, 3, |i, j| {
+        ((i * 7 + j * 13) as f64 * 0.21).sin() * 0.1
+    });
+    let cov0 = &u * u.transpose() + DMatrix::identity(2 * n_basis, 2 * n_basis) * 1e-8;
+    let w0 = DVector::zeros(2 * n_basis);
+    let noise = [1e-8, 1e-8];
+    let prior = marginals_of(&b, &w0, &cov0, &noise);
+    let mut targets = prior.clone();
+    let changed = 14;
+    for k in 0..2 {
+        targets.sigma[(changed, k)] *= 0.5;
+    }
+    let problem = RefitProblem {
+        basis: &b,
+        w_mean0: &w0,
+        w_cov0: &cov0,
+        noise_var: &noise,
+        targets: &targets,
+    };
+    let fit = |w: f64| {
+        let opts = RefitOptions {
+            above_weight: w,
+            ..RefitOptions::default()
+        };
+        let r = refit(&problem, &opts).unwrap();
+        let m = marginals_of(&b, &r.w_mean, &r.w_cov, &noise);
+        // Positive definite by construction: the factor's diagonal is positive, Σ_w* = M Mᵀ.
+        let f = &r.w_cov_factor;
+        assert!((0..f.nrows()).all(|i| f[(i, i)] > 0.0), "w₊ = {w}");
+        assert!(((f * f.transpose()) - &r.w_cov).amax() <= 1e-12 * r.w_cov.amax());
+        assert!(r.w_cov.clone().cholesky().is_some(), "w₊ = {w}");
+        // Log-σ distance to the changed step's target, summed over the dofs.
+        (0..2)
+            .map(|k| (m.sigma[(changed, k)] / targets.sigma[(changed, k)]).ln())
+            .sum::<f64>()
+    };
+    let sym = fit(1.0);
+    let weighted = fit(4.0);
+    // Both fall short (above the target), the weighted fit by less.
+    assert!(sym > 0.0 && weighted > 0.0, "{sym} {weighted}");
+    assert!(weighted < 0.8 * sym, "symmetric {sym}, w₊ = 4: {weighted}");
+}

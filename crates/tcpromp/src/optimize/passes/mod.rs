@@ -29,12 +29,24 @@
 //! | (μ_t^p, σ_t^p) | `initial` | the marginals a pass starts from (pass 1: the prior's) |
 //! | (μ_t*, σ_t*) | `StepReport::{mu, sigma}` | a step's optimum in that pass |
 //! | ω | [`PassOptions::overrelaxation`] | the refit target of a later pass's step: μ^p + ω(μ* − μ^p), σ^p (σ*/σ^p)^ω |
+//! | ρ, T, A | `Asked::secant` | a step's measured reach, asked and achieved change ([`PassOptions::secant`]) |
 //! | slack | [`redetect_slack`] | the allowance of the later passes' detection |
 //! | k | `LeftShort::count` | passes in a row a step ended `Infeasible`; its budget is 2^min(k, escalations) times the step's |
 //!
 //! Why ω > 1: the refit reaches only about half of one step's change (its neighbours keep their
 //! marginals and the fit is tied to the prior), so with ω = 1 the passes close the remaining
 //! shortfall geometrically (6–60 passes on `problems/`); ω = 2 needs 2–11.
+//!
+//! Secant targets ([`PassOptions::secant`], off by default): instead of the fixed ω, a step
+//! that was a refit target in the previous pass gets ω = 1/ρ from the reach ρ = Σ A T / Σ T²
+//! that refit achieved at it (T the asked change per dof, A the achieved one; means and log σ
+//! each their own ρ), bounded to [1, [`PassOptions::max_overrelaxation`]]. On Table 4 (32
+//! problems, seed 7) 5.75 passes instead of 6.91 at 0.001 less range kept with the symmetric
+//! refit, but with the refit weighting variances above their targets
+//! ([`super::refit::RefitOptions::above_weight`] 2 or 4) it added passes (4.19 → 4.50,
+//! 3.06 → 3.81; not measured at the default 1.5; a guess at why: the means' measured reach is
+//! 1, so their targets lose the fixed ω's overshoot), so it stays an option (BENCHMARKS.md,
+//! session 10 `t4pass`).
 
 use super::refit::RefitResult;
 use super::{Algorithm1Options, Marginals, StepReport, optimize_step, step};
@@ -72,8 +84,32 @@ pub const STALL_SHARE: f64 = 0.5;
 pub struct PassOptions {
     /// Further passes after the first (0: the paper's single pass).
     pub rounds: usize,
-    /// ω of the later passes' refit targets (module header); 1 in the paper's reading.
+    /// ω of the later passes' refit targets (module header); 1 in the paper's reading. With
+    /// [`PassOptions::secant`] the ω of a step that has no measured reach.
     pub overrelaxation: f64,
+    /// ω of the first pass's refit targets; 1 (the default) is the paper's reading.
+    #[serde(default = "one")]
+    pub first_overrelaxation: f64,
+    /// Secant targets (module header, "Secant targets"): a step that was a refit target in the
+    /// previous pass gets ω = 1/ρ from the reach ρ that refit was measured to achieve at it,
+    /// within [1, [`PassOptions::max_overrelaxation`]]; off: the fixed ω of every later pass.
+    #[serde(default)]
+    pub secant: bool,
+    /// Upper bound of a secant ω (a step whose refit barely moved is not extrapolated without
+    /// bound).
+    #[serde(default = "default_max_overrelaxation")]
+    pub max_overrelaxation: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// [`PassOptions::max_overrelaxation`]'s default.
+pub const DEFAULT_MAX_OVERRELAXATION: f64 = 4.0;
+
+fn default_max_overrelaxation() -> f64 {
+    DEFAULT_MAX_OVERRELAXATION
 }
 
 impl Default for PassOptions {
@@ -82,6 +118,9 @@ impl Default for PassOptions {
         Self {
             rounds: DEFAULT_REDETECT_ROUNDS,
             overrelaxation: 2.0,
+            first_overrelaxation: 1.0,
+            secant: false,
+            max_overrelaxation: DEFAULT_MAX_OVERRELAXATION,
         }
     }
 }
@@ -92,6 +131,9 @@ impl PassOptions {
         Self {
             rounds: 0,
             overrelaxation: 1.0,
+            first_overrelaxation: 1.0,
+            secant: false,
+            max_overrelaxation: DEFAULT_MAX_OVERRELAXATION,
         }
     }
 }
@@ -241,6 +283,8 @@ pub fn run_passes<P: PassProblem>(
         &initial,
     );
     let (mut time_optimization1_s, mut time_refit_s, mut time_detection_s) = (0.0, 0.0, 0.0);
+    // What each step's last refit target asked for (the secant targets' memory).
+    let mut asked = Asked::new(n_steps);
     let t0 = std::time::Instant::now();
     problem.begin_pass(&initial);
     let mut todo: Vec<usize> = detect(problem, &initial, n_steps, tol);
@@ -265,23 +309,15 @@ pub fn run_passes<P: PassProblem>(
         let infeasible_again =
             problem.stop_on_repeated_infeasible() && stalled(&prev_infeasible, &infeasible);
         prev_infeasible = infeasible;
-        let mut targets = initial.clone();
-        let w = if per_pass.len() > 1 {
-            passes.overrelaxation
-        } else {
-            1.0
-        };
-        for r in &new {
-            for k in 0..initial.n_dofs() {
-                let (m0, s0) = (initial.mu[(r.step, k)], initial.sigma[(r.step, k)]);
-                targets.mu[(r.step, k)] = m0 + w * (r.mu[k] - m0);
-                targets.sigma[(r.step, k)] = s0 * (w * (r.sigma[k] / s0).ln()).exp();
-            }
-        }
+        let mut targets = refit_targets(&initial, &new, passes, per_pass.len(), &asked);
         left.end_pass(&mut targets, &initial, &new);
         if first_pass_marginals.is_none() {
-            first_pass_marginals = Some(targets.clone());
+            // The paper's single pass: the optimised marginals themselves (ω = 1).
+            let mut paper = refit_targets(&initial, &new, &PassOptions::single(), 1, &asked);
+            left.end_pass(&mut paper, &initial, &new);
+            first_pass_marginals = Some(paper);
         }
+        asked.record(&initial, &targets, &new, per_pass.len());
         reports.extend(new);
         time_optimization1_s += t0.elapsed().as_secs_f64();
         let t0 = std::time::Instant::now();
@@ -357,4 +393,117 @@ fn detect<P: PassProblem>(problem: &P, m: &Marginals, n_steps: usize, tol: f64) 
             violating(set, alpha, m, t, tol)
         })
         .collect()
+}
+
+/// Below this Σ_k T_k² (T the log-σ or mean change a step's target asked for) a step's
+/// measured reach is no information; its ω is the fixed one.
+const MIN_ASKED_SQ: f64 = 1e-16;
+
+/// What one step's last refit target asked for: the pass, the marginals it started from and
+/// the changes the target asked (mean, log σ; per dof).
+struct StepAsk {
+    pass: usize,
+    mu0: Vec<f64>,
+    log_sigma0: Vec<f64>,
+    d_mu: Vec<f64>,
+    d_log_sigma: Vec<f64>,
+}
+
+/// Every step's last refit target ([`PassOptions::secant`]).
+struct Asked(Vec<Option<StepAsk>>);
+
+impl Asked {
+    fn new(n_steps: usize) -> Self {
+        Self((0..n_steps).map(|_| None).collect())
+    }
+
+    /// Records the targets of pass `pass` at the steps optimised in it.
+    fn record(
+        &mut self,
+        initial: &Marginals,
+        targets: &Marginals,
+        new: &[StepReport],
+        pass: usize,
+    ) {
+        for r in new {
+            let t = r.step;
+            let n = initial.n_dofs();
+            self.0[t] = Some(StepAsk {
+                pass,
+                mu0: (0..n).map(|k| initial.mu[(t, k)]).collect(),
+                log_sigma0: (0..n).map(|k| initial.sigma[(t, k)].ln()).collect(),
+                d_mu: (0..n)
+                    .map(|k| targets.mu[(t, k)] - initial.mu[(t, k)])
+                    .collect(),
+                d_log_sigma: (0..n)
+                    .map(|k| (targets.sigma[(t, k)] / initial.sigma[(t, k)]).ln())
+                    .collect(),
+            });
+        }
+    }
+
+    /// The secant ω of step `t` in pass `pass` (mean, log σ) from the reach its last refit,
+    /// that of the previous pass, achieved by `now` (that refit's marginals): ρ = Σ A T / Σ T²
+    /// over the dofs (T the asked change, A the achieved one), ω = 1/ρ within [1, ω_max];
+    /// `None` for a quantity without a measurement (no target in the previous pass, nothing
+    /// asked, a reach ≤ 0 or not finite).
+    fn secant(
+        &self,
+        t: usize,
+        now: &Marginals,
+        pass: usize,
+        max: f64,
+    ) -> (Option<f64>, Option<f64>) {
+        let Some(a) = self.0[t].as_ref().filter(|a| a.pass + 1 == pass) else {
+            return (None, None);
+        };
+        let omega = |asked: &[f64], achieved: &dyn Fn(usize) -> f64| {
+            let (mut at, mut tt) = (0.0, 0.0);
+            for (k, d) in asked.iter().enumerate() {
+                at += achieved(k) * d;
+                tt += d * d;
+            }
+            let rho = at / tt;
+            (tt > MIN_ASKED_SQ && rho.is_finite() && rho > 0.0).then(|| (1.0 / rho).clamp(1.0, max))
+        };
+        (
+            omega(&a.d_mu, &|k| now.mu[(t, k)] - a.mu0[k]),
+            omega(&a.d_log_sigma, &|k| {
+                now.sigma[(t, k)].ln() - a.log_sigma0[k]
+            }),
+        )
+    }
+}
+
+/// The refit targets of pass `pass` (1-based): `initial` with each optimised step's marginals
+/// over-relaxed, μ^p + ω(μ* − μ^p) and σ^p (σ*/σ^p)^ω; ω is
+/// [`PassOptions::first_overrelaxation`] in the first pass, [`PassOptions::overrelaxation`] in
+/// the later ones, or with [`PassOptions::secant`] the step's secant ω where it has one.
+fn refit_targets(
+    initial: &Marginals,
+    new: &[StepReport],
+    passes: &PassOptions,
+    pass: usize,
+    asked: &Asked,
+) -> Marginals {
+    let mut targets = initial.clone();
+    let fixed = if pass > 1 {
+        passes.overrelaxation
+    } else {
+        passes.first_overrelaxation
+    };
+    for r in new {
+        let (w_mu, w_sigma) = if passes.secant && pass > 1 {
+            let (m, s) = asked.secant(r.step, initial, pass, passes.max_overrelaxation);
+            (m.unwrap_or(fixed), s.unwrap_or(fixed))
+        } else {
+            (fixed, fixed)
+        };
+        for k in 0..initial.n_dofs() {
+            let (m0, s0) = (initial.mu[(r.step, k)], initial.sigma[(r.step, k)]);
+            targets.mu[(r.step, k)] = m0 + w_mu * (r.mu[k] - m0);
+            targets.sigma[(r.step, k)] = s0 * (w_sigma * (r.sigma[k] / s0).ln()).exp();
+        }
+    }
+    targets
 }

@@ -88,6 +88,22 @@ fn run_toy_with(
     reach: f64,
     bound: f64,
 ) -> PassesOutcome<Marginals> {
+    run_toy_passes(
+        rules,
+        max_evaluations,
+        reach,
+        bound,
+        &PassOptions::default(),
+    )
+}
+
+fn run_toy_passes(
+    rules: LeftShortOptions,
+    max_evaluations: usize,
+    reach: f64,
+    bound: f64,
+    passes: &PassOptions,
+) -> PassesOutcome<Marginals> {
     let prior = Marginals::new(
         DMatrix::from_element(1, 1, 0.0),
         DMatrix::from_element(1, 1, 1.0),
@@ -101,14 +117,42 @@ fn run_toy_with(
     let mut opts = Algorithm1Options::default();
     opts.step.max_evaluations = max_evaluations;
     opts.robot_left_short = rules;
-    run_passes(
-        &mut toy,
-        prior.clone(),
-        prior,
-        &opts,
-        &PassOptions::default(),
-    )
-    .unwrap()
+    run_passes(&mut toy, prior.clone(), prior, &opts, passes).unwrap()
+}
+
+#[test]
+fn secant_targets_extrapolate_by_the_measured_reach() {
+    // A refit that reaches 0.3 of every change: the fixed ω = 2 closes 0.6 of the remaining
+    // shortfall per pass; the secant measures ρ = 0.3 in pass 1 and asks 1/0.3 times the
+    // change in pass 2, which the refit then reaches.
+    let fixed = PassOptions::default();
+    let secant = PassOptions {
+        secant: true,
+        ..fixed
+    };
+    let f = run_toy_passes(LeftShortOptions::off(), 200, 0.3, -2.0, &fixed);
+    let s = run_toy_passes(LeftShortOptions::off(), 200, 0.3, -2.0, &secant);
+    for r in [&f, &s] {
+        assert_eq!(r.stop, PassStop::NoViolation, "{:?}", r.steps_per_pass);
+        let (mu, sigma) = (r.model.mu[(0, 0)], r.model.sigma[(0, 0)]);
+        assert!(normal_cdf((-2.0 - mu) / sigma) >= 0.95 - redetect_slack(1e-4, 0.95));
+    }
+    assert_eq!(s.steps_per_pass.len(), 2, "{:?}", s.steps_per_pass);
+    assert!(f.steps_per_pass.len() > 2, "{:?}", f.steps_per_pass);
+    // The paper's single-pass targets are the optimised marginals whatever the first ω.
+    let first2 = PassOptions {
+        first_overrelaxation: 2.0,
+        ..fixed
+    };
+    let o = run_toy_passes(LeftShortOptions::off(), 200, 0.3, -2.0, &first2);
+    assert!((o.first_pass_marginals.mu[(0, 0)] - f.first_pass_marginals.mu[(0, 0)]).abs() < 1e-12);
+    // A bound on ω: with ω_max = 2 the secant is the fixed ω here (ρ = 0.6 at ω = 2).
+    let capped = PassOptions {
+        max_overrelaxation: 2.0,
+        ..secant
+    };
+    let c = run_toy_passes(LeftShortOptions::off(), 200, 0.3, -2.0, &capped);
+    assert_eq!(c.steps_per_pass, f.steps_per_pass);
 }
 
 #[test]

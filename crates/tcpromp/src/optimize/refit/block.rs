@@ -7,6 +7,7 @@
 //! | C | packed `x` | log-diagonal and strict lower triangle, C = I at the prior |
 //! | B = Ψ L | `BlockFit::b` | whitened basis of the dof |
 //! | r_t | residual | ½ ln((\|Cᵀ b_t\|² + σ_n²) / τ_t) |
+//! | w₊ | `above_weight` | weight of r_t² where r_t > 0 (1 where r_t ≤ 0) |
 //! | L Lᵀ = A Aᵀ | [`lower_factor`] | lower-triangular factor from a QR of Aᵀ |
 
 use super::*;
@@ -62,7 +63,8 @@ pub fn pack_cholesky_gradient(g_l: &DMatrix<f64>, l: &DMatrix<f64>, out: &mut [f
 }
 
 /// One dof's covariance block fit over the packed lower-triangular factor C (log-diagonal):
-/// Σ_kk = L C Cᵀ Lᵀ, C = I at the prior. f(C) = ½ Σ_t r_t² + β KL(N(0, Σ_kk) ‖ N(0, Σ_kk⁰)) with
+/// Σ_kk = L C Cᵀ Lᵀ, C = I at the prior. f(C) = ½ Σ_t w_t r_t² + β KL(N(0, Σ_kk) ‖ N(0, Σ_kk⁰))
+/// (w_t = w₊ where r_t > 0, else 1) with
 /// r_t = ½ ln((|Cᵀ b_t|² + σ_n²) / τ_t) (b_t row t of B = Ψ L, τ_t the target variance) and
 /// KL = ½ [|C|²_F − K − 2 Σ ln C_ii].
 struct BlockFit {
@@ -74,6 +76,8 @@ struct BlockFit {
     target: DVector<f64>,
     /// β.
     kl_weight: f64,
+    /// w₊ per step: the weight of a residual whose variance is above its target (r_t > 0).
+    above_weight: Vec<f64>,
 }
 
 impl BlockFit {
@@ -125,10 +129,11 @@ impl Objective for BlockFit {
             }
         }
         let mut value = 0.0;
-        for (st, tau) in s.iter_mut().zip(self.target.iter()) {
+        for ((st, tau), wa) in s.iter_mut().zip(self.target.iter()).zip(&self.above_weight) {
             let r = 0.5 * (*st / tau).ln();
-            value += 0.5 * r * r;
-            *st = r / *st;
+            let w = if r > 0.0 { *wa } else { 1.0 };
+            value += 0.5 * w * r * r;
+            *st = w * r / *st;
         }
         // ∂(½ Σ r_t²)/∂C = Bᵀ diag(r/s) V, lower triangle; then the KL term.
         let beta = self.kl_weight;
@@ -322,6 +327,31 @@ pub(super) fn raised_targets(
     (target, raised)
 }
 
+/// A step's target counts as changed ([`RefitOptions::above_changed_only`]) when
+/// |ln(τ_t / v_t⁰)| is above this (v_t⁰ the prior block's variance at t; the unchanged steps'
+/// targets are the prior's marginals, equal to rounding).
+pub(super) const CHANGED_TOL: f64 = 1e-9;
+
+/// w₊ per step ([`RefitOptions::above_weight`]): at every step, or with
+/// [`RefitOptions::above_changed_only`] at the changed steps only (1 elsewhere).
+pub(super) fn above_weights(
+    b: &DMatrix<f64>,
+    noise: f64,
+    target: &DVector<f64>,
+    opts: &RefitOptions,
+) -> Vec<f64> {
+    (0..target.len())
+        .map(|t| {
+            let changed = ((b.row(t).norm_squared() + noise) / target[t]).ln().abs() > CHANGED_TOL;
+            if changed || !opts.above_changed_only {
+                opts.above_weight
+            } else {
+                1.0
+            }
+        })
+        .collect()
+}
+
 /// The block objective ½ Σ_t r_t² + β KL (whatever fit made C) at the lower-triangular factor
 /// `c` with a positive diagonal.
 pub(super) fn block_objective(
@@ -335,8 +365,9 @@ pub(super) fn block_objective(
     let fit = BlockFit {
         b: b.clone(),
         noise,
-        target,
         kl_weight: opts.kl_weight,
+        above_weight: above_weights(b, noise, &target, opts),
+        target,
     };
     let x = pack_cholesky(c);
     let mut g = vec![0.0; x.len()];
@@ -357,8 +388,9 @@ fn lbfgs_factor(block: Block, opts: &RefitOptions) -> Factor {
     let fit = BlockFit {
         b: b.clone(),
         noise,
-        target,
         kl_weight: opts.kl_weight,
+        above_weight: above_weights(b, noise, &target, opts),
+        target,
     };
     let x0 = pack_cholesky(&DMatrix::identity(n, n));
     let res = lbfgs::minimize(&fit, &x0, &opts.lbfgs);
@@ -435,10 +467,19 @@ mod tests {
             noise: 1e-4,
             target: DVector::from_fn(6, |t, _| 0.01 + 0.002 * t as f64),
             kl_weight: 0.3,
+            // w₊ of 1 (the symmetric fit) at some steps, of 4 and 0.5 at others.
+            above_weight: vec![1.0, 4.0, 1.0, 4.0, 0.5, 4.0],
         };
         let x: Vec<f64> = (0..fit.dim())
             .map(|i| 0.1 * ((i * 7 % 11) as f64 - 5.0))
             .collect();
+        // Targets that put the residuals at x on both sides (so both branches of w₊ are
+        // checked): 1.5 and 0.6 times the fitted variance.
+        let mut c = DMatrix::zeros(5, 5);
+        unpack_cholesky(&x, 5, &mut c);
+        let v = (&fit.b * &c).map(|e| e * e).column_sum();
+        let mut fit = fit;
+        fit.target = DVector::from_fn(6, |t, _| (v[t] + fit.noise) * [1.5, 0.6][t % 2]);
         let mut g = vec![0.0; x.len()];
         fit.value_and_gradient(&x, &mut g);
         let h = 1e-6;

@@ -10,9 +10,16 @@
 //! σ_{t,k}² = ψ_tᵀ Σ_kk ψ_t + σ_n,k². Each block is fitted on its own (the dofs in parallel):
 //! Σ_kk = L_k C_k C_kᵀ L_kᵀ with L_k the Cholesky factor of the prior block and C_k lower
 //! triangular (log-diagonal; C_k = I is the prior, so every parameter starts at scale 1),
-//! minimising ½ Σ_t r_t² + β KL(N(0, Σ_kk) ‖ N(0, Σ_kk⁰)) by L-BFGS, with log-σ residuals
+//! minimising ½ Σ_t w_t r_t² + β KL(N(0, Σ_kk) ‖ N(0, Σ_kk⁰)) by L-BFGS, with log-σ residuals
 //! r_t = ½ ln((ψ_tᵀ Σ_kk ψ_t + σ_n²) / σ_t*²) — relative, so the 10⁻¹⁰…10⁻³ rad² spread of the
-//! targets does not condition the fit — and KL = ½ [|C_k|²_F − K − 2 Σ ln C_k,ii].
+//! targets does not condition the fit — and KL = ½ [|C_k|²_F − K − 2 Σ ln C_k,ii]. The weight
+//! w_t is w₊ = [`RefitOptions::above_weight`] where the fitted variance is above its target
+//! (r_t > 0) and 1 below (C¹ at r_t = 0): a variance below its target is safe for the chance
+//! constraints and costs range, one above leaves an optimised step short or pushes an
+//! unchanged one towards its constraints and into the next pass. w₊ = 1.5 (the default; the
+//! task-space problems keep 1) cut Table 4's passes from 7.02 to 5.08 per problem at 0.003–0.006
+//! less range kept per scenario ([`DEFAULT_ABOVE_WEIGHT`]); weighting the changed steps only
+//! ([`RefitOptions::above_changed_only`]) loses the same range for fewer saved passes.
 //! Why a compromise and not an exact fit: with N demonstrations a prior block has rank N − 1
 //! plus the ε I floor; 30 independently changed variances are reachable only by inflating
 //! variance along directions no demonstration moved in (measured on the robot segment problem:
@@ -52,6 +59,7 @@
 //! | B_k = Ψ L_k | `b` | whitened basis of dof k |
 //! | C_k | `c` | fitted lower-triangular factor in the prior block's coordinates |
 //! | β | `kl_weight` | weight of the KL term of the block fit |
+//! | w₊ | `above_weight` | weight of a residual whose variance is above its target |
 //! | A_k | `lc` = L_k C_k | block map A_k = L_k C_k L_k⁻¹ carrying Σ_w⁰ to Σ_w* |
 //! | L⁰, M = A L⁰ | `l0`, `m` | Cholesky factor of Σ_w⁰; Σ_w* = M Mᵀ |
 //! | σ_n² | `noise_var` | observation-noise variance per dof, added to every marginal |
@@ -141,6 +149,18 @@ pub struct RefitOptions {
     /// and the narrow (constrained) steps near their targets.
     #[serde(default)]
     pub mean_prior_weight: f64,
+    /// w₊ of the block fit (module header, "Covariance"): the weight of a squared log-σ residual
+    /// whose fitted variance is above its target, 1 for one below. A variance below its target
+    /// is safe for the chance constraints (it costs range), one above is not: at a changed step
+    /// it leaves the optimised step short, at an unchanged one it can push the step out of its
+    /// constraints and into the next pass. 1: the symmetric fit. [`CovarianceFit::Stationary`]
+    /// solves the symmetric fit whatever this is.
+    #[serde(default = "default_above_weight")]
+    pub above_weight: f64,
+    /// w₊ at the changed steps only (targets that differ from the prior's marginals), the
+    /// unchanged ones symmetric.
+    #[serde(default)]
+    pub above_changed_only: bool,
     /// Bound on the Newton iterations of [`CovarianceFit::Stationary`] (each one a K × K and a
     /// T × T factorisation plus a line search).
     #[serde(default = "default_newton_max_iters")]
@@ -149,6 +169,18 @@ pub struct RefitOptions {
 
 /// [`RefitOptions::newton_max_iters`]'s default.
 pub const DEFAULT_NEWTON_MAX_ITERS: usize = 50;
+
+/// [`RefitOptions::above_weight`]'s default (the robot path's; the task-space problems'
+/// `task_space_refit` keeps the symmetric 1). On Table 4 (seed 7, all 120 problems) w₊ = 1.5
+/// took 5.08 passes per problem instead of 7.02 and 982 evaluations instead of 1066 at the same
+/// 119/120 verified, the range kept 0.0033–0.0059 lower per scenario; chosen on 32 of them
+/// (8 per scenario) among 1, 1.5, 2 and 4 (2: 4.19 passes, range −0.012 on segment_1; 4: 3.06
+/// passes, range −0.016). BENCHMARKS.md, session 10 `t4pass`.
+pub const DEFAULT_ABOVE_WEIGHT: f64 = 1.5;
+
+fn default_above_weight() -> f64 {
+    DEFAULT_ABOVE_WEIGHT
+}
 
 fn default_newton_max_iters() -> usize {
     DEFAULT_NEWTON_MAX_ITERS
@@ -168,6 +200,8 @@ impl Default for RefitOptions {
             noise_margin: 0.01,
             max_shrink: 1e-6,
             mean_prior_weight: 0.0,
+            above_weight: DEFAULT_ABOVE_WEIGHT,
+            above_changed_only: false,
             newton_max_iters: DEFAULT_NEWTON_MAX_ITERS,
         }
     }
@@ -202,7 +236,9 @@ pub struct RefitResult {
     pub iterations: usize,
     /// How the covariance fit ended (the worst over the dofs: MaxIters, then LineSearchFailed).
     pub status: LbfgsStatus,
-    /// Σ over the dofs of the block objective ½ Σ_t r_t² + β KL(N(0, Σ_kk*) ‖ N(0, Σ_kk⁰)) at
+    /// Σ over the dofs of the block objective ½ Σ_t w_t r_t² + β KL(N(0, Σ_kk*) ‖ N(0, Σ_kk⁰))
+    /// (weighted by [`RefitOptions::above_weight`] whichever fit ran; the stationary fit
+    /// minimises the symmetric one) at
     /// the fitted blocks (eigenvalue floor applied), whichever fit made them: what the
     /// covariance fits minimise ([`CovarianceFit::Conditioning`] aside), comparable between them.
     #[serde(default)]

@@ -393,13 +393,16 @@ mod tests {
         let noise = 1e-7;
         let sigma = targets(&b, noise);
         let kl_weight = 1e-2;
+        // The symmetric objective (w₊ = 1), the one whose stationary points the family holds.
         let newton = RefitOptions {
             covariance: CovarianceFit::Stationary,
             kl_weight,
+            above_weight: 1.0,
             ..RefitOptions::default()
         };
         let mut long = RefitOptions {
             kl_weight,
+            above_weight: 1.0,
             ..RefitOptions::default()
         };
         long.lbfgs.max_iters = 20_000;

@@ -82,6 +82,7 @@ pub fn task_space_refit() -> RefitOptions {
     RefitOptions {
         kl_weight: 1.0,
         mean_prior_weight: 10.0,
+        above_weight: 1.0,
         ..RefitOptions::default()
     }
 }
@@ -163,12 +164,15 @@ pub struct TaskSpaceProblem {
 
 impl TaskSpaceProblem {
     /// The paper's reading of Algorithm 1, read literally: the corner set, one pass, the refit
-    /// with the robot's defaults (minimum-change mean fit, β = 10⁻⁴). On obstacle problems it
-    /// fails (module header); kept for comparison.
+    /// with the robot's defaults (minimum-change mean fit, β = 10⁻⁴) but symmetric residuals
+    /// (w₊ = 1). On obstacle problems it fails (module header); kept for comparison.
     pub fn use_paper_reading(&mut self) {
         self.moment_set = TaskMoments::Corners;
         self.redetect_rounds = 0;
-        self.refit = RefitOptions::default();
+        self.refit = RefitOptions {
+            above_weight: 1.0,
+            ..RefitOptions::default()
+        };
         self.redetect_overrelaxation = 1.0;
         self.target_margins = (0.0, 0.0);
         self.reach_extrapolation_max = 1.0;

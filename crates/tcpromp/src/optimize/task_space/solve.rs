@@ -50,6 +50,7 @@ impl TaskSpaceProblem {
             &PassOptions {
                 rounds: self.redetect_rounds,
                 overrelaxation: self.redetect_overrelaxation,
+                ..PassOptions::single()
             },
         )?;
         let no_range = passes.no_range;
