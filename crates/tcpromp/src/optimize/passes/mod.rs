@@ -44,9 +44,9 @@
 //! problems, seed 7) 5.75 passes instead of 6.91 at 0.001 less range kept with the symmetric
 //! refit, but with the refit weighting variances above their targets
 //! ([`super::refit::RefitOptions::above_weight`] 2 or 4) it added passes (4.19 → 4.50,
-//! 3.06 → 3.81; not measured at the default 1.5; a guess at why: the means' measured reach is
-//! 1, so their targets lose the fixed ω's overshoot), so it stays an option (BENCHMARKS.md,
-//! session 10 `t4pass`).
+//! 3.06 → 3.81; a guess at why: the means' measured reach is 1, so their targets lose the
+//! fixed ω's overshoot); at the default 1.5, 4.84 passes instead of 5.06 at 4 % more
+//! evaluations. An option (BENCHMARKS.md, session 10 `t4pass`).
 
 use super::refit::RefitResult;
 use super::{Algorithm1Options, Marginals, StepReport, optimize_step, step};
