@@ -46,7 +46,9 @@
 //! ([`super::refit::RefitOptions::above_weight`] 2 or 4) it added passes (4.19 → 4.50,
 //! 3.06 → 3.81; a guess at why: the means' measured reach is 1, so their targets lose the
 //! fixed ω's overshoot); at the default 1.5, 4.84 passes instead of 5.06 at 4 % more
-//! evaluations. An option (BENCHMARKS.md, session 10 `t4pass`).
+//! evaluations on 32 problems; on all 120, 4.78 passes and 120/120 verified on seed 7 but
+//! 116/120 on the held-out seed 11 (117 without it). An option (BENCHMARKS.md, session 10
+//! `t4pass`).
 
 use super::refit::RefitResult;
 use super::{Algorithm1Options, Marginals, StepReport, optimize_step, step};
