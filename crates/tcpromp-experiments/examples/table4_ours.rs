@@ -8,7 +8,8 @@
 //! (the robot path's line-search budget; 80 is the task-space default), `MAX_EVALS=n` (each
 //! step's evaluation budget), `GRAD_TOL=g` (the robot path's inner gradient tolerance),
 //! `BUDGET_LOOKAHEAD=0|1` (the robot path's budget lookahead), `NO_HARM=0|1`, `ESCALATIONS=n`, `FRESH_START=0|1` (the rules for a step left short,
-//! `LeftShortOptions`), `COVARIANCE_FIT=block|conditioning|stationary`
+//! `LeftShortOptions`), `FRESH_LIMIT=n` (fresh starts per step), `MARGIN_SE=k`, `SAMPLING_ROUNDS=n`, `FLAG_SE=k` (the verified path's
+//! target margin and sampling rounds, `VerifiedTargets`), `COVARIANCE_FIT=block|conditioning|stationary`
 //! (the refit's covariance fit), `DIAG_STEPS` (every step report), `DIAG_FEASIBLE` (for a problem
 //! whose passes stop `Infeasible`: each unmet constraint and at how many demonstrations' own
 //! configurations it holds), `DIAG_PASSES`, `DIAG_INFEASIBLE`, `BENCH_REFIT`, `PROBE_REFIT` (the first pass's
@@ -66,6 +67,24 @@ fn main() {
     {
         opts.robot_left_short.fresh_start = b != 0;
     }
+    if let Some(n) = std::env::var("FRESH_LIMIT")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        opts.robot_left_short.fresh_starts_per_step = n;
+    }
+    if let Some(m) = std::env::var("MARGIN_SE").ok().and_then(|s| s.parse().ok()) {
+        opts.robot_verified.margin_se = m;
+    }
+    if let Some(n) = std::env::var("SAMPLING_ROUNDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        opts.robot_verified.sampling_rounds = n;
+    }
+    if let Some(k) = std::env::var("FLAG_SE").ok().and_then(|s| s.parse().ok()) {
+        opts.robot_verified.flag_se = k;
+    }
     match std::env::var("COVARIANCE_FIT").as_deref() {
         Ok("block") => refit_opts.covariance = tcpromp::optimize::refit::CovarianceFit::BlockLbfgs,
         Ok("conditioning") => {
@@ -84,6 +103,7 @@ fn main() {
     }
     let mut sums = [0.0f64; 6];
     let (mut n, mut passed) = (0usize, 0usize);
+    let mut sampling_s = 0.0;
     for scenario in SCENARIOS {
         if which != "all" && which != scenario {
             continue;
@@ -166,6 +186,7 @@ fn main() {
             }
             n += 1;
             passed += usize::from(r.verification.passed);
+            sampling_s += r.sampling.time_s;
             let row = [
                 r.time_optimization1_s,
                 r.time_refit_s,
@@ -179,7 +200,7 @@ fn main() {
             }
             let evals: usize = r.marginals.reports.iter().map(|s| s.evaluations).sum();
             println!(
-                "{scenario} c{c}: {evals} evaluations; opt1 {:.1} refit {:.1} detect {:.1} total {:.1} ms, verify {:.0} ms; passes {:?} stop {:?}; refit iters {} {:?}; verified {} {}; range kept {:.3}",
+                "{scenario} c{c}: {evals} evaluations; opt1 {:.1} refit {:.1} detect {:.1} total {:.1} ms, verify {:.0} ms; passes {:?} stop {:?}; refit iters {} {:?}; verified {} {}; range kept {:.3}; sampling rounds {} kept {} {:.0} ms named {:?}",
                 1e3 * row[0],
                 1e3 * row[1],
                 1e3 * row[2],
@@ -191,19 +212,24 @@ fn main() {
                 r.refit.status,
                 r.verification.passed,
                 r.verification.shortfall_summary(3),
-                r.range_kept
+                r.range_kept,
+                r.sampling.rounds,
+                r.sampling.kept,
+                1e3 * r.sampling.time_s,
+                r.sampling.named.iter().map(Vec::len).collect::<Vec<_>>()
             );
         }
     }
     let m = |i: usize| sums[i] / n.max(1) as f64;
     println!(
-        "mean over {n}: opt1 {:.1} refit {:.1} detect {:.1} total {:.1} ms, verify {:.0} ms, passes {:.2}; verified {passed}/{n}",
+        "mean over {n}: opt1 {:.1} refit {:.1} detect {:.1} total {:.1} ms, verify {:.0} ms, passes {:.2}; verified {passed}/{n}; sampling rounds {:.1} ms",
         1e3 * m(0),
         1e3 * m(1),
         1e3 * m(2),
         1e3 * m(3),
         1e3 * m(4),
-        m(5)
+        m(5),
+        1e3 * sampling_s / n.max(1) as f64
     );
 }
 

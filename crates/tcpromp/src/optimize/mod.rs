@@ -154,6 +154,10 @@ pub struct Algorithm1Options {
     /// ([`passes::LeftShortOptions`]: no-harm targets, budget escalation).
     #[serde(default)]
     pub robot_left_short: passes::LeftShortOptions,
+    /// The verified robot path's target margin and sampling rounds
+    /// ([`robot::VerifiedTargets`], [`robot::optimize_promp_with`] only).
+    #[serde(default)]
+    pub robot_verified: robot::VerifiedTargets,
 }
 
 /// Default of [`Algorithm1Options::robot_grad_tol`] (the task space keeps `step.lbfgs.grad_tol`
@@ -212,6 +216,7 @@ impl Default for Algorithm1Options {
             robot_grad_tol: ROBOT_GRAD_TOL,
             robot_budget_lookahead: ROBOT_BUDGET_LOOKAHEAD,
             robot_left_short: passes::LeftShortOptions::default(),
+            robot_verified: robot::VerifiedTargets::default(),
         }
     }
 }

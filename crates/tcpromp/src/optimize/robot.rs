@@ -9,6 +9,9 @@
 //! | F_{k,t} | `task.for_step(t, …)` | the step's chance constraints |
 //! | (μ_w*, Σ_w*) | [`PrompOptimization::promp`] | optimised ProMP |
 //! | range kept | [`range_kept`] | share of the original 2σ ranges kept (Table 4's "loss") |
+//! | m | [`VerifiedTargets::margin`] | target margin of the verified path |
+//! | α'_{t,j} | `RobotPasses::alpha` | a constraint's target in the passes: α + m, raised by the sampling rounds |
+//! | p̂_{t,j} | `Verification::steps` of the tuning sample | sampled share that holds |
 //!
 //! After the refit, Algorithm 1 is applied again to its own result ([`super::passes`], settings in
 //! [`Algorithm1Options::redetect`]): a step the refit moved out of its constraints (one that was
@@ -20,8 +23,22 @@
 //! ([`super::verify::verify_robot`]): whole joint trajectories sampled from (μ_w*, Σ_w*), every
 //! constraint at every step. [`PrompOptimization::verification`] is the verdict;
 //! [`MarginalsResult::estimated_all_feasible`] only the moment-matched estimate of Optimisation 1.
+//!
+//! The verified path ([`optimize_promp_with`]) adds two rules aimed at that verification
+//! ([`VerifiedTargets`], both on by default; [`optimize_promp_unverified`], Algorithm 2's
+//! offline phase, keeps the plain α): a **target margin**, every constraint optimised and
+//! accepted at α_j + m with m one standard error of the verification, √(α_j(1 − α_j)/n), since
+//! the passes leave active constraints at α_j − slack and a joint range's moment value is exact,
+//! so what is left between it and the verdict is the verification's own sampling error; and
+//! **sampling rounds**, an independent seeded sample of the result (a tuning sample on another
+//! seed than the verification's, so the verdict is not what the rounds were tuned on) that names
+//! the constraints whose sampled p̂ falls below α_j − SE, i.e. whose moment-matched estimate is
+//! optimistic there: each of those gets its target raised by its sampled shortfall from
+//! α_j + m, the passes run again from the result, and the candidate is kept only when its
+//! tuning sample is better ([`sampling_score`]), at most [`VerifiedTargets::sampling_rounds`]
+//! times.
 
-use super::passes::{PassProblem, PassStop, run_passes};
+use super::passes::{PassProblem, PassStop, PassesOutcome, run_passes, violating};
 use super::promp::{initial_marginals, refit_promp};
 use super::refit::{ParameterCount, RefitOptions, RefitResult};
 use super::verify::{Verification, VerifyOptions, verify_robot};
@@ -29,7 +46,7 @@ use super::{Algorithm1Options, Marginals, MarginalsResult};
 use crate::constraints::{self, ConstraintSet, TaskConstraints};
 use crate::promp::ProMp;
 use crate::{Error, Result};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// What Algorithm 1 produced for a ProMP, with its sampling verification.
 pub type PrompOptimization = RobotOptimization<Verification>;
@@ -64,6 +81,9 @@ pub struct RobotOptimization<V> {
     pub time_s: f64,
     /// Wall-clock time of the sampling verification (s; 0 before it ran).
     pub time_verification_s: f64,
+    /// The verified path's sampling rounds ([`VerifiedTargets::sampling_rounds`]): rounds whose
+    /// candidate was kept, rounds run, and the constraints the tuning samples named.
+    pub sampling: SamplingRounds,
     /// The sampling verification of the optimised ProMP: the verdict a success rests on
     /// ([`NotVerified`] until [`RobotOptimization::verify`] ran).
     pub verification: V,
@@ -111,6 +131,7 @@ impl UnverifiedOptimization {
             range_kept: self.range_kept,
             time_optimization1_s: self.time_optimization1_s,
             time_s: self.time_s,
+            sampling: self.sampling,
         })
     }
 }
@@ -145,6 +166,8 @@ pub struct PrompOptimizationReport<'a> {
     pub time_s: f64,
     /// Time of the sampling verification (s).
     pub time_verification_s: f64,
+    /// The sampling rounds of the verified path (tuning samples, not the verification).
+    pub sampling: &'a SamplingRounds,
 }
 
 impl PrompOptimization {
@@ -164,6 +187,7 @@ impl PrompOptimization {
             time_refit_s: self.time_refit_s,
             time_s: self.time_s,
             time_verification_s: self.time_verification_s,
+            sampling: &self.sampling,
         }
     }
 }
@@ -214,8 +238,130 @@ pub fn optimize_promp(
     optimize_promp_with(promp, task, opts, refit_opts, &default_verify_options())
 }
 
-/// Runs Algorithm 1 on `promp` under `task`, then the sampling verification of the optimised
-/// ProMP with `verify_opts` against the constraints built from the initial marginals.
+/// The verified path's rules ([`optimize_promp_with`], module header):
+/// [`Algorithm1Options::robot_verified`]. Each is off at its zero value; both off give
+/// [`optimize_promp_unverified`] followed by the verification.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct VerifiedTargets {
+    /// The target margin m in standard errors of the verification: the passes optimise and
+    /// accept every constraint at α + m with m = `margin_se` · √(α(1 − α)/n), n the
+    /// verification's samples ([`VerifiedTargets::margin`]).
+    pub margin_se: f64,
+    /// Bound on the sampling rounds (0: none).
+    pub sampling_rounds: usize,
+    /// A tuning sample names a constraint when its p̂ < α − `flag_se` · SE.
+    pub flag_se: f64,
+}
+
+impl Default for VerifiedTargets {
+    /// A margin of one standard error ([`DEFAULT_MARGIN_SE`]), at most
+    /// [`DEFAULT_SAMPLING_ROUNDS`] rounds, constraints named at 1 SE below α.
+    fn default() -> Self {
+        Self {
+            margin_se: DEFAULT_MARGIN_SE,
+            sampling_rounds: DEFAULT_SAMPLING_ROUNDS,
+            flag_se: 1.0,
+        }
+    }
+}
+
+impl VerifiedTargets {
+    /// Both rules off.
+    pub fn off() -> Self {
+        Self {
+            margin_se: 0.0,
+            sampling_rounds: 0,
+            flag_se: 1.0,
+        }
+    }
+
+    /// m = `margin_se` · √(α(1 − α)/n) for a verification of `n_samples` samples (0 for none).
+    pub fn margin(&self, alpha: f64, n_samples: usize) -> f64 {
+        if n_samples == 0 || self.margin_se <= 0.0 {
+            return 0.0;
+        }
+        self.margin_se * (alpha * (1.0 - alpha) / n_samples as f64).sqrt()
+    }
+}
+
+/// Default of [`VerifiedTargets::margin_se`]. A constraint the passes accept at
+/// F ≥ α + m − slack (slack 5·10⁻⁴, [`super::passes::redetect_slack`]) with an exact moment
+/// value fails the verification (p̂ < α − 3 SE) only on a draw ≈ 3.8 SE below its mean (10⁴
+/// samples, α = 0.95: SE = 2.2·10⁻³), against ≈ 2.8 SE without the margin: the rate of such
+/// draws falls from ≈ 3·10⁻³ to ≈ 10⁻⁴ per active constraint.
+pub const DEFAULT_MARGIN_SE: f64 = 1.0;
+
+/// Default of [`VerifiedTargets::sampling_rounds`]: a second round for a constraint whose
+/// estimate is optimistic by more than the first raise took up.
+pub const DEFAULT_SAMPLING_ROUNDS: usize = 2;
+
+/// The largest target of a raised constraint: α + (1 − α)/2 (at α = 0.95, 0.975).
+pub fn raised_target_cap(alpha: f64) -> f64 {
+    alpha + 0.5 * (1.0 - alpha)
+}
+
+/// The tuning samples' seeds: the verification's seed XOR this (never the verification's own).
+pub const TUNING_SEED_XOR: u64 = 0x7475_6e69_6e67_0001;
+
+/// What the sampling rounds did ([`VerifiedTargets::sampling_rounds`]).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SamplingRounds {
+    /// Rounds run (a round re-optimises the constraints a tuning sample named).
+    pub rounds: usize,
+    /// Rounds whose candidate was kept.
+    pub kept: usize,
+    /// Per round, the (step, constraint label) pairs the tuning sample named.
+    pub named: Vec<Vec<(usize, String)>>,
+    /// The tuning samples' seed.
+    pub seed: u64,
+    /// Wall-clock time of the rounds, tuning samples included (s).
+    pub time_s: f64,
+}
+
+/// How good a tuning sample is for the rounds' choice (smaller is better): the number of
+/// (step, constraint) pairs below α − k·SE (the verification's own test), then of those below
+/// α − `flag_se` · SE.
+pub fn sampling_score(v: &Verification, flag_se: f64) -> (usize, usize) {
+    let below = |k: f64| {
+        v.steps
+            .iter()
+            .map(|s| {
+                s.probability
+                    .iter()
+                    .zip(&s.standard_error)
+                    .zip(&s.alpha)
+                    .filter(|((p, se), a)| **p < **a - k * **se)
+                    .count()
+            })
+            .sum::<usize>()
+    };
+    (below(v.se_factor), below(flag_se))
+}
+
+/// The (step, constraint) pairs of a tuning sample with p̂ < α − `flag_se` · SE, with p̂.
+pub fn named_constraints(v: &Verification, flag_se: f64) -> Vec<(usize, usize, f64)> {
+    let mut out = Vec::new();
+    for s in &v.steps {
+        for (j, ((p, se), a)) in s
+            .probability
+            .iter()
+            .zip(&s.standard_error)
+            .zip(&s.alpha)
+            .enumerate()
+        {
+            if *p < *a - flag_se * *se {
+                out.push((s.step, j, *p));
+            }
+        }
+    }
+    out
+}
+
+/// Runs Algorithm 1 on `promp` under `task` with the verified path's rules of
+/// `opts.robot_verified` (module header: the target margin for `verify_opts.n_samples`, the
+/// sampling rounds on tuning samples of another seed), then the sampling verification of the
+/// optimised ProMP with `verify_opts` against the constraints built from the initial marginals.
 ///
 /// # Errors
 /// [`Error::DimensionMismatch`] when the task's robot has another number of dofs; every error
@@ -229,12 +375,20 @@ pub fn optimize_promp_with(
     refit_opts: &RefitOptions,
     verify_opts: &VerifyOptions,
 ) -> Result<PrompOptimization> {
-    optimize_promp_unverified(promp, task, opts, refit_opts)?.verify(task, verify_opts)
+    let rules = opts.robot_verified;
+    let margin = rules.margin(task.alpha, verify_opts.n_samples);
+    let r = run_robot(promp, task, opts, refit_opts, margin)?;
+    let r = if rules.sampling_rounds > 0 && r.redetect_stop == PassStop::NoViolation {
+        sampling_rounds(r, task, opts, refit_opts, verify_opts, margin)?
+    } else {
+        r
+    };
+    r.verify(task, verify_opts)
 }
 
 /// Runs Algorithm 1 on `promp` under `task` without the sampling verification: the optimised
 /// ProMP is not called feasible by anything in the result ([`UnverifiedOptimization::verify`]
-/// gives the verdict).
+/// gives the verdict). The constraints are met at α (no [`VerifiedTargets`]).
 ///
 /// # Errors
 /// As [`optimize_promp_with`], except the verification's.
@@ -243,6 +397,27 @@ pub fn optimize_promp_unverified(
     task: &TaskConstraints,
     opts: &Algorithm1Options,
     refit_opts: &RefitOptions,
+) -> Result<UnverifiedOptimization> {
+    run_robot(promp, task, opts, refit_opts, 0.0)
+}
+
+/// The robot path's step settings: `opts` with its robot budgets and tolerances in `step`.
+fn robot_options(opts: &Algorithm1Options) -> Algorithm1Options {
+    let mut opts = opts.clone();
+    opts.step.line_search_evaluations = opts.robot_line_search_evaluations;
+    opts.step.max_evaluations = opts.robot_max_evaluations;
+    opts.step.lbfgs.grad_tol = opts.robot_grad_tol;
+    opts.step.budget_lookahead = opts.robot_budget_lookahead;
+    opts
+}
+
+/// Algorithm 1 with the passes, every constraint's target α + `margin`.
+fn run_robot(
+    promp: &ProMp,
+    task: &TaskConstraints,
+    opts: &Algorithm1Options,
+    refit_opts: &RefitOptions,
+    margin: f64,
 ) -> Result<UnverifiedOptimization> {
     if task.chain.n_dofs() != promp.n_dofs() {
         return Err(Error::DimensionMismatch {
@@ -268,21 +443,18 @@ pub fn optimize_promp_unverified(
         ));
     }
     let start = std::time::Instant::now();
-    let mut opts = opts.clone();
-    opts.step.line_search_evaluations = opts.robot_line_search_evaluations;
-    opts.step.max_evaluations = opts.robot_max_evaluations;
-    opts.step.lbfgs.grad_tol = opts.robot_grad_tol;
-    opts.step.budget_lookahead = opts.robot_budget_lookahead;
-    let opts = &opts;
+    let opts = &robot_options(opts);
     let initial = initial_marginals(promp)?;
     let sets = task.for_steps(&initial.mu, &initial.sigma)?;
+    let target = (task.alpha + margin).min(raised_target_cap(task.alpha));
     let mut problem = RobotPasses {
         alpha: sets
             .iter()
-            .map(|s| vec![task.alpha; s.n_constraints()])
+            .map(|s| vec![target; s.n_constraints()])
             .collect(),
         sets: &sets,
         refit_opts,
+        detection_tol: 0.0,
     };
     let out = run_passes(
         &mut problem,
@@ -315,15 +487,141 @@ pub fn optimize_promp_unverified(
         time_refit_s: out.time_refit_s,
         time_detection_s: out.time_detection_s,
         time_s,
+        sampling: SamplingRounds::default(),
     })
+}
+
+/// The sampling rounds of the verified path (module header, [`VerifiedTargets`]): from the
+/// passes' result `r`, at most `sampling_rounds` times, a tuning sample (seed
+/// `verify_opts.seed ^` [`TUNING_SEED_XOR`], `verify_opts.n_samples` samples) names the
+/// constraints with p̂ < α − `flag_se` · SE; each named constraint's target α'_{t,j} (α + m at
+/// first) is raised by α + m − p̂, capped at [`raised_target_cap`]; the passes run again from
+/// the current ProMP with those targets (detection with the later passes' slack from the
+/// start); the candidate is kept when its tuning sample scores better ([`sampling_score`]),
+/// else the rounds end with the current result.
+fn sampling_rounds(
+    mut r: UnverifiedOptimization,
+    task: &TaskConstraints,
+    opts: &Algorithm1Options,
+    refit_opts: &RefitOptions,
+    verify_opts: &VerifyOptions,
+    margin: f64,
+) -> Result<UnverifiedOptimization> {
+    let t_start = std::time::Instant::now();
+    let rules = opts.robot_verified;
+    let tune_opts = VerifyOptions {
+        seed: verify_opts.seed ^ TUNING_SEED_XOR,
+        ..*verify_opts
+    };
+    let initial = r.verification.initial.clone();
+    let sets = task.for_steps(&initial.mu, &initial.sigma)?;
+    let base = (task.alpha + margin).min(raised_target_cap(task.alpha));
+    let mut alpha: Vec<Vec<f64>> = sets.iter().map(|s| vec![base; s.n_constraints()]).collect();
+    let mut record = SamplingRounds {
+        seed: tune_opts.seed,
+        ..SamplingRounds::default()
+    };
+    let ropts = robot_options(opts);
+    let mut tune = verify_robot(&r.promp, task, &initial, &tune_opts)?;
+    let mut score = sampling_score(&tune, rules.flag_se);
+    for _ in 0..rules.sampling_rounds {
+        let named = named_constraints(&tune, rules.flag_se);
+        if named.is_empty() {
+            break;
+        }
+        raise_targets(&mut alpha, &named, task.alpha, margin);
+        record.rounds += 1;
+        record.named.push(
+            named
+                .iter()
+                .map(|&(t, j, _)| (t, sets[t].label(j)))
+                .collect(),
+        );
+        let start_marginals = initial_marginals(&r.promp)?;
+        let mut problem = RobotPasses {
+            alpha: alpha.clone(),
+            sets: &sets,
+            refit_opts,
+            detection_tol: ropts.step.feasibility_tol,
+        };
+        let t0 = std::time::Instant::now();
+        let out = run_passes(
+            &mut problem,
+            r.promp.clone(),
+            start_marginals,
+            &ropts,
+            &ropts.redetect,
+        )?;
+        let time_s = t0.elapsed().as_secs_f64();
+        let candidate_tune = verify_robot(&out.model, task, &initial, &tune_opts)?;
+        let candidate_score = sampling_score(&candidate_tune, rules.flag_se);
+        if candidate_score >= score {
+            break;
+        }
+        record.kept += 1;
+        merge_round(&mut r, out, &initial, time_s)?;
+        tune = candidate_tune;
+        score = candidate_score;
+    }
+    record.time_s = t_start.elapsed().as_secs_f64();
+    r.sampling = record;
+    Ok(r)
+}
+
+/// The sampling rounds' raise: each named constraint (step t, index j, tuning p̂) has its target
+/// α'_{t,j} raised by its sampled shortfall from α + m, α + m − p̂ (> 0 for a named constraint),
+/// capped at [`raised_target_cap`]; the others keep theirs.
+pub fn raise_targets(
+    targets: &mut [Vec<f64>],
+    named: &[(usize, usize, f64)],
+    alpha: f64,
+    margin: f64,
+) {
+    for &(t, j, p) in named {
+        let raised = targets[t][j] + (alpha + margin - p).max(0.0);
+        targets[t][j] = raised.min(raised_target_cap(alpha));
+    }
+}
+
+/// Appends a kept sampling round's passes to `r`.
+fn merge_round(
+    r: &mut UnverifiedOptimization,
+    out: PassesOutcome<ProMp>,
+    initial: &Marginals,
+    time_s: f64,
+) -> Result<()> {
+    r.range_kept = range_kept(initial, &initial_marginals(&out.model)?)?;
+    r.promp = out.model;
+    r.refit = out.refit;
+    r.redetect_stop = out.stop;
+    r.steps_per_pass.extend(out.steps_per_pass);
+    r.marginals.reports.extend(out.reports);
+    r.marginals.feature_steps = r.marginals.reports.iter().map(|s| s.step).collect();
+    r.marginals.feature_steps.sort_unstable();
+    r.marginals.feature_steps.dedup();
+    r.parameters = ParameterCount::new(
+        r.promp.n_dofs(),
+        r.promp.n_basis(),
+        r.marginals.reports.len(),
+    );
+    r.time_optimization1_s += out.time_optimization1_s;
+    r.time_refit_s += out.time_refit_s;
+    r.time_detection_s += out.time_detection_s;
+    r.time_s += time_s;
+    Ok(())
 }
 
 /// The robot's problem as seen by the re-detection passes: the constraint sets of the initial
 /// ProMP in every pass, the refit of [`refit_promp`].
 struct RobotPasses<'a> {
     sets: &'a [constraints::StepConstraints],
+    /// α'_{t,j}: every constraint's target in the passes.
     alpha: Vec<Vec<f64>>,
     refit_opts: &'a RefitOptions,
+    /// When positive, the detection of every pass, the first included, allows the later passes'
+    /// slack ([`super::passes::redetect_slack`] of this): the sampling rounds start from a result
+    /// the passes accepted, so only the raised targets are detected. 0: the passes' own detection.
+    detection_tol: f64,
 }
 
 impl PassProblem for RobotPasses<'_> {
@@ -337,6 +635,20 @@ impl PassProblem for RobotPasses<'_> {
 
     fn set(&self, t: usize) -> (&dyn ConstraintSet, &[f64]) {
         (&self.sets[t], &self.alpha[t])
+    }
+
+    fn violating_steps(&self, m: &Marginals, tol: f64) -> Option<Vec<usize>> {
+        if self.detection_tol <= 0.0 {
+            return None;
+        }
+        let tol = tol.max(self.detection_tol);
+        use rayon::prelude::*;
+        Some(
+            (0..self.sets.len())
+                .into_par_iter()
+                .filter(|&t| violating(&self.sets[t], &self.alpha[t], m, t, tol))
+                .collect(),
+        )
     }
 
     fn refit(&self, model: &ProMp, targets: &Marginals) -> Result<(ProMp, RefitResult)> {
@@ -369,5 +681,67 @@ mod tests {
         )
         .unwrap();
         assert!((range_kept(&m, &shifted).unwrap() - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_target_margin_is_one_standard_error_of_the_verification() {
+        let rules = VerifiedTargets::default();
+        // α = 0.95, 10⁴ samples: SE = √(0.95 · 0.05 / 10⁴) = 2.179·10⁻³.
+        let m = rules.margin(0.95, 10_000);
+        assert!((m - 2.179_449e-3).abs() < 1e-8, "{m}");
+        // Four times the samples, half the margin; off at 0 SE or without samples.
+        assert!((rules.margin(0.95, 40_000) - m / 2.0).abs() < 1e-12);
+        assert!(VerifiedTargets::off().margin(0.95, 10_000).abs() < 1e-300);
+        assert!(rules.margin(0.95, 0).abs() < 1e-300);
+    }
+
+    /// A verification of one step with three constraints at the given p̂ (10⁴ samples, α = 0.95).
+    fn tuning(p: [f64; 3]) -> Verification {
+        let se: Vec<f64> = p.iter().map(|p| (p * (1.0 - p) / 1e4).sqrt()).collect();
+        Verification {
+            passed: false,
+            n_samples: 10_000,
+            seed: 1 ^ TUNING_SEED_XOR,
+            se_factor: 3.0,
+            shortfalls: Vec::new(),
+            tightest: None,
+            obstacle_union_violation_rate: 0.0,
+            kinds: Vec::new(),
+            steps: vec![crate::optimize::verify::StepCheck {
+                step: 4,
+                labels: vec!["a".into(), "b".into(), "c".into()],
+                alpha: vec![0.95; 3],
+                probability: p.to_vec(),
+                standard_error: se,
+            }],
+            time_s: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_tuning_sample_names_the_constraints_below_alpha_and_raises_them_by_their_shortfall() {
+        // 0.951 holds, 0.9465 is 1.6 SE below α (named), 0.93 is 7.7 SE below (named, and a
+        // shortfall of the verification's own test).
+        let v = tuning([0.951, 0.9465, 0.93]);
+        let named = named_constraints(&v, 1.0);
+        assert_eq!(
+            named.iter().map(|n| (n.0, n.1)).collect::<Vec<_>>(),
+            vec![(4, 1), (4, 2)]
+        );
+        assert_eq!(sampling_score(&v, 1.0), (1, 2));
+        // Better: nothing below 3 SE; worse than that: another shortfall.
+        assert!(sampling_score(&tuning([0.951, 0.951, 0.946]), 1.0) < sampling_score(&v, 1.0));
+        assert!(sampling_score(&tuning([0.93, 0.951, 0.93]), 1.0) > sampling_score(&v, 1.0));
+        let m = 2e-3;
+        let mut targets = vec![vec![0.95 + m; 3]; 5];
+        raise_targets(&mut targets, &named, 0.95, m);
+        assert!((targets[4][0] - 0.952).abs() < 1e-12);
+        // α + m + (α + m − p̂): the target moves up by the sampled shortfall.
+        assert!((targets[4][1] - (0.952 + 0.952 - 0.9465)).abs() < 1e-12);
+        assert!((targets[4][2] - (0.952 + 0.952 - 0.93)).abs() < 1e-12);
+        // A second round adds its own shortfall, never above α + (1 − α)/2.
+        raise_targets(&mut targets, &[(4, 2, 0.5)], 0.95, m);
+        assert!((targets[4][2] - 0.975).abs() < 1e-12);
+        assert_eq!(targets[0], vec![0.952; 3]);
     }
 }

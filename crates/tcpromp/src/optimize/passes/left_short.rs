@@ -30,7 +30,16 @@ pub struct LeftShortOptions {
     /// refit target without over-relaxation. (A step that met its constraints at the prior has
     /// the prior's marginals as its optimum there: starting it over would change nothing.)
     pub fresh_start: bool,
+    /// Bound on the fresh starts of one step over the passes ([`DEFAULT_FRESH_STARTS`]): a step
+    /// whose fresh start the passes moved away again is optimised from the pass's marginals
+    /// (with escalated budgets) instead of from the prior once more. `usize::MAX`: unbounded
+    /// (the first reading).
+    pub fresh_starts_per_step: usize,
 }
+
+/// Default of [`LeftShortOptions::fresh_starts_per_step`]: one. Unbounded, single c3 (Table 4,
+/// seed 11) cycled for 34 passes between its fresh start and the passes' marginals.
+pub const DEFAULT_FRESH_STARTS: usize = 1;
 
 impl Default for LeftShortOptions {
     /// Every rule on, [`DEFAULT_ESCALATIONS`] escalations.
@@ -39,6 +48,7 @@ impl Default for LeftShortOptions {
             no_harm: true,
             escalations: DEFAULT_ESCALATIONS,
             fresh_start: true,
+            fresh_starts_per_step: DEFAULT_FRESH_STARTS,
         }
     }
 }
@@ -50,6 +60,7 @@ impl LeftShortOptions {
             no_harm: false,
             escalations: 0,
             fresh_start: false,
+            fresh_starts_per_step: usize::MAX,
         }
     }
 }
@@ -69,6 +80,8 @@ pub(super) struct LeftShort {
     pub(super) count: Vec<usize>,
     /// The steps of the current pass that start over from the prior ([`LeftShortOptions::fresh_start`]).
     pub(super) fresh: Vec<bool>,
+    /// Per step, the fresh starts it had.
+    pub(super) fresh_count: Vec<usize>,
 }
 
 impl LeftShort {
@@ -78,6 +91,7 @@ impl LeftShort {
             prior: prior.clone(),
             count: vec![0; prior.n_steps()],
             fresh: vec![false; prior.n_steps()],
+            fresh_count: vec![0; prior.n_steps()],
         }
     }
 
@@ -93,9 +107,13 @@ impl LeftShort {
         if first || !self.rules.fresh_start {
             return;
         }
+        let limit = self.rules.fresh_starts_per_step;
         let flags: Vec<bool> = todo
             .par_iter()
             .map(|&t| {
+                if self.fresh_count[t] >= limit {
+                    return false;
+                }
                 let (set, alpha) = problem.set(t);
                 let short = |m: &Marginals| {
                     let p = step::probabilities(set, &m.mu_at(t), &m.sigma_at(t));
@@ -107,6 +125,7 @@ impl LeftShort {
             .collect();
         for (&t, f) in todo.iter().zip(flags) {
             self.fresh[t] = f;
+            self.fresh_count[t] += usize::from(f);
         }
     }
 

@@ -47,7 +47,9 @@ mod left_short;
 #[cfg(test)]
 mod tests;
 
-pub use left_short::{DEFAULT_ESCALATIONS, LeftShortOptions, escalated_budget, no_harm};
+pub use left_short::{
+    DEFAULT_ESCALATIONS, DEFAULT_FRESH_STARTS, LeftShortOptions, escalated_budget, no_harm,
+};
 use left_short::{LeftShort, stalled};
 
 /// Default bound on re-detection passes ([`PassOptions::rounds`]); the passes stop as soon as

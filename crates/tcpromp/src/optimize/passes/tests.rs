@@ -202,3 +202,56 @@ fn a_repeated_infeasible_step_stalls_unless_its_shortfall_halves() {
     // Just above half the previous shortfall is no progress.
     assert!(stalled(&[(2, 0.1), (5, 0.2)], &[(5, 0.11)]));
 }
+
+#[test]
+fn a_step_starts_fresh_from_the_prior_at_most_its_bound_of_times() {
+    // The prior leaves the step short (F = Φ(−2) at μ = 0); the pass's marginals moved it further
+    // away (μ = 1): a fresh start, once with the default bound, every time when unbounded.
+    let mut toy = Toy {
+        set: UpperBound(-2.0),
+        alpha: vec![0.95],
+        reach: 0.5,
+    };
+    let prior = Marginals::new(
+        DMatrix::from_element(1, 1, 0.0),
+        DMatrix::from_element(1, 1, 1.0),
+    )
+    .unwrap();
+    let mut moved = prior.clone();
+    moved.mu[(0, 0)] = 1.0;
+    toy.begin_pass(&moved);
+    let mut once = LeftShort::new(LeftShortOptions::default(), &prior);
+    assert_eq!(once.rules.fresh_starts_per_step, DEFAULT_FRESH_STARTS);
+    let mut unbounded = LeftShort::new(
+        LeftShortOptions {
+            fresh_starts_per_step: usize::MAX,
+            ..LeftShortOptions::default()
+        },
+        &prior,
+    );
+    let mut fresh = (Vec::new(), Vec::new());
+    for _ in 0..3 {
+        once.begin_pass(&toy, &moved, &[0], false);
+        unbounded.begin_pass(&toy, &moved, &[0], false);
+        fresh.0.push(once.fresh[0]);
+        fresh.1.push(unbounded.fresh[0]);
+    }
+    assert_eq!(fresh.0, vec![true, false, false]);
+    assert_eq!(fresh.1, vec![true, true, true]);
+    // Never in the first pass, and not for a step the passes moved closer to its constraints.
+    let mut first = LeftShort::new(LeftShortOptions::default(), &prior);
+    first.begin_pass(&toy, &moved, &[0], true);
+    assert!(!first.fresh[0]);
+    let mut closer = prior.clone();
+    closer.mu[(0, 0)] = -1.0;
+    first.begin_pass(&toy, &closer, &[0], false);
+    assert!(!first.fresh[0]);
+    // Where a fresh start begins: the prior's marginals.
+    once.begin_pass(&toy, &moved, &[0], false);
+    let mut again = LeftShort::new(LeftShortOptions::default(), &prior);
+    again.begin_pass(&toy, &moved, &[0], false);
+    let (mu0, _, _) = again.start(0, &moved, &crate::optimize::StepOptions::default());
+    assert!(mu0[0].abs() < 1e-12);
+    let (mu1, _, _) = once.start(0, &moved, &crate::optimize::StepOptions::default());
+    assert!((mu1[0] - 1.0).abs() < 1e-12);
+}
