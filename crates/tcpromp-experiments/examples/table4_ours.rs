@@ -8,11 +8,14 @@
 //! (the robot path's line-search budget; 80 is the task-space default), `MAX_EVALS=n` (each
 //! step's evaluation budget), `GRAD_TOL=g` (the robot path's inner gradient tolerance),
 //! `BUDGET_LOOKAHEAD=0|1` (the robot path's budget lookahead), `NO_HARM=0|1`, `ESCALATIONS=n`, `FRESH_START=0|1` (the rules for a step left short,
-//! `LeftShortOptions`), `FRESH_LIMIT=n` (fresh starts per step), `MARGIN_SE=k`, `SAMPLING_ROUNDS=n`, `FLAG_SE=k` (the verified path's
+//! `LeftShortOptions`), `FRESH_LIMIT=n` (fresh starts per step), `MARGIN_SE=k`, `SAMPLING_ROUNDS=n`, `FLAG_SE=k`, `PLAIN_FALLBACK=0|1` (the verified path's
 //! target margin and sampling rounds, `VerifiedTargets`), `COVARIANCE_FIT=block|conditioning|stationary`
 //! (the refit's covariance fit), `DIAG_STEPS` (every step report), `DIAG_FEASIBLE` (for a problem
 //! whose passes stop `Infeasible`: each unmet constraint and at how many demonstrations' own
-//! configurations it holds), `DIAG_PASSES`, `DIAG_INFEASIBLE`, `BENCH_REFIT`, `PROBE_REFIT` (the first pass's
+//! configurations it holds), `DIAG_PASSES`, `DIAG_INFEASIBLE`, `DIAG_VERIFY` (each
+//! (step, constraint) the verification finds short: its moment-matched F at the optimised
+//! marginals, a Monte-Carlo of the step with independent dofs, the sampled p̂, and whether it
+//! holds at the mean configuration), `BENCH_REFIT`, `PROBE_REFIT` (the first pass's
 //! refit by the block L-BFGS fit at 100 and 2000 iterations and by the stationary fit: objective,
 //! iterations, time, range kept).
 use rayon::prelude::*;
@@ -81,6 +84,12 @@ fn main() {
         .and_then(|s| s.parse().ok())
     {
         opts.robot_verified.sampling_rounds = n;
+    }
+    if let Some(b) = std::env::var("PLAIN_FALLBACK")
+        .ok()
+        .and_then(|s| s.parse::<u8>().ok())
+    {
+        opts.robot_verified.plain_fallback = b != 0;
     }
     if let Some(k) = std::env::var("FLAG_SE").ok().and_then(|s| s.parse().ok()) {
         opts.robot_verified.flag_se = k;
@@ -165,6 +174,9 @@ fn main() {
             {
                 diag_feasible(&p, &r);
             }
+            if std::env::var("DIAG_VERIFY").is_ok() {
+                diag_verify(&p, &r);
+            }
             if std::env::var("DIAG_INFEASIBLE").is_ok() {
                 for rep in r
                     .marginals
@@ -200,7 +212,7 @@ fn main() {
             }
             let evals: usize = r.marginals.reports.iter().map(|s| s.evaluations).sum();
             println!(
-                "{scenario} c{c}: {evals} evaluations; opt1 {:.1} refit {:.1} detect {:.1} total {:.1} ms, verify {:.0} ms; passes {:?} stop {:?}; refit iters {} {:?}; verified {} {}; range kept {:.3}; sampling rounds {} kept {} {:.0} ms named {:?}",
+                "{scenario} c{c}: {evals} evaluations; opt1 {:.1} refit {:.1} detect {:.1} total {:.1} ms, verify {:.0} ms; passes {:?} stop {:?}; refit iters {} {:?}; verified {} {}; range kept {:.3}; sampling rounds {} kept {} {:.0} ms named {:?} fallback {:?}",
                 1e3 * row[0],
                 1e3 * row[1],
                 1e3 * row[2],
@@ -216,7 +228,8 @@ fn main() {
                 r.sampling.rounds,
                 r.sampling.kept,
                 1e3 * r.sampling.time_s,
-                r.sampling.named.iter().map(Vec::len).collect::<Vec<_>>()
+                r.sampling.named.iter().map(Vec::len).collect::<Vec<_>>(),
+                r.sampling.fallback
             );
         }
     }
@@ -397,5 +410,33 @@ fn diag_feasible(p: &problems::Problem, r: &tcpromp::optimize::robot::PrompOptim
                 p.joint_trajectories.len()
             );
         }
+    }
+}
+
+/// For each (step, constraint) the verification finds short: the moment-matched F at the optimised
+/// ProMP's marginals, a 10⁴-sample Monte-Carlo of that step with independent dofs at the same
+/// marginals (the optimiser's model without the moment matching), and the verification's p̂ (the
+/// ProMP with its correlations).
+fn diag_verify(p: &problems::Problem, r: &tcpromp::optimize::robot::PrompOptimization) {
+    use tcpromp::constraints::{ConstraintSet, monte_carlo};
+    use tcpromp::optimize::promp::initial_marginals;
+    let initial = initial_marginals(&p.promp).unwrap();
+    let sets = p.task.for_steps(&initial.mu, &initial.sigma).unwrap();
+    let m = initial_marginals(&r.promp).unwrap();
+    for f in &r.verification.shortfalls {
+        let t = f.step;
+        let j = (0..sets[t].n_constraints())
+            .find(|&j| sets[t].label(j) == f.constraint)
+            .unwrap();
+        let moment =
+            tcpromp::optimize::step::probabilities(&sets[t], &m.mu_at(t), &m.sigma_at(t))[j];
+        let mc = monte_carlo(&sets[t], &m.mu_at(t), &m.sigma_at(t), 10_000, 5).unwrap()[j];
+        let mut kin = tcpromp::robot::Kinematics::new(sets[t].chain());
+        let (mut clearance, mut ok) = (Vec::new(), vec![false; sets[t].n_constraints()]);
+        sets[t].holds_at(&m.mu_at(t), &mut kin, &mut clearance, &mut ok);
+        println!(
+            "  short: step {t} {}: moment {moment:.4}, independent-dof sample {mc:.4}, ProMP sample {:.4}; holds at the mean: {}",
+            f.constraint, f.probability, ok[j]
+        );
     }
 }

@@ -252,16 +252,26 @@ pub struct VerifiedTargets {
     pub sampling_rounds: usize,
     /// A tuning sample names a constraint when its p̂ < α − `flag_se` · SE.
     pub flag_se: f64,
+    /// Plain-α fallback: when the margin run's last tuning sample still has a pair below
+    /// α − k·SE (the verification's own test), the whole run is made once more at the plain α
+    /// (m = 0, with its own sampling rounds) and the result whose tuning sample scores better
+    /// ([`sampling_score`]) is kept. The margin changes the passes' path, and on Table 4 some
+    /// paths end where the moment-matched estimate of a repeller is grossly optimistic (a mean
+    /// configuration inside an obstacle that the corner set does not see), which no raised
+    /// target can mend.
+    pub plain_fallback: bool,
 }
 
 impl Default for VerifiedTargets {
     /// A margin of one standard error ([`DEFAULT_MARGIN_SE`]), at most
-    /// [`DEFAULT_SAMPLING_ROUNDS`] rounds, constraints named at 1 SE below α.
+    /// [`DEFAULT_SAMPLING_ROUNDS`] rounds, constraints named at 1 SE below α, the plain-α
+    /// fallback on.
     fn default() -> Self {
         Self {
             margin_se: DEFAULT_MARGIN_SE,
             sampling_rounds: DEFAULT_SAMPLING_ROUNDS,
             flag_se: 1.0,
+            plain_fallback: true,
         }
     }
 }
@@ -273,6 +283,7 @@ impl VerifiedTargets {
             margin_se: 0.0,
             sampling_rounds: 0,
             flag_se: 1.0,
+            plain_fallback: false,
         }
     }
 
@@ -315,7 +326,14 @@ pub struct SamplingRounds {
     pub named: Vec<Vec<(usize, String)>>,
     /// The tuning samples' seed.
     pub seed: u64,
-    /// Wall-clock time of the rounds, tuning samples included (s).
+    /// [`sampling_score`] of the last kept result's tuning sample (`None`: no tuning sample).
+    pub score: Option<(usize, usize)>,
+    /// Whether the plain-α run ([`VerifiedTargets::plain_fallback`]) was tried, and whether it
+    /// was kept.
+    pub fallback: (bool, bool),
+    /// Wall-clock time of the verified path beyond the kept result's passes
+    /// ([`RobotOptimization::time_s`], which includes the kept rounds' passes): the tuning
+    /// samples, rejected candidates and a plain-α run not kept (s).
     pub time_s: f64,
 }
 
@@ -337,6 +355,22 @@ pub fn sampling_score(v: &Verification, flag_se: f64) -> (usize, usize) {
             .sum::<usize>()
     };
     (below(v.se_factor), below(flag_se))
+}
+
+/// Whether a tuning score (`None`: no tuning sample) calls for the plain-α fallback
+/// ([`VerifiedTargets::plain_fallback`]): some pair below the verification's own test.
+pub fn needs_fallback(score: Option<(usize, usize)>) -> bool {
+    score.is_some_and(|s| s.0 > 0)
+}
+
+/// Whether a candidate's tuning score is strictly better than the current one's (a candidate
+/// without a tuning sample never is).
+pub fn scores_better(candidate: Option<(usize, usize)>, current: Option<(usize, usize)>) -> bool {
+    match (candidate, current) {
+        (Some(c), Some(k)) => c < k,
+        (Some(_), None) => true,
+        (None, _) => false,
+    }
 }
 
 /// The (step, constraint) pairs of a tuning sample with p̂ < α − `flag_se` · SE, with p̂.
@@ -377,12 +411,36 @@ pub fn optimize_promp_with(
 ) -> Result<PrompOptimization> {
     let rules = opts.robot_verified;
     let margin = rules.margin(task.alpha, verify_opts.n_samples);
-    let r = run_robot(promp, task, opts, refit_opts, margin)?;
-    let r = if rules.sampling_rounds > 0 && r.redetect_stop == PassStop::NoViolation {
-        sampling_rounds(r, task, opts, refit_opts, verify_opts, margin)?
-    } else {
-        r
+    let with_rounds = |margin: f64| -> Result<UnverifiedOptimization> {
+        let r = run_robot(promp, task, opts, refit_opts, margin)?;
+        if rules.sampling_rounds > 0 && r.redetect_stop == PassStop::NoViolation {
+            sampling_rounds(r, task, opts, refit_opts, verify_opts, margin)
+        } else {
+            Ok(r)
+        }
     };
+    let wall = std::time::Instant::now();
+    let mut r = with_rounds(margin)?;
+    let short = |r: &UnverifiedOptimization| needs_fallback(r.sampling.score);
+    if rules.plain_fallback && margin > 0.0 && short(&r) {
+        let plain = with_rounds(0.0)?;
+        let keep = scores_better(plain.sampling.score, r.sampling.score);
+        let mut sampling = if keep {
+            let mut s = plain.sampling.clone();
+            s.named.splice(0..0, r.sampling.named.iter().cloned());
+            s.rounds += r.sampling.rounds;
+            s.kept += r.sampling.kept;
+            s
+        } else {
+            r.sampling.clone()
+        };
+        if keep {
+            r = plain;
+        }
+        sampling.fallback = (true, keep);
+        r.sampling = sampling;
+    }
+    r.sampling.time_s = (wall.elapsed().as_secs_f64() - r.time_s).max(0.0);
     r.verify(task, verify_opts)
 }
 
@@ -507,7 +565,6 @@ fn sampling_rounds(
     verify_opts: &VerifyOptions,
     margin: f64,
 ) -> Result<UnverifiedOptimization> {
-    let t_start = std::time::Instant::now();
     let rules = opts.robot_verified;
     let tune_opts = VerifyOptions {
         seed: verify_opts.seed ^ TUNING_SEED_XOR,
@@ -555,7 +612,7 @@ fn sampling_rounds(
         let time_s = t0.elapsed().as_secs_f64();
         let candidate_tune = verify_robot(&out.model, task, &initial, &tune_opts)?;
         let candidate_score = sampling_score(&candidate_tune, rules.flag_se);
-        if candidate_score >= score {
+        if !scores_better(Some(candidate_score), Some(score)) {
             break;
         }
         record.kept += 1;
@@ -563,7 +620,7 @@ fn sampling_rounds(
         tune = candidate_tune;
         score = candidate_score;
     }
-    record.time_s = t_start.elapsed().as_secs_f64();
+    record.score = Some(score);
     r.sampling = record;
     Ok(r)
 }
@@ -743,5 +800,20 @@ mod tests {
         raise_targets(&mut targets, &[(4, 2, 0.5)], 0.95, m);
         assert!((targets[4][2] - 0.975).abs() < 1e-12);
         assert_eq!(targets[0], vec![0.952; 3]);
+    }
+
+    #[test]
+    fn the_plain_alpha_run_is_tried_on_a_verification_level_shortfall_and_kept_only_when_better() {
+        // Named pairs alone (a 1 SE shortfall) are the rounds' business, not the fallback's.
+        assert!(!needs_fallback(Some((0, 3))));
+        assert!(needs_fallback(Some((1, 1))));
+        // Passes stopped Infeasible: no tuning sample, no fallback.
+        assert!(!needs_fallback(None));
+        assert!(scores_better(Some((0, 2)), Some((1, 1))));
+        assert!(scores_better(Some((1, 0)), Some((1, 1))));
+        // Equal is not better: the margin run is kept.
+        assert!(!scores_better(Some((1, 1)), Some((1, 1))));
+        assert!(!scores_better(None, Some((1, 1))));
+        assert!(!scores_better(Some((2, 0)), Some((1, 5))));
     }
 }
