@@ -62,7 +62,7 @@ impl VerifiedTargets {
 }
 
 /// Default of [`VerifiedTargets::margin_se`]. A constraint the passes accept at
-/// F ≥ α + m − slack (slack 5·10⁻⁴, [`super::passes::redetect_slack`]) with an exact moment
+/// F ≥ α + m − slack (slack 5·10⁻⁴, [`crate::optimize::passes::redetect_slack`]) with an exact moment
 /// value fails the verification (p̂ < α − 3 SE) only on a draw ≈ 3.8 SE below its mean (10⁴
 /// samples, α = 0.95: SE = 2.2·10⁻³), against ≈ 2.8 SE without the margin: the rate of such
 /// draws falls from ≈ 3·10⁻³ to ≈ 10⁻⁴ per active constraint.
