@@ -120,12 +120,76 @@ fn two_loop(
     let sized = pairs.iter().all(|(s, y, _)| s.len() == n && y.len() == n)
         && inv_diag.is_none_or(|h| h.len() == n);
     match n {
-        2 if sized => two_loop_sized(pairs, inv_diag, d, alpha_buf, gamma_empty, 2),
-        4 if sized => two_loop_sized(pairs, inv_diag, d, alpha_buf, gamma_empty, 4),
-        6 if sized => two_loop_sized(pairs, inv_diag, d, alpha_buf, gamma_empty, 6),
+        2 if sized => two_loop_fixed::<2>(pairs, inv_diag, d, alpha_buf, gamma_empty),
+        4 if sized => two_loop_fixed::<4>(pairs, inv_diag, d, alpha_buf, gamma_empty),
+        6 if sized => two_loop_fixed::<6>(pairs, inv_diag, d, alpha_buf, gamma_empty),
         14 if sized => two_loop_sized(pairs, inv_diag, d, alpha_buf, gamma_empty, 14),
         _ => two_loop_sized(pairs, inv_diag, d, alpha_buf, gamma_empty, usize::MAX),
     }
+}
+
+/// [`two_loop`] for vectors of length `N` (every pair and D checked by the caller): the
+/// vector is held in a local array and the pairs are read as arrays, over the memory's two
+/// contiguous halves; the operations and their order are those of [`two_loop_sized`] (the
+/// same [`dot`]), so are the bits.
+#[inline(always)]
+fn two_loop_fixed<const N: usize>(
+    pairs: &VecDeque<(Vec<f64>, Vec<f64>, f64)>,
+    inv_diag: Option<&[f64]>,
+    d: &mut [f64],
+    alpha_buf: &mut [f64],
+    gamma_empty: f64,
+) {
+    let arr = |v: &[f64]| -> [f64; N] {
+        let mut a = [0.0; N];
+        a.copy_from_slice(&v[..N]);
+        a
+    };
+    let mut v = arr(d);
+    let (front, back) = pairs.as_slices();
+    let (a_front, a_back) = alpha_buf[..pairs.len()].split_at_mut(front.len());
+    // Newest first: the back half, then the front half, each from its end.
+    for ((s, y, rho), a_i) in back
+        .iter()
+        .zip(a_back.iter_mut())
+        .rev()
+        .chain(front.iter().zip(a_front.iter_mut()).rev())
+    {
+        let (s, y) = (arr(s), arr(y));
+        let a = rho * dot(&s, &v);
+        *a_i = a;
+        for k in 0..N {
+            v[k] -= a * y[k];
+        }
+    }
+    let gamma = pairs.back().map_or(gamma_empty, |(s, y, _)| {
+        let (s, y) = (arr(s), arr(y));
+        match inv_diag {
+            Some(h) => {
+                let h = arr(h);
+                dot(&s, &y) / y.iter().zip(&h).map(|(yi, hi)| yi * yi * hi).sum::<f64>()
+            }
+            None => dot(&s, &y) / dot(&y, &y),
+        }
+    });
+    match inv_diag {
+        Some(h) => {
+            let h = arr(h);
+            for k in 0..N {
+                v[k] *= gamma * h[k];
+            }
+        }
+        None => v.iter_mut().for_each(|vi| *vi *= gamma),
+    }
+    let alphas = alpha_buf[..pairs.len()].iter();
+    for ((s, y, rho), &a) in front.iter().chain(back).zip(alphas) {
+        let (s, y) = (arr(s), arr(y));
+        let b = rho * dot(&y, &v);
+        for k in 0..N {
+            v[k] += (a - b) * s[k];
+        }
+    }
+    d[..N].copy_from_slice(&v);
 }
 
 /// [`two_loop`] on the first `n` entries of every vector (`usize::MAX`: all of them, the

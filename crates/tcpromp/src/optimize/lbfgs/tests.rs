@@ -152,3 +152,58 @@ fn a_reused_workspace_and_memory_give_the_iterations_of_fresh_ones() {
     assert_eq!(bits(&a), bits(&b));
     assert!(copy.inverse_diagonal().is_none());
 }
+
+/// The fixed-length two-loop recursion (θ of length 2, 4, 6) gives the bits of the general
+/// one, for 0–9 pairs, with and without D, and over a memory whose pairs wrap around the ring
+/// buffer (two halves).
+#[test]
+fn the_fixed_length_two_loop_gives_the_bits_of_the_general_one() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let mut wrapped = 0;
+    for n in [2usize, 4, 6] {
+        for k in 0..=9 {
+            for shift in [0, 3] {
+                for with_diag in [false, true] {
+                    let mut random = |lo: f64, hi: f64| -> Vec<f64> {
+                        (0..n).map(|_| rng.random_range(lo..hi)).collect()
+                    };
+                    let mut pairs: VecDeque<(Vec<f64>, Vec<f64>, f64)> =
+                        VecDeque::with_capacity(k.max(1));
+                    // k pairs, then `shift` times: drop the oldest, push a new one (in a ring
+                    // buffer of capacity k the newest pairs wrap around).
+                    let mut pair = |i: usize| {
+                        let (s, y) = (random(-1.0, 1.0), random(-1.0, 1.0));
+                        let rho = 1.0 / (dot(&s, &y).abs() + 1.0 + i as f64);
+                        (s, y, rho)
+                    };
+                    for i in 0..k {
+                        pairs.push_back(pair(i));
+                    }
+                    for i in 0..shift.min(k) {
+                        pairs.pop_front();
+                        pairs.push_back(pair(k + i));
+                    }
+                    wrapped += usize::from(!pairs.as_slices().1.is_empty());
+                    let diag = with_diag.then(|| random(0.1, 2.0));
+                    let d0 = random(-2.0, 2.0);
+                    let (mut fixed, mut general) = (d0.clone(), d0);
+                    let (mut a_fixed, mut a_general) = (vec![0.0; k.max(1)], vec![0.0; k.max(1)]);
+                    two_loop(&pairs, diag.as_deref(), &mut fixed, &mut a_fixed, 0.7);
+                    two_loop_sized(
+                        &pairs,
+                        diag.as_deref(),
+                        &mut general,
+                        &mut a_general,
+                        0.7,
+                        usize::MAX,
+                    );
+                    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&fixed), bits(&general), "n {n}, {k} pairs");
+                    assert_eq!(bits(&a_fixed), bits(&a_general), "n {n}, {k} pairs");
+                }
+            }
+        }
+    }
+    assert!(wrapped > 0, "no memory wrapped around");
+}

@@ -15,6 +15,7 @@ use crate::constraints::cdf::{
     log_normal_cdf, log_regularized_lower_gamma, normal_cdf, normal_pdf,
 };
 use crate::constraints::{ConstraintSet, Evaluation};
+use std::sync::Arc;
 
 /// Largest number of dimensions of a set (the problem parser allows 1–10).
 pub const MAX_DIMS: usize = 10;
@@ -116,8 +117,10 @@ impl TaskMoments {
 #[derive(Debug, Clone)]
 pub struct TaskSpaceSet {
     n_dims: usize,
-    constraints: Vec<TaskConstraint>,
-    labels: Vec<String>,
+    /// Shared, so that a set's clone with other tangents ([`TaskSpaceSet::with_tangents`]) copies
+    /// no constraint and no label (the passes rebuild every step's tangents each pass).
+    constraints: Arc<[TaskConstraint]>,
+    labels: Arc<[String]>,
     signs: Vec<Vec<f64>>,
     mode: TaskMoments,
     /// Per constraint: the unit normal of a repeller's tangent half-space ([`TaskMoments::Tangent`]).
@@ -149,8 +152,8 @@ impl TaskSpaceSet {
         let m = constraints.len();
         Self {
             n_dims,
-            constraints,
-            labels,
+            constraints: constraints.into(),
+            labels: labels.into(),
             signs: TaskMoments::Corners.signs(n_dims),
             mode: TaskMoments::Corners,
             tangents: vec![None; m],
@@ -556,5 +559,6 @@ pub fn side_normal(x: &[f64], center: &[f64], radius: f64, side: &[f64]) -> Vec<
     natural_normal(x, center)
 }
 
+mod bounds;
 #[cfg(test)]
 mod tests;

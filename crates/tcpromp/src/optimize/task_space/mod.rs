@@ -354,55 +354,106 @@ impl TaskSpaceProblem {
         ranges: &[Vec<(f64, f64)>],
     ) -> Vec<(TaskSpaceSet, Vec<f64>)> {
         (0..self.n_steps())
-            .map(|t| {
-                let mut cs = Vec::new();
-                let mut labels = Vec::new();
-                let mut alpha = Vec::new();
-                let mut tangents = Vec::new();
-                let mut add = |c: TaskConstraint, label: String, a: f64, tangent| {
-                    cs.push(c);
-                    labels.push(label);
-                    alpha.push(a);
-                    tangents.push(tangent);
-                };
-                if self.range_constraints && !no_range[t] {
-                    for (k, &(lo, hi)) in ranges[t].iter().enumerate() {
-                        let c = TaskConstraint::Range { dim: k, lo, hi };
-                        add(c, format!("range x{k}"), ALPHA, None);
-                    }
-                }
-                for (i, r) in self.file.repellers.iter().enumerate() {
-                    let c = TaskConstraint::Repeller {
-                        center: r.center.clone(),
-                        radius: r.radius,
-                    };
-                    let n = constraints::side_normal(&at.mu_at(t), &r.center, r.radius, &sides[i]);
-                    add(c, format!("repeller {i}"), self.repeller_alpha(), Some(n));
-                }
-                for (i, w) in self.file.walls.iter().enumerate() {
-                    let c = TaskConstraint::Wall {
-                        normal: w.normal.clone(),
-                        offset: w.offset,
-                    };
-                    add(c, format!("wall {i}"), ALPHA, None);
-                }
-                for (i, w) in self.file.waypoints.iter().enumerate() {
-                    if w.step == t {
-                        let c = TaskConstraint::Waypoint {
-                            point: w.point.clone(),
-                            tolerance: w.tolerance,
-                        };
-                        add(c, format!("waypoint {i}"), ALPHA, None);
-                    }
-                }
-                let mut set =
-                    TaskSpaceSet::new(self.n_dims(), cs, labels).with_moment_set(self.moment_set);
-                if self.moment_set == TaskMoments::Tangent {
-                    set = set.with_tangents(tangents);
-                }
-                (set, alpha)
-            })
+            .map(|t| self.step_set(t, at, sides, no_range[t], &ranges[t]))
             .collect()
+    }
+
+    /// Step `t`'s set of [`TaskSpaceProblem::step_sets_with_ranges`] (`ranges_t` its prior
+    /// ranges, left out when `no_range`) and the α of each constraint.
+    pub(crate) fn step_set(
+        &self,
+        t: usize,
+        at: &Marginals,
+        sides: &[Vec<f64>],
+        no_range: bool,
+        ranges_t: &[(f64, f64)],
+    ) -> (TaskSpaceSet, Vec<f64>) {
+        let (set, alpha) = self.step_template(t, no_range, ranges_t);
+        (self.with_normals(set, t, at, sides), alpha)
+    }
+
+    /// Step `t`'s set without its tangent normals (the part that depends on neither the
+    /// marginals nor the sides) and the α of each constraint: ranges (unless `no_range`),
+    /// repellers, walls, the waypoints of step `t`.
+    pub(crate) fn step_template(
+        &self,
+        t: usize,
+        no_range: bool,
+        ranges_t: &[(f64, f64)],
+    ) -> (TaskSpaceSet, Vec<f64>) {
+        let mut cs = Vec::new();
+        let mut labels = Vec::new();
+        let mut alpha = Vec::new();
+        let mut add = |c: TaskConstraint, label: String, a: f64| {
+            cs.push(c);
+            labels.push(label);
+            alpha.push(a);
+        };
+        if self.range_constraints && !no_range {
+            for (k, &(lo, hi)) in ranges_t.iter().enumerate() {
+                let c = TaskConstraint::Range { dim: k, lo, hi };
+                add(c, format!("range x{k}"), ALPHA);
+            }
+        }
+        for (i, r) in self.file.repellers.iter().enumerate() {
+            let c = TaskConstraint::Repeller {
+                center: r.center.clone(),
+                radius: r.radius,
+            };
+            add(c, format!("repeller {i}"), self.repeller_alpha());
+        }
+        for (i, w) in self.file.walls.iter().enumerate() {
+            let c = TaskConstraint::Wall {
+                normal: w.normal.clone(),
+                offset: w.offset,
+            };
+            add(c, format!("wall {i}"), ALPHA);
+        }
+        for (i, w) in self.file.waypoints.iter().enumerate() {
+            if w.step == t {
+                let c = TaskConstraint::Waypoint {
+                    point: w.point.clone(),
+                    tolerance: w.tolerance,
+                };
+                add(c, format!("waypoint {i}"), ALPHA);
+            }
+        }
+        let set = TaskSpaceSet::new(self.n_dims(), cs, labels).with_moment_set(self.moment_set);
+        (set, alpha)
+    }
+
+    /// `set` (step `t`'s [`TaskSpaceProblem::step_template`]) with [`TaskMoments::Tangent`]'s
+    /// normals: repeller i's [`constraints::side_normal`] at step `t`'s mean in `at` with
+    /// `sides[i]`. Other estimates need none.
+    pub(crate) fn with_normals(
+        &self,
+        set: TaskSpaceSet,
+        t: usize,
+        at: &Marginals,
+        sides: &[Vec<f64>],
+    ) -> TaskSpaceSet {
+        if self.moment_set != TaskMoments::Tangent {
+            return set;
+        }
+        let mu = at.mu_at(t);
+        let mut i = 0;
+        let tangents = set
+            .constraints()
+            .iter()
+            .map(|c| match c {
+                TaskConstraint::Repeller { center, radius } => {
+                    i += 1;
+                    Some(constraints::side_normal(
+                        &mu,
+                        center,
+                        *radius,
+                        &sides[i - 1],
+                    ))
+                }
+                _ => None,
+            })
+            .collect();
+        set.with_tangents(tangents)
     }
 
     /// Monte-Carlo check of a weight distribution: shares of `n_samples` trajectories (seeded)

@@ -157,10 +157,6 @@ impl TaskSpaceProblem {
                 sides
             }))
             .collect();
-        let sets: Vec<Vec<(TaskSpaceSet, Vec<f64>)>> = combos[1..]
-            .iter()
-            .map(|s| self.step_sets_at(initial, s))
-            .collect();
         // A step's set differs from the base one only where a reversed candidate's tangent
         // normal depends on its side (the mean inside the obstacle or behind it): only those
         // steps are optimised again.
@@ -178,6 +174,12 @@ impl TaskSpaceProblem {
                     .map(move |(b, _)| (t, b + 1))
             })
             .collect();
+        // Only the jobs' steps need their set in a reversed combination.
+        let ranges = self.prior_ranges();
+        let job_sets: Vec<(TaskSpaceSet, Vec<f64>)> = jobs
+            .iter()
+            .map(|&(t, c)| self.step_set(t, initial, &combos[c], false, &ranges[t]))
+            .collect();
         let base_failed = base_reports.iter().filter(|r| failed(r)).count();
         // A reversed combination is abandoned as soon as it has more infeasible steps than the
         // base (it cannot win, and infeasible steps are the costly ones: they run out their
@@ -186,25 +188,36 @@ impl TaskSpaceProblem {
             .map(|_| std::sync::atomic::AtomicUsize::new(0))
             .collect();
         use std::sync::atomic::Ordering::Relaxed;
-        let run = |&(t, c): &(usize, usize)| -> Option<StepReport> {
+        let tol = opts.step.feasibility_tol;
+        let run = |k: usize| -> Option<StepReport> {
+            let (t, c) = jobs[k];
             if failures[c].load(Relaxed) > base_failed {
                 return None;
             }
-            let (set, alpha) = (&sets[c - 1][t].0, &sets[c - 1][t].1);
-            let r = passes::violating(set, alpha, initial, t, 0.0).then(|| {
-                optimize_step(
-                    t,
-                    set,
-                    &initial.mu_at(t),
-                    &initial.sigma_at(t),
-                    &super::solve::target_alpha(alpha, margin, opts.step.feasibility_tol),
-                    &opts.step,
-                )
-            });
-            if r.as_ref().is_some_and(failed) {
+            let (set, alpha) = (&job_sets[k].0, &job_sets[k].1);
+            if !passes::violating(set, alpha, initial, t, 0.0) {
+                return None;
+            }
+            let target = super::solve::target_alpha(alpha, margin, tol);
+            // A step that cannot meet its constraints (its tangent side lies outside its
+            // ranges: a reversed side behind the prior's ±2σ) would fail after its whole
+            // budget; when that failure abandons the combination, it is counted unsolved.
+            if failures[c].load(Relaxed) >= base_failed && set.surely_infeasible(&target, tol) {
+                failures[c].fetch_add(1, Relaxed);
+                return None;
+            }
+            let r = optimize_step(
+                t,
+                set,
+                &initial.mu_at(t),
+                &initial.sigma_at(t),
+                &target,
+                &opts.step,
+            );
+            if failed(&r) {
                 failures[c].fetch_add(1, Relaxed);
             }
-            r
+            Some(r)
         };
         // The jobs run deepest first: the step whose mean lies farthest (in its σ along the
         // reversed side) behind the surface it must now reach is the likeliest to fail, and one
@@ -245,7 +258,7 @@ impl TaskSpaceProblem {
             .copied()
             .filter(|k| !first.contains(k))
             .collect();
-        let run_job = |&k: &usize| (k, run(&jobs[k]));
+        let run_job = |&k: &usize| (k, run(k));
         let mut results: Vec<Option<StepReport>> = vec![None; jobs.len()];
         for wave in [first, rest] {
             let done: Vec<(usize, Option<StepReport>)> = if opts.sequential {

@@ -25,6 +25,7 @@ impl TaskSpaceProblem {
         let start = std::time::Instant::now();
         let opts = &self.step_options(opts);
         let initial = self.marginals_of(&self.w_mean, &self.w_cov)?;
+        let ranges = self.prior_ranges();
         let mut passes = TaskPasses {
             problem: self,
             sides: self.obstacle_sides(),
@@ -38,7 +39,10 @@ impl TaskSpaceProblem {
             reach_max: self.reach_extrapolation_max,
             noise: vec![0.0; self.n_dims()],
             passes_begun: 0,
-            ranges: self.prior_ranges(),
+            templates: (0..self.n_steps())
+                .map(|t| self.step_template(t, false, &ranges[t]))
+                .collect(),
+            ranges,
             tol: opts.step.feasibility_tol,
             guard: std::sync::Mutex::new(Guard::default()),
         };
@@ -117,6 +121,9 @@ struct TaskPasses<'a> {
     passes_begun: usize,
     /// The prior's ranges ([`TaskSpaceProblem::prior_ranges`]).
     ranges: Vec<Vec<(f64, f64)>>,
+    /// Every step's set without its tangent normals ([`TaskSpaceProblem::step_template`], the
+    /// ranges left out where `no_range`), built once; a pass's sets add the normals.
+    templates: Vec<(TaskSpaceSet, Vec<f64>)>,
     /// The detection tolerance of the later passes.
     tol: f64,
     /// The stall guard ([`STALL_PATIENCE`]).
@@ -167,10 +174,7 @@ impl PassProblem for TaskPasses<'_> {
         self.passes_begun += 1;
         // The sets of the refitted marginals were built by `marginals` just before.
         let cached = self.guard.get_mut().ok().and_then(|g| g.sets.take());
-        self.sets = cached.unwrap_or_else(|| {
-            self.problem
-                .step_sets_with_ranges(initial, &self.sides, &self.no_range, &self.ranges)
-        });
+        self.sets = cached.unwrap_or_else(|| self.sets_at(initial));
         self.pass_initial = Some(initial.clone());
         let c = self.margin();
         self.alpha = self
@@ -248,6 +252,7 @@ impl PassProblem for TaskPasses<'_> {
             );
             if matches!(r.status, StepStatus::Converged | StepStatus::MaxIters) {
                 self.no_range[t] = true;
+                self.templates[t] = self.problem.step_template(t, true, &self.ranges[t]);
                 new[i] = r;
             }
         }
@@ -345,9 +350,7 @@ impl PassProblem for TaskPasses<'_> {
         // A refitted covariance without a Cholesky factor cannot start another pass.
         model.1.clone().cholesky()?;
         let m = self.problem.marginals_of(&model.0, &model.1).ok()?;
-        let sets =
-            self.problem
-                .step_sets_with_ranges(&m, &self.sides, &self.no_range, &self.ranges);
+        let sets = self.sets_at(&m);
         // Σ over steps and constraints of the shortfall below the detection's threshold, and
         // the steps with some shortfall (the next detection, [`passes::violating`]).
         let per_step: Vec<(f64, bool)> = (0..sets.len())
@@ -408,6 +411,19 @@ impl PassProblem for TaskPasses<'_> {
 }
 
 impl TaskPasses<'_> {
+    /// Every step's set with its tangent normals at `m` (the sides of `self.sides`) and the α
+    /// of each constraint: [`TaskSpaceProblem::step_sets_with_ranges`] from the templates.
+    fn sets_at(&self, m: &Marginals) -> Vec<(TaskSpaceSet, Vec<f64>)> {
+        self.templates
+            .iter()
+            .enumerate()
+            .map(|(t, (set, alpha))| {
+                let set = self.problem.with_normals(set.clone(), t, m, &self.sides);
+                (set, alpha.clone())
+            })
+            .collect()
+    }
+
     /// The target margin c of the current pass.
     fn margin(&self) -> f64 {
         if self.passes_begun <= 1 {

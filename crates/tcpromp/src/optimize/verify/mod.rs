@@ -358,19 +358,20 @@ fn count<C: SampledConstraints + ?Sized>(
                     ..
                 } = &mut sc;
                 traj_mask.fill(0);
+                let mut cols: Vec<&[f64]> = Vec::with_capacity(xs.len());
                 for t in 0..t_n {
-                    let cols: Vec<&[f64]> = xs
-                        .iter()
-                        .map(|x| &x.as_slice()[t * b_n..(t + 1) * b_n])
-                        .collect();
-                    step_mask.fill(0);
+                    cols.clear();
+                    cols.extend(xs.iter().map(|x| &x.as_slice()[t * b_n..(t + 1) * b_n]));
+                    // `step_mask` is all zero here (allocated so, cleared by the pass below).
                     c.check(t, &cols, &mut out.holds[t], step_mask);
-                    // One pass: the four kinds' counts and the trajectory masks.
+                    // One pass: the four kinds' counts, the trajectory masks, and the step
+                    // mask cleared for the next step.
                     let mut any = [0u64; 4];
-                    for (tm, &sm) in traj_mask.iter_mut().zip(step_mask.iter()) {
-                        *tm |= sm;
+                    for (tm, sm) in traj_mask.iter_mut().zip(step_mask.iter_mut()) {
+                        let m = std::mem::take(sm);
+                        *tm |= m;
                         for (kind, a) in any.iter_mut().enumerate() {
-                            *a += (sm >> kind) & 1;
+                            *a += (m >> kind) & 1;
                         }
                     }
                     for (total, a) in out.step_any[t].iter_mut().zip(any) {

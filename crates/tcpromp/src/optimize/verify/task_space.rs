@@ -6,6 +6,7 @@
 //! | x_t | sampled point of step t | lo < x < hi, ‖x − c‖ ≥ r, nᵀx ≤ b, ‖x − p‖ ≤ d |
 
 use super::*;
+use crate::optimize::task_space::constraints::MAX_DIMS;
 
 /// One constraint of a task-space step, as checked on samples.
 #[derive(Debug, Clone)]
@@ -123,6 +124,8 @@ fn fill(buf: &mut [f64], x: &[&[f64]], coef: &[f64], squared: bool) {
 }
 
 /// (min, max) of `v` with eight independent lanes, so the comparisons pipeline and vectorise.
+/// The accumulator is the first operand of each comparison (`lo < x ? lo : x`, the form of
+/// x86's `minpd lo, x`), so the minimum and maximum update their registers in place.
 fn min_max(v: &[f64]) -> (f64, f64) {
     let mut lo = [f64::INFINITY; 8];
     let mut hi = [f64::NEG_INFINITY; 8];
@@ -130,13 +133,13 @@ fn min_max(v: &[f64]) -> (f64, f64) {
     let rest = chunks.remainder();
     for c in chunks {
         for i in 0..8 {
-            lo[i] = if c[i] < lo[i] { c[i] } else { lo[i] };
-            hi[i] = if c[i] > hi[i] { c[i] } else { hi[i] };
+            lo[i] = if lo[i] < c[i] { lo[i] } else { c[i] };
+            hi[i] = if hi[i] > c[i] { hi[i] } else { c[i] };
         }
     }
     for (i, &x) in rest.iter().enumerate() {
-        lo[i] = if x < lo[i] { x } else { lo[i] };
-        hi[i] = if x > hi[i] { x } else { hi[i] };
+        lo[i] = if lo[i] < x { lo[i] } else { x };
+        hi[i] = if hi[i] > x { hi[i] } else { x };
     }
     (
         lo.iter().copied().fold(f64::INFINITY, f64::min),
@@ -217,20 +220,49 @@ impl SampledConstraints for TaskSpaceConstraints {
     }
 
     fn check(&self, t: usize, x: &[&[f64]], holds: &mut [u64], violated: &mut [u64]) {
+        BUF.with_borrow_mut(|buf| {
+            // Every use overwrites what it reads ([`fill`]), so the buffer is only grown.
+            if buf.len() < violated.len() {
+                buf.resize(violated.len(), 0.0);
+            }
+            self.check_with(t, x, holds, violated, &mut buf[..violated.len()]);
+        });
+    }
+}
+
+thread_local! {
+    /// [`TaskSpaceConstraints::check`]'s value buffer, one per thread, reused from call to call.
+    static BUF: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+impl TaskSpaceConstraints {
+    /// [`SampledConstraints::check`] with a buffer of one value per point.
+    fn check_with(
+        &self,
+        t: usize,
+        x: &[&[f64]],
+        holds: &mut [u64],
+        violated: &mut [u64],
+        buf: &mut [f64],
+    ) {
         let b_n = violated.len();
-        let mut buf = vec![0.0; b_n];
         // The batch's bounding box: a constraint that holds on the whole box holds at every
         // point of the batch, which is then counted without a pass over the points (exact; most
         // obstacles are far from most steps' samples).
-        let (lo, hi): (Vec<f64>, Vec<f64>) = x.iter().map(|xk| min_max(&xk[..b_n])).unzip();
-        let boxed = lo.iter().chain(&hi).all(|v| v.is_finite());
+        let n = self.n_dims;
+        let (mut lo, mut hi) = ([0.0; MAX_DIMS], [0.0; MAX_DIMS]);
+        for (k, xk) in x.iter().enumerate().take(n) {
+            (lo[k], hi[k]) = min_max(&xk[..b_n]);
+        }
+        let (lo, hi) = (&lo[..n], &hi[..n]);
+        let boxed = lo.iter().chain(hi).all(|v| v.is_finite());
         for ((item, h), kind) in self.items[t]
             .iter()
             .zip(holds.iter_mut())
             .zip(&self.descriptions[t].kinds)
         {
             let bit = kind.bit();
-            if boxed && holds_on_box(item, &lo, &hi) {
+            if boxed && holds_on_box(item, lo, hi) {
                 *h += b_n as u64;
                 continue;
             }
@@ -239,20 +271,20 @@ impl SampledConstraints for TaskSpaceConstraints {
                     tally(x[*dim], *lo, *hi, true, bit, h, violated);
                 }
                 TaskItem::Repeller { center, radius_sq } => {
-                    fill(&mut buf, x, center, true);
-                    tally(&buf, *radius_sq, f64::INFINITY, false, bit, h, violated);
+                    fill(buf, x, center, true);
+                    tally(buf, *radius_sq, f64::INFINITY, false, bit, h, violated);
                 }
                 TaskItem::Wall { normal, offset } => {
-                    fill(&mut buf, x, normal, false);
-                    tally(&buf, f64::NEG_INFINITY, *offset, false, bit, h, violated);
+                    fill(buf, x, normal, false);
+                    tally(buf, f64::NEG_INFINITY, *offset, false, bit, h, violated);
                 }
                 TaskItem::Waypoint {
                     point,
                     tolerance_sq,
                 } => {
-                    fill(&mut buf, x, point, true);
+                    fill(buf, x, point, true);
                     tally(
-                        &buf,
+                        buf,
                         f64::NEG_INFINITY,
                         *tolerance_sq,
                         false,
@@ -262,6 +294,27 @@ impl SampledConstraints for TaskSpaceConstraints {
                     );
                 }
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The eight-lane (min, max) equals the plain fold, for lengths with and without a
+    /// remainder and extremes in any lane.
+    #[test]
+    fn min_max_equals_the_plain_fold() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for len in [1, 7, 8, 9, 64, 511, 512] {
+            let v: Vec<f64> = (0..len).map(|_| rng.random_range(-5.0..5.0)).collect();
+            let plain = (
+                v.iter().copied().fold(f64::INFINITY, f64::min),
+                v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            );
+            assert_eq!(min_max(&v), plain, "length {len}");
         }
     }
 }
