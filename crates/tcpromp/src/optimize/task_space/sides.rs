@@ -23,9 +23,10 @@ use rayon::prelude::*;
 /// A step between two obstacles is squeezed when its Optimisation 1 with the mean path's sides
 /// shrinks some σ_k below this share of the prior's (or fails); only then are the obstacles'
 /// sides scored ([`TaskSpaceProblem::chosen_sides`]). On `gen_s1_25` the gap steps keep 0.03–0.1
-/// of their σ; between the wide-apart obstacles of `problems/two_obstacles.json` and
-/// `three_obstacles.json` no step shrinks below it, and the scoring (9–10 ms on one core there)
-/// is skipped.
+/// of their σ; between the wide-apart obstacles of `problems/two_obstacles.json` no step shrinks
+/// below it, and the scoring is skipped. On `three_obstacles.json` (session 11) every obstacle is
+/// a candidate: two of the three reversals leave the prior's ±2σ range and are abandoned after one
+/// step ([`TaskSpaceSet::surely_infeasible`]), the third is solved and loses on its refit's KL.
 pub const SQUEEZE_SIGMA_RATIO: f64 = 0.5;
 
 /// The cost of one side combination: Algorithm 1's first pass and its refit; steps that end
