@@ -12,13 +12,16 @@
 //! step's evaluation budget), `GRAD_TOL=g` (the robot path's inner gradient tolerance),
 //! `BUDGET_LOOKAHEAD=0|1` (the robot path's budget lookahead), `NO_HARM=0|1`, `ESCALATIONS=n`, `FRESH_START=0|1` (the rules for a step left short,
 //! `LeftShortOptions`), `FRESH_LIMIT=n` (fresh starts per step), `MARGIN_SE=k`, `SAMPLING_ROUNDS=n`, `FLAG_SE=k`, `PLAIN_FALLBACK=0|1` (the verified path's
-//! target margin and sampling rounds, `VerifiedTargets`), `COVARIANCE_FIT=block|conditioning|stationary`
+//! target margin and sampling rounds, `VerifiedTargets`), `MEAN_GUARD=0|1` (the repellers' mean
+//! guard, `Repellers::mean_guard`), `COVARIANCE_FIT=block|conditioning|stationary`
 //! (the refit's covariance fit), `DIAG_STEPS` (every step report), `DIAG_FEASIBLE` (for a problem
 //! whose passes stop `Infeasible`: each unmet constraint and at how many demonstrations' own
 //! configurations it holds), `DIAG_PASSES`, `DIAG_INFEASIBLE`, `DIAG_VERIFY` (each
 //! (step, constraint) the verification finds short: its moment-matched F at the optimised
 //! marginals, a Monte-Carlo of the step with independent dofs, the sampled p̂, and whether it
-//! holds at the mean configuration), `BENCH_REFIT`, `PROBE_REFIT` (the first pass's
+//! holds at the mean configuration), `DIAG_MEAN` (each (step, repeller) of the result whose
+//! mean configuration is not clear, or that the mean guard puts below α where the corners do
+//! not: F without and with the guard, the sampled p̂), `BENCH_REFIT`, `PROBE_REFIT` (the first pass's
 //! refit by the block L-BFGS fit at 100 and 2000 iterations and by the stationary fit: objective,
 //! iterations, time, range kept).
 use rayon::prelude::*;
@@ -134,6 +137,10 @@ fn main() {
     if let Some(g) = args.get(6).and_then(|s| s.parse().ok()) {
         refit_opts.lbfgs.grad_tol = g;
     }
+    let mean_guard = std::env::var("MEAN_GUARD")
+        .ok()
+        .and_then(|s| s.parse::<u8>().ok())
+        .map(|b| b != 0);
     let mut sums = [0.0f64; 6];
     let (mut n, mut passed) = (0usize, 0usize);
     let mut sampling_s = 0.0;
@@ -147,13 +154,16 @@ fn main() {
             .collect();
         for (i, p) in built.into_iter().enumerate() {
             let c = first + i;
-            let p = match p {
+            let mut p = match p {
                 Ok(p) => p,
                 Err(e) => {
                     println!("{scenario} c{c}: BUILD FAILED {e}");
                     continue;
                 }
             };
+            if let (Some(on), Some(r)) = (mean_guard, p.task.repellers.as_mut()) {
+                r.mean_guard = on;
+            }
             if p.boundaries_remade {
                 println!(
                     "{scenario} c{c}: boundary configurations remade (a link was inside an obstacle)"
@@ -200,6 +210,9 @@ fn main() {
             }
             if std::env::var("DIAG_VERIFY").is_ok() {
                 diag_verify(&p, &r);
+            }
+            if std::env::var("DIAG_MEAN").is_ok() {
+                diag_mean(&p, &r);
             }
             if std::env::var("DIAG_INFEASIBLE").is_ok() {
                 for rep in r
@@ -463,4 +476,56 @@ fn diag_verify(p: &problems::Problem, r: &tcpromp::optimize::robot::PrompOptimiz
             f.constraint, f.probability, ok[j]
         );
     }
+}
+
+/// For each (step, repeller) of the optimised ProMP whose mean configuration does not clear the
+/// margin, or whose F with the mean guard is below α where the corners' is not: the
+/// moment-matched F without and with the guard, and the verification's p̂.
+fn diag_mean(p: &problems::Problem, r: &tcpromp::optimize::robot::PrompOptimization) {
+    use tcpromp::constraints::ConstraintSet;
+    use tcpromp::optimize::promp::initial_marginals;
+    let initial = initial_marginals(&p.promp).unwrap();
+    let with_guard = |on: bool| {
+        let mut task = p.task.clone();
+        if let Some(rep) = task.repellers.as_mut() {
+            rep.mean_guard = on;
+        }
+        task.for_steps(&initial.mu, &initial.sigma).unwrap()
+    };
+    let (plain, guarded) = (with_guard(false), with_guard(true));
+    let m = initial_marginals(&r.promp).unwrap();
+    let alpha = p.task.alpha - 1e-3;
+    let (mut n_inside, mut n_rejected) = (0, 0);
+    for (t, set) in plain.iter().enumerate() {
+        let mut kin = tcpromp::robot::Kinematics::new(set.chain());
+        let (mut clearance, mut ok) = (Vec::new(), vec![false; set.n_constraints()]);
+        set.holds_at(&m.mu_at(t), &mut kin, &mut clearance, &mut ok);
+        let f0 = tcpromp::optimize::step::probabilities(set, &m.mu_at(t), &m.sigma_at(t));
+        let f1 = tcpromp::optimize::step::probabilities(&guarded[t], &m.mu_at(t), &m.sigma_at(t));
+        for j in 0..set.n_constraints() {
+            let rejected = f1[j] < alpha && f0[j] >= alpha;
+            if !set.label(j).starts_with("repeller") || (ok[j] && !rejected) {
+                continue;
+            }
+            n_inside += usize::from(!ok[j]);
+            n_rejected += usize::from(rejected);
+            let sampled = r
+                .verification
+                .steps
+                .iter()
+                .find(|s| s.step == t)
+                .map(|s| s.probability[j]);
+            println!(
+                "  guard: step {t} {}: mean clear {}, F corners {:.4}, guarded {:.4}, sampled {:?}",
+                set.label(j),
+                ok[j],
+                f0[j],
+                f1[j],
+                sampled
+            );
+        }
+    }
+    println!(
+        "  mean not clear at {n_inside} (step, repeller) pairs; the guard below α where the corners are not at {n_rejected}"
+    );
 }

@@ -93,28 +93,54 @@ enum RepellerModel {
 }
 
 /// P(clearance_i(q) ≥ margin) for every pair i of a [`ClearanceModel`], with the unclipped
-/// signed clearance ~ N(E, V) by moment matching.
+/// signed clearance ~ N(E, V) by moment matching; with [`Repellers::mean_guard`] (off by
+/// default) the smaller of that estimate and the first-order one at the mean configuration.
 #[derive(Clone)]
 pub struct Repellers {
     model: RepellerModel,
     /// Required clearance (m); 0 = no overlap.
     pub margin: f64,
+    /// The mean guard (off by default; on, a departure from the paper's corner-only estimate,
+    /// method.md §5): each pair's F is min(F_S, F_μ), with F_S = Φ((E − margin)/√V)
+    /// the moment-matched estimate of the point set S and F_μ = Φ((c(μ) − margin)/√(V/m₂)) the
+    /// first-order (delta-method) estimate centred at the mean configuration, its variance the
+    /// set's V scaled to the linear one (m₂ = Σ_s w_s u_s,k², 4 for the corners: exact for a
+    /// linear c). The corners μ ± 2σ lie 2√D σ from μ (5.3σ for D = 7) and can all clear an
+    /// obstacle that holds the mean configuration's link: F_S ≈ 1 there while the sampled
+    /// share is 0.23–0.85 (Table 4 segment_1 c2, seed 11). F_μ < 0.5 whenever c(μ) < margin,
+    /// so such a step is never accepted. For a linear c, F_μ ≥ F_S wherever F_S ≥ 0.5: the
+    /// guard changes nothing there. It is a rule, not a bound: a distribution symmetric about
+    /// μ can have F ≥ α with c(μ) < margin (an obstacle thin against the spread: c(q) = |q| − r
+    /// in 1-D, q ~ N(0, σ²), has F = 2(1 − Φ(r/σ)) ≥ 0.95 for σ ≥ 16 r), which the guard
+    /// rejects. Off: the paper's estimate F_S.
+    ///
+    /// Why off by default (Table 4, seed 11, 2026-12-17, BENCHMARKS.md Session 11 `t4c2`): on,
+    /// segment_1 c2 verifies (1350 evaluations, 3 passes, range kept 0.777; off: 2031, 8,
+    /// 0.738, not verified), but segment_1 c12 and segment_2 c21, verified off, end with their
+    /// passes `Infeasible` on (5136 and 4826 evaluations), and the range kept falls by
+    /// 0.006 on average: a new failure for each one mended, so the paper's estimate stays the
+    /// default until the passes cope with the guard's stricter steps.
+    pub mean_guard: bool,
 }
 
 impl Repellers {
-    /// Repellers on every pair of any clearance model (gradients from its own gradient output).
+    /// Repellers on every pair of any clearance model (gradients from its own gradient output),
+    /// the mean guard off.
     pub fn new(model: Arc<dyn ClearanceModel + Send + Sync>, margin: f64) -> Self {
         Repellers {
             model: RepellerModel::Plain(model),
             margin,
+            mean_guard: false,
         }
     }
 
-    /// Repellers on a model that reports witnesses (faster gradients; same values).
+    /// Repellers on a model that reports witnesses (faster gradients; same values), the mean
+    /// guard off.
     pub fn with_witnesses(model: Arc<dyn WitnessClearance + Send + Sync>, margin: f64) -> Self {
         Repellers {
             model: RepellerModel::Witness(model),
             margin,
+            mean_guard: false,
         }
     }
 
@@ -157,6 +183,7 @@ impl std::fmt::Debug for Repellers {
             .field("n_pairs", &self.n_pairs())
             .field("witnesses", &self.witness_model().is_some())
             .field("margin", &self.margin)
+            .field("mean_guard", &self.mean_guard)
             .finish()
     }
 }

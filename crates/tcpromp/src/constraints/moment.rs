@@ -57,6 +57,14 @@ impl MomentPoints {
         &self.offsets[s * self.n_dofs..(s + 1) * self.n_dofs]
     }
 
+    /// m₂ = Σ_s w_s u_s,0², the set's second moment of the offsets (the same on every dof for
+    /// both sets): V = m₂ · Var for a linear map (4 for the corners, 1 for the sigma points).
+    pub fn offset_second_moment(&self) -> f64 {
+        (0..self.n_points())
+            .map(|s| self.weights[s] * self.offset(s)[0] * self.offset(s)[0])
+            .sum()
+    }
+
     /// Writes q_s = μ + σ ⊙ u_s into `q`.
     pub fn point_into(&self, s: usize, mu: &[f64], sigma: &[f64], q: &mut [f64]) {
         for (k, u) in self.offset(s).iter().enumerate() {

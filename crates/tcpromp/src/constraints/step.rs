@@ -4,7 +4,11 @@
 //! 1. joint ranges directly from (μ, σ);
 //! 2. forward kinematics once at every moment-matching point, shared by every Cartesian
 //!    constraint (waypoints, walls) and the clearance model (repellers);
-//! 3. E and V of every constraint's c over the points, then F and ∂F/∂E, ∂F/∂V;
+//! 3. E and V of every constraint's c over the points, then F and ∂F/∂E, ∂F/∂V; a repeller
+//!    with the mean guard ([`Repellers::mean_guard`], off by default) also its clearance c(μ)
+//!    at the mean configuration (one more forward kinematics and clearance pass, `guard.rs`),
+//!    and F = min(F_S, F_μ) — a departure from the paper's corner-only estimate (method.md §5),
+//!    measured in BENCHMARKS.md (Session 11 `t4c2`);
 //! 4. gradients — only for constraints whose ∂F/∂E and ∂F/∂V are not both exactly zero (a
 //!    density that underflowed to 0 makes the whole gradient exactly 0, so skipping it is exact,
 //!    not an approximation): ∂F/∂θ = Σ_s w_s (∂F/∂E + 2 ∂F/∂V (c_s − E)) ∇_q c_s · ∂q_s/∂θ.
@@ -21,7 +25,8 @@
 //! (callgrind) attributes the instructions per pass.
 //!
 //! Files: this one holds [`StepConstraints`], its construction and the [`ConstraintSet`] impl;
-//! `passes.rs` pass 1 (joint ranges, corner FK, values, probabilities), `gradients.rs` pass 2,
+//! `passes.rs` pass 1 (joint ranges, corner FK, values, probabilities), `guard.rs` the mean
+//! guard, `gradients.rs` pass 2,
 //! `lanes.rs` the SIMD-width helpers, `reference.rs` the oracle and `tests.rs` (both tests only).
 
 use super::kinds::{
@@ -66,6 +71,9 @@ pub struct StepConstraints {
     /// periodic pair's first P points, at a non-periodic pair's representatives. Empty when
     /// `pair_reps` is.
     pair_needed: Vec<bool>,
+    /// 1/m₂ of the point set ([`MomentPoints::offset_second_moment`]): the repellers' mean
+    /// guard scales V by it to the linear variance (`guard.rs`).
+    linear_variance_scale: f64,
 }
 
 /// Reused per-thread buffers of one evaluation.
@@ -102,6 +110,16 @@ struct Scratch {
     dof_lanes: Vec<DofLanes>,
     /// One periodic pair's gradient terms at its first P points, all lanes.
     lane_terms: Vec<([f64; LANES], [f64; LANES])>,
+    /// Forward kinematics at the mean configuration μ (the mean guard, `guard.rs`).
+    center_kin: Option<Kinematics>,
+    /// c_i(μ) of every pair.
+    center_values: Vec<f64>,
+    /// The witness of every pair at μ.
+    center_witnesses: Vec<Witness>,
+    /// ∂c_i/∂q at μ, row-major `n_pairs × n_dofs` (with gradients only).
+    center_grad: Vec<f64>,
+    /// Per pair, ∂F/∂c(μ) (∂ln F in a log-form row): 0 where F_S is the pair's estimate.
+    center_partials: Vec<f64>,
 }
 
 /// The counts of one step's set: dofs D, points, joint ranges, waypoints, walls, repeller pairs.
@@ -159,6 +177,7 @@ fn finish_log_form(out: &mut Evaluation, log_rows: &[bool], nr: usize, nd: usize
 }
 
 mod gradients;
+mod guard;
 mod lanes;
 mod passes;
 #[cfg(test)]
@@ -261,7 +280,9 @@ impl StepConstraints {
                 }
             })
             .collect();
+        let linear_variance_scale = 1.0 / points.offset_second_moment();
         Ok(StepConstraints {
+            linear_variance_scale,
             chain,
             points,
             joint_ranges,

@@ -53,11 +53,15 @@ impl StepConstraints {
             }
         }
         self.values_pass(witness_model, sc);
+        if self.guarded() {
+            self.center_pass(mu, witness_model, with_gradient, sc);
+        }
         self.probabilities_pass(out, sc);
         if !with_gradient {
             return;
         }
         self.gradient_passes(sigma, out, sc);
+        self.center_gradients(out, sc);
         finish_log_form(out, &sc.log_rows, self.joint_ranges.len(), nd);
     }
 
@@ -204,7 +208,9 @@ impl StepConstraints {
         }
     }
 
-    /// E, V, F and ∂F/∂E, ∂F/∂V of every Cartesian constraint (`sc.moments`, `sc.partials`).
+    /// E, V, F and ∂F/∂E, ∂F/∂V of every Cartesian constraint (`sc.moments`, `sc.partials`;
+    /// a repeller's by [`StepConstraints::pair_probability`], its partial on c(μ) in
+    /// `sc.center_partials`).
     #[inline(never)]
     pub(super) fn probabilities_pass(&self, out: &mut Evaluation, sc: &mut Scratch) {
         let Sizes {
@@ -213,20 +219,22 @@ impl StepConstraints {
         sc.partials.clear();
         sc.log_rows.clear();
         sc.moments.clear();
+        sc.center_partials.clear();
         for c in 0..self.n_cartesian() {
             let vals = &sc.values[c * np..(c + 1) * np];
             let (e, v) = crate::constraints::moment::moments(vals, &self.points.weights);
-            let p = if c < nw {
+            let (q, log) = if c < nw {
                 let d = self.waypoints[c].tolerance_m;
-                gamma_at_most(e, v, d * d)
+                with_gradient_partials(gamma_at_most(e, v, d * d))
             } else if c < nw + nwall {
-                normal_at_most(e, v, 0.0)
+                with_gradient_partials(normal_at_most(e, v, 0.0))
             } else {
-                normal_at_least(e, v, self.repellers.as_ref().map_or(0.0, |r| r.margin))
+                let (q, d_center, log) = self.pair_probability(c - nw - nwall, e, v, sc);
+                sc.center_partials.push(d_center);
+                (q, log)
             };
-            out.probabilities[nr + c] = p.value;
-            out.log_probabilities[nr + c] = p.log_value;
-            let (q, log) = with_gradient_partials(p);
+            out.probabilities[nr + c] = q.value;
+            out.log_probabilities[nr + c] = q.log_value;
             sc.partials.push(q);
             sc.log_rows.push(log);
             sc.moments.push((e, v));

@@ -2,10 +2,12 @@
 //! compared against bit for bit (tests only). The log form was added to both the same way: the
 //! joint ranges, the choice of each constraint's gradient partials and the completion of its
 //! rows (`reset_and_joint_ranges`, `with_gradient_partials`, `finish_log_form`) are shared
-//! scalar code; the passes over the points, which the fast path restructures, are not.
+//! scalar code; so is the repellers' mean guard (`guard.rs`: one point, the choice of each
+//! pair's estimate, the centre's gradient terms); the passes over the points, which the fast
+//! path restructures, are not.
 
 use super::super::Evaluation;
-use super::super::kinds::{gamma_at_most, normal_at_least, normal_at_most};
+use super::super::kinds::{gamma_at_most, normal_at_most};
 use super::{
     Scratch, StepConstraints, Witness, WitnessQuery, finish_log_form, with_gradient_partials,
 };
@@ -89,23 +91,29 @@ impl StepConstraints {
                 }
             }
         }
+        // The mean guard's clearances at μ (shared scalar code, one point).
+        if self.guarded() {
+            self.center_pass(mu, witness_model, with_gradient, sc);
+        }
         // Moments and probabilities.
         sc.partials.clear();
         sc.moments.clear();
+        sc.center_partials.clear();
         for c in 0..nc {
             let vals = &sc.values[c * np..(c + 1) * np];
             let (e, v) = super::super::moment::moments(vals, &self.points.weights);
-            let p = if c < nw {
+            let (q, log) = if c < nw {
                 let d = self.waypoints[c].tolerance_m;
-                gamma_at_most(e, v, d * d)
+                with_gradient_partials(gamma_at_most(e, v, d * d))
             } else if c < nw + nwall {
-                normal_at_most(e, v, 0.0)
+                with_gradient_partials(normal_at_most(e, v, 0.0))
             } else {
-                normal_at_least(e, v, self.repellers.as_ref().map_or(0.0, |r| r.margin))
+                let (q, d_center, log) = self.pair_probability(c - nw - nwall, e, v, sc);
+                sc.center_partials.push(d_center);
+                (q, log)
             };
-            out.probabilities[nr + c] = p.value;
-            out.log_probabilities[nr + c] = p.log_value;
-            let (q, log) = with_gradient_partials(p);
+            out.probabilities[nr + c] = q.value;
+            out.log_probabilities[nr + c] = q.log_value;
             sc.partials.push(q);
             sc.log_rows.push(log);
             sc.moments.push((e, v));
@@ -120,6 +128,7 @@ impl StepConstraints {
         let any_point_active = (0..nw + nwall).any(|c| active(c, sc));
         let any_pair_active = (nw + nwall..nc).any(|c| active(c, sc));
         if !any_point_active && !any_pair_active {
+            self.center_gradients(out, sc);
             finish_log_form(out, &sc.log_rows, nr, nd);
             return;
         }
@@ -215,6 +224,7 @@ impl StepConstraints {
                 }
             }
         }
+        self.center_gradients(out, sc);
         finish_log_form(out, &sc.log_rows, nr, nd);
     }
 }

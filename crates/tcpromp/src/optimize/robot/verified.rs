@@ -21,9 +21,11 @@ pub struct VerifiedTargets {
     /// α − k·SE (the verification's own test), the whole run is made once more at the plain α
     /// (m = 0, with its own sampling rounds) and the result whose tuning sample scores better
     /// ([`sampling_score`]) is kept. The margin changes the passes' path, and on Table 4 some
-    /// paths end where the moment-matched estimate of a repeller is grossly optimistic (a mean
+    /// paths ended where the moment-matched estimate of a repeller is grossly optimistic (a mean
     /// configuration inside an obstacle that the corner set does not see), which no raised
-    /// target can mend.
+    /// target can mend; the repellers' mean guard
+    /// ([`crate::constraints::Repellers::mean_guard`], off by default) rejects such a step in
+    /// the estimate itself.
     pub plain_fallback: bool,
 }
 
