@@ -119,6 +119,22 @@ fn guarded_gradients_match_central_differences() {
             );
             assert_eq!(f < LOG_FORM_BELOW, log_form, "F = {f}");
             assert!(f > 1e-12, "F = {f}: no informative gradient");
+            // The fast path and the reference share the guard: the same F, gradients within
+            // the periodic sum's rounding.
+            let mut slow = Evaluation::default();
+            c.evaluate_reference(&MU, &sigma, true, &mut slow);
+            assert_eq!(f.to_bits(), slow.probabilities[0].to_bits());
+            for (a, b) in ev
+                .grad_mu
+                .iter()
+                .chain(&ev.log_grad_log_sigma)
+                .zip(slow.grad_mu.iter().chain(&slow.log_grad_log_sigma))
+            {
+                assert!(
+                    (a - b).abs() <= prec::PERIODIC_SUM_ROUNDING * (1.0 + b.abs()),
+                    "{a} vs {b}"
+                );
+            }
             for k in 0..7 {
                 let at = |dmu: f64, dls: f64| {
                     let mut m = MU.to_vec();
