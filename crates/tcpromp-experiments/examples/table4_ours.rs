@@ -13,7 +13,8 @@
 //! `BUDGET_LOOKAHEAD=0|1` (the robot path's budget lookahead), `NO_HARM=0|1`, `ESCALATIONS=n`, `FRESH_START=0|1` (the rules for a step left short,
 //! `LeftShortOptions`), `FRESH_LIMIT=n` (fresh starts per step), `MARGIN_SE=k`, `SAMPLING_ROUNDS=n`, `FLAG_SE=k`, `PLAIN_FALLBACK=0|1` (the verified path's
 //! target margin and sampling rounds, `VerifiedTargets`), `COVARIANCE_FIT=block|conditioning|stationary`
-//! (the refit's covariance fit), `DIAG_STEPS` (every step report), `DIAG_FEASIBLE` (for a problem
+//! (the refit's covariance fit), `REFIT_PROGRESS_TOL=ρ` (the block fit's progress rule,
+//! `RefitOptions::progress_tol`), `DIAG_STEPS` (every step report), `DIAG_FEASIBLE` (for a problem
 //! whose passes stop `Infeasible`: each unmet constraint and at how many demonstrations' own
 //! configurations it holds), `DIAG_PASSES`, `DIAG_INFEASIBLE`, `DIAG_VERIFY` (each
 //! (step, constraint) the verification finds short: its moment-matched F at the optimised
@@ -127,6 +128,12 @@ fn main() {
     }
     if let Ok(v) = std::env::var("ABOVE_CHANGED_ONLY") {
         refit_opts.above_changed_only = v == "1";
+    }
+    if let Some(r) = std::env::var("REFIT_PROGRESS_TOL")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        refit_opts.progress_tol = r;
     }
     if let Some(it) = args.get(5).and_then(|s| s.parse().ok()) {
         refit_opts.lbfgs.max_iters = it;

@@ -2,7 +2,8 @@
 //! scene, 7 dofs × 35 basis functions, 30 steps): the targets are the Optimisation-1 marginals.
 //! Before the timing it prints how well the refit reproduces them (σ residuals at feature and
 //! non-feature steps, mean residuals) and the share of the initial 2σ ranges kept before and
-//! after the refit.
+//! after the refit. `7x35` is the first refit (prior: the learned ProMP), `7x35_second_pass` a
+//! later pass's (prior: that refit's result, the feature steps asked again).
 //!
 //! Run: `cargo bench -p tcpromp --bench refit -- --warm-up-time 1 --measurement-time 3`
 
@@ -86,10 +87,29 @@ fn bench(c: &mut Criterion) {
     );
     eprintln!("range kept: before the refit {before_kept:.4}, after {after_kept:.4}");
 
+    // A later pass's refit as the re-detection passes run it: the prior is the refitted ProMP
+    // (built from its factor), the targets its own marginals with the feature steps asked again
+    // for the part of the change the first refit did not reach.
+    let mut second = after.clone();
+    for &t in &r.feature_steps {
+        for k in 0..second.n_dofs() {
+            second.mu[(t, k)] = r.marginals.mu[(t, k)];
+            second.sigma[(t, k)] = r.marginals.sigma[(t, k)];
+        }
+    }
+    let (_, fit2) = refit_promp(&refitted, &second, &opts).unwrap();
+    eprintln!(
+        "second-pass refit: {} iterations, {:?}, objective {:.4e}",
+        fit2.iterations, fit2.status, fit2.covariance_objective
+    );
+
     let mut group = c.benchmark_group("refit_robot_segment");
     group.sample_size(10);
     group.bench_function("7x35", |b| {
         b.iter(|| refit_promp(black_box(&promp), &r.marginals, &opts).unwrap())
+    });
+    group.bench_function("7x35_second_pass", |b| {
+        b.iter(|| refit_promp(black_box(&refitted), &second, &opts).unwrap())
     });
     group.finish();
 }

@@ -70,6 +70,9 @@ pub fn pack_cholesky_gradient(g_l: &DMatrix<f64>, l: &DMatrix<f64>, out: &mut [f
 struct BlockFit {
     /// B = Ψ L, `n_steps × n_basis`.
     b: DMatrix<f64>,
+    /// Bᵀ, column-major (`bt[t * n_basis + i]` = B_ti): the gradient's products run along
+    /// B's rows.
+    bt: Vec<f64>,
     /// σ_n² of the dof.
     noise: f64,
     /// Target total variances τ_t (raised where unreachable), length `n_steps`.
@@ -81,6 +84,24 @@ struct BlockFit {
 }
 
 impl BlockFit {
+    fn new(
+        b: DMatrix<f64>,
+        noise: f64,
+        target: DVector<f64>,
+        kl_weight: f64,
+        above_weight: Vec<f64>,
+    ) -> Self {
+        let bt = b.transpose().as_slice().to_vec();
+        Self {
+            b,
+            bt,
+            noise,
+            target,
+            kl_weight,
+            above_weight,
+        }
+    }
+
     fn n(&self) -> usize {
         self.b.ncols()
     }
@@ -144,14 +165,24 @@ impl Objective for BlockFit {
                 *vt *= wt;
             }
         }
+        // Column j of ∂/∂C (rows i ≥ j) as Σ_t v_tj (B_t,j.., one row of B): the same sums as
+        // the dot products b_iᵀ v_j, term by term in the same order, but along contiguous rows,
+        // so they vectorise (a dot product's running sum does not).
+        let bt = self.bt.as_slice();
         let mut g = vec![0.0; n * n];
         for j in 0..n {
             let vj = &v[j * nt..(j + 1) * nt];
+            let gj = &mut g[j * n + j..(j + 1) * n];
+            for (t, vt) in vj.iter().enumerate() {
+                let row = &bt[t * n + j..(t + 1) * n];
+                for (gi, bti) in gj.iter_mut().zip(row) {
+                    *gi += bti * vt;
+                }
+            }
             for i in j..n {
-                let bi = &b[i * nt..(i + 1) * nt];
                 let cij = c[j * n + i];
                 kl += cij * cij;
-                g[j * n + i] = bi.iter().zip(vj).map(|(x, y)| x * y).sum::<f64>() + beta * cij;
+                g[j * n + i] += beta * cij;
             }
         }
         for i in 0..n {
@@ -362,13 +393,8 @@ pub(super) fn block_objective(
     c: &DMatrix<f64>,
 ) -> f64 {
     let (target, _) = raised_targets(b, noise, sigma_target, opts);
-    let fit = BlockFit {
-        b: b.clone(),
-        noise,
-        kl_weight: opts.kl_weight,
-        above_weight: above_weights(b, noise, &target, opts),
-        target,
-    };
+    let above = above_weights(b, noise, &target, opts);
+    let fit = BlockFit::new(b.clone(), noise, target, opts.kl_weight, above);
     let x = pack_cholesky(c);
     let mut g = vec![0.0; x.len()];
     fit.value_and_gradient(&x, &mut g)
@@ -385,117 +411,70 @@ fn lbfgs_factor(block: Block, opts: &RefitOptions) -> Factor {
     } = block;
     let (target, raised) = raised_targets(b, noise, sigma_target, opts);
     let n = b.ncols();
-    let fit = BlockFit {
-        b: b.clone(),
-        noise,
-        kl_weight: opts.kl_weight,
-        above_weight: above_weights(b, noise, &target, opts),
-        target,
-    };
+    let above = above_weights(b, noise, &target, opts);
+    let fit = BlockFit::new(b.clone(), noise, target, opts.kl_weight, above);
     let x0 = pack_cholesky(&DMatrix::identity(n, n));
-    let res = lbfgs::minimize(&fit, &x0, &opts.lbfgs);
+    let (x, iterations, status) = minimize_block(&fit, x0, opts);
     let mut c = DMatrix::zeros(n, n);
-    unpack_cholesky(&res.x, n, &mut c);
+    unpack_cholesky(&x, n, &mut c);
     Factor {
         c,
-        iterations: res.iterations,
-        status: res.status,
+        iterations,
+        status,
         raised,
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
+/// How often the block fit's progress rule ([`RefitOptions::progress_tol`]) looks: every this
+/// many L-BFGS iterations.
+pub const PROGRESS_WINDOW: usize = 10;
 
-    #[test]
-    fn lower_factor_reproduces_a_gram_matrix_whose_cholesky_fails_in_rounding() {
-        // Rows of very different scale plus a near-duplicate row: A Aᵀ has condition ≈ 1e20,
-        // beyond what a Cholesky of the product resolves; the first perturbation (of a fixed
-        // family) whose Gram matrix defeats Cholesky is the case.
-        let make = |k: usize| {
-            DMatrix::from_fn(4, 7, |i, j| {
-                let base = ((i * 7 + j * 3) % 11) as f64 - 5.0;
-                let row0 = ((j * 3) % 11) as f64 - 5.0;
-                match i {
-                    0 => row0,
-                    1 => row0 + 1e-9 * (((j + k) * 5 % 7) as f64 - 3.0),
-                    _ => base * 10f64.powi(-(3 * i as i32)),
-                }
-            })
-        };
-        let a = (0..200)
-            .map(make)
-            .find(|a| (a * a.transpose()).cholesky().is_none())
-            .expect("some member of the family defeats Cholesky");
-        let gram = &a * a.transpose();
-        let l = lower_factor(&a, "test").unwrap();
-        for i in 0..4 {
-            assert!(l[(i, i)] > 0.0, "diagonal {i}: {}", l[(i, i)]);
-            for j in i + 1..4 {
-                assert_eq!(
-                    l[(i, j)].abs().to_bits(),
-                    0,
-                    "({i}, {j}) above the diagonal"
-                );
-            }
-        }
-        let back = &l * l.transpose();
-        assert!((back - &gram).amax() < 1e-12 * gram.amax(), "{l}");
-        // A zero row leaves no factor: an error, not a NaN factor.
-        let mut z = a.clone();
-        z.row_mut(2).fill(0.0);
-        assert!(lower_factor(&z, "test").is_err());
+/// L-BFGS on the block objective from `x0`: one run to the iteration cap, or with
+/// [`RefitOptions::progress_tol`] ρ > 0 runs of [`PROGRESS_WINDOW`] iterations that share their
+/// curvature pairs (the same iterates as one run, one evaluation more per window), stopped
+/// (`Converged`) once a window lowers f by at most ρ (f₀ − f), f₀ the prior's. Returns the point,
+/// the iterations and the status.
+fn minimize_block(
+    fit: &BlockFit,
+    x0: Vec<f64>,
+    opts: &RefitOptions,
+) -> (Vec<f64>, usize, LbfgsStatus) {
+    let rho = opts.progress_tol;
+    if rho.is_nan() || rho <= 0.0 {
+        let res = lbfgs::minimize(fit, &x0, &opts.lbfgs);
+        return (res.x, res.iterations, res.status);
     }
-
-    #[test]
-    fn block_fit_gradient_matches_central_differences() {
-        let basis = DMatrix::from_fn(6, 5, |t, i| {
-            (-(t as f64 / 5.0 - i as f64 / 4.0).powi(2) * 8.0).exp()
-        });
-        let l = DMatrix::from_fn(5, 5, |i, j| {
-            if j < i {
-                0.02 * ((i * 3 + j) % 5) as f64 - 0.03
-            } else if j == i {
-                0.1 + 0.01 * i as f64
-            } else {
-                0.0
-            }
-        });
-        let fit = BlockFit {
-            b: &basis * l,
-            noise: 1e-4,
-            target: DVector::from_fn(6, |t, _| 0.01 + 0.002 * t as f64),
-            kl_weight: 0.3,
-            // w₊ of 1 (the symmetric fit) at some steps, of 4 and 0.5 at others.
-            above_weight: vec![1.0, 4.0, 1.0, 4.0, 0.5, 4.0],
+    let mut x = x0;
+    let mut g = vec![0.0; x.len()];
+    let f0 = fit.value_and_gradient(&x, &mut g);
+    let (mut memory, mut ws) = (LbfgsMemory::default(), LbfgsWorkspace::default());
+    let (mut f_prev, mut iterations) = (f0, 0);
+    let max_iters = opts.lbfgs.max_iters;
+    while iterations < max_iters {
+        let window = LbfgsOptions {
+            max_iters: PROGRESS_WINDOW.min(max_iters - iterations),
+            ..opts.lbfgs.clone()
         };
-        let x: Vec<f64> = (0..fit.dim())
-            .map(|i| 0.1 * ((i * 7 % 11) as f64 - 5.0))
-            .collect();
-        // Targets that put the residuals at x on both sides (so both branches of w₊ are
-        // checked): 1.5 and 0.6 times the fitted variance.
-        let mut c = DMatrix::zeros(5, 5);
-        unpack_cholesky(&x, 5, &mut c);
-        let v = (&fit.b * &c).map(|e| e * e).column_sum();
-        let mut fit = fit;
-        fit.target = DVector::from_fn(6, |t, _| (v[t] + fit.noise) * [1.5, 0.6][t % 2]);
-        let mut g = vec![0.0; x.len()];
-        fit.value_and_gradient(&x, &mut g);
-        let h = 1e-6;
-        let mut tmp = vec![0.0; x.len()];
-        for i in 0..x.len() {
-            let mut xp = x.clone();
-            xp[i] += h;
-            let fp = fit.value_and_gradient(&xp, &mut tmp);
-            xp[i] -= 2.0 * h;
-            let fm = fit.value_and_gradient(&xp, &mut tmp);
-            let fd = (fp - fm) / (2.0 * h);
-            assert!(
-                (fd - g[i]).abs() < 1e-6 * (1.0 + g[i].abs()),
-                "param {i}: {} vs {fd}",
-                g[i]
-            );
+        let s = lbfgs::minimize_warm_in(
+            fit,
+            &x,
+            &window,
+            &mut memory,
+            lbfgs::LINE_SEARCH_EVALUATIONS,
+            &mut ws,
+        );
+        x.copy_from_slice(ws.x());
+        iterations += s.iterations;
+        if s.status != LbfgsStatus::MaxIters {
+            return (x, iterations, s.status);
         }
+        if f_prev - s.value <= rho * (f0 - s.value) {
+            return (x, iterations, LbfgsStatus::Converged);
+        }
+        f_prev = s.value;
     }
+    (x, iterations, LbfgsStatus::MaxIters)
 }
+
+#[cfg(test)]
+mod tests;

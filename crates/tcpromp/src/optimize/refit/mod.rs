@@ -68,7 +68,7 @@
 //! | d_t, X⁻¹ = I + Bᵀ D B | `stationary.rs` | the stationary family of the block fit |
 
 use super::Marginals;
-use super::lbfgs::{self, LbfgsOptions, LbfgsStatus, Objective};
+use super::lbfgs::{self, LbfgsMemory, LbfgsOptions, LbfgsStatus, LbfgsWorkspace, Objective};
 use crate::{Error, Result};
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
@@ -78,7 +78,7 @@ mod condition;
 mod stationary;
 
 use block::{Block, Factor, fit_block, lower_factor, n_tri};
-pub use block::{pack_cholesky, pack_cholesky_gradient, unpack_cholesky};
+pub use block::{PROGRESS_WINDOW, pack_cholesky, pack_cholesky_gradient, unpack_cholesky};
 pub use condition::{CONDITION_MAX_SWEEPS, CONDITION_TOL};
 pub use stationary::STATIONARY_TOL;
 
@@ -165,6 +165,16 @@ pub struct RefitOptions {
     /// T × T factorisation plus a line search).
     #[serde(default = "default_newton_max_iters")]
     pub newton_max_iters: usize,
+    /// ρ of the block fit's progress rule ([`CovarianceFit::BlockLbfgs`]): every
+    /// [`PROGRESS_WINDOW`] L-BFGS iterations a block's fit stops (`Converged`) when the last
+    /// window lowered its objective by at most ρ times its whole decrease from the prior;
+    /// otherwise it runs to [`LbfgsOptions::max_iters`]. 0 (the default): off. Off because
+    /// stopping sooner costs passes and range: with the fit capped at 20 or 40 iterations
+    /// instead of 100, 8 Table 4 problems (seed 7, configurations 0–1 of each scenario) took
+    /// 6.50 or 6.12 passes instead of 5.12 and kept 0.019 or 0.007 less range (BENCHMARKS.md,
+    /// session 11 `t4refit`); the rule itself was not run on Table 4.
+    #[serde(default)]
+    pub progress_tol: f64,
 }
 
 /// [`RefitOptions::newton_max_iters`]'s default.
@@ -203,6 +213,7 @@ impl Default for RefitOptions {
             above_weight: DEFAULT_ABOVE_WEIGHT,
             above_changed_only: false,
             newton_max_iters: DEFAULT_NEWTON_MAX_ITERS,
+            progress_tol: 0.0,
         }
     }
 }
