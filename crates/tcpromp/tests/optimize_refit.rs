@@ -40,7 +40,24 @@ fn basis(n_steps: usize, n_basis: usize) -> DMatrix<f64> {
     b
 }
 
-/// The default refit of `targets` from the prior (`w0`, `cov0`) with observation noise `noise`.
+/// The refit problem of `targets` from the prior (`w0`, `cov0`) with observation noise `noise`.
+fn problem_of<'a>(
+    b: &'a DMatrix<f64>,
+    w0: &'a DVector<f64>,
+    cov0: &'a DMatrix<f64>,
+    noise: &'a [f64],
+    targets: &'a Marginals,
+) -> RefitProblem<'a> {
+    RefitProblem {
+        basis: b,
+        w_mean0: w0,
+        w_cov0: cov0,
+        noise_var: noise,
+        targets,
+    }
+}
+
+/// The default refit of [`problem_of`].
 fn default_refit(
     b: &DMatrix<f64>,
     w0: &DVector<f64>,
@@ -48,14 +65,11 @@ fn default_refit(
     noise: &[f64],
     targets: &Marginals,
 ) -> RefitResult {
-    let problem = RefitProblem {
-        basis: b,
-        w_mean0: w0,
-        w_cov0: cov0,
-        noise_var: noise,
-        targets,
-    };
-    refit(&problem, &RefitOptions::default()).unwrap()
+    refit(
+        &problem_of(b, w0, cov0, noise, targets),
+        &RefitOptions::default(),
+    )
+    .unwrap()
 }
 
 /// A deterministic, well-conditioned SPD matrix.
@@ -109,13 +123,7 @@ fn refit_reproduces_reachable_targets() {
     let targets = marginals_of(&b, &w_true, &cov_true, &noise);
     let w0 = DVector::from_fn(n_w, |i, _| (i as f64 * 0.3).sin());
     let cov0 = spd(n_w, 0.11, 0.05);
-    let problem = RefitProblem {
-        basis: &b,
-        w_mean0: &w0,
-        w_cov0: &cov0,
-        noise_var: &noise,
-        targets: &targets,
-    };
+    let problem = problem_of(&b, &w0, &cov0, &noise, &targets);
     // The pure fit (no KL term) reproduces targets that a ProMP has.
     let mut opts = RefitOptions {
         kl_weight: 0.0,
@@ -210,16 +218,21 @@ fn refit_keeps_the_priors_cross_dof_correlation() {
     }
 }
 
-#[test]
-fn refit_is_positive_definite_for_targets_below_the_noise_and_with_no_noise() {
-    let (n_steps, n_basis) = (30, 35);
-    let b = basis(n_steps, n_basis);
-    // A rank-3 prior plus a 1e-8 floor, as a ProMP learned from 4 demonstrations.
+/// A two-dof prior of rank 3 plus a 1e-8 floor, as a ProMP learned from 4 demonstrations: zero
+/// mean, `2 · n_basis` weights.
+fn rank3_prior(n_basis: usize) -> (DVector<f64>, DMatrix<f64>) {
     let u = DMatrix::from_fn(2 * n_basis, 3, |i, j| {
         ((i * 7 + j * 13) as f64 * 0.21).sin() * 0.1
     });
     let cov0 = &u * u.transpose() + DMatrix::identity(2 * n_basis, 2 * n_basis) * 1e-8;
-    let w0 = DVector::zeros(2 * n_basis);
+    (DVector::zeros(2 * n_basis), cov0)
+}
+
+#[test]
+fn refit_is_positive_definite_for_targets_below_the_noise_and_with_no_noise() {
+    let (n_steps, n_basis) = (30, 35);
+    let b = basis(n_steps, n_basis);
+    let (w0, cov0) = rank3_prior(n_basis);
     for noise in [[1e-8, 1e-8], [0.0, 0.0]] {
         let prior = marginals_of(&b, &w0, &cov0, &noise);
         let mut targets = prior.clone();
@@ -274,14 +287,10 @@ fn refit_keeps_the_range_optimisation_1_kept_on_a_robot_segment() {
 #[test]
 fn a_weight_on_variances_above_their_targets_reaches_a_changed_step_closer_and_stays_positive_definite()
  {
-    // The rank-3 prior of the test above; one step's σ asked to halve, the others kept.
+    // The rank-3 prior; one step's σ asked to halve, the others kept.
     let (n_steps, n_basis) = (30, 35);
     let b = basis(n_steps, n_basis);
-    let u = DMatrix::from_fn(2 * n_basis, 3, |i, j| {
-        ((i * 7 + j * 13) as f64 * 0.21).sin() * 0.1
-    });
-    let cov0 = &u * u.transpose() + DMatrix::identity(2 * n_basis, 2 * n_basis) * 1e-8;
-    let w0 = DVector::zeros(2 * n_basis);
+    let (w0, cov0) = rank3_prior(n_basis);
     let noise = [1e-8, 1e-8];
     let prior = marginals_of(&b, &w0, &cov0, &noise);
     let mut targets = prior.clone();
@@ -289,13 +298,7 @@ fn a_weight_on_variances_above_their_targets_reaches_a_changed_step_closer_and_s
     for k in 0..2 {
         targets.sigma[(changed, k)] *= 0.5;
     }
-    let problem = RefitProblem {
-        basis: &b,
-        w_mean0: &w0,
-        w_cov0: &cov0,
-        noise_var: &noise,
-        targets: &targets,
-    };
+    let problem = problem_of(&b, &w0, &cov0, &noise, &targets);
     let fit = |w: f64| {
         let opts = RefitOptions {
             above_weight: w,

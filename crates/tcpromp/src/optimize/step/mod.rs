@@ -93,7 +93,7 @@ mod solve;
 
 pub use lagrangian::{LOG_FORM_BELOW, Lagrangian, probabilities};
 pub use rounds::StepWorkspace;
-pub use solve::{optimize_step, optimize_step_in};
+pub use solve::{StepProblem, optimize_step, optimize_step_in};
 
 /// Which L-BFGS implementation runs the inner loop.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]

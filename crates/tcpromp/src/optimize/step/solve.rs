@@ -348,24 +348,38 @@ pub fn optimize_step(
     alpha: &[f64],
     opts: &StepOptions,
 ) -> StepReport {
+    let problem = StepProblem {
+        step,
+        set,
+        mu0,
+        sigma0,
+        alpha,
+    };
     WORKSPACE.with(|ws| match ws.try_borrow_mut() {
-        Ok(mut ws) => optimize_step_in(step, set, mu0, sigma0, alpha, opts, &mut ws),
+        Ok(mut ws) => optimize_step_in(problem, opts, &mut ws),
         // Only a constraint set that optimises a step inside its own evaluation gets here.
-        Err(_) => optimize_step_in(
-            step,
-            set,
-            mu0,
-            sigma0,
-            alpha,
-            opts,
-            &mut StepWorkspace::default(),
-        ),
+        Err(_) => optimize_step_in(problem, opts, &mut StepWorkspace::default()),
     })
 }
 
 thread_local! {
     /// The workspace of [`optimize_step`]: one per thread (per rayon worker).
     static WORKSPACE: RefCell<StepWorkspace> = RefCell::new(StepWorkspace::default());
+}
+
+/// One step's problem, the arguments of [`optimize_step`] before its options.
+#[derive(Clone, Copy)]
+pub struct StepProblem<'a> {
+    /// The step's index (reported back).
+    pub step: usize,
+    /// Its constraint set.
+    pub set: &'a dyn ConstraintSet,
+    /// The prior marginal means μ⁰, one per dof.
+    pub mu0: &'a [f64],
+    /// The prior marginal standard deviations σ⁰.
+    pub sigma0: &'a [f64],
+    /// The constraints' probability bounds α_j.
+    pub alpha: &'a [f64],
 }
 
 /// [`optimize_step`] in the caller's workspace `ws`: the same result, bit for bit, whatever `ws`
@@ -376,14 +390,17 @@ thread_local! {
 /// # Panics
 /// As [`optimize_step`].
 pub fn optimize_step_in(
-    step: usize,
-    set: &dyn ConstraintSet,
-    mu0: &[f64],
-    sigma0: &[f64],
-    alpha: &[f64],
+    problem: StepProblem<'_>,
     opts: &StepOptions,
     ws: &mut StepWorkspace,
 ) -> StepReport {
+    let StepProblem {
+        step,
+        set,
+        mu0,
+        sigma0,
+        alpha,
+    } = problem;
     let mut rounds = Rounds::init(set, mu0, sigma0, alpha, opts, ws);
     let end = loop {
         if let Some(end) = rounds.before_round() {

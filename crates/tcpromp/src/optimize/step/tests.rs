@@ -126,25 +126,31 @@ fn a_reused_workspace_gives_the_results_of_a_fresh_one_bit_for_bit() {
     let paper = StepOptions::paper();
     let fast = StepOptions::default();
     let corner_alpha = [0.95, 0.99, 0.95];
-    type Case<'a> = (
-        &'a dyn ConstraintSet,
-        &'a [f64],
-        &'a [f64],
-        &'a [f64],
-        &'a StepOptions,
-    );
-    let cases: [Case; 4] = [
-        (&Wall { b: 0.2 }, &[0.0], &[0.3], &[0.95], &fast),
-        (&Corner, &[0.3, -0.1], &[0.2, 0.4], &corner_alpha, &fast),
-        (&Corner, &[0.3, -0.1], &[0.2, 0.4], &corner_alpha, &paper),
-        (&Wall { b: 0.4 }, &[0.1], &[0.5], &[0.99], &paper),
+    let problem = |step, set: &'static dyn ConstraintSet, mu0, sigma0, alpha| StepProblem {
+        step,
+        set,
+        mu0,
+        sigma0,
+        alpha,
+    };
+    let cases: [(StepProblem, &StepOptions); 4] = [
+        (problem(0, &Wall { b: 0.2 }, &[0.0], &[0.3], &[0.95]), &fast),
+        (
+            problem(1, &Corner, &[0.3, -0.1], &[0.2, 0.4], &corner_alpha),
+            &fast,
+        ),
+        (
+            problem(2, &Corner, &[0.3, -0.1], &[0.2, 0.4], &corner_alpha),
+            &paper,
+        ),
+        (
+            problem(3, &Wall { b: 0.4 }, &[0.1], &[0.5], &[0.99]),
+            &paper,
+        ),
     ];
     let fresh: Vec<StepReport> = cases
         .iter()
-        .enumerate()
-        .map(|(i, &(set, mu0, sigma0, alpha, opts))| {
-            optimize_step_in(i, set, mu0, sigma0, alpha, opts, &mut StepWorkspace::new())
-        })
+        .map(|&(p, opts)| optimize_step_in(p, opts, &mut StepWorkspace::new()))
         .collect();
     // Every case takes several rounds (not a trivial first-round stop), and the fast schedule
     // on the corner takes rounds back (the kept feasible round and its L-BFGS memory are
@@ -162,10 +168,11 @@ fn a_reused_workspace_gives_the_results_of_a_fresh_one_bit_for_bit() {
     // Forwards, then backwards (the large problem's buffers meet the small one again).
     let order: Vec<usize> = (0..cases.len()).chain((0..cases.len()).rev()).collect();
     for i in order {
-        let (set, mu0, sigma0, alpha, opts) = cases[i];
-        let reused = optimize_step_in(i, set, mu0, sigma0, alpha, opts, &mut ws);
+        let (problem, opts) = cases[i];
+        let reused = optimize_step_in(problem, opts, &mut ws);
         assert_eq!(format!("{reused:?}"), format!("{:?}", fresh[i]), "case {i}");
-        let own = optimize_step(i, set, mu0, sigma0, alpha, opts);
+        let p = problem;
+        let own = optimize_step(p.step, p.set, p.mu0, p.sigma0, p.alpha, opts);
         assert_eq!(format!("{own:?}"), format!("{:?}", fresh[i]), "case {i}");
     }
 }
